@@ -1,0 +1,67 @@
+"""``fardp`` command line. Each subcommand lives in ``fardp/commands/<name>.py`` exposing
+``HELP`` (one line), ``add_arguments(parser)`` and ``run(args) -> int``; modules are imported
+only for the command that runs, so ``fardp --help`` stays fast."""
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "train": "fardp.commands.train",
+    "demos": "fardp.commands.demos",
+    "render": "fardp.commands.render",
+    "eval": "fardp.commands.eval",
+    "calibrate": "fardp.commands.calibrate",
+    "pipeline": "fardp.commands.pipeline",
+    "collect": "fardp.commands.collect",
+    "deploy": "fardp.commands.deploy",
+}
+
+
+def _available():
+    for name, mod in COMMANDS.items():
+        try:
+            spec = importlib.util.find_spec(mod)
+        except ModuleNotFoundError:
+            spec = None
+        if spec is not None:
+            yield name, mod
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="fardp",
+        description="FA-RDP: train, evaluate and inspect frequency-adaptive reactive diffusion policies.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, mod in _available():
+        m = importlib.import_module(mod)
+        p = sub.add_parser(name, help=m.HELP, description=getattr(m, "DESCRIPTION", m.HELP),
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        m.add_arguments(p)
+        p.set_defaults(_run=m.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "_run", None):
+        parser.print_help()
+        return 1
+    from fardp.config import ConfigError
+    from fardp.data.episodes import EpisodeError
+
+    try:
+        return int(args._run(args) or 0)
+    except (ConfigError, EpisodeError, FileNotFoundError) as e:
+        print(f"fardp {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"fardp {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,100 @@
+"""Staged pipeline: demos -> stage1 -> stage2 -> stage3 -> eval, the one entry point that the CLI
+(``fardp pipeline``) and the lab's Celery workers call.
+
+Each stage is a function ``run(spec, workdir, hooks) -> dict`` living beside its code and imported
+lazily from :data:`STAGES`. A stage is idempotent: it writes its outputs atomically under
+``workdir/<stage>/`` and finishes by writing ``workdir/<stage>/DONE.json``; a finished stage is not
+redone, an interrupted one resumes from its last checkpoint.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+STAGE_ORDER = ("demos", "stage1", "stage2", "stage3", "eval")
+
+# stage name -> "module:function"; the modules are written by the parts that own them.
+STAGES: dict[str, str] = {
+    "demos": "fardp.sim.demos:run_stage",
+    "stage1": "fardp.training.stage1:run_stage",
+    "stage2": "fardp.training.stage2:run_stage",
+    "stage3": "fardp.training.stage3:run_stage",
+    "eval": "fardp.eval.evaluate:run_stage",
+}
+
+
+class Cancelled(Exception):
+    """Raised inside a stage when ``hooks.should_cancel()`` turns true (cooperative cancel)."""
+
+
+@dataclass
+class JobSpec:
+    task: str = "dual_button_press"
+    method: str = "fardp"
+    preset: str = "tiny"
+    overrides: list[str] = field(default_factory=list)
+    stages: list[str] = field(default_factory=lambda: list(STAGE_ORDER))
+    seed: int = 0
+
+
+def _noop(*_a, **_k):
+    return None
+
+
+@dataclass
+class StageHooks:
+    """Callbacks a stage reports through; the lab's worker writes them into the job row."""
+
+    on_progress: Callable[[float, str], None] = _noop  # (fraction 0..1 of this stage, message)
+    on_metrics: Callable[[dict], None] = _noop  # e.g. {step, loss, loss_l, loss_h, lr, samples_per_s}
+    on_log: Callable[[str], None] = _noop
+    on_checkpoint: Callable[[Path, dict], None] = _noop  # (file written atomically, {stage, parent, ...})
+    on_trial: Callable[[Path], None] = _noop  # path of a saved TrialRecord json
+    should_cancel: Callable[[], bool] = lambda: False
+
+    def check_cancel(self) -> None:
+        if self.should_cancel():
+            raise Cancelled()
+
+
+def stage_done(workdir: Path, stage: str) -> dict | None:
+    p = Path(workdir) / stage / "DONE.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def mark_done(workdir: Path, stage: str, result: dict) -> None:
+    d = Path(workdir) / stage
+    d.mkdir(parents=True, exist_ok=True)
+    tmp = d / ".DONE.json.tmp"
+    tmp.write_text(json.dumps(result, default=str))
+    tmp.replace(d / "DONE.json")
+
+
+def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:
+    """Run one stage unless it is already done; returns its result summary."""
+    if stage not in STAGES:
+        raise KeyError(f"unknown stage {stage!r} (stages: {', '.join(STAGE_ORDER)})")
+    workdir = Path(workdir)
+    hooks = hooks or StageHooks()
+    done = stage_done(workdir, stage)
+    if done is not None:
+        hooks.on_log(f"{stage}: already done, skipping")
+        return done
+    mod, _, fn = STAGES[stage].partition(":")
+    result = getattr(importlib.import_module(mod), fn)(spec, workdir, hooks)
+    mark_done(workdir, stage, result)
+    return result
+
+
+def run_pipeline(spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:
+    results = {}
+    for stage in spec.stages:
+        results[stage] = run_stage(stage, spec, workdir, hooks)
+    return results
+
+
+def spec_dict(spec: JobSpec) -> dict:
+    return asdict(spec)
