@@ -1,0 +1,22 @@
+"""Simulation and demonstration configs (sections ``sim`` and ``demos`` of an experiment config)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass
+class SimConfig:
+    cameras: bool = True  # render wrist + third-view RGB at 10 Hz
+    image_size: int = 96
+    episode_seconds: float = 10.0
+    wrench_noise_std: float = 0.2  # N (torque: a tenth of it, in Nm)
+    wrench_bias_drift: float = 0.05  # N per second random walk
+    wrench_latency_s: float = 0.01
+    force_comp_lambda: float = 1e-4  # p_cmd = p_policy - lambda * f_ext (m/N)
+
+
+@dataclass
+class DemosConfig:
+    episodes: int = 60
+    workers: int = 2
+    seed: int = 0
