@@ -43,3 +43,6 @@ class Policy(Protocol):
     def reset(self) -> None: ...
 
     def act(self, obs: dict) -> PolicyStep: ...
+
+# The three contact-rich tasks (paper §V-A); fardp.sim.tasks implements them.
+TASK_NAMES = ("dual_box_flip", "dual_switch_toggle", "dual_button_press")
