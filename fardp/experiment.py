@@ -1,21 +1,27 @@
 """The experiment config: every section a job, checkpoint or trial stores verbatim.
 
-Sections are owned by the code that reads them (``sim``/``demos`` by ``fardp.sim``, model/training
-sections by the policies and trainers). ``load_experiment(spec)`` resolves a preset name or YAML path
-plus ``key=value`` overrides.
+Sections are owned by the code that reads them: ``sim``/``demos`` by ``fardp.sim``, ``data`` by the
+window sampler, ``model`` by the FA-RDP network, ``stage1`` by its trainer. ``load_experiment``
+resolves a preset name or YAML path plus ``key=value`` overrides; unknown keys fail naming the key.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from fardp.config import load_config, preset_path
+from fardp.data.windows import DataConfig
+from fardp.policies.fardp.config import FARDPConfig
 from fardp.sim.config import DemosConfig, SimConfig
+from fardp.training.config import OptimConfig
 
 
 @dataclass
 class ExperimentConfig:
     sim: SimConfig = field(default_factory=SimConfig)
     demos: DemosConfig = field(default_factory=DemosConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    model: FARDPConfig = field(default_factory=FARDPConfig)
+    stage1: OptimConfig = field(default_factory=OptimConfig)
 
 
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:

@@ -1,0 +1,222 @@
+"""Training windows cut from an episode dataset, and the normaliser fitted on them.
+
+One window = one slow tick at observation time t0 (a camera frame). It holds:
+
+    proprio  (h_o, 9)           TCP position + 6D rotation at t0 - (h_o-1-j)/10 s
+    lowdim   (h_o, D)           object poses (low-dim observation option)
+    images   (h_o, C, 3, H, W)  camera frames (uint8), cameras in DataConfig.cameras order
+    wrench_h (W_h + H_h, 6)     30 Hz wrench aligned with the high-frequency chunk (W_h warm-up samples first)
+    wrench_l (W_l + H_l, 6)     the same at 10 Hz for the low-frequency chunk
+    action_h (H_h, 9)           30 Hz targets relative to the TCP pose at t0 (translation, 6D rotation)
+    action_l (H_l, 9)           10 Hz targets, the same times at stride 3
+    ref_pose (7,)               the TCP pose at t0 that actions are relative to
+
+Streams are read by timestamp ("latest sample at or before the query time"), so jittered or
+out-of-phase streams from a real robot line up the same way as the simulator's.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from fardp.data.episodes import EpisodeDataset, EpisodeError
+from fardp.geometry import mat_to_rot6d, quat_to_mat, relative_action
+from fardp.interfaces import CAMERA_HZ, GRID_HZ
+from fardp.policies.fardp.config import TimingConfig
+
+# Batch keys (shared by the dataset, the models and the trainers).
+PROPRIO, LOWDIM, IMAGES = "proprio", "lowdim", "images"
+WRENCH_H, WRENCH_L = "wrench_h", "wrench_l"
+ACTION_H, ACTION_L = "action_h", "action_l"
+REF_POSE = "ref_pose"
+
+
+@dataclass
+class DataConfig:
+    action_source: Literal["tcp_target", "tcp_pose"] = "tcp_target"
+    cameras: tuple[str, ...] = ("rgb_wrist", "rgb_third")
+    calib_fraction: float = 0.2  # last episodes held out as the Stage 2 calibration split
+    heldout_fraction: float = 0.0  # further episodes held out for validation
+
+
+def pose_to_proprio(pose: np.ndarray) -> np.ndarray:
+    """(..., 7) -> (..., 9): position + 6D rotation (the form the network reads)."""
+    return np.concatenate([pose[..., :3], mat_to_rot6d(quat_to_mat(pose[..., 3:7]))], axis=-1)
+
+
+def _index_at(t: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """Index of the latest sample at or before each query time (clipped into the stream)."""
+    return np.clip(np.searchsorted(t, query + 1e-9, side="right") - 1, 0, len(t) - 1)
+
+
+class Normalizer:
+    """Per-key affine maps fitted on the training split: x_n = (x - shift) / scale.
+
+    Action translation goes to [-1, 1] by dataset limits; the 6D rotation is left as it is (it is
+    already bounded and its scale carries meaning). Wrench and low-dim observations: mean/std.
+    """
+
+    def __init__(self, stats: dict[str, dict[str, np.ndarray]]):
+        self.stats = {k: {n: np.asarray(v, dtype=np.float32) for n, v in d.items()} for k, d in stats.items()}
+
+    @staticmethod
+    def _minmax(x: np.ndarray, dims: int) -> dict:
+        flat = x.reshape(-1, x.shape[-1])
+        lo, hi = flat.min(0), flat.max(0)
+        shift = np.zeros(x.shape[-1])
+        scale = np.ones(x.shape[-1])
+        shift[:dims] = (hi[:dims] + lo[:dims]) / 2
+        scale[:dims] = np.maximum((hi[:dims] - lo[:dims]) / 2, 1e-4)
+        return {"shift": shift, "scale": scale}
+
+    @staticmethod
+    def _meanstd(x: np.ndarray) -> dict:
+        flat = x.reshape(-1, x.shape[-1])
+        return {"shift": flat.mean(0), "scale": np.maximum(flat.std(0), 1e-3)}
+
+    @classmethod
+    def fit(cls, arrays: dict[str, np.ndarray]) -> "Normalizer":
+        actions = np.concatenate([arrays[ACTION_H].reshape(-1, 9), arrays[ACTION_L].reshape(-1, 9)])
+        stats = {
+            "action": cls._minmax(actions, dims=3),
+            "proprio": cls._minmax(arrays[PROPRIO], dims=3),
+            "wrench": cls._meanstd(arrays[WRENCH_H]),
+        }
+        if LOWDIM in arrays:
+            stats["lowdim"] = cls._meanstd(arrays[LOWDIM])
+        return cls(stats)
+
+    def normalize(self, kind: str, x):
+        s = self.stats[kind]
+        return (x - _like(s["shift"], x)) / _like(s["scale"], x)
+
+    def unnormalize(self, kind: str, x):
+        s = self.stats[kind]
+        return x * _like(s["scale"], x) + _like(s["shift"], x)
+
+    def state_dict(self) -> dict:
+        return {k: {n: v.tolist() for n, v in d.items()} for k, d in self.stats.items()}
+
+    @classmethod
+    def from_state_dict(cls, d: dict) -> "Normalizer":
+        return cls(d)
+
+
+def _like(a: np.ndarray, x):
+    try:
+        import torch
+
+        if isinstance(x, torch.Tensor):
+            return torch.as_tensor(a, dtype=x.dtype, device=x.device)
+    except ImportError:  # pragma: no cover
+        pass
+    return a
+
+
+class WindowDataset:
+    """All windows of a set of episodes, precomputed as index/value arrays for fast batch gathers."""
+
+    def __init__(self, dataset: EpisodeDataset, episodes: list[str], timing: TimingConfig, data: DataConfig,
+                 obs: Literal["lowdim", "images"] = "lowdim"):
+        if not episodes:
+            raise EpisodeError(f"dataset {dataset.path}: no episodes selected for this split")
+        self.timing, self.data, self.obs = timing, data, obs
+        self.episodes = episodes
+        parts: dict[str, list] = {k: [] for k in (PROPRIO, LOWDIM, WRENCH_H, WRENCH_L, ACTION_H, ACTION_L, REF_POSE)}
+        self._frames: list[np.ndarray] = []  # per camera: concatenated frames of all episodes
+        image_idx: list[np.ndarray] = []
+        frame_offset = 0
+        frames_by_cam: dict[str, list[np.ndarray]] = {c: [] for c in data.cameras}
+        for name in episodes:
+            want = (LOWDIM,) if obs == "lowdim" else tuple(data.cameras)
+            ep = dataset.load(name, streams=want)
+            w = self._episode_windows(ep)
+            for k, v in w.items():
+                if k in parts:
+                    parts[k].append(v)
+            if obs == "images":
+                for c in data.cameras:
+                    frames_by_cam[c].append(ep[c].data)
+                image_idx.append(w["image_idx"] + frame_offset)
+                frame_offset += len(ep[data.cameras[0]].data)
+        self.arrays = {k: np.concatenate(v).astype(np.float32) for k, v in parts.items() if v}
+        if obs == "images":
+            self.frames = np.stack([np.concatenate(frames_by_cam[c]) for c in data.cameras], axis=1)  # (F, C, H, W, 3)
+            self.image_idx = np.concatenate(image_idx)  # (N, h_o)
+        self.normalizer: Normalizer | None = None
+
+    def __len__(self) -> int:
+        return len(self.arrays[ACTION_H])
+
+    def _episode_windows(self, ep) -> dict[str, np.ndarray]:
+        tm = self.timing
+        ho = tm.obs_steps
+        if self.obs == "lowdim":
+            clock = ep[LOWDIM]
+        else:
+            for c in self.data.cameras:
+                ep[c]  # raises EpisodeError naming the episode if a camera stream is missing
+            clock = ep[self.data.cameras[0]]
+        if len(clock.t) < ho:
+            raise EpisodeError(f"episode {ep.name}: too short for {ho} observation steps")
+        # Anchors are the camera (or low-dim) frames with a full history; observation steps are frames, so a
+        # jittered camera clock still gives consecutive frames. Other streams are read at those frames' times.
+        frame_idx = np.arange(ho - 1, len(clock.t))[:, None] - (ho - 1 - np.arange(ho))[None]  # (N, h_o)
+        obs_times = clock.t[frame_idx]  # (N, h_o)
+        t0 = obs_times[:, -1]
+        t_start = t0[:, None] - (ho - 1) / CAMERA_HZ  # chunk index 0 of both modes: the first observation step
+        pose_s, act_s, wr_s = ep["tcp_pose"], ep[self.data.action_source], ep["wrench"]
+        ref = pose_s.data[_index_at(pose_s.t, t0)].astype(np.float64)  # (N, 7)
+        out = {REF_POSE: ref, PROPRIO: pose_to_proprio(pose_s.data[_index_at(pose_s.t, obs_times)].astype(np.float64))}
+        for mode, key in (("h", ACTION_H), ("l", ACTION_L)):
+            dt = tm.stride(mode) / GRID_HZ
+            times = t_start + np.arange(tm.horizon(mode))[None] * dt  # (N, H)
+            targets = act_s.data[_index_at(act_s.t, times)].astype(np.float64)  # held at the last target past the end
+            out[key] = np.stack([relative_action(r, tg) for r, tg in zip(ref, targets)])
+            warm = tm.force_warmup // tm.stride(mode)
+            j = np.arange(-warm, tm.horizon(mode))[None]
+            wtimes = t_start + (j - tm.latency(mode)) * dt  # force token j carries the sample l steps earlier
+            out[WRENCH_H if mode == "h" else WRENCH_L] = wr_s.data[_index_at(wr_s.t, wtimes)]
+        if self.obs == "lowdim":
+            out[LOWDIM] = ep[LOWDIM].data[frame_idx]
+        else:
+            out["image_idx"] = frame_idx
+        return out
+
+    def fit_normalizer(self) -> Normalizer:
+        self.normalizer = Normalizer.fit(self.arrays)
+        return self.normalizer
+
+    def batch(self, idx: np.ndarray, normalizer: Normalizer | None = None) -> dict[str, np.ndarray]:
+        """Normalised numpy batch for window indices ``idx``."""
+        nz = normalizer or self.normalizer
+        if nz is None:
+            raise RuntimeError("fit or pass a normalizer first")
+        a = self.arrays
+        b = {
+            ACTION_H: nz.normalize("action", a[ACTION_H][idx]),
+            ACTION_L: nz.normalize("action", a[ACTION_L][idx]),
+            PROPRIO: nz.normalize("proprio", a[PROPRIO][idx]),
+            WRENCH_H: nz.normalize("wrench", a[WRENCH_H][idx]),
+            WRENCH_L: nz.normalize("wrench", a[WRENCH_L][idx]),
+            REF_POSE: a[REF_POSE][idx],
+        }
+        if self.obs == "lowdim":
+            b[LOWDIM] = nz.normalize("lowdim", a[LOWDIM][idx])
+        else:
+            b[IMAGES] = self.frames[self.image_idx[idx]].transpose(0, 1, 2, 5, 3, 4)  # (B, h_o, C, 3, H, W)
+        return b
+
+
+def split_episodes(names: list[str], data: DataConfig) -> dict[str, list[str]]:
+    """Deterministic split: the last episodes form the calibration (Stage 2) and held-out splits."""
+    n = len(names)
+    n_cal = max(1, round(n * data.calib_fraction)) if data.calib_fraction > 0 else 0
+    n_held = max(1, round(n * data.heldout_fraction)) if data.heldout_fraction > 0 else 0
+    n_train = n - n_cal - n_held
+    if n_train < 1:
+        raise EpisodeError(f"{n} episodes are too few for calib_fraction={data.calib_fraction}, "
+                           f"heldout_fraction={data.heldout_fraction}")
+    return {"train": names[:n_train], "calib": names[n_train:n_train + n_cal], "heldout": names[n_train + n_cal:]}

@@ -1,0 +1,72 @@
+"""FA-RDP configuration: network, timing on the shared 30 Hz grid, diffusion."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass
+class TimingConfig:
+    """Both modes cover the same horizon on one 30 Hz grid (paper §IV-D).
+
+    Chunk index 0 of either mode sits at the first observation step t_s = t0 - (obs_steps - 1) / camera_hz,
+    grid position = index (mode h) or stride_l * index (mode l). Force token j of a mode carries the wrench
+    sample measured ``latency_steps`` mode-steps before its grid time, so at control step i the newest
+    action (index now + latency_steps) only needs wrench samples up to "now".
+    """
+
+    obs_steps: int = 2  # h_o, at the camera rate (10 Hz)
+    horizon_h: int = 48  # H_h at 30 Hz
+    horizon_l: int = 16  # H_l at 10 Hz
+    stride_l: int = 3  # grid steps per low-frequency step
+    exec_h: int = 30  # h_e^h control steps per slow tick (1 s)
+    exec_l: int = 10  # h_e^l
+    latency_steps_h: int = 1  # l^h
+    latency_steps_l: int = 1  # l^l
+    force_warmup: int = 6  # wrench samples before t_s fed to the GRU (30 Hz steps) to give it context
+
+    def __post_init__(self):
+        if self.horizon_h != self.horizon_l * self.stride_l:
+            raise ValueError(f"horizon_h ({self.horizon_h}) must equal horizon_l * stride_l ({self.horizon_l * self.stride_l})")
+
+    def now_index(self, mode: str) -> int:
+        """Chunk index of the current observation time t0 in a mode."""
+        return (self.obs_steps - 1) * (1 if mode == "l" else self.stride_l)
+
+    def horizon(self, mode: str) -> int:
+        return self.horizon_h if mode == "h" else self.horizon_l
+
+    def latency(self, mode: str) -> int:
+        return self.latency_steps_h if mode == "h" else self.latency_steps_l
+
+    def exec_steps(self, mode: str) -> int:
+        return self.exec_h if mode == "h" else self.exec_l
+
+    def stride(self, mode: str) -> int:
+        return 1 if mode == "h" else self.stride_l
+
+
+@dataclass
+class DiffusionConfig:
+    num_train_steps: int = 100  # timesteps 0..99
+    schedule: Literal["squaredcos_cap_v2"] = "squaredcos_cap_v2"
+    ddim_steps: int = 10  # low-frequency sampler
+    min_noise_std: float = 1e-3
+
+
+@dataclass
+class FARDPConfig:
+    """The multi-frequency visual-force Transformer."""
+
+    obs: Literal["lowdim", "images"] = "lowdim"
+    d_model: int = 128
+    n_layers: int = 4
+    n_heads: int = 4
+    ffn_mult: int = 4
+    dropout: float = 0.0
+    cnn_widths: tuple[int, ...] = (16, 32, 64)  # image encoder stages (GroupNorm, from scratch)
+    image_token_grid: int = 3  # keep a 3x3 feature map per camera: 9 tokens, not one pooled vector
+    gru_hidden: int = 64
+    action_dim: int = 9  # translation (3, normalised) + 6D rotation
+    timing: TimingConfig = field(default_factory=TimingConfig)
+    diffusion: DiffusionConfig = field(default_factory=DiffusionConfig)

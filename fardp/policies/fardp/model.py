@@ -1,0 +1,172 @@
+"""The multi-frequency visual-force Transformer of FA-RDP (paper §IV-A).
+
+One backbone serves both frequency modes. The mode is not a token: it selects the grid positions of
+action and force tokens on one 30 Hz positional table (mode h: positions 0..47, mode l: 0, 3, ..., 45)
+and the wrench encoder (E_fast^h at 30 Hz, E_fast^l at 10 Hz). The network predicts the clean action
+chunk (x-prediction); the causal action-force mask lets action token p see force and action tokens at
+positions <= p only, so a prefix of the chunk is predicted exactly as inside the full chunk.
+
+Calls, top to bottom:
+    ctx  = model.encode_slow(batch)               # slow tokens + their per-layer K/V, once per chunk
+    fctx = model.encode_force(ctx, wrench, mode)  # force tokens' K/V, once per control step
+    x0   = model.denoise(fctx, a_k, k, mode)      # one network call on a (prefix of a) noisy chunk
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+import torch.nn.functional as F
+
+from fardp.data.windows import ACTION_H, ACTION_L, IMAGES, LOWDIM, PROPRIO, WRENCH_H, WRENCH_L
+from fardp.diffusion import NoiseSchedule
+from fardp.nn.encoders import ImageEncoder, MLPToken, WrenchGRU, sinusoidal_table, timestep_embedding
+from fardp.nn.transformer import KV, Block
+from fardp.policies.fardp.config import FARDPConfig
+
+MODES = ("l", "h")
+
+
+@dataclass
+class SlowContext:
+    tokens: torch.Tensor  # (B, S, d) final hidden states of the slow tokens (the indicator reads these)
+    kv: list[KV]  # per layer
+
+    def repeat(self, n: int) -> "SlowContext":
+        return SlowContext(self.tokens.repeat_interleave(n, 0), [kv.repeat_batch(n) for kv in self.kv])
+
+
+@dataclass
+class ForceContext:
+    kv: list[KV]  # per layer: slow K/V followed by force K/V
+    n_slow: int
+    n_force: int
+    mode: str
+
+
+class FARDPModel(nn.Module):
+    def __init__(self, cfg: FARDPConfig, lowdim_dim: int = 0, n_cameras: int = 2):
+        super().__init__()
+        self.cfg = cfg
+        d, tm = cfg.d_model, cfg.timing
+        self.lowdim_dim, self.n_cameras = lowdim_dim, n_cameras
+        if cfg.obs == "images":
+            self.image_encoder = ImageEncoder(cfg.cnn_widths, d, cfg.image_token_grid)
+            self.camera_emb = nn.Parameter(torch.randn(n_cameras, d) * 0.02)
+        else:
+            if lowdim_dim <= 0:
+                raise ValueError("the low-dim observation option needs lowdim_dim > 0")
+            self.lowdim_encoder = MLPToken(lowdim_dim, d)
+        self.proprio_encoder = MLPToken(9, d)
+        self.obs_step_emb = nn.Parameter(torch.randn(tm.obs_steps, d) * 0.02)
+        self.force_encoders = nn.ModuleDict({m: WrenchGRU(cfg.gru_hidden, d, tm.force_warmup // tm.stride(m)) for m in MODES})
+        # One positional table over the shared 30 Hz grid, initialised with sinusoids and learned.
+        self.grid_pos = nn.Parameter(sinusoidal_table(tm.horizon_h, d) * 0.1)
+        self.type_emb = nn.Parameter(torch.randn(3, d) * 0.02)  # slow, force, action
+        self.action_in = nn.Linear(cfg.action_dim, d)
+        self.time_mlp = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, d))
+        self.blocks = nn.ModuleList([Block(d, cfg.n_heads, cfg.ffn_mult, cfg.dropout) for _ in range(cfg.n_layers)])
+        self.ln_out = nn.LayerNorm(d)
+        self.action_out = nn.Linear(d, cfg.action_dim)
+        self.schedule = NoiseSchedule(cfg.diffusion.num_train_steps, cfg.diffusion.min_noise_std)
+
+    # ----- positions and masks -------------------------------------------------------------------
+    def positions(self, mode: str, n: int | None = None) -> torch.Tensor:
+        """Grid positions of the first n chunk indices of a mode: h -> i, l -> 3i."""
+        tm = self.cfg.timing
+        n = tm.horizon(mode) if n is None else n
+        return torch.arange(n) * tm.stride(mode)
+
+    @staticmethod
+    def _causal(n: int) -> torch.Tensor:
+        return torch.ones(n, n, dtype=torch.bool).tril()
+
+    # ----- 1. slow tokens -------------------------------------------------------------------------
+    def slow_tokens(self, batch: dict) -> torch.Tensor:
+        """Observation tokens (B, S, d): per observation step, image feature maps (or object poses) + proprio."""
+        proprio = batch[PROPRIO]  # (B, h_o, 9)
+        B, ho, _ = proprio.shape
+        step = self.obs_step_emb[None]  # (1, h_o, d)
+        tokens = [self.proprio_encoder(proprio) + step]  # (B, h_o, d)
+        if self.cfg.obs == "images":
+            imgs = batch[IMAGES]  # (B, h_o, C, 3, H, W)
+            C = imgs.shape[2]
+            t = self.image_encoder(imgs.flatten(0, 2))  # (B*h_o*C, g*g, d)
+            t = t.view(B, ho, C, -1, t.shape[-1]) + self.camera_emb[None, None, :C, None] + step[:, :, None, None]
+            tokens.append(t.flatten(1, 3))  # (B, h_o*C*g*g, d)
+        else:
+            tokens.append(self.lowdim_encoder(batch[LOWDIM]) + step)  # (B, h_o, d)
+        return torch.cat(tokens, dim=1) + self.type_emb[0]
+
+    def encode_slow(self, batch: dict) -> SlowContext:
+        x = self.slow_tokens(batch)
+        kvs = []
+        for blk in self.blocks:
+            x, kv = blk(x, None, None)  # slow tokens attend to each other only
+            kvs.append(kv)
+        return SlowContext(tokens=x, kv=kvs)
+
+    # ----- 2. force tokens ------------------------------------------------------------------------
+    def encode_force(self, ctx: SlowContext, wrench: torch.Tensor, mode: str, n: int | None = None) -> ForceContext:
+        """wrench (B, warmup + >=n, 6) normalised -> K/V of n force tokens at the mode's grid positions."""
+        n = self.cfg.timing.horizon(mode) if n is None else n
+        x = self.force_encoders[mode](wrench, n)  # (B, n, d)
+        n = x.shape[1]
+        x = x + self.grid_pos[self.positions(mode, n)] + self.type_emb[1]
+        S = ctx.kv[0].k.shape[2]
+        mask = torch.cat([torch.ones(n, S, dtype=torch.bool), self._causal(n)], dim=1)
+        kvs = []
+        for blk, slow_kv in zip(self.blocks, ctx.kv):
+            x, kv = blk(x, slow_kv, mask)
+            kvs.append(slow_kv.cat(kv))
+        return ForceContext(kv=kvs, n_slow=S, n_force=n, mode=mode)
+
+    # ----- 3. action tokens -----------------------------------------------------------------------
+    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
+        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+        B, n, _ = a_k.shape
+        if n > fctx.n_force:
+            raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
+        if isinstance(k, int):
+            k = torch.full((B,), k, dtype=torch.long)
+        temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
+        x = self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
+        causal = self._causal(n)
+        force_vis = torch.zeros(n, fctx.n_force, dtype=torch.bool)
+        force_vis[:, :n] = causal  # action p sees force tokens at positions <= p (same grid positions)
+        mask = torch.cat([torch.ones(n, fctx.n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+        for blk, kv in zip(self.blocks, fctx.kv):
+            x, _ = blk(x, kv, mask)
+        return self.action_out(self.ln_out(x))  # (B, n, Da) x-prediction
+
+    # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
+    def diffusion_loss(self, ctx: SlowContext, action: torch.Tensor, wrench: torch.Tensor, mode: str,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+        B = action.shape[0]
+        eps = torch.randn(action.shape, generator=generator)
+        k = torch.randint(0, self.schedule.num_steps, (B,), generator=generator)
+        a_k = self.schedule.add_noise(action, eps, k)  # Eq. 1
+        x0_hat = self.denoise(self.encode_force(ctx, wrench, mode), a_k, k, mode)
+        eps_hat = self.schedule.eps_from_x(a_k, x0_hat, k)  # Eq. 2
+        return F.mse_loss(eps_hat, eps)  # Eq. 3
+
+    def compute_loss(self, batch: dict, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
+        """Joint multi-frequency objective L_MF = L_eps^l + L_eps^h (Eq. 4); one slow encoding serves both."""
+        ctx = self.encode_slow(batch)
+        loss_l = self.diffusion_loss(ctx, batch[ACTION_L], batch[WRENCH_L], "l", generator)
+        loss_h = self.diffusion_loss(ctx, batch[ACTION_H], batch[WRENCH_H], "h", generator)
+        loss = loss_l + loss_h
+        return loss, {"loss": loss.item(), "loss_l": loss_l.item(), "loss_h": loss_h.item()}
+
+    # ----- sampling -------------------------------------------------------------------------------
+    @torch.no_grad()
+    def sample(self, fctx: ForceContext, a_K: torch.Tensor, mode: str, steps: int) -> torch.Tensor:
+        """DDIM (eta = 0) from the initial noise a_K; ``steps = 1`` is one call at k = K."""
+        return self.schedule.ddim_sample(lambda x, k: self.denoise(fctx, x, k, mode), a_K, steps)
+
+    def optimizer_groups(self, weight_decay: float) -> list[dict]:
+        """Decay matrices and conv kernels (p.dim() >= 2), not biases, norms or embeddings' 1-D params."""
+        decay = [p for p in self.parameters() if p.requires_grad and p.dim() >= 2]
+        no_decay = [p for p in self.parameters() if p.requires_grad and p.dim() < 2]
+        return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]

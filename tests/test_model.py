@@ -1,0 +1,109 @@
+"""Behaviour of the multi-frequency visual-force Transformer and its diffusion maths."""
+import pytest
+import torch
+
+from fardp.diffusion import NoiseSchedule
+from fardp.interfaces import GRID_HZ
+from fardp.policies.fardp.config import FARDPConfig, TimingConfig
+from fardp.policies.fardp.model import FARDPModel
+
+
+def tiny_model(obs="lowdim"):
+    torch.manual_seed(0)
+    cfg = FARDPConfig(obs=obs, d_model=32, n_layers=2, n_heads=2, ffn_mult=2, gru_hidden=16, cnn_widths=(8, 16))
+    return FARDPModel(cfg, lowdim_dim=4 if obs == "lowdim" else 0).eval()
+
+
+def slow_batch(B=2, obs="lowdim"):
+    g = torch.Generator().manual_seed(1)
+    b = {"proprio": torch.randn(B, 2, 9, generator=g)}
+    if obs == "lowdim":
+        b["lowdim"] = torch.randn(B, 2, 4, generator=g)
+    else:
+        b["images"] = torch.randint(0, 255, (B, 2, 2, 3, 32, 32), generator=g, dtype=torch.uint8)
+    return b
+
+
+@pytest.mark.parametrize("mode", ["h", "l"])
+@pytest.mark.parametrize("obs", ["lowdim", "images"])
+def test_causal_action_force_mask(mode, obs):
+    """Changing wrench samples after grid position p leaves every action at positions <= p unchanged;
+    changing them at or before p changes the output."""
+    m = tiny_model(obs)
+    tm = m.cfg.timing
+    H, warm = tm.horizon(mode), tm.force_warmup // tm.stride(mode)
+    ctx = m.encode_slow(slow_batch(obs=obs))
+    wrench = torch.randn(2, warm + H, 6)
+    a_k = torch.randn(2, H, 9)
+    pos = m.positions(mode)
+    j = H // 2  # token index; its grid position p = pos[j]
+    p = int(pos[j])
+
+    def predict(w):
+        with torch.no_grad():
+            return m.denoise(m.encode_force(ctx, w, mode), a_k, 37, mode)
+
+    base = predict(wrench)
+    after = wrench.clone()
+    after[:, warm + j + 1:] += torch.randn_like(after[:, warm + j + 1:]) * 3  # samples at positions > p
+    out_after = predict(after)
+    upto = (pos <= p)
+    assert torch.equal(base[:, upto], out_after[:, upto]), "future force leaked into actions <= p"
+    assert not torch.allclose(base[:, ~upto], out_after[:, ~upto])
+    before = wrench.clone()
+    before[:, warm + j] += 3.0  # the sample at position p itself
+    assert not torch.allclose(base[:, upto], predict(before)[:, upto])
+
+
+def test_action_prefix_matches_full_chunk():
+    """The causal action mask makes a prefix's prediction identical to the same positions of the full chunk."""
+    m = tiny_model()
+    ctx = m.encode_slow(slow_batch())
+    w = torch.randn(2, 6 + 48, 6)
+    a = torch.randn(2, 48, 9)
+    with torch.no_grad():
+        full = m.denoise(m.encode_force(ctx, w, "h"), a, 99, "h")
+        pre = m.denoise(m.encode_force(ctx, w[:, :6 + 20], "h", n=20), a[:, :20], 99, "h")
+    torch.testing.assert_close(pre, full[:, :20], atol=1e-5, rtol=1e-5)
+
+
+def test_low_frequency_positions_are_high_frequency_at_stride_3():
+    m = tiny_model()
+    tm = m.cfg.timing
+    ph, pl = m.positions("h"), m.positions("l")
+    assert torch.equal(pl, ph[::3]) and len(pl) == 16 and len(ph) == 48
+    assert tm.horizon_h / GRID_HZ == pytest.approx(1.6)
+    assert tm.horizon_l * tm.stride_l / GRID_HZ == pytest.approx(1.6)
+    with pytest.raises(ValueError, match="horizon_h"):
+        TimingConfig(horizon_h=40)
+
+
+def test_eq2_round_trip_all_timesteps():
+    s = NoiseSchedule(100)
+    x0 = torch.randn(100, 16, 9)
+    eps = torch.randn(100, 16, 9)
+    k = torch.arange(100)
+    x_k = s.add_noise(x0, eps, k)
+    torch.testing.assert_close(s.eps_from_x(x_k, x0, k), eps, atol=2e-3, rtol=1e-4)
+    # the schedule is squaredcos_cap_v2: alpha_bar falls from ~1 to ~0 monotonically
+    assert s.alpha_bar[0] > 0.999 and s.alpha_bar[-1] < 1e-3 and torch.all(s.alpha_bar[1:] < s.alpha_bar[:-1])
+
+
+def test_ddim_eta0_is_deterministic():
+    m = tiny_model()
+    ctx = m.encode_slow(slow_batch())
+    f = m.encode_force(ctx, torch.randn(2, 2 + 16, 6), "l")
+    noise = torch.randn(2, 16, 9, generator=torch.Generator().manual_seed(5))
+    a = m.sample(f, noise.clone(), "l", steps=10)
+    b = m.sample(f, noise.clone(), "l", steps=10)
+    assert torch.equal(a, b)
+    c = m.sample(f, torch.randn(2, 16, 9), "l", steps=10)
+    assert not torch.allclose(a, c)
+
+
+def test_ddim_with_an_oracle_denoiser_returns_the_clean_sample():
+    s = NoiseSchedule(100)
+    x0 = torch.randn(3, 16, 9)
+    out = s.ddim_sample(lambda x, k: x0, torch.randn(3, 16, 9), 10)
+    torch.testing.assert_close(out, x0)
+    assert s.ddim_timesteps(10)[0] == 99 and s.ddim_timesteps(10)[-1] == 0 and s.ddim_timesteps(1) == [99]

@@ -1,0 +1,67 @@
+"""The window sampler lines streams up by timestamp and reports bad episodes by name."""
+import numpy as np
+import pytest
+
+from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter, EpisodeError
+from fardp.data.windows import (ACTION_H, ACTION_L, LOWDIM, PROPRIO, REF_POSE, WRENCH_H, WRENCH_L, DataConfig,
+                                WindowDataset, split_episodes)
+from fardp.policies.fardp.config import TimingConfig
+
+
+def ramp_episode(seconds=4.0, jitter=0.0, phase=0.0, seed=0):
+    """Streams whose values encode their own timestamp: x position = t, wrench fx = t, lowdim = t."""
+    rng = np.random.default_rng(seed)
+    t30 = np.arange(int(seconds * 30)) / 30 + phase + rng.uniform(0, jitter, int(seconds * 30))
+    t10 = np.arange(int(seconds * 10)) / 10 + rng.uniform(0, jitter, int(seconds * 10))
+    pose = np.zeros((len(t30), 7), np.float32)
+    pose[:, 0], pose[:, 3] = t30, 1.0
+    wrench = np.zeros((len(t30), 6), np.float32)
+    wrench[:, 0] = t30
+    return {"wrench": (t30, wrench, 30.0), "tcp_pose": (t30, pose, 30.0), "tcp_target": (t30, pose, 30.0),
+            "lowdim": (t10, t10[:, None].astype(np.float32).repeat(3, 1), 10.0)}
+
+
+def test_windows_align_streams_by_time(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    w.write_episode(ramp_episode(jitter=0.004, phase=0.002))
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    tm = TimingConfig()
+    win = WindowDataset(ds, ds.names, tm, DataConfig(), obs="lowdim")
+    a = win.arrays
+    i = 10  # anchor at the camera frame ~t0 = 1.1 s
+    t0 = a[LOWDIM][i, -1, 0]
+    assert abs(a[REF_POSE][i, 0] - t0) < 1 / 30 + 0.005  # reference pose sampled at t0
+    np.testing.assert_allclose(a[LOWDIM][i, :, 0], [t0 - 0.1, t0], atol=0.006)
+    t_s = t0 - 0.1
+    # action j of mode h is the target at t_s + j/30, relative to the pose at t0
+    rel_h = a[ACTION_H][i, :, 0] + a[REF_POSE][i, 0]
+    np.testing.assert_allclose(rel_h, t_s + np.arange(48) / 30, atol=1 / 30 + 0.006)
+    np.testing.assert_allclose(a[ACTION_L][i, :, 0], a[ACTION_H][i, ::3, 0], atol=1e-6)
+    # force token j carries the sample latency_steps earlier; warm-up samples come first
+    warm = tm.force_warmup
+    expect = t_s + (np.arange(-warm, 48) - tm.latency_steps_h) / 30
+    np.testing.assert_allclose(a[WRENCH_H][i, :, 0], expect, atol=1 / 30 + 0.006)
+    assert np.all(a[WRENCH_H][i, :, 0] <= t_s + (np.arange(-warm, 48) - tm.latency_steps_h) / 30 + 0.006)  # never from the future
+    # the 10 Hz wrench of mode l is the 30 Hz stream read one low-frequency step (latency) before each position
+    np.testing.assert_allclose(a[WRENCH_L][i, 2:, 0], t_s + (np.arange(16) - tm.latency_steps_l) / 10, atol=1 / 30 + 0.006)
+    assert a[PROPRIO].shape[1:] == (2, 9)
+
+
+def test_missing_stream_is_reported_by_episode(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    s = ramp_episode()
+    del s["lowdim"]
+    w.write_episode(s, name="ep_000007")
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    with pytest.raises(EpisodeError, match="ep_000007.*lowdim"):
+        WindowDataset(ds, ds.names, TimingConfig(), DataConfig(), obs="lowdim")
+    with pytest.raises(EpisodeError, match="ep_000007.*rgb_wrist"):
+        WindowDataset(ds, ds.names, TimingConfig(), DataConfig(), obs="images")
+
+
+def test_split_holds_out_calibration_episodes():
+    names = [f"ep_{i:06d}" for i in range(10)]
+    s = split_episodes(names, DataConfig(calib_fraction=0.2))
+    assert s["calib"] == names[8:] and s["train"] == names[:8] and not set(s["train"]) & set(s["calib"])
+    with pytest.raises(EpisodeError, match="too few"):
+        split_episodes(names[:1], DataConfig(calib_fraction=0.5))
