@@ -46,6 +46,7 @@ class Stage1Trainer:
         self.out_dir = Path(self.out_dir)
         self.windows = build_windows(self.cfg, self.data_path, "train")
         self.normalizer = self.windows.fit_normalizer()
+        torch.manual_seed(self.cfg.stage1.seed)  # the initial weights depend on the seed alone
         self.model = build_model(self.cfg, self.windows)
         self.state: LoopState = make_state(self.model, self.cfg.stage1)
         self.ckpt_path = self.out_dir / CKPT_NAME
