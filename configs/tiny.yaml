@@ -24,3 +24,22 @@ stage1:
   warmup_steps: 5
   ckpt_every: 30
   log_every: 10
+stage2:
+  num_samples: 4
+  d_model: 32
+  n_heads: 2
+  optim:
+    steps: 60
+    batch_size: 32
+    lr: 3.0e-3
+    warmup_steps: 5
+    ckpt_every: 100000
+    log_every: 10
+stage3:
+  optim:
+    steps: 40
+    batch_size: 16
+    lr: 3.0e-4
+    warmup_steps: 5
+    ckpt_every: 20
+    log_every: 10

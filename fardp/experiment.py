@@ -12,7 +12,7 @@ from fardp.config import load_config, preset_path
 from fardp.data.windows import DataConfig
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.sim.config import DemosConfig, SimConfig
-from fardp.training.config import OptimConfig
+from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig
 
 
 @dataclass
@@ -22,6 +22,8 @@ class ExperimentConfig:
     data: DataConfig = field(default_factory=DataConfig)
     model: FARDPConfig = field(default_factory=FARDPConfig)
     stage1: OptimConfig = field(default_factory=OptimConfig)
+    stage2: IndicatorConfig = field(default_factory=IndicatorConfig)
+    stage3: DistillConfig = field(default_factory=DistillConfig)
 
 
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:

@@ -41,3 +41,26 @@ def write_two_mode_dataset(path: str | Path, episodes: int = 16, seconds: float 
             streams["rgb_third"] = (t10, img[..., ::-1].copy(), 10.0)
         w.write_episode(streams, {"seed": int(e), "mode": int(sign), "source": "sim"})
     return Path(path)
+
+
+def write_two_condition_dataset(path: str | Path, episodes: int = 24, seconds: float = 2.5, seed: int = 0,
+                                offset: float = 0.05) -> Path:
+    """Two conditions told apart by the low-dim observation: condition +1 is two-mode (target at +y or -y),
+    condition -1 is one-mode (always +y). The multimodality indicator should be lower on the first."""
+    rng = np.random.default_rng(seed)
+    w = EpisodeDatasetWriter(path, task="synthetic_two_condition")
+    t30 = np.arange(int(seconds * 30)) / 30.0
+    t10 = np.arange(int(seconds * 10)) / 10.0
+    for e in range(episodes):
+        multimodal = e % 2 == 0
+        sign = (1.0 if (e // 2) % 2 == 0 else -1.0) if multimodal else 1.0
+        pos = np.tile([0.0, 0.0, 0.2], (len(t30), 1)) + rng.normal(0, 1e-4, (len(t30), 3))
+        pose = np.concatenate([pos, np.tile([1.0, 0, 0, 0], (len(t30), 1))], axis=1).astype(np.float32)
+        target = pose.copy()
+        target[:, 1] += sign * offset
+        wrench = rng.normal(0, 0.1, (len(t30), 6)).astype(np.float32)
+        lowdim = np.tile([1.0 if multimodal else -1.0, 0.0, 0.0], (len(t10), 1)).astype(np.float32)
+        lowdim += rng.normal(0, 1e-3, lowdim.shape).astype(np.float32)
+        w.write_episode({"wrench": (t30, wrench, 30.0), "tcp_pose": (t30, pose, 30.0), "tcp_target": (t30, target, 30.0),
+                         "lowdim": (t10, lowdim, 10.0)}, {"seed": int(e), "multimodal": multimodal, "source": "sim"})
+    return Path(path)

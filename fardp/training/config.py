@@ -1,7 +1,7 @@
 """Optimisation settings of the training stages."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 
 @dataclass
@@ -18,3 +18,30 @@ class OptimConfig:
     log_every: int = 25  # steps between metrics callbacks
     threads: int = 2  # torch intra-op threads on CPU
     device: str = "cpu"
+
+
+@dataclass
+class IndicatorConfig:
+    """Stage 2: the multimodality indicator head (paper Eq. 5-6)."""
+
+    num_samples: int = 8  # N low-frequency samples per calibration example
+    gamma: float = 1.0  # error penalty
+    alpha: float = 1.0  # log-sigma regulariser; sigma* = alpha / (gamma * e)
+    tau: float = 3.5  # mode threshold: sigma > tau -> high-frequency sampler (calibrate per task)
+    d_model: int = 64
+    n_layers: int = 1
+    n_heads: int = 4
+    optim: OptimConfig = field(default_factory=lambda: OptimConfig(steps=400, batch_size=64, lr=1e-3, warmup_steps=20,
+                                                                   ckpt_every=100000, log_every=20))
+
+
+@dataclass
+class DistillConfig:
+    """Stage 3: manifold consistency distillation of the high-frequency sampler (paper Eq. 7)."""
+
+    grid: tuple[int, ...] = (99, 79, 59, 39, 19, 0)  # G, descending; adjacent pairs k > r are distilled
+    lambda_mcd: float = 1.0
+    lambda_srl: float = 1.0
+    target_ema: float = 0.95  # theta_bar, the EMA target network
+    optim: OptimConfig = field(default_factory=lambda: OptimConfig(steps=3000, batch_size=64, lr=1e-4, warmup_steps=100,
+                                                                   ckpt_every=500))

@@ -1,0 +1,88 @@
+"""Stage 2 (indicator) and Stage 3 (MCD) on synthetic data."""
+import numpy as np
+import pytest
+import torch
+
+from fardp.data.synthetic import write_two_condition_dataset
+from fardp.experiment import load_experiment
+from fardp.training import checkpoint
+from fardp.training.stage1 import Stage1Trainer, to_torch
+from fardp.training.stage2 import Stage2Trainer, load_indicator
+from fardp.training.stage3 import Stage3Trainer, load_student
+
+
+@pytest.fixture(scope="module")
+def trained_stage1(tmp_path_factory):
+    root = tmp_path_factory.mktemp("s23")
+    data = write_two_condition_dataset(root / "d.zarr", episodes=24)
+    cfg = load_experiment("tiny", ["stage1.steps=500", "stage1.lr=1e-3", "model.d_model=64", "model.n_heads=4",
+                                   "stage1.ema_decay=0.99", "stage1.ckpt_every=100000", "data.calib_fraction=0.34"])
+    Stage1Trainer(cfg, data, root, show_progress=False).train()
+    return root, data
+
+
+@pytest.mark.slow
+def test_stage2_sigma_lower_on_multimodal_condition_and_backbone_frozen(trained_stage1, tmp_path):
+    root, data = trained_stage1
+    ck1 = root / "stage1.pt"
+    sha_before = checkpoint.sha256(ck1)
+    tr = Stage2Trainer(ck1, data, tmp_path, overrides=["stage2.optim.steps=150"], show_progress=False)
+    before = {k: v.clone() for k, v in tr.backbone.state_dict().items()}
+    summary = tr.train()
+    for k, v in tr.backbone.state_dict().items():
+        assert torch.equal(v, before[k]), f"backbone parameter {k} changed"
+    assert checkpoint.sha256(ck1) == sha_before
+    assert set(summary["calib_episodes"]).isdisjoint(checkpoint.load(ck1)["episodes"])  # a held-out split
+
+    head, ck2 = load_indicator(tmp_path / "stage2.pt")
+    multimodal = tr.calib.arrays["lowdim"][:, -1, 0] > 0  # condition flag in the low-dim observation
+    e = tr.e.numpy()
+    assert e[multimodal].mean() > 3 * e[~multimodal].mean(), "the frozen sampler should spread on the two-mode condition"
+    with torch.no_grad():
+        sigma = head.sigma(tr.tokens).numpy()
+    assert np.median(sigma[multimodal]) < np.median(sigma[~multimodal])
+    assert ck2["config"]["stage2"]["num_samples"] == 4 and ck2["parent_sha256"] == sha_before
+
+
+@pytest.mark.slow
+def test_stage3_one_step_beats_undistilled_one_step(trained_stage1, tmp_path):
+    """Against the teacher's multi-step DDIM output (same initial noise), the distilled one-step call is
+    closer than the undistilled Stage 1 model called once at k = K (the paper's Table III contrast)."""
+    root, data = trained_stage1
+    tr = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=300", "stage3.optim.lr=5e-4",
+                                                                       "stage3.optim.ckpt_every=100"], show_progress=False)
+    tr.train()
+    student, _ = load_student(tmp_path / "stage3.pt")
+    teacher = tr.teacher
+    from fardp.training.stage1 import build_windows  # held-out: the calibration split is never trained on
+
+    cal = build_windows(tr.cfg, data, "calib")
+    b = to_torch(cal.batch(np.arange(len(cal)), tr.normalizer))
+    noise = torch.randn(len(cal), 48, 9, generator=torch.Generator().manual_seed(0))
+    with torch.no_grad():
+        f_t = teacher.encode_force(teacher.encode_slow(b), b["wrench_h"], "h")
+        ref = teacher.sample(f_t, noise, "h", steps=10)
+        one_teacher = teacher.denoise(f_t, noise, 99, "h")
+        f_s = student.encode_force(student.encode_slow(b), b["wrench_h"], "h")
+        one_student = student.denoise(f_s, noise, 99, "h")
+    def err(x, sel):
+        return float(((x - ref)[sel] ** 2).mean())
+
+    unimodal = torch.from_numpy(cal.arrays["lowdim"][:, -1, 0] < 0)
+    everything = torch.ones_like(unimodal)
+    print("one-step error vs DDIM-10: undistilled all/unimodal", err(one_teacher, everything), err(one_teacher, unimodal),
+          "distilled", err(one_student, everything), err(one_student, unimodal))
+    assert err(one_student, everything) < err(one_teacher, everything)
+    # where the demonstrations leave one mode (as after contact), one step must come close to the teacher's DDIM
+    assert err(one_student, unimodal) < 0.5 * err(one_teacher, unimodal)
+
+
+def test_stage3_resumes_and_records_parent(trained_stage1, tmp_path):
+    root, data = trained_stage1
+    tr = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=6", "stage3.optim.ckpt_every=3"],
+                       show_progress=False)
+    tr.train(stop_at=3)
+    tr2 = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=6"], show_progress=False)
+    assert tr2.state.step == 3
+    ck = checkpoint.load(tmp_path / "stage3.pt")
+    assert ck["parent_sha256"] == checkpoint.sha256(root / "stage1.pt") and ck["config"]["stage3"]["grid"] == [99, 79, 59, 39, 19, 0]
