@@ -43,3 +43,6 @@ stage3:
     warmup_steps: 5
     ckpt_every: 20
     log_every: 10
+eval:
+  trials: 2
+  latency_s: 0.01

@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 
 from fardp.config import load_config, preset_path
 from fardp.data.windows import DataConfig
+from fardp.eval.config import EvalConfig
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.sim.config import DemosConfig, SimConfig
 from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig
@@ -24,6 +25,7 @@ class ExperimentConfig:
     stage1: OptimConfig = field(default_factory=OptimConfig)
     stage2: IndicatorConfig = field(default_factory=IndicatorConfig)
     stage3: DistillConfig = field(default_factory=DistillConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
 
 
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:

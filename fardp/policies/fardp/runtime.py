@@ -10,6 +10,7 @@ observation), which equals Alg. 1's ``h_o + i + l`` when the loop keeps its rate
 """
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -74,6 +75,8 @@ class FARDPPolicy:
 
         teacher, nz, cfg, _ = load_stage1(find("stage1.pt") or run / "stage1.pt")
         indicator, student = None, None
+        if (run / "calibration.json").exists():  # written by `fardp calibrate --write`
+            kwargs.setdefault("tau", json.loads((run / "calibration.json").read_text())["tau"])
         if (p := find("stage2.pt")) is not None:
             indicator, ck2 = load_indicator(p)
             kwargs.setdefault("tau", ck2["config"]["stage2"]["tau"])

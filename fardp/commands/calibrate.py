@@ -1,0 +1,65 @@
+"""fardp calibrate: sweep the indicator threshold tau on held-out episodes and keep the best."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "sweep the indicator threshold tau on held-out sim episodes; --write stores the best for the run"
+DESCRIPTION = """Calibrate FA-RDP's mode threshold tau for one task.
+
+  fardp calibrate --policy runs/button --task dual_button_press --taus 1.5,2.5,3.5,5,8 --trials 10 --write
+
+Each tau runs the same held-out seeds (20000+, disjoint from demos and from `fardp eval`'s default
+seeds). The best success rate wins (ties: the larger share of high-frequency steps in contact).
+--write saves {"tau": ...} to RUN/calibration.json, which FARDPPolicy.from_run then uses."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", required=True, help="run folder with stage1/stage2/stage3 checkpoints")
+    p.add_argument("--task", required=True)
+    p.add_argument("--taus", default="1.5,2.5,3.5,5,8", help="comma-separated thresholds [1.5,2.5,3.5,5,8]")
+    p.add_argument("--trials", type=int, default=10, help="trials per tau [10]")
+    p.add_argument("--seed-start", type=int, default=20_000)
+    p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured]")
+    p.add_argument("--write", action="store_true", help="store the best tau in RUN/calibration.json")
+    p.add_argument("--quiet", action="store_true")
+
+
+def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency, progress=True) -> list[dict]:
+    import numpy as np
+
+    from fardp.eval.evaluate import evaluate, sim_config_for, summarize
+    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.training.stage1 import load_stage1
+
+    ck1 = run_dir / "stage1" / "stage1.pt" if (run_dir / "stage1" / "stage1.pt").exists() else run_dir / "stage1.pt"
+    cfg = load_stage1(ck1)[2]
+    rows = []
+    for tau in taus:
+        recs = evaluate(lambda: FARDPPolicy.from_run(run_dir, tau=tau), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
+                        latency, method=f"fardp-tau{tau}", progress=progress)
+        s = summarize(recs)
+        h_share = [float(np.mean(r.traces["mode"].values)) for r in recs if "mode" in r.traces]
+        rows.append({"tau": tau, "k": s["k"], "n": s["n"], "success_rate": s["success_rate"],
+                     "h_share": float(np.mean(h_share)) if h_share else 0.0, "lanes": s["lanes"]})
+    return rows
+
+
+def run(args) -> int:
+    try:
+        taus = [float(x) for x in args.taus.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit("fardp calibrate: --taus must be numbers separated by commas")
+    run_dir = Path(args.policy)
+    seeds = [args.seed_start + i for i in range(args.trials)]
+    rows = sweep(run_dir, args.task, taus, seeds, args.latency, progress=not args.quiet)
+    best = max(rows, key=lambda r: (r["success_rate"], r["h_share"]))
+    print(f"{'tau':>6} {'success':>9} {'h-share':>8}  lanes")
+    for r in rows:
+        mark = " *" if r is best else ""
+        print(f"{r['tau']:6.2f} {r['k']:4d}/{r['n']:<4d} {r['h_share']:8.2f}  {r['lanes']}{mark}")
+    if args.write:
+        (run_dir / "calibration.json").write_text(json.dumps({"task": args.task, "tau": best["tau"], "sweep": rows}, indent=1))
+        print(f"wrote tau = {best['tau']} to {run_dir / 'calibration.json'}")
+    return 0

@@ -1,0 +1,66 @@
+"""fardp eval: closed-loop trials of a trained policy in simulation."""
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+HELP = "evaluate a trained run closed-loop in simulation (success, lanes, traces)"
+DESCRIPTION = """Run closed-loop trials of a trained FA-RDP run through the latency-faithful harness.
+
+  fardp eval --policy runs/button --task dual_button_press --trials 20
+
+--policy is a run folder holding stage1/stage1.pt (and stage2/stage2.pt, stage3/stage3.pt when trained).
+Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
+lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
+the lab service ingests. Seeds default to the held-out range 10000+."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", required=True, help="run folder with the stage checkpoints")
+    p.add_argument("--task", required=True, help="dual_box_flip | dual_switch_toggle | dual_button_press")
+    p.add_argument("--trials", type=int, default=20, help="number of trials [20]")
+    p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials/--seed-start)")
+    p.add_argument("--seed-start", type=int, default=10_000, help="first seed [10000]")
+    p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured wall clock]")
+    p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
+                   help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
+    p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
+    p.add_argument("--method", default=None, help="method name stored with the trials [fardp or fardp-<mode>]")
+    p.add_argument("--out", default=None, help="folder for the trial records [POLICY/eval-TASK]")
+    p.add_argument("--quiet", action="store_true")
+
+
+def parse_seeds(args) -> list[int]:
+    if args.seeds:
+        try:
+            return [int(s) for s in args.seeds.split(",") if s.strip()]
+        except ValueError as e:
+            raise SystemExit(f"fardp eval: --seeds must be integers separated by commas ({e})")
+    return [args.seed_start + i for i in range(args.trials)]
+
+
+def run(args) -> int:
+    from fardp.config import to_dict
+    from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
+    from fardp.interfaces import TASK_NAMES
+    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.training.stage1 import load_stage1
+
+    if args.task not in TASK_NAMES:
+        raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    run_dir = Path(args.policy)
+    ck1 = run_dir / "stage1" / "stage1.pt" if (run_dir / "stage1" / "stage1.pt").exists() else run_dir / "stage1.pt"
+    _, _, cfg, _ = load_stage1(ck1)
+    kw = {"mode_policy": args.mode}
+    if args.tau is not None:
+        kw["tau"] = args.tau
+    method = args.method or ("fardp" if args.mode == "adaptive" else f"fardp-{args.mode}")
+    out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
+    records = evaluate(lambda: FARDPPolicy.from_run(run_dir, **kw), args.task, parse_seeds(args),
+                       sim_config_for(cfg.sim, cfg.model.obs), args.latency, method=method, config=to_dict(cfg),
+                       out_dir=out, progress=not args.quiet)
+    s = summarize(records)
+    print(format_summary(s, f"{method} on {args.task}: "))
+    (out / "summary.json").write_text(json.dumps(s, indent=1))
+    return 0

@@ -1,0 +1,62 @@
+"""fardp pipeline: demos -> stage1 -> stage2 -> stage3 -> eval with resumable stages."""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+HELP = "run demos -> stage1 -> stage2 -> stage3 -> eval for one task (finished stages are not redone)"
+DESCRIPTION = """Run the whole FA-RDP pipeline on one simulated task.
+
+  fardp pipeline --task dual_button_press --config cpu-small --out runs/button
+
+Each stage writes into OUT/<stage>/ and marks itself done (OUT/<stage>/DONE.json); rerunning the same
+command skips finished stages and resumes an interrupted one from its last checkpoint."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from fardp.pipeline import STAGE_ORDER
+
+    p.add_argument("--task", required=True)
+    p.add_argument("--config", default="cpu-small", help="preset name or YAML path [cpu-small]")
+    p.add_argument("--out", required=True, help="run folder")
+    p.add_argument("--stages", default=",".join(STAGE_ORDER), help=f"comma-separated subset [{','.join(STAGE_ORDER)}]")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
+
+
+def run(args) -> int:
+    from tqdm.auto import tqdm
+
+    from fardp.experiment import load_experiment
+    from fardp.interfaces import TASK_NAMES
+    from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
+
+    if args.task not in TASK_NAMES:
+        raise SystemExit(f"fardp pipeline: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    stages = [s.strip() for s in args.stages.split(",") if s.strip()]
+    unknown = [s for s in stages if s not in STAGE_ORDER]
+    if unknown:
+        raise SystemExit(f"fardp pipeline: unknown stage {unknown[0]!r} (stages: {', '.join(STAGE_ORDER)})")
+    load_experiment(args.config, args.overrides)  # validate before any work starts
+    spec = JobSpec(task=args.task, preset=args.config, overrides=list(args.overrides), stages=stages, seed=args.seed)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "spec.json").write_text(json.dumps(spec.__dict__, indent=1))
+    results = {}
+    with tqdm(total=len(stages) * 100, desc="pipeline", bar_format="{desc} |{bar}| {percentage:3.0f}% {postfix}") as bar:
+        for i, stage in enumerate(stages):
+            t0 = time.perf_counter()
+
+            def progress(frac, msg, i=i):
+                bar.n = int(100 * (i + min(max(frac, 0.0), 1.0)))
+                bar.set_postfix_str(msg)
+                bar.refresh()
+
+            results[stage] = run_stage(stage, spec, out, StageHooks(on_progress=progress, on_log=lambda m: tqdm.write(m)))
+            bar.n = 100 * (i + 1)
+            bar.refresh()
+            tqdm.write(f"{stage}: done in {time.perf_counter() - t0:.1f} s")
+    print(json.dumps({k: {kk: vv for kk, vv in v.items() if kk != "final"} for k, v in results.items()}, default=str))
+    return 0

@@ -1,0 +1,92 @@
+"""Closed-loop evaluation: trials through the latency-faithful harness, saved as TrialRecords, summarised
+as k/n with a Wilson 95% interval, the pre-contact lane distribution and the failure categories."""
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from fardp.eval.records import LANES, TrialRecord
+from fardp.eval.stats import wilson
+
+
+def sim_config_for(sim_cfg, obs: str):
+    """The simulator renders cameras only when the policy reads images."""
+    return dataclasses.replace(sim_cfg, cameras=(obs == "images"), lowdim=True)
+
+
+def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim_cfg, latency_s: float | None = None,
+             method: str = "fardp", config: dict | None = None, out_dir: str | Path | None = None,
+             on_trial: Callable[[Path], None] = lambda p: None, check_cancel: Callable[[], None] = lambda: None,
+             progress: bool = True) -> list[TrialRecord]:
+    from fardp.eval.rollout import rollout
+    from fardp.sim.env import make_env
+
+    env = make_env(task, sim_cfg)
+    policy = make_policy()
+    records = []
+    try:
+        for seed in tqdm(seeds, desc=f"eval {method} on {task}", disable=not progress, leave=False):
+            check_cancel()
+            rec = rollout(policy, env, latency="measured" if latency_s is None else latency_s, seed=seed,
+                          method=method, config=config)
+            records.append(rec)
+            if out_dir is not None:
+                on_trial(rec.save(out_dir, name=f"trial_{method}_{task}_{seed:06d}"))
+    finally:
+        env.close()
+    return records
+
+
+def summarize(records: list[TrialRecord]) -> dict:
+    n = len(records)
+    k = sum(r.outcome == "success" for r in records)
+    lo, hi = wilson(k, n)
+    lanes = Counter(r.lane for r in records if r.lane)
+    lat = np.concatenate([r.traces["latency_s"].values for r in records if "latency_s" in r.traces] or [np.zeros(0)])
+    out = {"n": n, "k": k, "success_rate": k / n if n else 0.0, "wilson95": [lo, hi],
+           "lanes": {lane: lanes.get(lane, 0) for lane in LANES},
+           "failures": dict(Counter(r.failure_category for r in records if r.outcome != "success")),
+           "latency_median_ms": float(np.median(lat) * 1e3) if len(lat) else None}
+    return out
+
+
+def format_summary(s: dict, title: str = "") -> str:
+    lo, hi = s["wilson95"]
+    lanes = "  ".join(f"{k}:{v}" for k, v in s["lanes"].items())
+    lines = [f"{title}success {s['k']}/{s['n']} = {100 * s['success_rate']:.0f}%  (Wilson 95% {100 * lo:.0f}-{100 * hi:.0f}%)",
+             f"  pre-contact lanes  {lanes}"]
+    if s["failures"]:
+        lines.append("  failures  " + "  ".join(f"{k}:{v}" for k, v in s["failures"].items()))
+    if s["latency_median_ms"] is not None:
+        lines.append(f"  median control-step latency {s['latency_median_ms']:.1f} ms")
+    return "\n".join(lines)
+
+
+def run_stage(spec, workdir: Path, hooks) -> dict:
+    """Pipeline entry: evaluate the run in ``workdir`` on the spec's task; trials go to ``workdir/eval/trials``."""
+    from fardp.config import to_dict
+    from fardp.experiment import load_for_spec
+    from fardp.policies.fardp.runtime import FARDPPolicy
+
+    cfg = load_for_spec(spec)
+    workdir = Path(workdir)
+    seeds = [cfg.eval.seed_start + i for i in range(cfg.eval.trials)]
+    t0 = time.perf_counter()
+    done = []
+
+    def trial(p: Path):
+        done.append(p)
+        hooks.on_trial(p)
+        hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
+
+    records = evaluate(lambda: FARDPPolicy.from_run(workdir, mode_policy=cfg.eval.mode_policy, seed=spec.seed),
+                       spec.task, seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s,
+                       method=spec.method, config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
+                       check_cancel=hooks.check_cancel, progress=False)
+    return {**summarize(records), "wall_s": time.perf_counter() - t0}
