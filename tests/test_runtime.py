@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 import torch
 
+from fardp.data.synthetic import SyntheticObsStream as FakeStream
 from fardp.data.windows import Normalizer
-from fardp.interfaces import CAMERA_HISTORY, HISTORY
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
@@ -21,28 +21,6 @@ def identity_normalizer():
     return Normalizer({"action": {"shift": z9, "scale": o9 * 0.1}, "proprio": {"shift": z9, "scale": o9},
                        "wrench": {"shift": np.zeros(6), "scale": np.ones(6)},
                        "lowdim": {"shift": np.zeros(3), "scale": np.ones(3)}})
-
-
-class FakeStream:
-    """Observation dicts on the interfaces' clock: 30 Hz wrench/pose history, 10 Hz frames."""
-
-    def __init__(self, seed=0):
-        self.rng = np.random.default_rng(seed)
-        self.t = 0.0
-        self.samples = []  # (t, wrench, pose)
-
-    def obs(self, t):
-        while not self.samples or self.samples[-1][0] + 1 / 30 <= t + 1e-9:
-            ts = 0.0 if not self.samples else self.samples[-1][0] + 1 / 30
-            pose = np.array([0.01 * ts, 0.0, 0.2, 1, 0, 0, 0])
-            self.samples.append((ts, self.rng.normal(size=6), pose))
-        s = self.samples[-HISTORY:]
-        s = [s[0]] * (HISTORY - len(s)) + s
-        frames = np.floor(t * 10 + 1e-9) / 10 - np.arange(CAMERA_HISTORY)[::-1] / 10
-        frames = np.maximum(frames, 0.0)
-        return {"t": t, "tcp_pose": s[-1][2], "tcp_pose_hist": np.array([x[2] for x in s]),
-                "wrench": np.array([x[1] for x in s]), "wrench_t": np.array([x[0] for x in s]),
-                "image_t": frames, "lowdim": np.tile([0.1, 0.2, 0.3], (CAMERA_HISTORY, 1)) + frames[:, None]}
 
 
 class ConstSigma(torch.nn.Module):

@@ -64,3 +64,32 @@ def write_two_condition_dataset(path: str | Path, episodes: int = 24, seconds: f
         w.write_episode({"wrench": (t30, wrench, 30.0), "tcp_pose": (t30, pose, 30.0), "tcp_target": (t30, target, 30.0),
                          "lowdim": (t10, lowdim, 10.0)}, {"seed": int(e), "multimodal": multimodal, "source": "sim"})
     return Path(path)
+
+
+class SyntheticObsStream:
+    """Runtime observation dicts (``fardp.interfaces``) on a clock: 30 Hz wrench/pose history, 10 Hz frames
+    of low-dim object poses (and optional images). For runtime tests and latency benchmarks."""
+
+    def __init__(self, seed: int = 0, lowdim_dim: int = 3, image_size: int = 0, cameras=("rgb_wrist", "rgb_third")):
+        from fardp.interfaces import CAMERA_HISTORY, HISTORY
+
+        self.rng = np.random.default_rng(seed)
+        self.samples: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self.lowdim_dim, self.image_size, self.cameras = lowdim_dim, image_size, cameras
+        self.history, self.camera_history = HISTORY, CAMERA_HISTORY
+
+    def obs(self, t: float) -> dict:
+        while not self.samples or self.samples[-1][0] + 1 / 30 <= t + 1e-9:
+            ts = 0.0 if not self.samples else self.samples[-1][0] + 1 / 30
+            pose = np.array([0.01 * ts, 0.0, 0.2, 1, 0, 0, 0])
+            self.samples.append((ts, self.rng.normal(size=6), pose))
+        del self.samples[:-self.history]
+        s = [self.samples[0]] * (self.history - len(self.samples)) + self.samples
+        frames = np.maximum(np.floor(t * 10 + 1e-9) / 10 - np.arange(self.camera_history)[::-1] / 10, 0.0)
+        obs = {"t": t, "tcp_pose": s[-1][2], "tcp_pose_hist": np.array([x[2] for x in s]),
+               "wrench": np.array([x[1] for x in s]), "wrench_t": np.array([x[0] for x in s]), "image_t": frames,
+               "lowdim": np.tile(np.linspace(0.1, 0.3, self.lowdim_dim), (len(frames), 1)) + frames[:, None]}
+        if self.image_size:
+            for c in self.cameras:
+                obs[c] = self.rng.integers(0, 255, (len(frames), self.image_size, self.image_size, 3), dtype=np.uint8)
+        return obs

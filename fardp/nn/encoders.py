@@ -70,13 +70,13 @@ class WrenchGRU(nn.Module):
         self.gru = nn.GRU(6, hidden, batch_first=True)
         self.proj = nn.Linear(hidden, d_model)
 
-    def forward(self, wrench: torch.Tensor, n_tokens: int | None = None) -> torch.Tensor:
-        """(B, warmup + T, 6) -> (B, T, d) tokens for the chunk positions (warm-up samples emit none)."""
-        h, _ = self.gru(wrench)
-        h = h[:, self.warmup:]
-        if n_tokens is not None:
-            h = h[:, :n_tokens]
-        return self.proj(h)
+    def forward(self, wrench: torch.Tensor, state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Without ``state``: (B, warmup + T, 6) -> (B, T, d) tokens (warm-up samples emit none).
+        With the ``state`` a previous call returned: (B, T, 6) new samples -> their T tokens. Returns (tokens, state)."""
+        h, last = self.gru(wrench, state)
+        if state is None:
+            h = h[:, self.warmup:]
+        return self.proj(h), last
 
 
 def timestep_embedding(k: torch.Tensor, dim: int, max_period: float = 10000.0) -> torch.Tensor:

@@ -43,6 +43,7 @@ class ForceContext:
     n_slow: int
     n_force: int
     mode: str
+    gru_state: torch.Tensor  # the wrench GRU's hidden state after the last force token, to extend causally
 
 
 class FARDPModel(nn.Module):
@@ -111,16 +112,24 @@ class FARDPModel(nn.Module):
     def encode_force(self, ctx: SlowContext, wrench: torch.Tensor, mode: str, n: int | None = None) -> ForceContext:
         """wrench (B, warmup + >=n, 6) normalised -> K/V of n force tokens at the mode's grid positions."""
         n = self.cfg.timing.horizon(mode) if n is None else n
-        x = self.force_encoders[mode](wrench, n)  # (B, n, d)
-        n = x.shape[1]
-        x = x + self.grid_pos[self.positions(mode, n)] + self.type_emb[1]
+        warm = self.force_encoders[mode].warmup
+        return self.extend_force(ctx, None, wrench[:, :warm + n], mode)
+
+    def extend_force(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor, mode: str) -> ForceContext:
+        """Append force tokens for new wrench samples to a force context (None: start one; then the warm-up
+        samples come first). Causality makes the old tokens' K/V final, so only the new ones are computed."""
+        x, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
+        m, T = (0 if fctx is None else fctx.n_force), x.shape[1]
+        x = x + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        prefix = ctx.kv if fctx is None else fctx.kv
         S = ctx.kv[0].k.shape[2]
-        mask = torch.cat([torch.ones(n, S, dtype=torch.bool), self._causal(n)], dim=1)
+        # one new token sees everything before it: no mask, which is the faster attention path
+        mask = None if T == 1 else torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T)], dim=1)
         kvs = []
-        for blk, slow_kv in zip(self.blocks, ctx.kv):
-            x, kv = blk(x, slow_kv, mask)
-            kvs.append(slow_kv.cat(kv))
-        return ForceContext(kv=kvs, n_slow=S, n_force=n, mode=mode)
+        for blk, pkv in zip(self.blocks, prefix):
+            x, kv = blk(x, pkv, mask)
+            kvs.append(pkv.cat(kv))
+        return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- 3. action tokens -----------------------------------------------------------------------
     def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:

@@ -36,11 +36,12 @@ class ObsAdapter:
     def chunk_start(self, t0: float) -> float:
         return t0 - (self.cfg.timing.obs_steps - 1) / CAMERA_HZ
 
-    def wrench(self, obs: dict, t_start: float, mode: str, n: int) -> torch.Tensor:
-        """(1, warmup + n, 6) normalised wrench for the first n force tokens of a chunk."""
+    def wrench(self, obs: dict, t_start: float, mode: str, n: int, start: int = 0) -> torch.Tensor:
+        """Normalised wrench samples of force tokens start..n-1 of a chunk, (1, n - start, 6); from token 0
+        the warm-up samples come first, (1, warmup + n, 6)."""
         tm = self.cfg.timing
         dt = tm.stride(mode) / GRID_HZ
-        warm = tm.force_warmup // tm.stride(mode)
-        times = t_start + (np.arange(-warm, n) - tm.latency(mode)) * dt
+        first = -(tm.force_warmup // tm.stride(mode)) if start == 0 else start
+        times = t_start + (np.arange(first, n) - tm.latency(mode)) * dt
         w = np.asarray(obs["wrench"], np.float32)[_index_at(np.asarray(obs["wrench_t"]), times)]
         return torch.from_numpy(self.nz.normalize("wrench", w))[None]

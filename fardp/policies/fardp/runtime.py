@@ -21,7 +21,7 @@ import torch
 
 from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
-from fardp.policies.fardp.model import FARDPModel, SlowContext
+from fardp.policies.fardp.model import FARDPModel, ForceContext, SlowContext
 from fardp.policies.fardp.obs_adapter import ObsAdapter
 
 ModePolicy = Literal["adaptive", "l", "h"]
@@ -38,6 +38,7 @@ class Chunk:
     ctx: SlowContext  # slow tokens + per-layer K/V of the network that samples this chunk
     a_K: torch.Tensor  # (1, H, Da) initial noise, drawn once
     step: int = 0  # control steps done in this chunk
+    fctx: ForceContext | None = None  # force tokens so far; causal, so each control step only appends new ones
 
 
 class FARDPPolicy:
@@ -140,7 +141,10 @@ class FARDPPolicy:
     def control_step(self, c: Chunk, obs: dict, n: int) -> np.ndarray:
         """One consistent denoising of the prefix of length n with the cached context; returns the newest action."""
         net = self.network(c.mode)
-        fctx = net.encode_force(c.ctx, self.adapter.wrench(obs, c.t_start, c.mode, n), c.mode, n)  # Z_fast
+        if c.fctx is None or n > c.fctx.n_force:  # Z_fast: refresh with the newest wrench samples
+            start = 0 if c.fctx is None else c.fctx.n_force
+            c.fctx = net.extend_force(c.ctx, c.fctx, self.adapter.wrench(obs, c.t_start, c.mode, n, start), c.mode)
+        fctx = c.fctx
         a_pre = c.a_K[:, :n]
         if c.mode == "h":
             steps = self.h_steps
