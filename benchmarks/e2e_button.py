@@ -1,0 +1,69 @@
+"""End to end on one task: demos -> stage1 -> stage2 -> stage3 -> eval, with the issue-4 quality numbers.
+
+Prints one JSON line: each stage's wall time, success over 20 held-out seeds (k/n, Wilson 95%), the
+pre-contact lanes over 40 trials, and the mean indicator sigma before vs in contact (paper Fig. 9).
+Stages are resumable: rerunning with the same --out continues where it stopped.
+
+    python benchmarks/e2e_button.py --out runs/e2e-button [--preset cpu-small] [--task dual_button_press] [key=value ...]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def sigma_by_contact(records) -> dict:
+    """Mean sigma of the policy calls made before the first contact vs those made while in contact."""
+    pre, contact = [], []
+    for r in records:
+        if "sigma" not in r.traces or "contact" not in r.traces:
+            continue
+        s, c = r.traces["sigma"], r.traces["contact"]
+        touching = c.values[np.clip(np.searchsorted(c.t, s.t, side="right") - 1, 0, len(c.t) - 1)] > 0.5
+        first = np.argmax(c.values > 0.5) if np.any(c.values > 0.5) else None
+        t_first = c.t[first] if first is not None else np.inf
+        pre += list(s.values[s.t < t_first])
+        contact += list(s.values[touching])
+    return {"sigma_pre_contact_mean": float(np.mean(pre)) if pre else None,
+            "sigma_in_contact_mean": float(np.mean(contact)) if contact else None,
+            "n_calls_pre": len(pre), "n_calls_contact": len(contact)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--preset", default="cpu-small")
+    ap.add_argument("--task", default="dual_button_press")
+    ap.add_argument("--trials", type=int, default=40, help="held-out trials; success is reported over the first 20 too")
+    ap.add_argument("overrides", nargs="*")
+    args = ap.parse_args()
+
+    from fardp.eval.evaluate import summarize
+    from fardp.eval.records import load_trials
+    from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
+
+    spec = JobSpec(task=args.task, preset=args.preset, overrides=[f"eval.trials={args.trials}", *args.overrides])
+    out = Path(args.out)
+    walls = {}
+    for stage in STAGE_ORDER:
+        t0 = time.perf_counter()
+        res = run_stage(stage, spec, out, StageHooks(on_log=print))
+        walls[stage] = res.get("wall_s", time.perf_counter() - t0)
+        print(f"[e2e] {stage} done ({walls[stage]:.0f} s)", flush=True)
+    records = sorted(load_trials(out / "eval" / "trials"), key=lambda r: r.seed)
+    first20 = summarize(records[:20])
+    all_ = summarize(records)
+    print(json.dumps({"benchmark": "e2e", "task": args.task, "preset": args.preset, "stage_wall_s": walls,
+                      "success_first20": {k: first20[k] for k in ("k", "n", "success_rate", "wilson95")},
+                      "success_all": {k: all_[k] for k in ("k", "n", "success_rate", "wilson95")},
+                      "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
+                      "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
+                      **sigma_by_contact(records)}))
+
+
+if __name__ == "__main__":
+    main()
