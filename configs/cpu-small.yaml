@@ -23,3 +23,18 @@ stage1:
   lr: 3.0e-4
   warmup_steps: 300
   ckpt_every: 500
+stage2:
+  num_samples: 8
+  optim:
+    steps: 400
+    batch_size: 64
+    lr: 1.0e-3
+stage3:
+  optim:
+    steps: 1500
+    batch_size: 64
+    lr: 1.0e-4
+    warmup_steps: 100
+    ckpt_every: 250
+eval:
+  trials: 20
