@@ -8,11 +8,13 @@ from dataclasses import dataclass
 class SimConfig:
     cameras: bool = True  # render wrist + third-view RGB at 10 Hz
     image_size: int = 96
+    lowdim: bool = True  # also observe object poses at 10 Hz ("lowdim"), for fast CPU experiments
     episode_seconds: float = 10.0
     wrench_noise_std: float = 0.2  # N (torque: a tenth of it, in Nm)
-    wrench_bias_drift: float = 0.05  # N per second random walk
+    wrench_bias_drift: float = 0.05  # N per sqrt(second) random walk
     wrench_latency_s: float = 0.01
     force_comp_lambda: float = 1e-4  # p_cmd = p_policy - lambda * f_ext (m/N)
+    force_compensation: bool = True  # apply the correction in the 100 Hz command layer
 
 
 @dataclass
@@ -20,3 +22,4 @@ class DemosConfig:
     episodes: int = 60
     workers: int = 2
     seed: int = 0
+    max_attempts_factor: float = 2.0  # give up after episodes * factor attempts (failed demos are not kept)

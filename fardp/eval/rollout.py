@@ -1,0 +1,81 @@
+"""Latency-faithful closed-loop rollouts: a policy evaluated in sim pays for its inference time.
+
+Each policy call is timed (or its latency is taken from a model); the simulator then runs on for that
+long under the *previous* target, exactly as the robot keeps executing the last command while the
+policy thinks, and only then is the new target applied for its ``hold``. A slow sampler therefore
+reacts late, as on the robot. Returns a :class:`fardp.eval.records.TrialRecord` with per-step traces.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable, Union
+
+import numpy as np
+
+from fardp.eval.records import Trace, TrialRecord
+from fardp.interfaces import Policy
+
+# "measured": wall clock of each act(); a float: that many seconds every call; a callable
+# (obs, step) -> seconds: a latency model (e.g. by mode), for reproducible runs.
+LatencyModel = Union[str, float, Callable]
+
+
+def _latency(latency: LatencyModel, measured: float, obs: dict, step) -> float:
+    if latency == "measured":
+        return measured
+    if callable(latency):
+        return float(latency(obs, step))
+    if isinstance(latency, (int, float)):
+        return float(latency)
+    raise ValueError(f"latency must be 'measured', seconds, or a callable (obs, step) -> seconds; got {latency!r}")
+
+
+def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: int | None = None,
+            options: dict | None = None, method: str = "policy", recorder=None, config: dict | None = None
+            ) -> TrialRecord:
+    """Run one trial of ``policy`` on ``env`` until success, failure or the time limit."""
+    obs, info = env.reset(seed=seed, options=options)
+    env.recorder = recorder
+    if recorder is not None:
+        recorder.reset()
+        env._sample_grid(), env._sample_cameras()  # the t=0 samples, now that the recorder listens
+    policy.reset()
+    calls: dict[str, list] = {"latency_s": []}
+    call_t: list[float] = []
+    done = False
+    while not done:
+        t0 = time.perf_counter()
+        step = policy.act(obs)
+        lat = max(_latency(latency, time.perf_counter() - t0, obs, step), 0.0)
+        call_t.append(float(obs["t"]))
+        calls["latency_s"].append(lat)
+        for k, v in (step.info or {}).items():
+            if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
+                calls.setdefault(k, []).append(float(v))
+            elif isinstance(v, str) and k == "mode":
+                from fardp.eval.records import MODES
+                calls.setdefault(k, []).append(float(MODES.get(v, -1)))
+        if lat > 0:
+            env.advance(lat)  # the previous target keeps being applied while the policy thinks
+        obs, _, terminated, truncated, info = env.step(step)
+        done = terminated or truncated or env.episode_over
+    env.recorder = None
+    return _record(env, info, method, seed, calls, call_t, config or {})
+
+
+def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, config: dict) -> TrialRecord:
+    tr = env.trace()
+    t = tr.pop("t")
+    traces = {k: Trace(t, v) for k, v in tr.items()}
+    for k, vals in calls.items():
+        if len(vals) == len(call_t):  # channels a policy reports on every call
+            traces[k] = Trace(np.asarray(call_t), np.asarray(vals))
+    lat = np.asarray(calls["latency_s"])
+    return TrialRecord(
+        task=env.task.name, method=method, outcome="success" if info["success"] else "failure", source="sim",
+        seed=env.seed, failure_category=None if info["success"] else info["failure_category"],
+        lane=info["lane"], duration_s=float(info["t"]),
+        info={"params": info["params"], "layout": info["layout"], "failure_detail": info["failure_detail"],
+              "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
+              "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat)},
+        config=config, traces=traces)

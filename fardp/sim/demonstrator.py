@@ -1,0 +1,125 @@
+"""The scripted multimodal demonstrator: a :class:`fardp.interfaces.Policy` that threads one of the four
+lanes (uniformly at random, or a forced one) and then presses reactively on the measured wrench.
+
+It sees what a camera could: the episode's layout (obstacle and object positions). It never reads the
+hidden physical parameters; in contact it advances the target slowly along +x and stops when the measured
+push force collapses after its peak (the object gave way: click, toggle, tip-over) or when the tool has
+travelled the task's maximum push distance. Then it eases off, holds, and retracts.
+
+The approach follows a fixed time schedule shared by all lanes (start -> before the obstacle row ->
+after it -> lined up with the contact point), so demonstrations of different lanes are time-aligned:
+averaging them per timestep gives the centre line, which runs into the centre post.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from fardp.eval.records import LANES
+from fardp.interfaces import GRID_HZ, PolicyStep
+from fardp.sim.tasks.base import LANE_HEIGHT, OBSTACLES
+
+# approach schedule (s): start -> P (before the row) -> Q (after the row) -> A (lined up, 3 cm short)
+SEGMENT_S = (1.4, 1.2, 1.4)
+ROW_CLEARANCE = 0.07  # m before/after the obstacle row centre where the path turns
+STANDOFF = 0.03  # m short of the contact point where pushing starts
+SEEK_SPEED = 0.04  # m/s while still short of the expected contact
+PRESS_SPEED = 0.02  # m/s once close to or in contact
+CONTACT_FORCE = 0.8  # N of measured push force that counts as contact
+GIVE_MIN_PEAK = 1.0  # N: a collapse counts only after at least this much push
+GIVE_RATIO = 0.6  # force below this fraction of the peak = the object gave way
+GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
+HOLD_S = 0.3
+RETRACT_S = 1.0
+QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+def smoothstep(a: float) -> float:
+    a = min(max(a, 0.0), 1.0)
+    return a * a * (3 - 2 * a)
+
+
+class ScriptedDemonstrator:
+    """``env`` gives the layout at ``reset()`` (call it after ``env.reset``); ``lane`` forces a lane."""
+
+    def __init__(self, env, lane: str | None = None, seed: int | None = None, hz: float = GRID_HZ):
+        if lane is not None and lane not in LANES:
+            raise ValueError(f"unknown lane {lane!r}; lanes: {', '.join(LANES)}")
+        self.env = env
+        self.forced_lane = lane
+        self.rng = np.random.default_rng(seed)
+        self.dt = 1.0 / hz
+        self.lane: str | None = None
+
+    def reset(self) -> None:
+        layout = self.env.layout
+        self.lane = self.forced_lane or LANES[int(self.rng.integers(len(LANES)))]
+        row_x = float(np.mean([layout.obstacles[n][0] for n in OBSTACLES]))
+        y = layout.lane_y(self.lane)
+        self.contact = np.asarray(layout.contact, dtype=np.float64)
+        self.waypoints = [np.asarray(layout.start, dtype=np.float64),
+                          np.array([row_x - ROW_CLEARANCE, y, LANE_HEIGHT]),
+                          np.array([row_x + ROW_CLEARANCE, y, LANE_HEIGHT]),
+                          self.contact + [-STANDOFF, 0.0, 0.0]]
+        self.times = np.concatenate([[0.0], np.cumsum(SEGMENT_S)])
+        self.phase = "approach"
+        self.push_x = self.waypoints[-1][0]
+        self.peak = 0.0
+        self.contact_tcp_x = None
+        self.give_count = 0
+        self.t_phase = 0.0
+        self.hold_pos = None
+
+    def _approach_target(self, t: float) -> np.ndarray:
+        i = int(np.searchsorted(self.times, t, side="right")) - 1
+        if i >= len(self.waypoints) - 1:
+            return self.waypoints[-1].copy()
+        a = smoothstep((t - self.times[i]) / (self.times[i + 1] - self.times[i]))
+        return (1 - a) * self.waypoints[i] + a * self.waypoints[i + 1]
+
+    def act(self, obs: dict) -> PolicyStep:
+        t = float(obs["t"]) + self.dt  # the target this step should reach at the end of its hold
+        fx = float(np.mean(obs["wrench"][-3:, 0]))  # push force along +x, lightly averaged
+        tcp = obs["tcp_pose"][:3]
+        pos = self._step(t, fx, tcp)
+        return PolicyStep(target=np.concatenate([pos, QUAT]), hold=self.dt,
+                          info={"phase": ("approach", "push", "hold", "retract", "done").index(self.phase)})
+
+    def _step(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
+        if self.phase == "approach":
+            if t < self.times[-1]:
+                return self._approach_target(t)
+            self.phase = "push"
+        if self.phase == "push":
+            return self._push(t, fx, tcp)
+        if self.phase == "hold":
+            if t - self.t_phase >= HOLD_S:
+                self.phase, self.t_phase = "retract", t
+            return self.hold_pos.copy()
+        if self.phase == "retract":
+            a = smoothstep((t - self.t_phase) / RETRACT_S)
+            if a >= 1.0:
+                self.phase = "done"
+            return (1 - a) * self.hold_pos + a * self.waypoints[-1]
+        return self.waypoints[-1].copy()
+
+    def _push(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
+        close = self.push_x >= self.contact[0] - 0.008 or self.contact_tcp_x is not None
+        self.push_x += (PRESS_SPEED if close else SEEK_SPEED) * self.dt
+        if self.contact_tcp_x is None and fx > CONTACT_FORCE:
+            self.contact_tcp_x = float(tcp[0])
+        if self.contact_tcp_x is not None:
+            self.peak = max(self.peak, fx)
+            gave = self.peak > GIVE_MIN_PEAK and fx < GIVE_RATIO * self.peak
+            self.give_count = self.give_count + 1 if gave else 0
+            travelled = float(tcp[0]) - self.contact_tcp_x
+            if self.give_count >= GIVE_SAMPLES or travelled >= self.env.task.max_push_travel:
+                return self._ease_off(t, tcp)
+        elif self.push_x > self.contact[0] + self.env.task.max_push_travel:
+            return self._ease_off(t, tcp)  # nothing there: give up rather than drive on
+        return np.array([self.push_x, self.contact[1], self.contact[2]])
+
+    def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:
+        # stop where the tool is (not where the lagging target is): the press force relaxes at once
+        self.hold_pos = np.array([float(tcp[0]), self.contact[1], self.contact[2]])
+        self.phase, self.t_phase = "hold", t
+        return self.hold_pos.copy()
