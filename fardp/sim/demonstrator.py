@@ -25,9 +25,10 @@ STANDOFF = 0.03  # m short of the contact point where pushing starts
 SEEK_SPEED = 0.04  # m/s while still short of the expected contact
 PRESS_SPEED = 0.02  # m/s once close to or in contact
 CONTACT_FORCE = 0.8  # N of measured push force that counts as contact
-GIVE_MIN_PEAK = 1.0  # N: a collapse counts only after at least this much push
+GIVE_MIN_PEAK = 1.2  # N: a collapse counts only after at least this much push
 GIVE_RATIO = 0.6  # force below this fraction of the peak = the object gave way
 GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
+LAG_DROP = 0.001  # m the impedance lag may shrink before it counts as the object giving way
 HOLD_S = 0.3
 RETRACT_S = 1.0
 QUAT = np.array([1.0, 0.0, 0.0, 0.0])
@@ -66,6 +67,9 @@ class ScriptedDemonstrator:
         self.peak = 0.0
         self.contact_tcp_x = None
         self.give_count = 0
+        self.peak_lag = 0.0
+        self.fx_bias = 0.0
+        self.fx_low = 0.0
         self.t_phase = 0.0
         self.hold_pos = None
 
@@ -78,7 +82,11 @@ class ScriptedDemonstrator:
 
     def act(self, obs: dict) -> PolicyStep:
         t = float(obs["t"]) + self.dt  # the target this step should reach at the end of its hold
-        fx = float(np.mean(obs["wrench"][-3:, 0]))  # push force along +x, lightly averaged
+        if self.phase == "approach":  # free motion: whatever the sensor reads now is bias (re-tare)
+            self.fx_bias = float(np.mean(obs["wrench"][-10:, 0]))
+        newest = obs["wrench"][-2:, 0] - self.fx_bias
+        # push force along +x, judged on the two newest samples so one noisy sample decides nothing
+        self.fx_low, fx = float(np.min(newest)), float(np.max(newest))
         tcp = obs["tcp_pose"][:3]
         pos = self._step(t, fx, tcp)
         return PolicyStep(target=np.concatenate([pos, QUAT]), hold=self.dt,
@@ -105,14 +113,20 @@ class ScriptedDemonstrator:
     def _push(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
         close = self.push_x >= self.contact[0] - 0.008 or self.contact_tcp_x is not None
         self.push_x += (PRESS_SPEED if close else SEEK_SPEED) * self.dt
-        if self.contact_tcp_x is None and fx > CONTACT_FORCE:
+        if self.contact_tcp_x is None and self.fx_low > CONTACT_FORCE:
             self.contact_tcp_x = float(tcp[0])
         if self.contact_tcp_x is not None:
             self.peak = max(self.peak, fx)
-            gave = self.peak > GIVE_MIN_PEAK and fx < GIVE_RATIO * self.peak
-            self.give_count = self.give_count + 1 if gave else 0
+            collapsed = self.peak > GIVE_MIN_PEAK and fx < GIVE_RATIO * self.peak
+            # the tool catching up with the slowly advancing target also means the object gave way:
+            # while the object resists, the impedance lag (target - tool) only grows
+            lag = self.push_x - float(tcp[0])
+            if self.peak > GIVE_MIN_PEAK:  # only once pressing for real, not while still settling onto it
+                self.peak_lag = max(self.peak_lag, lag)
+            lurch = self.peak_lag > 0 and self.peak_lag - lag > LAG_DROP
+            self.give_count = self.give_count + 1 if collapsed else 0
             travelled = float(tcp[0]) - self.contact_tcp_x
-            if self.give_count >= GIVE_SAMPLES or travelled >= self.env.task.max_push_travel:
+            if lurch or self.give_count >= GIVE_SAMPLES or travelled >= self.env.task.max_push_travel:
                 return self._ease_off(t, tcp)
         elif self.push_x > self.contact[0] + self.env.task.max_push_travel:
             return self._ease_off(t, tcp)  # nothing there: give up rather than drive on

@@ -68,7 +68,9 @@ class ContactTask:
     correct_geoms: tuple[str, ...] = ()  # touching these is contact at the right place
     wrong_geoms: tuple[str, ...] = ()  # touching these is contact at the wrong place
     param_ranges: dict[str, tuple[float, float]] = {}
-    overload_margin: float = 4.0  # N above the object's actuation force that damages it
+    # the rated force: pressing harder than overload_ratio * actuation force + overload_margin damages it
+    overload_ratio: float = 1.1
+    overload_margin: float = 1.0  # N
 
     @property
     def xml_path(self) -> Path:
@@ -112,11 +114,11 @@ class ContactTask:
         raise NotImplementedError
 
     def actuation_force(self, params: dict) -> float:
-        """The push (N, along +x) at which the object gives way; the overload limit is this plus a margin."""
+        """The push (N, along +x) at which the object gives way; the rated force limit is derived from it."""
         raise NotImplementedError
 
     def force_limit(self, params: dict) -> float:
-        return self.actuation_force(params) + self.overload_margin
+        return self.overload_ratio * self.actuation_force(params) + self.overload_margin
 
 
 def body_id(model: mujoco.MjModel, name: str) -> int:

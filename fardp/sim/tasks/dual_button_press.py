@@ -12,7 +12,7 @@ from fardp.sim.tasks.base import LANE_HEIGHT, ContactTask, JointRef, TaskState, 
 TIP_RADIUS = 0.01
 PRELOAD = 0.002  # m of spring preload at rest: the cap sits firmly on its lower stop
 SNAP_RATIO = 0.3  # spring force multiplier past the click (the snap dome collapses)
-POST_CLICK_TRAVEL = 0.006  # m from the click to the hard stop
+POST_CLICK_TRAVEL = 0.0025  # m from the click to the hard stop
 
 
 class DualButtonPress(ContactTask):
@@ -20,7 +20,7 @@ class DualButtonPress(ContactTask):
     xml_name = "dual_button_press.xml"
     correct_geoms = ("button_cap",)
     wrong_geoms = ("button_panel", "button_bezel")
-    param_ranges = {"button_stiffness": (250.0, 1100.0), "button_threshold": (0.003, 0.007)}
+    param_ranges = {"button_stiffness": (400.0, 1200.0), "button_threshold": (0.003, 0.007)}
     max_push_travel = 0.03  # m of tool travel after first contact at which the demonstrator gives up
 
     def contact_point(self, object_pos: np.ndarray) -> np.ndarray:
