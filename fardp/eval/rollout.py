@@ -58,7 +58,8 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
         if lat > 0:
             env.advance(lat)  # the previous target keeps being applied while the policy thinks
         obs, _, terminated, truncated, info = env.step(step)
-        done = terminated or truncated or env.episode_over
+        # a policy that says it is done ends a decided trial even when the env would let it run on
+        done = terminated or truncated or (env.outcome.done and bool((step.info or {}).get("done")))
     env.recorder = None
     return _record(env, info, method, seed, calls, call_t, config or {})
 

@@ -15,6 +15,8 @@ class SimConfig:
     wrench_latency_s: float = 0.01
     force_comp_lambda: float = 1e-4  # p_cmd = p_policy - lambda * f_ext (m/N)
     force_compensation: bool = True  # apply the correction in the 100 Hz command layer
+    # stop at success; False lets a policy finish (e.g. retract) while the outcome stays decided
+    end_on_success: bool = True
 
 
 @dataclass

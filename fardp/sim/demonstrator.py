@@ -32,6 +32,7 @@ LAG_DROP = 0.001  # m the impedance lag may shrink before it counts as the objec
 HOLD_S = 0.3
 RETRACT_S = 1.0
 QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+PHASES = ("approach", "push", "follow", "hold", "retract", "done")
 
 
 def smoothstep(a: float) -> float:
@@ -84,20 +85,21 @@ class ScriptedDemonstrator:
         t = float(obs["t"]) + self.dt  # the target this step should reach at the end of its hold
         if self.phase == "approach":  # free motion: whatever the sensor reads now is bias (re-tare)
             self.fx_bias = float(np.mean(obs["wrench"][-10:, 0]))
-        newest = obs["wrench"][-2:, 0] - self.fx_bias
-        # push force along +x, judged on the two newest samples so one noisy sample decides nothing
-        self.fx_low, fx = float(np.min(newest)), float(np.max(newest))
+        newest = obs["wrench"][-3:, 0] - self.fx_bias
+        # push force along +x: contact needs the two newest samples above threshold; peak and collapse
+        # are judged on a 3-sample mean, so neither one noisy sample nor contact chatter decides anything
+        self.fx_low, fx = float(np.min(newest[-2:])), float(np.mean(newest))
         tcp = obs["tcp_pose"][:3]
         pos = self._step(t, fx, tcp)
         return PolicyStep(target=np.concatenate([pos, QUAT]), hold=self.dt,
-                          info={"phase": ("approach", "push", "hold", "retract", "done").index(self.phase)})
+                          info={"phase": PHASES.index(self.phase), "done": float(self.phase == "done")})
 
     def _step(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
         if self.phase == "approach":
             if t < self.times[-1]:
                 return self._approach_target(t)
             self.phase = "push"
-        if self.phase == "push":
+        if self.phase in ("push", "follow"):
             return self._push(t, fx, tcp)
         if self.phase == "hold":
             if t - self.t_phase >= HOLD_S:
@@ -115,7 +117,7 @@ class ScriptedDemonstrator:
         self.push_x += (PRESS_SPEED if close else SEEK_SPEED) * self.dt
         if self.contact_tcp_x is None and self.fx_low > CONTACT_FORCE:
             self.contact_tcp_x = float(tcp[0])
-        if self.contact_tcp_x is not None:
+        if self.contact_tcp_x is not None and self.phase == "push":
             self.peak = max(self.peak, fx)
             collapsed = self.peak > GIVE_MIN_PEAK and fx < GIVE_RATIO * self.peak
             # the tool catching up with the slowly advancing target also means the object gave way:
@@ -127,13 +129,17 @@ class ScriptedDemonstrator:
             self.give_count = self.give_count + 1 if collapsed else 0
             travelled = float(tcp[0]) - self.contact_tcp_x
             if lurch or self.give_count >= GIVE_SAMPLES or travelled >= self.env.task.max_push_travel:
+                self.phase, self.follow_from = "follow", self.push_x
+        if self.phase == "follow":  # a little further at the same pace, so an over-centre snap completes
+            if self.push_x - self.follow_from >= self.env.task.follow_through:
                 return self._ease_off(t, tcp)
         elif self.push_x > self.contact[0] + self.env.task.max_push_travel:
             return self._ease_off(t, tcp)  # nothing there: give up rather than drive on
         return np.array([self.push_x, self.contact[1], self.contact[2]])
 
     def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:
-        # stop where the tool is (not where the lagging target is): the press force relaxes at once
-        self.hold_pos = np.array([float(tcp[0]), self.contact[1], self.contact[2]])
+        # stop advancing and hold the target where it is: once the object has given way, the tool
+        # settles against its end stop with what is left of the impedance lag, and the press is held
+        self.hold_pos = np.array([self.push_x, self.contact[1], self.contact[2]])
         self.phase, self.t_phase = "hold", t
         return self.hold_pos.copy()

@@ -144,8 +144,8 @@ class ContactEnv:
                                      duration if hold is None else hold)
         self.advance(duration)
         info = self._info()
-        terminated = self.outcome.done and not self._timed_out()
         truncated = self._timed_out()
+        terminated = self.episode_over and not truncated
         return self._obs(), float(info["success"]), terminated, truncated, info
 
     def advance(self, seconds: float) -> None:
@@ -156,7 +156,10 @@ class ContactEnv:
 
     @property
     def episode_over(self) -> bool:
-        return self.outcome.done
+        """No more stepping: failed, timed out, or succeeded (unless ``end_on_success`` is off)."""
+        if self._timed_out():
+            return True
+        return self.outcome.status == "failure" or (self.outcome.done and self.cfg.end_on_success)
 
     def _timed_out(self) -> bool:
         return self.data.time >= self.cfg.episode_seconds - 1e-9

@@ -69,6 +69,8 @@ class ContactTask:
     wrong_geoms: tuple[str, ...] = ()  # touching these is contact at the wrong place
     param_ranges: dict[str, tuple[float, float]] = {}
     # the rated force: pressing harder than overload_ratio * actuation force + overload_margin damages it
+    follow_through: float = 0.0  # m a demonstrator keeps pushing after the object gave way
+    max_push_travel: float = 0.03  # m of tool travel after first contact at which a demonstrator gives up
     overload_ratio: float = 1.1
     overload_margin: float = 1.0  # N
 

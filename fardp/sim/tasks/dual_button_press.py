@@ -21,6 +21,7 @@ class DualButtonPress(ContactTask):
     correct_geoms = ("button_cap",)
     wrong_geoms = ("button_panel", "button_bezel")
     param_ranges = {"button_stiffness": (400.0, 1200.0), "button_threshold": (0.003, 0.007)}
+    follow_through = 0.0  # m the target keeps advancing after the give (the snap needs no help)
     max_push_travel = 0.03  # m of tool travel after first contact at which the demonstrator gives up
 
     def contact_point(self, object_pos: np.ndarray) -> np.ndarray:
