@@ -26,7 +26,6 @@ SEEK_SPEED = 0.04  # m/s while still short of the expected contact
 PRESS_SPEED = 0.02  # m/s once close to or in contact
 CONTACT_FORCE = 0.8  # N of measured push force that counts as contact
 GIVE_MIN_PEAK = 1.2  # N: a collapse counts only after at least this much push
-GIVE_RATIO = 0.6  # force below this fraction of the peak = the object gave way
 GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
 LAG_DROP = 0.001  # m the impedance lag may shrink before it counts as the object giving way
 HOLD_S = 0.3
@@ -119,19 +118,20 @@ class ScriptedDemonstrator:
             self.contact_tcp_x = float(tcp[0])
         if self.contact_tcp_x is not None and self.phase == "push":
             self.peak = max(self.peak, fx)
-            collapsed = self.peak > GIVE_MIN_PEAK and fx < GIVE_RATIO * self.peak
+            collapsed = self.peak > GIVE_MIN_PEAK and fx < self.env.task.give_ratio * self.peak
             # the tool catching up with the slowly advancing target also means the object gave way:
             # while the object resists, the impedance lag (target - tool) only grows
             lag = self.push_x - float(tcp[0])
             if self.peak > GIVE_MIN_PEAK:  # only once pressing for real, not while still settling onto it
                 self.peak_lag = max(self.peak_lag, lag)
-            lurch = self.peak_lag > 0 and self.peak_lag - lag > LAG_DROP
+            lurch = self.env.task.detect_lag_drop and self.peak_lag > 0 and self.peak_lag - lag > LAG_DROP
             self.give_count = self.give_count + 1 if collapsed else 0
             travelled = float(tcp[0]) - self.contact_tcp_x
             if lurch or self.give_count >= GIVE_SAMPLES or travelled >= self.env.task.max_push_travel:
                 self.phase, self.follow_from = "follow", self.push_x
-        if self.phase == "follow":  # a little further at the same pace, so an over-centre snap completes
-            if self.push_x - self.follow_from >= self.env.task.follow_through:
+        if self.phase == "follow":  # a little further at the same pace, so the object goes all the way
+            travelled = float(tcp[0]) - self.contact_tcp_x
+            if self.push_x - self.follow_from >= self.env.task.follow_through or travelled >= self.env.task.max_push_travel:
                 return self._ease_off(t, tcp)
         elif self.push_x > self.contact[0] + self.env.task.max_push_travel:
             return self._ease_off(t, tcp)  # nothing there: give up rather than drive on

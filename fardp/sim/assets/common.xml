@@ -23,7 +23,7 @@
     <material name="accent" rgba="0.15 0.75 0.35 1"/>
   </asset>
   <default>
-    <geom friction="0.6 0.005 0.0001" solref="0.004 1" solimp="0.95 0.99 0.001"/>
+    <geom friction="0.6 0.005 0.0001" solref="0.01 1" solimp="0.95 0.99 0.001"/>
     <default class="obstacle">
       <geom type="box" density="400" friction="0.5 0.005 0.0001"/>
     </default>
@@ -44,7 +44,8 @@
       <body name="tool" gravcomp="1">
         <site name="ft_site" pos="0 0 0.12" size="0.006"/>
         <site name="tcp" pos="0 0 0" size="0.004" rgba="1 0 0 1"/>
-        <geom name="tool_tip" type="sphere" size="0.01" material="tool" friction="0.3 0.005 0.0001" density="2000"/>
+        <!-- a slippery (PTFE-like) tip: the tool-object friction is then the object's own, a hidden parameter -->
+        <geom name="tool_tip" type="sphere" size="0.01" material="tool" friction="0.05 0.005 0.0001" density="2000"/>
         <geom name="tool_shaft" type="capsule" fromto="0 0 0.012 0 0 0.12" size="0.007" material="tool" density="1000"/>
         <geom name="tool_flange" type="cylinder" pos="0 0 0.13" size="0.02 0.01" material="fixture" density="500"/>
         <camera name="wrist" pos="-0.07 0 0.14" xyaxes="0 -1 0 0.6 0 0.8" fovy="70"/>

@@ -69,6 +69,10 @@ class ContactTask:
     wrong_geoms: tuple[str, ...] = ()  # touching these is contact at the wrong place
     param_ranges: dict[str, tuple[float, float]] = {}
     # the rated force: pressing harder than overload_ratio * actuation force + overload_margin damages it
+    # how a demonstrator recognises that the object gave way: the push force falls below give_ratio of its
+    # peak, or (detect_lag_drop) the impedance lag shrinks as the tool lurches after a snap
+    give_ratio: float = 0.6
+    detect_lag_drop: bool = True
     follow_through: float = 0.0  # m a demonstrator keeps pushing after the object gave way
     max_push_travel: float = 0.03  # m of tool travel after first contact at which a demonstrator gives up
     overload_ratio: float = 1.1
