@@ -138,8 +138,10 @@ class ScriptedDemonstrator:
         return np.array([self.push_x, self.contact[1], self.contact[2]])
 
     def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:
-        # stop advancing and hold the target where it is: once the object has given way, the tool
-        # settles against its end stop with what is left of the impedance lag, and the press is held
-        self.hold_pos = np.array([self.push_x, self.contact[1], self.contact[2]])
+        # stop advancing and hold: a snap object is held pressed with what is left of the impedance lag
+        # (the tool settles against its end stop); an object that must not be pressed once it has moved
+        # (the flipped box on its fixture) is held where the tool is, dropping the lag
+        x = float(tcp[0]) if self.env.task.hold_at_tool else self.push_x
+        self.hold_pos = np.array([x, self.contact[1], self.contact[2]])
         self.phase, self.t_phase = "hold", t
         return self.hold_pos.copy()

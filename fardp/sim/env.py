@@ -188,7 +188,8 @@ class ContactEnv:
         self._state = self.task.state(d, self.params)
         self.outcome.update(t, touching_correct=self._contact["correct"], touching_wrong=self._contact["wrong"],
                             event=self._state.event, final_ok=self._state.final_ok, knocked=self._knocked(),
-                            contact_force=float(np.linalg.norm(self._contact["force"])))
+                            contact_force=float(np.linalg.norm(self._contact["force"])),
+                            force_limit=self.task.force_limit(self.params, self._state))
         if self._timed_out() and not self.outcome.done:
             self.outcome.finish(touching_correct=self._contact["correct"], final_ok=self._state.final_ok)
         if t >= self._next_grid_t - 1e-9:

@@ -49,7 +49,8 @@ class OutcomeTracker:
         self.status, self.failure_category, self.failure_detail = FAILURE, category, detail
 
     def update(self, t: float, *, touching_correct: bool, touching_wrong: bool, event: bool, final_ok: bool,
-               knocked: bool, contact_force: float) -> None:
+               knocked: bool, contact_force: float, force_limit: float | None = None) -> None:
+        """One tick. ``force_limit`` overrides the limit for this tick (it may depend on the object state)."""
         if self.done:
             return
         dt = 0.0 if self._t is None else max(t - self._t, 0.0)
@@ -59,7 +60,7 @@ class OutcomeTracker:
         self.peak_filtered_force = max(self.peak_filtered_force, self.filtered_force)
         if knocked:
             return self._fail("knocked_front_block")
-        if self.filtered_force > self.force_limit:
+        if self.filtered_force > (self.force_limit if force_limit is None else force_limit):
             return self._fail("other", "excess_force")
         if touching_correct:
             self.touched_correct = True

@@ -74,6 +74,7 @@ class ContactTask:
     give_ratio: float = 0.6
     detect_lag_drop: bool = True
     follow_through: float = 0.0  # m a demonstrator keeps pushing after the object gave way
+    hold_at_tool: bool = False  # after the give, hold the target at the tool (drop the lag) instead of in place
     max_push_travel: float = 0.03  # m of tool travel after first contact at which a demonstrator gives up
     overload_ratio: float = 1.1
     overload_margin: float = 1.0  # N
@@ -123,7 +124,8 @@ class ContactTask:
         """The push (N, along +x) at which the object gives way; the rated force limit is derived from it."""
         raise NotImplementedError
 
-    def force_limit(self, params: dict) -> float:
+    def force_limit(self, params: dict, state: TaskState | None = None) -> float:
+        """The rated force (N) of the object, possibly depending on its current state."""
         return self.overload_ratio * self.actuation_force(params) + self.overload_margin
 
 
