@@ -1,6 +1,6 @@
 """Dual switch toggle: reach the slide switch through one of four lanes and push its handle along +x
 through the over-centre detent, so that it snaps into its other position. Hidden: the detent strength,
-so the push needed (1.5-6.5 N) is known only from the wrench. The handle runs away from the tool once
+so the push needed (1.5-10 N) is known only from the wrench. The handle runs away from the tool once
 over centre; a tool that backs off before that lets it fall back (lost contact), one that drives on
 presses the handle into its end stop, and more than the rated force damages the switch."""
 from __future__ import annotations
@@ -21,7 +21,7 @@ class DualSwitchToggle(ContactTask):
     xml_name = "dual_switch_toggle.xml"
     correct_geoms = ("switch_handle", "switch_cap")
     wrong_geoms = ("switch_base", "switch_rail_l", "switch_rail_r")
-    param_ranges = {"switch_force": (1.5, 6.5)}  # N peak detent force, just before centre
+    param_ranges = {"switch_force": (1.5, 10.0)}  # N peak detent force, just before centre
     follow_through = 0.0  # m the target keeps advancing after the give (the detent throws the handle)
     max_push_travel = 0.035
 
