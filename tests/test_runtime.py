@@ -102,4 +102,4 @@ def test_same_seed_same_actions_and_latency_reported():
     pb = FARDPPolicy(tiny(), identity_normalizer(), mode_policy="l", seed=4)
     b = run(pb, 0.5)
     np.testing.assert_allclose(a, [s.target for s in b])
-    assert all(s.info["latency_s"] > 0 for s in b)
+    assert all(s.info["inference_s"] > 0 for s in b)

@@ -107,7 +107,7 @@ class FARDPPolicy:
         target = absolute_pose(c.ref_pose, action)
         dt = self.tm.stride(c.mode) / GRID_HZ
         info = {"sigma": c.sigma, "mode": c.mode, "slow_tick": float(slow_tick), "chunk_index": float(n - 1),
-                "latency_s": time.perf_counter() - t_call}
+                "inference_s": time.perf_counter() - t_call}
         return PolicyStep(target=target, hold=dt, info=info)
 
     # ----- Alg. 1, slow loop --------------------------------------------------------------------------
