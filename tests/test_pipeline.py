@@ -1,0 +1,57 @@
+"""The staged pipeline on a real sim task with the tiny preset: every stage runs, finished stages are not
+redone, trials carry the traces the lab ingests, and the eval/calibrate commands work on the run."""
+import json
+
+import pytest
+
+from fardp.cli import main as cli_main
+from fardp.eval.records import load_trials
+from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_pipeline, stage_done
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pipe")
+    progress = []
+    results = run_pipeline(JobSpec(task="dual_button_press", preset="tiny"), out,
+                           StageHooks(on_progress=lambda f, m: progress.append((f, m))))
+    return out, results, progress
+
+
+def test_tiny_pipeline_runs_every_stage(tiny_run):
+    out, results, progress = tiny_run
+    assert set(results) == set(STAGE_ORDER)
+    for stage in STAGE_ORDER:
+        assert stage_done(out, stage) is not None
+    trials = load_trials(out / "eval" / "trials")
+    assert len(trials) == 2
+    for tr in trials:
+        assert {"sigma", "mode", "latency_s", "contact"} <= set(tr.traces)
+        assert tr.config["model"]["d_model"] == 32  # the resolved config travels with the trial
+        assert set(tr.traces["mode"].values) <= {0.0, 1.0}
+    assert progress and progress[-1][0] == pytest.approx(1.0)
+
+
+def test_finished_stages_are_not_redone(tiny_run):
+    out, _, _ = tiny_run
+    before = (out / "stage1" / "stage1.pt").stat().st_mtime_ns
+    logs = []
+    run_pipeline(JobSpec(task="dual_button_press", preset="tiny", stages=["stage1", "stage2"]), out,
+                 StageHooks(on_log=logs.append))
+    assert (out / "stage1" / "stage1.pt").stat().st_mtime_ns == before
+    assert any("already done" in m for m in logs)
+
+
+def test_eval_command_prints_wilson_summary(tiny_run, tmp_path, capsys):
+    out, _, _ = tiny_run
+    rc = cli_main(["eval", "--policy", str(out), "--task", "dual_button_press", "--trials", "1", "--latency", "0.01",
+                   "--out", str(tmp_path), "--quiet"])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "Wilson 95%" in text and "pre-contact lanes" in text
+    assert json.loads((tmp_path / "summary.json").read_text())["n"] == 1
+
+
+def test_unknown_task_is_rejected(capsys):
+    with pytest.raises(SystemExit, match="unknown task"):
+        cli_main(["pipeline", "--task", "dual_cup_stack", "--out", "/tmp/never"])
