@@ -51,7 +51,15 @@ def main() -> None:
     walls = {}
     for stage in STAGE_ORDER:
         t0 = time.perf_counter()
-        res = run_stage(stage, spec, out, StageHooks(on_log=print))
+        last = [0.0]
+
+        def metrics(m, stage=stage):  # a line every ~30 s so a long run shows where it is
+            if time.perf_counter() - last[0] > 30:
+                last[0] = time.perf_counter()
+                print(f"[e2e] {stage} step {m.get('step')} loss {m.get('loss', float('nan')):.4f} "
+                      f"{m.get('samples_per_s', 0):.0f} samples/s", flush=True)
+
+        res = run_stage(stage, spec, out, StageHooks(on_log=print, on_metrics=metrics))
         walls[stage] = res.get("wall_s", time.perf_counter() - t0)
         print(f"[e2e] {stage} done ({walls[stage]:.0f} s)", flush=True)
     records = sorted(load_trials(out / "eval" / "trials"), key=lambda r: r.seed)

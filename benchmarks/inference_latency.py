@@ -46,7 +46,7 @@ def main() -> None:
     ap.add_argument("--preset", default="cpu-small")
     ap.add_argument("--obs", default="lowdim", choices=["lowdim", "images"])
     ap.add_argument("--repeats", type=int, default=3, help="chunks per sampler")
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1, help="torch threads; at batch 1 one thread is fastest [1]")
     args = ap.parse_args()
     from fardp.data.synthetic import SyntheticObsStream
     from fardp.policies.fardp.runtime import FARDPPolicy

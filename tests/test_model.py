@@ -107,3 +107,21 @@ def test_ddim_with_an_oracle_denoiser_returns_the_clean_sample():
     out = s.ddim_sample(lambda x, k: x0, torch.randn(3, 16, 9), 10)
     torch.testing.assert_close(out, x0)
     assert s.ddim_timesteps(10)[0] == 99 and s.ddim_timesteps(10)[-1] == 0 and s.ddim_timesteps(1) == [99]
+
+
+@pytest.mark.parametrize("mode", ["h", "l"])
+def test_fused_extend_and_denoise_equals_separate_calls(mode):
+    m = tiny_model()
+    tm = m.cfg.timing
+    warm = tm.force_warmup // tm.stride(mode)
+    ctx = m.encode_slow(slow_batch())
+    w = torch.randn(2, warm + 12, 6)
+    a = torch.randn(2, 12, 9)
+    with torch.no_grad():
+        f8 = m.encode_force(ctx, w, mode, n=8)
+        ref = m.denoise(m.extend_force(ctx, f8, w[:, warm + 8:warm + 12], mode), a, 40, mode)
+        out, f12 = m.denoise_extending(ctx, f8, w[:, warm + 8:warm + 12], a, 40, mode)
+        torch.testing.assert_close(out, ref, atol=1e-5, rtol=1e-5)
+        torch.testing.assert_close(m.denoise(f12, a, 40, mode), ref, atol=1e-5, rtol=1e-5)  # the returned context is the same
+        out0, _ = m.denoise_extending(ctx, None, w[:, :warm + 12], a, 40, mode)  # starting a context
+        torch.testing.assert_close(out0, ref, atol=1e-5, rtol=1e-5)

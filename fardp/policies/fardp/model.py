@@ -132,22 +132,54 @@ class FARDPModel(nn.Module):
         return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- 3. action tokens -----------------------------------------------------------------------
-    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
-        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+    def action_tokens(self, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
+        """Noisy chunk (B, n, Da) + timestep k -> action tokens (B, n, d) at the mode's grid positions."""
         B, n, _ = a_k.shape
-        if n > fctx.n_force:
-            raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
         if isinstance(k, int):
             k = torch.full((B,), k, dtype=torch.long)
         temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
-        x = self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
+        return self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
+
+    def _action_mask(self, n: int, n_slow: int, n_force: int) -> torch.Tensor:
+        """(n, S + F + n): action p sees every slow token, force tokens <= p and actions <= p (same positions)."""
         causal = self._causal(n)
-        force_vis = torch.zeros(n, fctx.n_force, dtype=torch.bool)
-        force_vis[:, :n] = causal  # action p sees force tokens at positions <= p (same grid positions)
-        mask = torch.cat([torch.ones(n, fctx.n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+        force_vis = torch.zeros(n, n_force, dtype=torch.bool)
+        force_vis[:, :min(n, n_force)] = causal[:, :min(n, n_force)]
+        return torch.cat([torch.ones(n, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+
+    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
+        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+        n = a_k.shape[1]
+        if n > fctx.n_force:
+            raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
+        x = self.action_tokens(a_k, k, mode)
+        mask = self._action_mask(n, fctx.n_slow, fctx.n_force)
         for blk, kv in zip(self.blocks, fctx.kv):
             x, _ = blk(x, kv, mask)
         return self.action_out(self.ln_out(x))  # (B, n, Da) x-prediction
+
+    def denoise_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
+                          a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> tuple[torch.Tensor, ForceContext]:
+        """``extend_force`` and ``denoise`` fused into one pass per layer (the new force tokens and the action
+        tokens are one query block), for the control loop where each step appends force tokens and then
+        denoises. Same result as the two calls; half the per-layer overhead at batch 1."""
+        xf, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
+        m, T, n = (0 if fctx is None else fctx.n_force), xf.shape[1], a_k.shape[1]
+        if n > m + T:
+            raise ValueError(f"action prefix {n} is longer than the {m + T} force tokens")
+        xf = xf + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        x = torch.cat([xf, self.action_tokens(a_k, k, mode)], dim=1)  # (B, T + n, d)
+        S = ctx.kv[0].k.shape[2]
+        act = self._action_mask(n, S, m + T)  # (n, S + m + T + n)
+        frc = torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T), torch.zeros(T, n, dtype=torch.bool)], 1)
+        mask = torch.cat([frc, act], dim=0)
+        prefix = ctx.kv if fctx is None else fctx.kv
+        kvs = []
+        for blk, pkv in zip(self.blocks, prefix):
+            x, kv = blk(x, pkv, mask)
+            kvs.append(pkv.cat(KV(kv.k[:, :, :T], kv.v[:, :, :T])))
+        out = self.action_out(self.ln_out(x[:, T:]))
+        return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
     def diffusion_loss(self, ctx: SlowContext, action: torch.Tensor, wrench: torch.Tensor, mode: str,
@@ -173,6 +205,17 @@ class FARDPModel(nn.Module):
     def sample(self, fctx: ForceContext, a_K: torch.Tensor, mode: str, steps: int) -> torch.Tensor:
         """DDIM (eta = 0) from the initial noise a_K; ``steps = 1`` is one call at k = K."""
         return self.schedule.ddim_sample(lambda x, k: self.denoise(fctx, x, k, mode), a_K, steps)
+
+    @torch.no_grad()
+    def sample_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
+                         a_K: torch.Tensor, mode: str, steps: int) -> tuple[torch.Tensor, ForceContext]:
+        """``sample`` after appending new force tokens; the first network call also appends them."""
+        ts = self.schedule.ddim_timesteps(steps)
+        x0, fctx = self.denoise_extending(ctx, fctx, wrench_new, a_K, ts[0], mode)  # 1. extend + first call
+        x = self.schedule.ddim_step(a_K, x0, ts[0], ts[1] if len(ts) > 1 else None)
+        for i, k in enumerate(ts[1:], start=1):  # 2. the remaining DDIM steps on the extended context
+            x = self.schedule.ddim_step(x, self.denoise(fctx, x, k, mode), k, ts[i + 1] if i + 1 < len(ts) else None)
+        return x, fctx
 
     def optimizer_groups(self, weight_decay: float) -> list[dict]:
         """Decay matrices and conv kernels (p.dim() >= 2), not biases, norms or embeddings' 1-D params."""

@@ -44,7 +44,7 @@ class Chunk:
 class FARDPPolicy:
     def __init__(self, teacher: FARDPModel, normalizer, cameras=("rgb_wrist", "rgb_third"), indicator=None,
                  student: FARDPModel | None = None, tau: float = 3.5, mode_policy: ModePolicy = "adaptive",
-                 ddim_steps: int | None = None, h_steps: int = 1, seed: int = 0, threads: int = 2):
+                 ddim_steps: int | None = None, h_steps: int = 1, seed: int = 0, threads: int = 1):
         if mode_policy == "adaptive" and indicator is None:
             raise ValueError("adaptive mode selection needs the Stage 2 indicator")
         self.teacher, self.student, self.indicator = teacher.eval(), (student.eval() if student else None), indicator
@@ -141,14 +141,12 @@ class FARDPPolicy:
     def control_step(self, c: Chunk, obs: dict, n: int) -> np.ndarray:
         """One consistent denoising of the prefix of length n with the cached context; returns the newest action."""
         net = self.network(c.mode)
-        if c.fctx is None or n > c.fctx.n_force:  # Z_fast: refresh with the newest wrench samples
-            start = 0 if c.fctx is None else c.fctx.n_force
-            c.fctx = net.extend_force(c.ctx, c.fctx, self.adapter.wrench(obs, c.t_start, c.mode, n, start), c.mode)
-        fctx = c.fctx
+        steps = self.h_steps if c.mode == "h" else self.ddim_steps  # one call at K (distilled) or DDIM eta = 0
         a_pre = c.a_K[:, :n]
-        if c.mode == "h":
-            steps = self.h_steps
+        if c.fctx is None or n > c.fctx.n_force:  # Z_fast: append the newest wrench samples' force tokens
+            start = 0 if c.fctx is None else c.fctx.n_force
+            wrench = self.adapter.wrench(obs, c.t_start, c.mode, n, start)
+            a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps)
         else:
-            steps = self.ddim_steps
-        a_hat = net.sample(fctx, a_pre, c.mode, steps)  # one call at K (steps = 1) or DDIM eta = 0
+            a_hat = net.sample(c.fctx, a_pre, c.mode, steps)
         return self.nz.unnormalize("action", a_hat[0, -1]).numpy().astype(np.float64)
