@@ -92,6 +92,16 @@ def load_stage1(path: str | Path, use_ema: bool = True):
     return model.eval(), Normalizer.from_state_dict(ck["normalizer"]), cfg, ck
 
 
+def load_frozen_stage1(path: str | Path, overrides=()):
+    """(frozen Stage 1 model, normaliser, its config with ``overrides`` applied): where Stages 2 and 3 start."""
+    from fardp.config import apply_overrides
+    from fardp.experiment import ExperimentConfig
+
+    model, normalizer, cfg, _ = load_stage1(path)
+    model.requires_grad_(False)
+    return model, normalizer, from_dict(ExperimentConfig, apply_overrides(to_dict(cfg), list(overrides)))
+
+
 def run_stage(spec, workdir: Path, hooks) -> dict:
     """Pipeline entry: train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``."""
     from fardp.experiment import load_for_spec

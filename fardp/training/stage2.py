@@ -18,7 +18,7 @@ from fardp.data.windows import ACTION_L, WRENCH_L, WindowDataset
 from fardp.policies.fardp.indicator import IndicatorHead, indicator_loss
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
-from fardp.training.stage1 import build_windows, load_stage1, to_torch
+from fardp.training.stage1 import build_windows, load_frozen_stage1, to_torch
 
 CKPT_NAME = "stage2.pt"
 
@@ -45,13 +45,8 @@ def residuals_and_tokens(model, windows: WindowDataset, normalizer, num_samples:
 class Stage2Trainer:
     def __init__(self, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path, overrides=(),
                  show_progress: bool = True):
-        from fardp.config import apply_overrides, from_dict
-        from fardp.experiment import ExperimentConfig
-
         self.stage1_ckpt = Path(stage1_ckpt)
-        self.backbone, self.normalizer, cfg, ck = load_stage1(stage1_ckpt)
-        self.backbone.requires_grad_(False)
-        self.cfg = from_dict(ExperimentConfig, apply_overrides(to_dict(cfg), list(overrides)))
+        self.backbone, self.normalizer, self.cfg = load_frozen_stage1(stage1_ckpt, overrides)
         self.out_dir, self.data_path, self.show_progress = Path(out_dir), Path(data_path), show_progress
         self.calib = build_windows(self.cfg, data_path, "calib")
         icfg = self.cfg.stage2

@@ -19,11 +19,11 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
-from fardp.config import apply_overrides, from_dict, to_dict
+from fardp.config import from_dict, to_dict
 from fardp.data.windows import ACTION_H, WRENCH_H
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
-from fardp.training.stage1 import build_windows, load_stage1, to_torch
+from fardp.training.stage1 import build_windows, load_frozen_stage1, to_torch
 
 CKPT_NAME = "stage3.pt"
 
@@ -31,12 +31,8 @@ CKPT_NAME = "stage3.pt"
 class Stage3Trainer:
     def __init__(self, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path, overrides=(),
                  show_progress: bool = True):
-        from fardp.experiment import ExperimentConfig
-
         self.stage1_ckpt = Path(stage1_ckpt)
-        self.teacher, self.normalizer, cfg, ck = load_stage1(stage1_ckpt)
-        self.teacher.requires_grad_(False)
-        self.cfg = from_dict(ExperimentConfig, apply_overrides(to_dict(cfg), list(overrides)))
+        self.teacher, self.normalizer, self.cfg = load_frozen_stage1(stage1_ckpt, overrides)
         self.dcfg = self.cfg.stage3
         grid = list(self.dcfg.grid)
         if grid != sorted(grid, reverse=True) or len(grid) < 2:
