@@ -32,7 +32,7 @@
     <light name="top" pos="0 0 1.2" dir="0 0 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
     <geom name="table" type="box" pos="0 0 -0.02" size="0.5 0.4 0.02" material="table"/>
     <body name="view_target" pos="-0.04 0 0.03"/>
-    <camera name="third" mode="targetbody" target="view_target" pos="-0.48 -0.34 0.42" fovy="45"/>
+    <camera name="third" mode="targetbody" target="view_target" pos="-0.36 -0.28 0.30" fovy="45"/>
 
     <!-- Cartesian impedance carriage: three slide joints whose positions are the TCP position. -->
     <body name="carriage" pos="0 0 0" gravcomp="1">
@@ -47,7 +47,7 @@
         <!-- a slippery (PTFE-like) tip: the tool-object friction is then the object's own, a hidden parameter -->
         <geom name="tool_tip" type="sphere" size="0.01" material="tool" friction="0.05 0.005 0.0001" density="2000"/>
         <geom name="tool_shaft" type="capsule" fromto="0 0 0.012 0 0 0.12" size="0.007" material="tool" density="1000"/>
-        <geom name="tool_flange" type="cylinder" pos="0 0 0.13" size="0.02 0.01" material="fixture" density="500"/>
+        <geom name="tool_flange" type="cylinder" pos="0 0 0.13" size="0.012 0.01" material="fixture" density="500"/>
         <camera name="wrist" pos="-0.07 0 0.14" xyaxes="0 -1 0 0.6 0 0.8" fovy="70"/>
       </body>
     </body>
