@@ -91,7 +91,7 @@ def test_trial_record_traces_and_recorder_feed(tmp_path):
     # what the recorder collected is a valid episode
     name = rec.write(EpisodeDatasetWriter(tmp_path / "r.zarr", task="dual_box_flip"), attrs={"seed": 3})
     ep = EpisodeDataset(tmp_path / "r.zarr").load(name)
-    assert ep.duration == pytest.approx(trial.duration_s, abs=0.05)
+    assert ep.duration == pytest.approx(trial.duration_s, abs=0.11)  # the 10 Hz streams end up to 0.1 s early
     # the PolicyStep info channel of a policy: numeric values and the mode become channels
     trial = rollout(StepResponse(), lowdim_env("dual_button_press", episode_seconds=0.5), latency=0.0, seed=0)
     assert "sigma" in trial.traces and "mode" in trial.traces and "note" not in trial.traces

@@ -50,11 +50,18 @@ class DualBoxFlip(ContactTask):
         model.body_pos[self.fixture] = layout.object_pos
         m = params["box_mass"]
         model.body_mass[self.box] = m
-        model.body_ipos[self.box] = (self.com_x(params), 0.0, 0.5 * BOX_Z)
+        # body_ipos stays at the geometric centre: MuJoCo's collision bounding volumes are stored in the
+        # inertial frame, so moving it at run time loses contacts. The offset centre of mass is applied
+        # as the extra gravity torque it causes (apply_forces).
         d = 0.07  # m box width along y
         model.body_inertia[self.box] = (m / 12 * (d * d + BOX_Z**2), m / 12 * (BOX_X**2 + BOX_Z**2), m / 12 * (BOX_X**2 + d * d))
         model.geom_friction[self.box_geom, 0] = params["box_friction"]
         data.qpos[self.joint.qadr] = 0.0
+
+    def apply_forces(self, data, params) -> None:
+        # gravity torque about the pivot of shifting the mass by com_offset along the box's own x axis
+        q = float(data.qpos[self.joint.qadr])
+        data.qfrc_applied[self.joint.dadr] = params["box_mass"] * 9.81 * params["box_com_offset"] * np.cos(q)
 
     def state(self, data, params) -> TaskState:
         q = float(data.qpos[self.joint.qadr])
