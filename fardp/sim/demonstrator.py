@@ -28,7 +28,6 @@ CONTACT_FORCE = 0.8  # N of measured push force that counts as contact
 GIVE_MIN_PEAK = 1.2  # N: a collapse counts only after at least this much push
 GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
 LAG_DROP = 0.0006  # m the impedance lag may shrink before it counts as the object giving way
-HOLD_S = 0.3
 RETRACT_S = 1.0
 QUAT = np.array([1.0, 0.0, 0.0, 0.0])
 PHASES = ("approach", "push", "follow", "hold", "retract", "done")
@@ -101,7 +100,7 @@ class ScriptedDemonstrator:
         if self.phase in ("push", "follow"):
             return self._push(t, fx, tcp)
         if self.phase == "hold":
-            if t - self.t_phase >= HOLD_S:
+            if t - self.t_phase >= self.env.task.hold_s:
                 self.phase, self.t_phase = "retract", t
             return self.hold_pos.copy()
         if self.phase == "retract":
