@@ -39,6 +39,10 @@ def run(args) -> int:
         get_task(args.task)
     except KeyError as e:
         raise SystemExit(f"fardp demos: error: {e.args[0]}")
+    from fardp.eval.records import LANES
+
+    if args.lane is not None and args.lane not in LANES:
+        raise SystemExit(f"fardp demos: error: unknown lane {args.lane!r}; lanes: {', '.join(LANES)}")
     if args.episodes < 1 or args.workers < 1:
         raise SystemExit("fardp demos: error: --episodes and --workers must be at least 1")
     sim = SimConfig()

@@ -29,6 +29,10 @@ def run(args) -> int:
         get_task(args.task)
     except KeyError as e:
         raise SystemExit(f"fardp render: error: {e.args[0]}")
+    from fardp.eval.records import LANES
+
+    if args.lane is not None and args.lane not in LANES:
+        raise SystemExit(f"fardp render: error: unknown lane {args.lane!r}; lanes: {', '.join(LANES)}")
     r = render_episode(args.task, args.seed, args.out, frames=args.frames, size=args.size, lane=args.lane)
     print(f"wrote {r['path']}: {r['task']} seed {r['seed']}, lane {r['lane']}, {r['outcome']}, frames at {r['times']} s")
     return 0
