@@ -2,9 +2,11 @@
 lanes (uniformly at random, or a forced one) and then presses reactively on the measured wrench.
 
 It sees what a camera could: the episode's layout (obstacle and object positions). It never reads the
-hidden physical parameters; in contact it advances the target slowly along +x and stops when the measured
-push force collapses after its peak (the object gave way: click, toggle, tip-over) or when the tool has
-travelled the task's maximum push distance. Then it eases off, holds, and retracts.
+hidden physical parameters; in contact it advances the target slowly along +x and stops when the object
+gives way, judged from the measured wrench (the push force collapses after its peak) or from
+proprioception (the impedance lag between target and tool shrinks as the tool lurches after a snap), or
+when the tool has travelled the task's maximum push distance (travel criterion). Then, after a
+task-specific follow-through, it holds the target and retracts.
 
 The approach follows a fixed time schedule shared by all lanes (start -> before the obstacle row ->
 after it -> lined up with the contact point), so demonstrations of different lanes are time-aligned:
@@ -137,10 +139,8 @@ class ScriptedDemonstrator:
         return np.array([self.push_x, self.contact[1], self.contact[2]])
 
     def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:
-        # stop advancing and hold: a snap object is held pressed with what is left of the impedance lag
-        # (the tool settles against its end stop); an object that must not be pressed once it has moved
-        # (the flipped box on its fixture) is held where the tool is, dropping the lag
-        x = float(tcp[0]) if self.env.task.hold_at_tool else self.push_x
-        self.hold_pos = np.array([x, self.contact[1], self.contact[2]])
+        # stop advancing and hold the target where it is: once the object has given way, the tool
+        # settles against its end stop with what is left of the impedance lag, and the press is held
+        self.hold_pos = np.array([self.push_x, self.contact[1], self.contact[2]])
         self.phase, self.t_phase = "hold", t
         return self.hold_pos.copy()

@@ -75,7 +75,6 @@ class ContactTask:
     detect_lag_drop: bool = True
     follow_through: float = 0.0  # m a demonstrator keeps pushing after the object gave way
     hold_s: float = 0.3  # s a demonstrator holds after the give before retracting
-    hold_at_tool: bool = False  # after the give, hold the target at the tool (drop the lag) instead of in place
     max_push_travel: float = 0.03  # m of tool travel after first contact at which a demonstrator gives up
     overload_ratio: float = 1.1
     overload_margin: float = 1.0  # N
