@@ -23,6 +23,12 @@ def test_demonstrator_succeeds_in_every_lane(task):
         assert all(r.lane == lane for r in results), [r.lane for r in results]
 
 
+def test_lane_can_be_forced_through_reset_options():
+    env = lowdim_env("dual_switch_toggle")
+    trial = rollout(ScriptedDemonstrator(env, seed=0), env, latency=0.0, seed=1, options={"lane": "middle_right"})
+    assert trial.outcome == "success" and trial.lane == "middle_right"
+
+
 def test_unforced_lanes_are_drawn_uniformly():
     env = lowdim_env("dual_button_press")
     demo = ScriptedDemonstrator(env, seed=0)

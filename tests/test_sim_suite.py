@@ -93,6 +93,6 @@ def test_unknown_names_are_clear_errors():
         get_task("dual_cup_stack")
     env = lowdim_env("button")  # aliases work
     with pytest.raises(KeyError, match="known: params"):
-        env.reset(seed=0, options={"lane": "left"})
+        env.reset(seed=0, options={"difficulty": "hard"})
     with pytest.raises(KeyError, match="button_stiffness"):
         env.reset(seed=0, options={"params": {"stiffness": 1.0}})

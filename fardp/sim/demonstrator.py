@@ -41,7 +41,8 @@ def smoothstep(a: float) -> float:
 
 
 class ScriptedDemonstrator:
-    """``env`` gives the layout at ``reset()`` (call it after ``env.reset``); ``lane`` forces a lane."""
+    """``env`` gives the layout at ``reset()`` (call it after ``env.reset``); ``lane`` (or the reset option
+    ``lane``) forces a lane, otherwise one is drawn uniformly at random per episode."""
 
     def __init__(self, env, lane: str | None = None, seed: int | None = None, hz: float = GRID_HZ):
         if lane is not None and lane not in LANES:
@@ -54,7 +55,10 @@ class ScriptedDemonstrator:
 
     def reset(self) -> None:
         layout = self.env.layout
-        self.lane = self.forced_lane or LANES[int(self.rng.integers(len(LANES)))]
+        forced = self.forced_lane or getattr(self.env, "requested_lane", None)  # constructor, else reset option
+        if forced is not None and forced not in LANES:
+            raise ValueError(f"unknown lane {forced!r}; lanes: {', '.join(LANES)}")
+        self.lane = forced or LANES[int(self.rng.integers(len(LANES)))]
         row_x = float(np.mean([layout.obstacles[n][0] for n in OBSTACLES]))
         y = layout.lane_y(self.lane)
         self.contact = np.asarray(layout.contact, dtype=np.float64)

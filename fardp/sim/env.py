@@ -31,7 +31,7 @@ CONTROL_DT = 0.01
 TOOL_QUAT = np.array([1.0, 0.0, 0.0, 0.0])  # the tool does not rotate: TCP frame = world frame
 KNOCK_DISTANCE = 0.008  # m an obstacle may move before it counts as knocked
 KNOCK_TILT = 0.15  # rad
-RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout")
+RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout", "lane")
 CAMERAS = ("wrist", "third")
 
 
@@ -49,6 +49,7 @@ class ContactEnv:
         self.recorder = None
         self.layout: Layout | None = None
         self.params: dict = {}
+        self.requested_lane: str | None = None
 
     # ---- named accessors -----------------------------------------------------------------------
     def _bind_scene(self) -> None:
@@ -71,11 +72,13 @@ class ContactEnv:
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """New episode. ``seed`` fixes everything; ``options`` may override parts of it:
         ``params`` (dict of hidden parameters), ``params_seed`` / ``layout_seed`` (draw those parts from
-        another seed), ``layout`` (a :class:`Layout`)."""
+        another seed), ``layout`` (a :class:`Layout`), ``lane`` (a lane request for a scripted
+        demonstrator; the environment itself ignores it, ``info["lane"]`` is always read off the path)."""
         options = dict(options or {})
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
             raise KeyError(f"unknown reset option(s) {sorted(unknown)}; known: {', '.join(RESET_OPTIONS)}")
+        self.requested_lane = options.get("lane")
         seed = int(np.random.SeedSequence().entropy % (2**31)) if seed is None else int(seed)
         self.seed = seed
         layout_rng = np.random.default_rng([options.get("layout_seed", seed), 0])
