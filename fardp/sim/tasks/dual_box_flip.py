@@ -27,6 +27,9 @@ class DualBoxFlip(ContactTask):
     wrong_geoms = ("box_stopper",)
     param_ranges = {"box_mass": (0.4, 1.4), "box_com_offset": (-0.01, 0.01), "box_friction": (0.05, 0.25)}
     # the push force fades gradually toward the balance point: wait until it has all but vanished
+    # a box is not a snap switch: pushing it harder than it needs is rough, but only far beyond damages it
+    overload_ratio = 1.5
+    overload_margin = 2.0
     give_ratio = 0.15
     detect_lag_drop = False
     follow_through = 0.006
