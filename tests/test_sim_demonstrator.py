@@ -53,14 +53,7 @@ def test_mean_of_the_four_lanes_is_not_a_valid_path(task):
         assert trial.failure_category in ("knocked_front_block", "wrong_contact_location", "timeout")
 
 
-# The box flip is not yet force-critical open loop: its demonstrator ends on the travel criterion for most
-# boxes (the push force fades only as the box meets the fixture), so one demonstration's target path
-# flips most other boxes too. See the README section "Simulated tasks" (known gap).
-OPEN_LOOP_XFAIL = {"dual_box_flip": "box flip open-loop replay still succeeds on most hidden parameters"}
-
-
-@pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.xfail(reason=OPEN_LOOP_XFAIL[t], strict=True))
-                                  if t in OPEN_LOOP_XFAIL else t for t in TASKS])
+@pytest.mark.parametrize("task", TASKS)
 def test_open_loop_replay_fails_under_other_hidden_parameters_but_reactive_demos_succeed(task):
     """Same layout, other hidden parameters: the blind replay of one demo succeeds at most half the time,
     the force-reactive demonstrator on the same 20 episodes at least 19 times."""

@@ -32,6 +32,9 @@ GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
 LAG_DROP = 0.0006  # m the impedance lag may shrink before it counts as the object giving way
 RETRACT_S = 1.0
 QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+STALL_PUSH_SPEED = 0.01  # m/s target pace in "stall" mode once in contact
+STALL_MIN_TRAVEL = 0.004  # m the object must have moved before the tool stopping counts as a stall
+STALL_SPEED_RATIO = 0.2  # tool slower than this fraction of the press speed = stalled against the stop
 PHASES = ("approach", "push", "follow", "hold", "retract", "done")
 
 
@@ -73,6 +76,9 @@ class ScriptedDemonstrator:
         self.contact_tcp_x = None
         self.give_count = 0
         self.peak_lag = 0.0
+        self.last_tcp_x = None
+        self.moving_force = 0.0
+        self.stall_count = 0
         self.fx_bias = 0.0
         self.fx_low = 0.0
         self.t_phase = 0.0
@@ -121,6 +127,8 @@ class ScriptedDemonstrator:
         self.push_x += (PRESS_SPEED if close else SEEK_SPEED) * self.dt
         if self.contact_tcp_x is None and self.fx_low > CONTACT_FORCE:
             self.contact_tcp_x = float(tcp[0])
+        if self.contact_tcp_x is not None and self.phase == "push" and self.env.task.contact_mode == "stall":
+            return self._push_until_stall(t, fx, tcp)
         if self.contact_tcp_x is not None and self.phase == "push":
             self.peak = max(self.peak, fx)
             collapsed = self.peak > GIVE_MIN_PEAK and fx < self.env.task.give_ratio * self.peak
@@ -140,6 +148,27 @@ class ScriptedDemonstrator:
                 return self._ease_off(t, tcp)
         elif self.push_x > self.contact[0] + self.env.task.max_push_travel:
             return self._ease_off(t, tcp)  # nothing there: give up rather than drive on
+        return np.array([self.push_x, self.contact[1], self.contact[2]])
+
+    def _push_until_stall(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
+        """Stall criterion: the tool follows the slowly advancing target while the object moves, and stops
+        when the object meets its end stop (proprioception). Then hold it there with the force it needed
+        just before: the target that far ahead of the tool, not more."""
+        self.push_x -= (PRESS_SPEED - STALL_PUSH_SPEED) * self.dt  # slower in contact: the stall is caught early
+        x = float(tcp[0])
+        speed = (x - self.last_tcp_x) / self.dt if self.last_tcp_x is not None else STALL_PUSH_SPEED
+        self.last_tcp_x = x
+        travelled = x - self.contact_tcp_x
+        if speed > 0.5 * STALL_PUSH_SPEED:
+            self.moving_force = fx  # the push the object needs while it is still moving
+        stalled = travelled > STALL_MIN_TRAVEL and speed < STALL_SPEED_RATIO * STALL_PUSH_SPEED
+        self.stall_count = self.stall_count + 1 if stalled else 0
+        if self.stall_count >= 2 or travelled >= self.env.task.max_push_travel:
+            k = self.env.stiffness
+            ahead = max(self.moving_force, 0.0) * (1.0 + k * self.env.cfg.force_comp_lambda) / k
+            self.hold_pos = np.array([x + ahead, self.contact[1], self.contact[2]])
+            self.phase, self.t_phase = "hold", t
+            return self.hold_pos.copy()
         return np.array([self.push_x, self.contact[1], self.contact[2]])
 
     def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:

@@ -191,7 +191,7 @@ class ContactEnv:
         self._state = self.task.state(d, self.params)
         self.outcome.update(t, touching_correct=self._contact["correct"], touching_wrong=self._contact["wrong"],
                             event=self._state.event, final_ok=self._state.final_ok, knocked=self._knocked(),
-                            contact_force=float(np.linalg.norm(self._contact["force"])),
+                            contact_force=self.task.load(d, float(np.linalg.norm(self._contact["force"]))),
                             force_limit=self.task.force_limit(self.params, self._state))
         if self._timed_out() and not self.outcome.done:
             self.outcome.finish(touching_correct=self._contact["correct"], final_ok=self._state.final_ok)
@@ -243,6 +243,11 @@ class ContactEnv:
             if np.arccos(np.clip(z @ self.obstacle_start_zaxis[n], -1, 1)) > KNOCK_TILT:
                 return True
         return False
+
+    @property
+    def stiffness(self) -> float:
+        """Translational stiffness (N/m) of the impedance carriage (its position actuators' kp)."""
+        return float(self.model.actuator_gainprm[self.actuators[0], 0])
 
     def tcp_pose(self) -> np.ndarray:
         return np.concatenate([self.data.qpos[self.carriage_q], TOOL_QUAT])

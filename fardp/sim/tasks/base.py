@@ -68,9 +68,11 @@ class ContactTask:
     correct_geoms: tuple[str, ...] = ()  # touching these is contact at the right place
     wrong_geoms: tuple[str, ...] = ()  # touching these is contact at the wrong place
     param_ranges: dict[str, tuple[float, float]] = {}
+    object_x: float = 0.05  # m nominal x of the object's anchor
     # the rated force: pressing harder than overload_ratio * actuation force + overload_margin damages it
     # how a demonstrator recognises that the object gave way: the push force falls below give_ratio of its
     # peak, or (detect_lag_drop) the impedance lag shrinks as the tool lurches after a snap
+    contact_mode: str = "give"  # "give": press until it gives way; "stall": push until it stops, then hold
     give_ratio: float = 0.6
     detect_lag_drop: bool = True
     follow_through: float = 0.0  # m a demonstrator keeps pushing after the object gave way
@@ -95,7 +97,7 @@ class ContactTask:
             "front_block_left": np.array([row_x + rng.uniform(-0.005, 0.005), 0.075 + rng.uniform(-0.006, 0.006), 0.06]),
         }
         start = np.array([START_X + rng.uniform(-0.01, 0.01), rng.uniform(-0.01, 0.01), LANE_HEIGHT + rng.uniform(-0.005, 0.005)])
-        object_pos = np.array([0.05 + rng.uniform(-0.012, 0.012), rng.uniform(-0.015, 0.015), 0.0])
+        object_pos = np.array([self.object_x + rng.uniform(-0.012, 0.012), rng.uniform(-0.015, 0.015), 0.0])
         return Layout(start=start, obstacles=obstacles, object_pos=object_pos, contact=self.contact_point(object_pos))
 
     # ---- object-specific -----------------------------------------------------------------------
@@ -119,6 +121,10 @@ class ContactTask:
     def lowdim(self, data: mujoco.MjData) -> np.ndarray:
         """The object's pose part of the low-dim observation: anchor position and coordinate."""
         raise NotImplementedError
+
+    def load(self, data: mujoco.MjData, contact_force: float) -> float:
+        """The load checked against ``force_limit``: by default the force the tool applies."""
+        return contact_force
 
     def actuation_force(self, params: dict) -> float:
         """The push (N, along +x) at which the object gives way; the rated force limit is derived from it."""

@@ -1,9 +1,9 @@
 """Dual box flip: reach the box through one of four lanes and push its back face along +x so that it
-pivots about its front edge (held by the fixture's stopper), tips over its balance point and comes to
-rest leaning on the fixture. Hidden: mass (the push needed, 1-10 N), centre-of-mass offset (how far it
-must be tipped before it goes over by itself) and friction. Only the wrench tells when the box is past
-balance: the push force fades to nothing there. Backing off earlier lets it fall back (lost contact);
-crushing it against the fixture beyond its rated force damages it."""
+pivots about its front edge (held by the fixture's stopper) and tips up against the fixture's backstop,
+then hold it there. Hidden: mass and centre-of-mass offset (together: the push that holds the box up,
+1.3-7.5 N) and friction. Only the wrench tells how hard to hold it: too little and the box sinks back off
+the backstop (lost contact); more than it needs and the excess loads the backstop, which gives way
+beyond 2.5 N. The box counts as flipped once it has been held against the backstop for ``HOLD_UP_S``."""
 from __future__ import annotations
 
 import mujoco
@@ -12,12 +12,15 @@ import numpy as np
 from fardp.sim.tasks.base import ContactTask, JointRef, TaskState, body_id, geom_id
 
 TIP_RADIUS = 0.01
-BOX_X = 0.05  # m depth along x (pivot edge to back face)
-BOX_Z = 0.07  # m height
+BOX_X = 0.08  # m depth along x (pivot edge to back face)
+BOX_Z = 0.06  # m height
 # m where the tool pushes the back face: high, so that friction on the rising face cannot lock the
 # pivot (pushing at height z on a box of depth x locks for friction mu > z/x)
 PUSH_HEIGHT = 0.05
-FLIPPED = 1.0  # rad past which the box counts as flipped (it leans on the fixture at 1.15)
+UP_ANGLE = 0.26  # rad: the box leans on the backstop (the hinge's upper limit); it never balances there
+UP_TOLERANCE = 0.015  # rad short of the backstop that still counts as against it
+HOLD_UP_S = 0.5  # s the box must be held against the backstop
+BACKSTOP_LIMIT = 2.5  # N (at the push point) the backstop takes before it gives way
 
 
 class DualBoxFlip(ContactTask):
@@ -25,17 +28,13 @@ class DualBoxFlip(ContactTask):
     xml_name = "dual_box_flip.xml"
     correct_geoms = ("box",)
     wrong_geoms = ("box_stopper",)
-    param_ranges = {"box_mass": (0.4, 1.4), "box_com_offset": (-0.01, 0.01), "box_friction": (0.05, 0.25)}
-    # the push force fades gradually toward the balance point: wait until it has all but vanished
-    # a box is not a snap switch: pushing it harder than it needs is rough, but only far beyond damages it
-    overload_ratio = 1.5
-    overload_margin = 2.0
-    give_ratio = 0.15
-    detect_lag_drop = False
-    follow_through = 0.006
-    # travel criterion: the box tips over its balance point within 17-29 mm of tool travel and would be
-    # touched again, leaning on the fixture, at ~38 mm
-    max_push_travel = 0.032
+    param_ranges = {"box_mass": (0.2, 0.6), "box_com_offset": (-0.01, 0.01), "box_friction": (0.05, 0.15)}
+    object_x = 0.09  # the pivot edge: the back face, where the tool pushes, is then at the usual 0.01
+    # demonstrator: push until the box stalls against the backstop (the tool stops following the
+    # target), then hold it with the force it needed just before; the travel limit is a safety stop
+    contact_mode = "stall"
+    hold_s = HOLD_UP_S + 0.1
+    max_push_travel = 0.025
 
     def contact_point(self, object_pos: np.ndarray) -> np.ndarray:
         return np.array([object_pos[0] - BOX_X - TIP_RADIUS, object_pos[1], PUSH_HEIGHT])
@@ -45,21 +44,21 @@ class DualBoxFlip(ContactTask):
         self.box = body_id(model, "box")
         self.box_geom = geom_id(model, "box")
         self.joint = JointRef.of(model, "box")
+        self.joint_index = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "box")
 
     def com_x(self, params: dict) -> float:
         return -0.5 * BOX_X + params["box_com_offset"]  # body frame: pivot at 0, box toward -x
 
     def place(self, model, data, layout, params) -> None:
         model.body_pos[self.fixture] = layout.object_pos
-        m = params["box_mass"]
-        model.body_mass[self.box] = m
+        model.body_mass[self.box] = params["box_mass"]
         # body_ipos stays at the geometric centre: MuJoCo's collision bounding volumes are stored in the
         # inertial frame, so moving it at run time loses contacts. The offset centre of mass is applied
         # as the extra gravity torque it causes (apply_forces).
-        d = 0.07  # m box width along y
-        model.body_inertia[self.box] = (m / 12 * (d * d + BOX_Z**2), m / 12 * (BOX_X**2 + BOX_Z**2), m / 12 * (BOX_X**2 + d * d))
         model.geom_friction[self.box_geom, 0] = params["box_friction"]
         data.qpos[self.joint.qadr] = 0.0
+        self._up_since = None
+        self._held = False
 
     def apply_forces(self, data, params) -> None:
         # gravity torque about the pivot of shifting the mass by com_offset along the box's own x axis
@@ -68,20 +67,37 @@ class DualBoxFlip(ContactTask):
 
     def state(self, data, params) -> TaskState:
         q = float(data.qpos[self.joint.qadr])
-        return TaskState(q=q, event=q > FLIPPED, final_ok=q > FLIPPED)
+        if q >= UP_ANGLE - UP_TOLERANCE:
+            if self._up_since is None:
+                self._up_since = float(data.time)
+            if data.time - self._up_since >= HOLD_UP_S:
+                self._held = True
+        else:
+            self._up_since = None
+        return TaskState(q=q, event=self._held, final_ok=self._held)
 
-    def balance_angle(self, params: dict) -> float:
-        return float(np.arctan2(-self.com_x(params), 0.5 * BOX_Z))
+    def load(self, data, contact_force: float) -> float:
+        """What may break: the backstop's reaction (the hinge's upper-limit torque) as a force at the push point."""
+        if float(data.qpos[self.joint.qadr]) < 0.5 * UP_ANGLE:
+            return 0.0  # on the table side of the hinge range: nothing pushes on the backstop
+        torque = 0.0
+        for i in range(data.nefc):
+            if data.efc_type[i] == mujoco.mjtConstraint.mjCNSTR_LIMIT_JOINT and data.efc_id[i] == self.joint_index:
+                torque += abs(float(data.efc_force[i]))
+        return torque / PUSH_HEIGHT
+
+    def force_limit(self, params: dict, state: TaskState | None = None) -> float:
+        return BACKSTOP_LIMIT
 
     def lowdim(self, data) -> np.ndarray:
         return np.concatenate([data.xpos[self.fixture], [data.qpos[self.joint.qadr]]])
 
     def actuation_force(self, params: dict) -> float:
-        """Contact force at which the box starts to pivot: the push torque must beat gravity and the
-        friction the rising back face drags along the tool tip."""
-        mu = params["box_friction"]
-        fx = params["box_mass"] * 9.81 * (-self.com_x(params)) / (PUSH_HEIGHT - mu * BOX_X)
-        return float(fx * np.hypot(1.0, mu))
+        """Push (N, along +x) that holds the box against the backstop (friction neglected)."""
+        a, c = -self.com_x(params), 0.5 * BOX_Z
+        torque = params["box_mass"] * 9.81 * (a * np.cos(UP_ANGLE) - c * np.sin(UP_ANGLE))
+        arm = (PUSH_HEIGHT - BOX_X * np.sin(UP_ANGLE)) / np.cos(UP_ANGLE)  # along the tilted back face
+        return float(torque / arm * np.cos(UP_ANGLE))
 
 
 TASK = DualBoxFlip()
