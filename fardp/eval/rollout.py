@@ -35,10 +35,9 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
             ) -> TrialRecord:
     """Run one trial of ``policy`` on ``env`` until success, failure or the time limit."""
     obs, info = env.reset(seed=seed, options=options)
-    env.recorder = recorder
     if recorder is not None:
         recorder.reset()
-        env._sample_grid(), env._sample_cameras()  # the t=0 samples, now that the recorder listens
+        env.attach_recorder(recorder)  # starts with the t = 0 samples the reset took
     policy.reset()
     calls: dict[str, list] = {"latency_s": []}
     call_t: list[float] = []
@@ -60,7 +59,8 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
         obs, _, terminated, truncated, info = env.step(step)
         # a policy that says it is done ends a decided trial even when the env would let it run on
         done = terminated or truncated or (env.outcome.done and bool((step.info or {}).get("done")))
-    env.recorder = None
+    if recorder is not None:
+        env.attach_recorder(None)
     return _record(env, info, method, seed, calls, call_t, config or {})
 
 

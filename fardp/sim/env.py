@@ -127,6 +127,7 @@ class ContactEnv:
         self._pose_hist = deque(maxlen=HISTORY)
         self._image_hist = deque(maxlen=CAMERA_HISTORY)
         self.trace_rows: list = []
+        self._last_grid = None
         self._sample_grid()
         self._sample_cameras()
         return self._obs(), self._info()
@@ -265,10 +266,30 @@ class ContactEnv:
         self.renderer.update_scene(self.data, camera=camera)
         return self.renderer.render().copy()
 
+    def attach_recorder(self, recorder) -> None:
+        """Feed a :class:`fardp.data.recorder.MultiRateRecorder` from now on (None detaches), starting
+        with the newest samples already taken (those of t = 0 right after ``reset``)."""
+        self.recorder = recorder
+        if recorder is None:
+            return
+        if self._last_grid is not None:
+            t, wrench, pose, target = self._last_grid
+            recorder.add("wrench", t, wrench)
+            recorder.add("tcp_pose", t, pose)
+            recorder.add("tcp_target", t, target)
+        frame = self._image_hist[-1] if self._image_hist else None
+        if frame is not None:
+            for cam in CAMERAS:
+                if cam in frame:
+                    recorder.add(f"rgb_{cam}", frame["t"], frame[cam])
+            if "lowdim" in frame:
+                recorder.add("lowdim", frame["t"], frame["lowdim"])
+
     def _sample_grid(self) -> None:
         t = self.data.time
         pose = self.tcp_pose()
         target = self.commands.policy_target(t)
+        self._last_grid = (t, self._measured.copy(), pose, target)
         self._wrench_hist.append((t, self._measured.copy()))
         self._pose_hist.append(pose)
         c = self._contact
