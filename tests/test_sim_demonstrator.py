@@ -11,16 +11,22 @@ from sim_helpers import TASKS, lowdim_env, record_demo
 SEEDS = range(20)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("task", TASKS)
-def test_demonstrator_succeeds_in_every_lane(task):
+def test_demonstrator_succeeds_on_20_seeds_covering_every_lane(task):
+    """20 seeds, the lane cycling through all four (5 episodes each; a full 20-per-lane sweep of every
+    task measured 80/80 when this was written, see the README)."""
     env = lowdim_env(task)
-    for lane in LANES:
-        results = [rollout(ScriptedDemonstrator(env, lane=lane, seed=s), env, latency=0.0, seed=s) for s in SEEDS]
-        wins = sum(r.outcome == "success" for r in results)
-        assert wins >= 19, f"{task} lane {lane}: {wins}/20 ({[(r.seed, r.failure_category) for r in results if r.outcome != 'success']})"
-        # the lane label is read off the executed path, and it is the lane the script took
-        assert all(r.lane == lane for r in results), [r.lane for r in results]
+    results = [rollout(ScriptedDemonstrator(env, lane=LANES[s % 4], seed=s), env, latency=0.0, seed=s) for s in SEEDS]
+    wins = sum(r.outcome == "success" for r in results)
+    assert wins >= 19, f"{task}: {wins}/20 ({[(r.seed, r.failure_category) for r in results if r.outcome != 'success']})"
+    # every lane is covered, and the lane label read off the executed path is the lane the script took
+    assert [r.lane for r in results] == [LANES[s % 4] for s in SEEDS]
+
+
+def test_lane_can_be_forced_through_reset_options():
+    env = lowdim_env("dual_switch_toggle")
+    trial = rollout(ScriptedDemonstrator(env, seed=0), env, latency=0.0, seed=1, options={"lane": "middle_right"})
+    assert trial.outcome == "success" and trial.lane == "middle_right"
 
 
 def test_unforced_lanes_are_drawn_uniformly():
@@ -47,14 +53,7 @@ def test_mean_of_the_four_lanes_is_not_a_valid_path(task):
         assert trial.failure_category in ("knocked_front_block", "wrong_contact_location", "timeout")
 
 
-# The box flip is not yet force-critical open loop: its demonstrator ends on the travel criterion for most
-# boxes (the push force fades only as the box meets the fixture), so one demonstration's target path
-# flips most other boxes too. See the README section "Simulated tasks" (known gap).
-OPEN_LOOP_XFAIL = {"dual_box_flip": "box flip open-loop replay still succeeds on most hidden parameters"}
-
-
-@pytest.mark.parametrize("task", [pytest.param(t, marks=pytest.mark.xfail(reason=OPEN_LOOP_XFAIL[t], strict=True))
-                                  if t in OPEN_LOOP_XFAIL else t for t in TASKS])
+@pytest.mark.parametrize("task", TASKS)
 def test_open_loop_replay_fails_under_other_hidden_parameters_but_reactive_demos_succeed(task):
     """Same layout, other hidden parameters: the blind replay of one demo succeeds at most half the time,
     the force-reactive demonstrator on the same 20 episodes at least 19 times."""

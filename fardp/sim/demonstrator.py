@@ -2,9 +2,11 @@
 lanes (uniformly at random, or a forced one) and then presses reactively on the measured wrench.
 
 It sees what a camera could: the episode's layout (obstacle and object positions). It never reads the
-hidden physical parameters; in contact it advances the target slowly along +x and stops when the measured
-push force collapses after its peak (the object gave way: click, toggle, tip-over) or when the tool has
-travelled the task's maximum push distance. Then it eases off, holds, and retracts.
+hidden physical parameters; in contact it advances the target slowly along +x and stops when the object
+gives way, judged from the measured wrench (the push force collapses after its peak) or from
+proprioception (the impedance lag between target and tool shrinks as the tool lurches after a snap), or
+when the tool has travelled the task's maximum push distance (travel criterion). Then, after a
+task-specific follow-through, it holds the target and retracts.
 
 The approach follows a fixed time schedule shared by all lanes (start -> before the obstacle row ->
 after it -> lined up with the contact point), so demonstrations of different lanes are time-aligned:
@@ -28,9 +30,11 @@ CONTACT_FORCE = 0.8  # N of measured push force that counts as contact
 GIVE_MIN_PEAK = 1.2  # N: a collapse counts only after at least this much push
 GIVE_SAMPLES = 2  # consecutive policy steps the collapse must last
 LAG_DROP = 0.0006  # m the impedance lag may shrink before it counts as the object giving way
-HOLD_S = 0.3
 RETRACT_S = 1.0
 QUAT = np.array([1.0, 0.0, 0.0, 0.0])
+STALL_PUSH_SPEED = 0.01  # m/s target pace in "stall" mode once in contact
+STALL_MIN_TRAVEL = 0.004  # m the object must have moved before the tool stopping counts as a stall
+STALL_SPEED_RATIO = 0.2  # tool slower than this fraction of the press speed = stalled against the stop
 PHASES = ("approach", "push", "follow", "hold", "retract", "done")
 
 
@@ -40,7 +44,8 @@ def smoothstep(a: float) -> float:
 
 
 class ScriptedDemonstrator:
-    """``env`` gives the layout at ``reset()`` (call it after ``env.reset``); ``lane`` forces a lane."""
+    """``env`` gives the layout at ``reset()`` (call it after ``env.reset``); ``lane`` (or the reset option
+    ``lane``) forces a lane, otherwise one is drawn uniformly at random per episode."""
 
     def __init__(self, env, lane: str | None = None, seed: int | None = None, hz: float = GRID_HZ):
         if lane is not None and lane not in LANES:
@@ -53,7 +58,10 @@ class ScriptedDemonstrator:
 
     def reset(self) -> None:
         layout = self.env.layout
-        self.lane = self.forced_lane or LANES[int(self.rng.integers(len(LANES)))]
+        forced = self.forced_lane or getattr(self.env, "requested_lane", None)  # constructor, else reset option
+        if forced is not None and forced not in LANES:
+            raise ValueError(f"unknown lane {forced!r}; lanes: {', '.join(LANES)}")
+        self.lane = forced or LANES[int(self.rng.integers(len(LANES)))]
         row_x = float(np.mean([layout.obstacles[n][0] for n in OBSTACLES]))
         y = layout.lane_y(self.lane)
         self.contact = np.asarray(layout.contact, dtype=np.float64)
@@ -68,6 +76,9 @@ class ScriptedDemonstrator:
         self.contact_tcp_x = None
         self.give_count = 0
         self.peak_lag = 0.0
+        self.last_tcp_x = None
+        self.moving_force = 0.0
+        self.stall_count = 0
         self.fx_bias = 0.0
         self.fx_low = 0.0
         self.t_phase = 0.0
@@ -101,7 +112,7 @@ class ScriptedDemonstrator:
         if self.phase in ("push", "follow"):
             return self._push(t, fx, tcp)
         if self.phase == "hold":
-            if t - self.t_phase >= HOLD_S:
+            if t - self.t_phase >= self.env.task.hold_s:
                 self.phase, self.t_phase = "retract", t
             return self.hold_pos.copy()
         if self.phase == "retract":
@@ -116,6 +127,8 @@ class ScriptedDemonstrator:
         self.push_x += (PRESS_SPEED if close else SEEK_SPEED) * self.dt
         if self.contact_tcp_x is None and self.fx_low > CONTACT_FORCE:
             self.contact_tcp_x = float(tcp[0])
+        if self.contact_tcp_x is not None and self.phase == "push" and self.env.task.contact_mode == "stall":
+            return self._push_until_stall(t, fx, tcp)
         if self.contact_tcp_x is not None and self.phase == "push":
             self.peak = max(self.peak, fx)
             collapsed = self.peak > GIVE_MIN_PEAK and fx < self.env.task.give_ratio * self.peak
@@ -137,11 +150,30 @@ class ScriptedDemonstrator:
             return self._ease_off(t, tcp)  # nothing there: give up rather than drive on
         return np.array([self.push_x, self.contact[1], self.contact[2]])
 
+    def _push_until_stall(self, t: float, fx: float, tcp: np.ndarray) -> np.ndarray:
+        """Stall criterion: the tool follows the slowly advancing target while the object moves, and stops
+        when the object meets its end stop (proprioception). Then hold it there with the force it needed
+        just before: the target that far ahead of the tool, not more."""
+        self.push_x -= (PRESS_SPEED - STALL_PUSH_SPEED) * self.dt  # slower in contact: the stall is caught early
+        x = float(tcp[0])
+        speed = (x - self.last_tcp_x) / self.dt if self.last_tcp_x is not None else STALL_PUSH_SPEED
+        self.last_tcp_x = x
+        travelled = x - self.contact_tcp_x
+        if speed > 0.5 * STALL_PUSH_SPEED:
+            self.moving_force = fx  # the push the object needs while it is still moving
+        stalled = travelled > STALL_MIN_TRAVEL and speed < STALL_SPEED_RATIO * STALL_PUSH_SPEED
+        self.stall_count = self.stall_count + 1 if stalled else 0
+        if self.stall_count >= 2 or travelled >= self.env.task.max_push_travel:
+            k = self.env.stiffness
+            ahead = max(self.moving_force, 0.0) * (1.0 + k * self.env.cfg.force_comp_lambda) / k
+            self.hold_pos = np.array([x + ahead, self.contact[1], self.contact[2]])
+            self.phase, self.t_phase = "hold", t
+            return self.hold_pos.copy()
+        return np.array([self.push_x, self.contact[1], self.contact[2]])
+
     def _ease_off(self, t: float, tcp: np.ndarray) -> np.ndarray:
-        # stop advancing and hold: a snap object is held pressed with what is left of the impedance lag
-        # (the tool settles against its end stop); an object that must not be pressed once it has moved
-        # (the flipped box on its fixture) is held where the tool is, dropping the lag
-        x = float(tcp[0]) if self.env.task.hold_at_tool else self.push_x
-        self.hold_pos = np.array([x, self.contact[1], self.contact[2]])
+        # stop advancing and hold the target where it is: once the object has given way, the tool
+        # settles against its end stop with what is left of the impedance lag, and the press is held
+        self.hold_pos = np.array([self.push_x, self.contact[1], self.contact[2]])
         self.phase, self.t_phase = "hold", t
         return self.hold_pos.copy()

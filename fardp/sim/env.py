@@ -31,7 +31,7 @@ CONTROL_DT = 0.01
 TOOL_QUAT = np.array([1.0, 0.0, 0.0, 0.0])  # the tool does not rotate: TCP frame = world frame
 KNOCK_DISTANCE = 0.008  # m an obstacle may move before it counts as knocked
 KNOCK_TILT = 0.15  # rad
-RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout")
+RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout", "lane")
 CAMERAS = ("wrist", "third")
 
 
@@ -49,6 +49,7 @@ class ContactEnv:
         self.recorder = None
         self.layout: Layout | None = None
         self.params: dict = {}
+        self.requested_lane: str | None = None
 
     # ---- named accessors -----------------------------------------------------------------------
     def _bind_scene(self) -> None:
@@ -71,11 +72,13 @@ class ContactEnv:
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """New episode. ``seed`` fixes everything; ``options`` may override parts of it:
         ``params`` (dict of hidden parameters), ``params_seed`` / ``layout_seed`` (draw those parts from
-        another seed), ``layout`` (a :class:`Layout`)."""
+        another seed), ``layout`` (a :class:`Layout`), ``lane`` (a lane request for a scripted
+        demonstrator; the environment itself ignores it, ``info["lane"]`` is always read off the path)."""
         options = dict(options or {})
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
             raise KeyError(f"unknown reset option(s) {sorted(unknown)}; known: {', '.join(RESET_OPTIONS)}")
+        self.requested_lane = options.get("lane")
         seed = int(np.random.SeedSequence().entropy % (2**31)) if seed is None else int(seed)
         self.seed = seed
         layout_rng = np.random.default_rng([options.get("layout_seed", seed), 0])
@@ -124,6 +127,7 @@ class ContactEnv:
         self._pose_hist = deque(maxlen=HISTORY)
         self._image_hist = deque(maxlen=CAMERA_HISTORY)
         self.trace_rows: list = []
+        self._last_grid = None
         self._sample_grid()
         self._sample_cameras()
         return self._obs(), self._info()
@@ -188,7 +192,7 @@ class ContactEnv:
         self._state = self.task.state(d, self.params)
         self.outcome.update(t, touching_correct=self._contact["correct"], touching_wrong=self._contact["wrong"],
                             event=self._state.event, final_ok=self._state.final_ok, knocked=self._knocked(),
-                            contact_force=float(np.linalg.norm(self._contact["force"])),
+                            contact_force=self.task.load(d, float(np.linalg.norm(self._contact["force"]))),
                             force_limit=self.task.force_limit(self.params, self._state))
         if self._timed_out() and not self.outcome.done:
             self.outcome.finish(touching_correct=self._contact["correct"], final_ok=self._state.final_ok)
@@ -241,6 +245,11 @@ class ContactEnv:
                 return True
         return False
 
+    @property
+    def stiffness(self) -> float:
+        """Translational stiffness (N/m) of the impedance carriage (its position actuators' kp)."""
+        return float(self.model.actuator_gainprm[self.actuators[0], 0])
+
     def tcp_pose(self) -> np.ndarray:
         return np.concatenate([self.data.qpos[self.carriage_q], TOOL_QUAT])
 
@@ -257,10 +266,30 @@ class ContactEnv:
         self.renderer.update_scene(self.data, camera=camera)
         return self.renderer.render().copy()
 
+    def attach_recorder(self, recorder) -> None:
+        """Feed a :class:`fardp.data.recorder.MultiRateRecorder` from now on (None detaches), starting
+        with the newest samples already taken (those of t = 0 right after ``reset``)."""
+        self.recorder = recorder
+        if recorder is None:
+            return
+        if self._last_grid is not None:
+            t, wrench, pose, target = self._last_grid
+            recorder.add("wrench", t, wrench)
+            recorder.add("tcp_pose", t, pose)
+            recorder.add("tcp_target", t, target)
+        frame = self._image_hist[-1] if self._image_hist else None
+        if frame is not None:
+            for cam in CAMERAS:
+                if cam in frame:
+                    recorder.add(f"rgb_{cam}", frame["t"], frame[cam])
+            if "lowdim" in frame:
+                recorder.add("lowdim", frame["t"], frame["lowdim"])
+
     def _sample_grid(self) -> None:
         t = self.data.time
         pose = self.tcp_pose()
         target = self.commands.policy_target(t)
+        self._last_grid = (t, self._measured.copy(), pose, target)
         self._wrench_hist.append((t, self._measured.copy()))
         self._pose_hist.append(pose)
         c = self._contact
