@@ -1,0 +1,58 @@
+"""Annotations are an append-only history. Each new one also becomes the trial's effective
+outcome/failure/lane (``Trial.eff_*``), in the same transaction, so the newest always counts."""
+from __future__ import annotations
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session
+
+from backend.annotations.models import Annotation
+from backend.annotations.schemas import AnnotationIn
+from backend.auth.models import User
+from backend.db import utcnow
+from backend.errors import AppError
+from backend.trials import service as trials
+from backend.trials.models import Trial
+from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES
+
+
+def _check(body: AnnotationIn) -> None:
+    for field, value, choices in (("outcome", body.outcome, OUTCOMES),
+                                  ("failure_category", body.failure_category, FAILURE_CATEGORIES),
+                                  ("lane", body.lane, LANES)):
+        if (value is not None or field == "outcome") and value not in choices:
+            raise AppError(f"{field}: {value!r} is not one of {list(choices)}", 422, field)
+    if body.outcome == "success" and body.failure_category is not None:
+        raise AppError("failure_category: a successful trial has no failure category", 422, "failure_category")
+
+
+def add(session: Session, trial_id: int, body: AnnotationIn, user: User) -> Annotation:
+    _check(body)
+    trials.get(session, trial_id)
+    row = Annotation(trial_id=trial_id, user_id=user.id, created_at=utcnow(), outcome=body.outcome,
+                     failure_category=body.failure_category, lane=body.lane, note=body.note)
+    session.add(row)
+    session.execute(update(Trial).where(Trial.id == trial_id).values(
+        eff_outcome=body.outcome, eff_failure_category=body.failure_category, eff_lane=body.lane,
+        annotation_count=Trial.annotation_count + 1))
+    session.flush()
+    return row
+
+
+def history(session: Session, trial_id: int) -> list[tuple[Annotation, str | None]]:
+    trials.get(session, trial_id)
+    rows = session.execute(
+        select(Annotation, User.name).outerjoin(User, User.id == Annotation.user_id)
+        .where(Annotation.trial_id == trial_id).order_by(Annotation.id.desc())).all()
+    return [(a, name) for a, name in rows]
+
+
+def queue_stmt(task: str | None = None, method: str | None = None, experiment_id: int | None = None):
+    """Real-robot trials that nobody has annotated yet, oldest first."""
+    stmt = select(Trial).where(Trial.source == "real", Trial.annotation_count == 0).order_by(Trial.id)
+    if task:
+        stmt = stmt.where(Trial.task == task)
+    if method:
+        stmt = stmt.where(Trial.method == method)
+    if experiment_id is not None:
+        stmt = stmt.where(Trial.experiment_id == experiment_id)
+    return stmt

@@ -1,0 +1,85 @@
+"""The FastAPI application: routers by domain under ``/api/v1``, one error handler, size limit."""
+from __future__ import annotations
+
+import threading
+from contextlib import asynccontextmanager
+
+from fastapi import APIRouter, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+
+from backend.db import make_engine, make_session_factory
+from backend.errors import install_error_handler
+from backend.jobs.dispatch import Dispatcher
+from backend.limits import BodySizeLimit
+from backend.settings import Settings, get_settings
+
+API_PREFIX = "/api/v1"
+
+
+def _routers() -> list[APIRouter]:
+    from backend.annotations.endpoints import router as annotations
+    from backend.artifacts.endpoints import router as checkpoints
+    from backend.auth.endpoints import router as auth
+    from backend.events.endpoints import router as events
+    from backend.experiments.endpoints import router as experiments
+    from backend.jobs.endpoints import router as jobs
+    from backend.results.endpoints import router as results
+    from backend.trials.endpoints import router as trials
+
+    return [auth, experiments, jobs, checkpoints, trials, annotations, results, events]
+
+
+def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bool | None = None) -> FastAPI:
+    settings = settings or get_settings()
+    engine = make_engine(settings.resolved_database_url, settings.sqlite_busy_timeout_ms)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        stop = threading.Event()
+        thread = None
+        if run_reaper if run_reaper is not None else True:
+            from backend.worker.reaper import reaper_loop
+
+            thread = threading.Thread(target=reaper_loop, args=(app.state.session_factory, settings,
+                                                                app.state.dispatcher, stop),
+                                      name="fardp-reaper", daemon=True)
+            thread.start()
+        yield
+        stop.set()
+        if thread:
+            thread.join(timeout=5)
+        engine.dispose()
+
+    app = FastAPI(title="fardp lab", version="1", lifespan=lifespan,
+                  openapi_url=f"{API_PREFIX}/openapi.json", docs_url=f"{API_PREFIX}/docs")
+    app.state.settings = settings
+    app.state.engine = engine
+    app.state.session_factory = make_session_factory(engine)
+    app.state.dispatcher = dispatcher or Dispatcher(settings)
+    install_error_handler(app)
+
+    @app.exception_handler(RequestValidationError)
+    async def _validation(_request: Request, exc: RequestValidationError):
+        # Name the field in the message itself, e.g. "body.traces[0].values: Input should be ..."
+        errors = exc.errors()
+        parts = []
+        for e in errors[:5]:
+            loc = ".".join(str(x) if not isinstance(x, int) else f"[{x}]" for x in e["loc"]).replace(".[", "[")
+            parts.append(f"{loc}: {e['msg']}")
+        first = errors[0]["loc"] if errors else ()
+        return JSONResponse({"detail": "; ".join(parts), "field": ".".join(map(str, first)),
+                             "errors": [{"loc": list(e["loc"]), "msg": e["msg"]} for e in errors[:20]]},
+                            status_code=422)
+
+    api = APIRouter(prefix=API_PREFIX)
+    for r in _routers():
+        api.include_router(r)
+
+    @api.get("/health", tags=["meta"])
+    def health():
+        return {"status": "ok"}
+
+    app.include_router(api)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    return app

@@ -1,0 +1,25 @@
+from __future__ import annotations
+
+from fastapi import APIRouter
+from fastapi.responses import FileResponse
+
+from backend.artifacts import service
+from backend.artifacts.schemas import CheckpointOut
+from backend.deps import SessionDep, SettingsDep, Viewer
+from backend.errors import AppError
+
+router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
+
+
+@router.get("/{checkpoint_id}", response_model=CheckpointOut)
+def get(checkpoint_id: int, session: SessionDep, _: Viewer):
+    return service.get(session, checkpoint_id)
+
+
+@router.get("/{checkpoint_id}/file", response_class=FileResponse)
+def download(checkpoint_id: int, session: SessionDep, settings: SettingsDep, _: Viewer):
+    row = service.get(session, checkpoint_id)
+    path = settings.resolved_artifact_root / row.path
+    if not path.exists():
+        raise AppError(f"checkpoint {checkpoint_id}: file {row.path} is missing from the artifact store", 410)
+    return FileResponse(path, filename=path.name)

@@ -1,0 +1,75 @@
+from __future__ import annotations
+
+import hashlib
+import secrets
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.auth.models import ROLES, ApiToken, User
+from backend.db import utcnow
+from backend.errors import AppError, NotFound
+
+TOKEN_PREFIX = "fardp_"
+
+
+def hash_token(token: str) -> str:
+    return hashlib.sha256(token.encode()).hexdigest()
+
+
+def user_for_token(session: Session, token: str) -> User | None:
+    row = session.scalar(select(ApiToken).where(ApiToken.token_hash == hash_token(token)))
+    if row is None or row.revoked_at is not None:
+        return None
+    return row.user
+
+
+def create_user(session: Session, name: str, role: str) -> User:
+    if role not in ROLES:
+        raise AppError(f"role: {role!r} is not one of {list(ROLES)}", 422, "role")
+    if session.scalar(select(User).where(User.name == name)) is not None:
+        raise AppError(f"name: a user named {name!r} already exists", 409, "name")
+    user = User(name=name, role=role)
+    session.add(user)
+    session.flush()
+    return user
+
+
+def issue_token(session: Session, user: User, label: str = "") -> tuple[ApiToken, str]:
+    """Returns the row and the plaintext token, which is shown once and never stored."""
+    token = TOKEN_PREFIX + secrets.token_urlsafe(32)
+    row = ApiToken(user_id=user.id, token_hash=hash_token(token), prefix=token[:12], label=label)
+    session.add(row)
+    session.flush()
+    return row, token
+
+
+def get_user(session: Session, user_id: int) -> User:
+    user = session.get(User, user_id)
+    if user is None:
+        raise NotFound("user", user_id)
+    return user
+
+
+def list_users(session: Session) -> list[User]:
+    return list(session.scalars(select(User).order_by(User.id)))
+
+
+def revoke_token(session: Session, token_id: int, actor: User) -> ApiToken:
+    row = session.get(ApiToken, token_id)
+    if row is None:
+        raise NotFound("token", token_id)
+    if actor.role != "admin" and row.user_id != actor.id:
+        raise AppError("only an admin can revoke another user's token", 403)
+    row.revoked_at = row.revoked_at or utcnow()
+    return row
+
+
+def ensure_admin(session: Session, name: str = "admin") -> str | None:
+    """First start: create an admin and return its token; None if any admin exists."""
+    if session.scalar(select(User).where(User.role == "admin")) is not None:
+        return None
+    user = session.scalar(select(User).where(User.name == name)) or create_user(session, name, "admin")
+    user.role = "admin"
+    _, token = issue_token(session, user, "first start")
+    return token

@@ -1,0 +1,78 @@
+"""Request dependencies: the one session per request (the only place that commits) and auth."""
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator
+from typing import Annotated
+
+from fastapi import Depends, Request
+from sqlalchemy.orm import Session
+
+from backend.auth import service as auth_service
+from backend.auth.models import ROLES, User
+from backend.errors import AppError
+from backend.settings import Settings
+
+
+def after_commit(session: Session, fn: Callable[[], None]) -> None:
+    """Run ``fn`` once the request's transaction has committed (e.g. send a Celery task)."""
+    session.info.setdefault("after_commit", []).append(fn)
+
+
+def _session(request: Request) -> Iterator[Session]:
+    session = request.app.state.session_factory()
+    try:
+        yield session
+        session.commit()
+        callbacks = session.info.pop("after_commit", [])
+    except BaseException:
+        session.rollback()
+        raise
+    finally:
+        session.close()
+    for fn in callbacks:
+        fn()
+
+
+# scope="function": commit before the response is sent, so a failed commit is a 500, never a 2xx.
+SessionDep = Annotated[Session, Depends(_session, scope="function")]
+
+
+def get_settings_dep(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
+
+
+def _token_from(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    if header.lower().startswith("bearer "):
+        return header[7:].strip()
+    # EventSource (SSE) in a browser cannot set headers; the dashboard passes ?token=
+    return request.query_params.get("token") or request.cookies.get("fardp_token")
+
+
+def current_user(request: Request, session: SessionDep) -> User:
+    token = _token_from(request)
+    if not token:
+        raise AppError("missing API token (Authorization: Bearer <token>)", 401)
+    user = auth_service.user_for_token(session, token)
+    if user is None:
+        raise AppError("invalid or revoked API token", 401)
+    return user
+
+
+def require(role: str):
+    need = ROLES.index(role)
+
+    def check(user: Annotated[User, Depends(current_user)]) -> User:
+        if ROLES.index(user.role) < need:
+            raise AppError(f"role {role} required (this token's user {user.name!r} is {user.role})", 403)
+        return user
+
+    return check
+
+
+Viewer = Annotated[User, Depends(require("viewer"))]
+Annotator = Annotated[User, Depends(require("annotator"))]
+Admin = Annotated[User, Depends(require("admin"))]

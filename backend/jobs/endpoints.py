@@ -1,0 +1,49 @@
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends, Request
+
+from backend.artifacts import service as artifacts
+from backend.artifacts.schemas import CheckpointOut
+from backend.deps import Annotator, SessionDep, Viewer
+from backend.jobs import service
+from backend.jobs.schemas import JobCreate, JobDetail, JobOut
+from backend.pagination import Page, PageParams, page_params, paginate
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+Status = Literal["queued", "running", "succeeded", "failed", "cancelled", "lost"]
+
+
+@router.post("", response_model=JobDetail, status_code=201)
+def create(body: JobCreate, request: Request, session: SessionDep, user: Annotator):
+    return service.create(session, body, user.id, request.app.state.dispatcher)
+
+
+@router.get("", response_model=Page[JobOut])
+def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
+          status: Status | None = None, task: str | None = None, method: str | None = None,
+          experiment_id: int | None = None):
+    items, total = paginate(session, service.list_stmt(status, task, method, experiment_id), page)
+    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+
+
+@router.get("/{job_id}", response_model=JobDetail)
+def get(job_id: int, session: SessionDep, _: Viewer):
+    return service.get(session, job_id)
+
+
+@router.post("/{job_id}/cancel", response_model=JobDetail)
+def cancel(job_id: int, session: SessionDep, _: Annotator):
+    return service.cancel(session, job_id)
+
+
+@router.post("/{job_id}/retry", response_model=JobDetail)
+def retry(job_id: int, request: Request, session: SessionDep, _: Annotator):
+    return service.retry(session, job_id, request.app.state.dispatcher)
+
+
+@router.get("/{job_id}/checkpoints", response_model=list[CheckpointOut])
+def checkpoints(job_id: int, session: SessionDep, _: Viewer):
+    service.get(session, job_id)
+    return artifacts.for_job(session, job_id)

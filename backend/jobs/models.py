@@ -1,0 +1,62 @@
+from __future__ import annotations
+
+from datetime import datetime
+
+from sqlalchemy import JSON, Boolean, Float, ForeignKey, Integer, String, Text, UniqueConstraint
+from sqlalchemy.orm import Mapped, mapped_column, relationship
+
+from backend.db import Base, UTCDateTime, utcnow
+
+JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled", "lost")
+FINAL_STATES = ("succeeded", "failed", "cancelled", "lost")
+STAGE_STATES = ("pending", "running", "succeeded", "failed", "cancelled")
+
+
+class Job(Base):
+    """The source of truth for a job: the broker only delivers ``(job id, attempt)``."""
+
+    __tablename__ = "jobs"
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    experiment_id: Mapped[int | None] = mapped_column(
+        ForeignKey("experiments.id", ondelete="SET NULL"), nullable=True, index=True)
+    task: Mapped[str] = mapped_column(String(100), index=True)
+    method: Mapped[str] = mapped_column(String(100), index=True)
+    preset: Mapped[str] = mapped_column(String(200))
+    overrides: Mapped[list] = mapped_column(JSON, default=list)
+    seed: Mapped[int] = mapped_column(Integer, default=0)
+    config: Mapped[dict] = mapped_column(JSON, default=dict)  # resolved config, stored verbatim
+    status: Mapped[str] = mapped_column(String(20), default="queued", index=True)
+    cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
+    attempt: Mapped[int] = mapped_column(Integer, default=1)  # a delivery for another attempt is stale
+    worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
+    heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    current_stage: Mapped[str | None] = mapped_column(String(50), nullable=True)
+    progress: Mapped[float] = mapped_column(Float, default=0.0)  # over all stages, 0..1
+    message: Mapped[str] = mapped_column(Text, default="")
+    metrics: Mapped[dict] = mapped_column(JSON, default=dict)  # newest metrics dict of the running stage
+    metrics_history: Mapped[list] = mapped_column(JSON, default=list)  # capped, each entry names its stage
+    log_tail: Mapped[str] = mapped_column(Text, default="")
+    error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    workdir: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
+    stages: Mapped[list["JobStage"]] = relationship(
+        back_populates="job", order_by="JobStage.position", cascade="all, delete-orphan")
+
+
+class JobStage(Base):
+    __tablename__ = "job_stages"
+    __table_args__ = (UniqueConstraint("job_id", "position"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    job_id: Mapped[int] = mapped_column(ForeignKey("jobs.id", ondelete="CASCADE"), index=True)
+    position: Mapped[int] = mapped_column(Integer)
+    name: Mapped[str] = mapped_column(String(50))
+    status: Mapped[str] = mapped_column(String(20), default="pending")
+    progress: Mapped[float] = mapped_column(Float, default=0.0)
+    result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    job: Mapped[Job] = relationship(back_populates="stages")

@@ -1,0 +1,61 @@
+from __future__ import annotations
+
+from datetime import datetime
+
+from pydantic import BaseModel, ConfigDict, Field
+
+from fardp.pipeline import STAGE_ORDER
+
+
+class JobCreate(BaseModel):
+    task: str
+    method: str = "fardp"
+    preset: str = "tiny"
+    overrides: list[str] = Field(default_factory=list, max_length=200,
+                                 description="dotted key=value overrides, e.g. demos.episodes=8")
+    stages: list[str] = Field(default_factory=lambda: list(STAGE_ORDER), min_length=1)
+    seed: int = 0
+    experiment_id: int | None = None
+
+
+class JobStageOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    name: str
+    position: int
+    status: str
+    progress: float
+    result: dict | None
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class JobOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    experiment_id: int | None
+    task: str
+    method: str
+    preset: str
+    overrides: list[str]
+    seed: int
+    status: str
+    cancel_requested: bool
+    attempt: int
+    worker: str | None
+    heartbeat_at: datetime | None
+    current_stage: str | None
+    progress: float
+    message: str
+    metrics: dict
+    error: str | None
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    updated_at: datetime
+    stages: list[JobStageOut]
+
+
+class JobDetail(JobOut):
+    config: dict
+    log_tail: str
+    metrics_history: list[dict]

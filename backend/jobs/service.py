@@ -1,0 +1,112 @@
+"""Job lifecycle on the API side: create (validated), cancel, retry. Workers own the running
+states (``backend.worker.runner``); the reaper owns ``lost`` (``backend.worker.reaper``)."""
+from __future__ import annotations
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.db import utcnow
+from backend.deps import after_commit
+from backend.errors import AppError, NotFound
+from backend.experiments import service as experiments
+from backend.jobs.models import FINAL_STATES, Job, JobStage
+from backend.jobs.schemas import JobCreate
+from fardp import pipeline
+from fardp.config import ConfigError, preset_path, to_dict
+from fardp.experiment import load_experiment
+from fardp.interfaces import TASK_NAMES
+from fardp.policies.registry import method_names
+
+
+def resolve_config(body: JobCreate) -> dict:
+    """The resolved experiment config; a bad preset or override is a 422 naming it."""
+    try:
+        preset_path(body.preset)
+    except ConfigError as e:
+        raise AppError(f"preset: {e}", 422, "preset") from None
+    try:
+        return to_dict(load_experiment(body.preset, body.overrides))
+    except ConfigError as e:
+        raise AppError(f"overrides: {e}", 422, "overrides") from None
+
+
+def validate(session: Session, body: JobCreate) -> dict:
+    if body.task not in TASK_NAMES:
+        raise AppError(f"task: {body.task!r} is not one of {list(TASK_NAMES)}", 422, "task")
+    if body.method not in method_names():
+        raise AppError(f"method: {body.method!r} is not one of {method_names()}", 422, "method")
+    for i, stage in enumerate(body.stages):
+        if stage not in pipeline.STAGES:
+            raise AppError(f"stages[{i}]: unknown stage {stage!r} (stages: {', '.join(pipeline.STAGES)})",
+                           422, f"stages[{i}]")
+    if len(set(body.stages)) != len(body.stages):
+        raise AppError("stages: a stage appears twice", 422, "stages")
+    known = [s for s in body.stages if s in pipeline.STAGE_ORDER]
+    if known != sorted(known, key=pipeline.STAGE_ORDER.index):
+        raise AppError(f"stages: must follow the pipeline order {' -> '.join(pipeline.STAGE_ORDER)}", 422, "stages")
+    experiments.check_exists(session, body.experiment_id)
+    return resolve_config(body)
+
+
+def create(session: Session, body: JobCreate, user_id: int | None, dispatcher) -> Job:
+    config = validate(session, body)
+    job = Job(task=body.task, method=body.method, preset=body.preset, overrides=body.overrides, seed=body.seed,
+              experiment_id=body.experiment_id, config=config, status="queued", attempt=1, created_by=user_id,
+              metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(),
+              stages=[JobStage(position=i, name=s, status="pending") for i, s in enumerate(body.stages)])
+    session.add(job)
+    session.flush()
+    job_id, attempt = job.id, job.attempt
+    after_commit(session, lambda: dispatcher.send(job_id, attempt))  # never enqueue an uncommitted row
+    return job
+
+
+def get(session: Session, job_id: int) -> Job:
+    job = session.get(Job, job_id)
+    if job is None:
+        raise NotFound("job", job_id)
+    return job
+
+
+def cancel(session: Session, job_id: int) -> Job:
+    """A queued job is cancelled at once; a running one gets the flag its stage checks."""
+    job = get(session, job_id)
+    if job.status in FINAL_STATES:
+        raise AppError(f"job {job_id} is already {job.status}", 409)
+    if job.status == "queued":
+        job.status = "cancelled"
+        job.finished_at = utcnow()
+        job.message = "cancelled before it started"
+    job.cancel_requested = True
+    job.updated_at = utcnow()
+    return job
+
+
+def retry(session: Session, job_id: int, dispatcher) -> Job:
+    """Requeue a failed/cancelled/lost job; finished stages are skipped (their DONE.json)."""
+    job = get(session, job_id)
+    if job.status not in ("failed", "cancelled", "lost"):
+        raise AppError(f"job {job_id} is {job.status}; only failed, cancelled or lost jobs can be retried", 409)
+    job.status = "queued"
+    job.attempt += 1
+    job.cancel_requested = False
+    job.error = None
+    job.worker = None
+    job.finished_at = None
+    job.message = f"retry (attempt {job.attempt})"
+    job.updated_at = utcnow()
+    for st in job.stages:
+        if st.status != "succeeded":
+            st.status, st.progress = "pending", 0.0
+    job_id, attempt = job.id, job.attempt
+    after_commit(session, lambda: dispatcher.send(job_id, attempt))
+    return job
+
+
+def list_stmt(status=None, task=None, method=None, experiment_id=None):
+    stmt = select(Job).order_by(Job.id.desc())
+    for col, val in ((Job.status, status), (Job.task, task), (Job.method, method),
+                     (Job.experiment_id, experiment_id)):
+        if val is not None:
+            stmt = stmt.where(col == val)
+    return stmt

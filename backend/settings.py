@@ -1,0 +1,62 @@
+"""Service settings from the environment (``FARDP_*``), one object shared by API, worker and CLI.
+
+Defaults give the embedded single-machine lab: everything under one data directory
+(``FARDP_DATA_DIR``, default ``./.lab``) — a SQLite database, kombu's ``sqla+sqlite`` broker and the
+artifact store. Setting ``FARDP_DATABASE_URL`` / ``FARDP_BROKER_URL`` switches to PostgreSQL / Redis.
+"""
+from __future__ import annotations
+
+from functools import lru_cache
+from pathlib import Path
+
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+class Settings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="FARDP_", extra="ignore")
+
+    data_dir: Path = Path(".lab")
+    database_url: str | None = None  # default: sqlite:///<data_dir>/lab.sqlite
+    broker_url: str | None = None  # default: sqla+sqlite:///<data_dir>/broker.sqlite
+    artifact_root: Path | None = None  # default: <data_dir>/artifacts
+
+    api_host: str = "127.0.0.1"
+    api_port: int = 8765
+    viewer_port: int = 8766
+
+    max_request_bytes: int = 64 * 1024 * 1024  # larger bodies get 413
+    page_size_max: int = 500
+    sqlite_busy_timeout_ms: int = 30_000
+
+    # Job machinery. A stage may run for hours on a GPU: Redis must not redeliver a task that
+    # is still running, so its visibility timeout is far above the longest stage.
+    heartbeat_interval_s: float = 5.0
+    heartbeat_timeout_s: float = 60.0  # a running job with an older heartbeat belongs to a dead worker
+    reaper_interval_s: float = 15.0
+    max_attempts: int = 3  # deliveries of one job before the reaper marks it lost
+    visibility_timeout_s: int = 48 * 3600
+    worker_max_tasks_per_child: int = 1  # a fresh process per job frees GPU memory
+    progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
+    log_tail_lines: int = 200
+    events_poll_s: float = 0.5
+
+    @property
+    def resolved_data_dir(self) -> Path:
+        return self.data_dir.expanduser().resolve()
+
+    @property
+    def resolved_database_url(self) -> str:
+        return self.database_url or f"sqlite:///{self.resolved_data_dir / 'lab.sqlite'}"
+
+    @property
+    def resolved_broker_url(self) -> str:
+        return self.broker_url or f"sqla+sqlite:///{self.resolved_data_dir / 'broker.sqlite'}"
+
+    @property
+    def resolved_artifact_root(self) -> Path:
+        return (self.artifact_root or self.resolved_data_dir / "artifacts").expanduser().resolve()
+
+
+@lru_cache
+def get_settings() -> Settings:
+    return Settings()

@@ -1,0 +1,42 @@
+"""Packed trace arrays: base64 of little-endian float32/float64, or a JSON list of floats.
+
+Every check names the field it rejects (``trials[2].traces[5].values``), so that an uploader
+can tell exactly what was wrong.
+"""
+from __future__ import annotations
+
+import base64
+import binascii
+
+import numpy as np
+
+from backend.errors import AppError
+
+DTYPES = {"f4": "<f4", "f8": "<f8"}
+
+
+def decode_array(data: str | list[float], dtype: str, field: str) -> np.ndarray:
+    if isinstance(data, str):
+        try:
+            raw = base64.b64decode(data, validate=True)
+        except (binascii.Error, ValueError):
+            raise AppError(f"{field}: not valid base64", 422, field) from None
+        itemsize = np.dtype(DTYPES[dtype]).itemsize
+        if len(raw) % itemsize:
+            raise AppError(f"{field}: {len(raw)} bytes is not a whole number of {dtype} values", 422, field)
+        arr = np.frombuffer(raw, dtype=DTYPES[dtype])
+    else:
+        try:
+            arr = np.asarray(data, dtype=DTYPES[dtype])
+        except (TypeError, ValueError):
+            raise AppError(f"{field}: expected a list of numbers", 422, field) from None
+        if arr.ndim != 1:
+            raise AppError(f"{field}: expected a flat list of numbers", 422, field)
+    if not np.isfinite(arr).all():
+        bad = int(np.flatnonzero(~np.isfinite(arr))[0])
+        raise AppError(f"{field}: value at index {bad} is NaN or infinite", 422, field)
+    return arr
+
+
+def encode_array(arr: np.ndarray, dtype: str = "f8") -> str:
+    return base64.b64encode(np.ascontiguousarray(arr, dtype=DTYPES[dtype]).tobytes()).decode()

@@ -1,0 +1,80 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Literal
+
+from fastapi import APIRouter, Depends, Query, Response
+from fastapi.responses import JSONResponse
+
+from backend.deps import Annotator, SessionDep, Viewer
+from backend.pagination import Page, PageParams, page_params, paginate
+from backend.trials import service
+from backend.trials.codec import encode_array
+from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
+                                    TrialDetail, TrialIn, TrialOut)
+
+router = APIRouter(prefix="/trials", tags=["trials"])
+
+
+@router.post("", response_model=IngestResult, status_code=201,
+             responses={200: {"model": IngestResult, "description": "a trial with this uid already existed"}})
+def upload(body: TrialIn, session: SessionDep, user: Annotator, response: Response):
+    """Upload one trial with its traces; idempotent on ``uid``."""
+    trial, created = service.ingest(session, [body], user.id, field="trial")[0]
+    if not created:
+        response.status_code = 200
+    return IngestResult(trial=TrialOut.model_validate(trial), created=created)
+
+
+@router.post("/bulk", response_model=BulkIngestResult, status_code=201)
+def upload_bulk(body: TrialBulkIn, session: SessionDep, user: Annotator):
+    """Upload many trials in one transaction: all are stored or none."""
+    results = service.ingest(session, body.trials, user.id)
+    created = sum(1 for _, c in results if c)
+    return BulkIngestResult(created=created, existing=len(results) - created, ids=[t.id for t, _ in results])
+
+
+@router.get("", response_model=Page[TrialOut])
+def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
+          task: str | None = None, method: str | None = None,
+          source: Literal["sim", "real"] | None = None, experiment_id: int | None = None,
+          job_id: int | None = None, outcome: str | None = None, since: datetime | None = None,
+          until: datetime | None = None, annotated: bool | None = None):
+    stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated)
+    items, total = paginate(session, stmt, page)
+    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+
+
+@router.get("/by-uid/{uid}", response_model=TrialOut)
+def get_by_uid(uid: str, session: SessionDep, _: Viewer):
+    from sqlalchemy import select
+
+    from backend.errors import NotFound
+    from backend.trials.models import Trial
+
+    trial = session.scalar(select(Trial).where(Trial.uid == uid))
+    if trial is None:
+        raise NotFound("trial with uid", repr(uid))
+    return trial
+
+
+@router.get("/{trial_id}", response_model=TrialDetail)
+def get(trial_id: int, session: SessionDep, _: Viewer):
+    trial = service.get(session, trial_id)
+    out = TrialOut.model_validate(trial).model_dump()
+    return TrialDetail(**out, config=trial.config,
+                       channels=[ChannelInfo(**c) for c in service.channels(session, trial_id)])
+
+
+@router.get("/{trial_id}/traces/{channel:path}", response_model=TraceOut)
+def read_trace(trial_id: int, channel: str, session: SessionDep, _: Viewer,
+               points: int = Query(1000, ge=2, le=200_000, description="at most this many points (min/max kept)"),
+               raw: bool = Query(False, description="every stored sample, no downsampling"),
+               encoding: Literal["json", "base64"] = "json"):
+    t, v, n = service.read_channel(session, trial_id, channel, None if raw else points)
+    if encoding == "base64":
+        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=encode_array(t), values=encode_array(v),
+                    encoding="base64-f8")
+    else:
+        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=t.tolist(), values=v.tolist(), encoding="json")
+    return JSONResponse(body)  # already plain data: skip a second validation pass over the arrays

@@ -1,0 +1,99 @@
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field
+
+CHANNEL_PATTERN = r"^[A-Za-z0-9_.:/\-\[\]]{1,100}$"
+
+
+class TraceIn(BaseModel):
+    """One channel. ``values``/``t`` are base64 little-endian floats (fast) or JSON lists.
+    Give either ``t`` (seconds, float64) or ``rate_hz`` (uniform samples from ``t0``)."""
+
+    channel: str = Field(pattern=CHANNEL_PATTERN)
+    dtype: Literal["f4", "f8"] = "f8"
+    values: str | list[float]
+    t: str | list[float] | None = None
+    t0: float = 0.0
+    rate_hz: float | None = Field(None, gt=0)
+
+
+class TrialIn(BaseModel):
+    uid: str = Field(min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")
+    task: str
+    method: str
+    outcome: str
+    source: str = "sim"
+    seed: int | None = None
+    failure_category: str | None = None
+    lane: str | None = None
+    duration_s: float = Field(0.0, ge=0, allow_inf_nan=False)
+    abort_reason: str | None = None
+    info: dict = Field(default_factory=dict)
+    config: dict = Field(default_factory=dict)
+    experiment_id: int | None = None
+    job_id: int | None = None
+    traces: list[TraceIn] = Field(default_factory=list, max_length=500)
+
+
+class TrialBulkIn(BaseModel):
+    trials: list[TrialIn] = Field(max_length=1000)
+
+
+class TrialOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+    id: int
+    uid: str
+    experiment_id: int | None
+    job_id: int | None
+    task: str
+    method: str
+    source: str
+    seed: int | None
+    outcome: str
+    failure_category: str | None
+    lane: str | None
+    duration_s: float
+    abort_reason: str | None
+    info: dict
+    eff_outcome: str = Field(description="the outcome that counts: the newest annotation's, else the run's")
+    eff_failure_category: str | None
+    eff_lane: str | None
+    annotation_count: int
+    created_at: datetime
+
+
+class TrialDetail(TrialOut):
+    config: dict
+    channels: list["ChannelInfo"]
+
+
+class ChannelInfo(BaseModel):
+    channel: str
+    n: int
+    dtype: str
+    rate_hz: float | None
+    vmin: float | None
+    vmax: float | None
+
+
+class IngestResult(BaseModel):
+    trial: TrialOut
+    created: bool = Field(description="false when a trial with this uid already existed (retried upload)")
+
+
+class BulkIngestResult(BaseModel):
+    created: int
+    existing: int
+    ids: list[int]
+
+
+class TraceOut(BaseModel):
+    channel: str
+    n: int = Field(description="samples stored")
+    downsampled: bool
+    t: list[float] | str
+    values: list[float] | str
+    encoding: Literal["json", "base64-f8"]

@@ -1,0 +1,218 @@
+"""Trial ingest (API uploads, the real robot's client, eval workers) and trace reads.
+
+An upload is validated completely before anything is written, so a bad channel in the 20th
+trial of a bulk upload leaves the database untouched. The trial ``uid`` makes uploads
+idempotent: a retried upload returns the stored trial instead of a duplicate.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from sqlalchemy import insert, select
+from sqlalchemy.orm import Session
+
+from backend.errors import AppError, NotFound
+from backend.experiments import service as experiments
+from backend.trials.codec import DTYPES, decode_array
+from backend.trials.downsample import minmax_indices
+from backend.trials.models import TraceChannel, Trial
+from backend.trials.schemas import TraceIn, TrialIn
+from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
+from fardp.interfaces import TASK_NAMES
+from fardp.policies.registry import method_names
+
+MAX_SAMPLES_PER_CHANNEL = 10_000_000
+
+
+@dataclass
+class _Channel:
+    channel: str
+    dtype: str
+    values: np.ndarray
+    t: np.ndarray | None
+    t0: float
+    rate_hz: float | None
+
+
+def _check_choice(value, choices, field: str, optional: bool = False) -> None:
+    if value is None and optional:
+        return
+    if value not in choices:
+        raise AppError(f"{field}: {value!r} is not one of {list(choices)}", 422, field)
+
+
+def validate_meta(trial: TrialIn, field: str) -> None:
+    _check_choice(trial.task, TASK_NAMES, f"{field}.task")
+    _check_choice(trial.method, method_names(), f"{field}.method")
+    _check_choice(trial.outcome, OUTCOMES, f"{field}.outcome")
+    _check_choice(trial.source, SOURCES, f"{field}.source")
+    _check_choice(trial.failure_category, FAILURE_CATEGORIES, f"{field}.failure_category", optional=True)
+    _check_choice(trial.lane, LANES, f"{field}.lane", optional=True)
+    if trial.outcome == "success" and trial.failure_category is not None:
+        raise AppError(f"{field}.failure_category: a successful trial has no failure category", 422,
+                       f"{field}.failure_category")
+
+
+def decode_channel(tr: TraceIn, field: str) -> _Channel:
+    values = decode_array(tr.values, tr.dtype, f"{field}.values")
+    if len(values) > MAX_SAMPLES_PER_CHANNEL:
+        raise AppError(f"{field}.values: {len(values)} samples exceed {MAX_SAMPLES_PER_CHANNEL}", 413, f"{field}.values")
+    t = None
+    if tr.t is not None:
+        t = decode_array(tr.t, "f8", f"{field}.t")
+        if len(t) != len(values):
+            raise AppError(f"{field}.t: {len(t)} timestamps for {len(values)} values (lengths must match)",
+                           422, f"{field}.t")
+        if len(t) > 1 and np.any(np.diff(t) < 0):
+            raise AppError(f"{field}.t: timestamps must not decrease", 422, f"{field}.t")
+    elif tr.rate_hz is None:
+        raise AppError(f"{field}.t: give timestamps t or a sample rate rate_hz", 422, f"{field}.t")
+    return _Channel(tr.channel, tr.dtype, values, t, tr.t0, tr.rate_hz)
+
+
+def _decode_trial(trial: TrialIn, field: str) -> list[_Channel]:
+    validate_meta(trial, field)
+    seen: set[str] = set()
+    channels = []
+    for j, tr in enumerate(trial.traces):
+        f = f"{field}.traces[{j}]"
+        if tr.channel in seen:
+            raise AppError(f"{f}.channel: channel {tr.channel!r} appears twice", 422, f"{f}.channel")
+        seen.add(tr.channel)
+        channels.append(decode_channel(tr, f))
+    return channels
+
+
+def _trial_row(trial: TrialIn, user_id: int | None) -> Trial:
+    return Trial(
+        uid=trial.uid, experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
+        method=trial.method, source=trial.source, seed=trial.seed, outcome=trial.outcome,
+        failure_category=trial.failure_category, lane=trial.lane, duration_s=trial.duration_s,
+        abort_reason=trial.abort_reason, info=trial.info, config=trial.config,
+        eff_outcome=trial.outcome, eff_failure_category=trial.failure_category, eff_lane=trial.lane,
+        annotation_count=0, created_by=user_id)
+
+
+def _trace_rows(trial_id: int, channels: list[_Channel]) -> list[dict]:
+    rows = []
+    for c in channels:
+        rows.append(dict(
+            trial_id=trial_id, channel=c.channel, n=len(c.values), dtype=DTYPES[c.dtype],
+            values=c.values.astype(DTYPES[c.dtype], copy=False).tobytes(),
+            t=None if c.t is None else c.t.astype("<f8", copy=False).tobytes(),
+            t0=c.t0, rate_hz=c.rate_hz,
+            vmin=float(c.values.min()) if len(c.values) else None,
+            vmax=float(c.values.max()) if len(c.values) else None))
+    return rows
+
+
+def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
+           field: str = "trials") -> list[tuple[Trial, bool]]:
+    """Validate every trial, then insert the new ones. Returns (trial, created) per input."""
+    uids = [t.uid for t in trials]
+    if len(set(uids)) != len(uids):
+        dup = next(u for u in uids if uids.count(u) > 1)
+        raise AppError(f"{field}: uid {dup!r} appears twice in one upload", 422, f"{field}.uid")
+    decoded = []
+    for i, trial in enumerate(trials):
+        f = f"{field}[{i}]" if len(trials) > 1 or field == "trials" else field
+        decoded.append(_decode_trial(trial, f))
+        experiments.check_exists(session, trial.experiment_id, f"{f}.experiment_id")
+    existing = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
+    out: list[tuple[Trial, bool]] = []
+    trace_rows: list[dict] = []
+    new_rows = []
+    for trial, channels in zip(trials, decoded):
+        if trial.uid in existing:
+            out.append((existing[trial.uid], False))
+            continue
+        row = _trial_row(trial, user_id)
+        session.add(row)
+        new_rows.append((row, channels))
+        out.append((row, True))
+    session.flush()  # assigns trial ids
+    for row, channels in new_rows:
+        trace_rows.extend(_trace_rows(row.id, channels))
+    if trace_rows:
+        session.execute(insert(TraceChannel), trace_rows)
+    return out
+
+
+def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
+                  experiment_id: int | None) -> tuple[Trial, bool]:
+    """A :class:`TrialRecord` from an eval stage. Channels with non-finite samples are dropped
+    (and named in ``info``) rather than failing a whole evaluation job."""
+    traces, dropped = [], []
+    for name, tr in record.traces.items():
+        if np.isfinite(tr.values).all() and np.isfinite(tr.t).all():
+            traces.append(TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t)))
+        else:
+            dropped.append(name)
+    info = dict(record.info)
+    if dropped:
+        info["dropped_channels"] = dropped
+    trial = TrialIn(uid=record.uid, task=record.task, method=record.method, outcome=record.outcome,
+                    source=record.source, seed=record.seed, failure_category=record.failure_category,
+                    lane=record.lane, duration_s=record.duration_s, abort_reason=record.abort_reason,
+                    info=info, config=record.config, experiment_id=experiment_id, job_id=job_id,
+                    traces=traces)
+    return ingest(session, [trial], None, field="trial")[0]
+
+
+def _b64(arr: np.ndarray) -> str:
+    from backend.trials.codec import encode_array
+
+    return encode_array(arr, "f8")
+
+
+def get(session: Session, trial_id: int) -> Trial:
+    trial = session.get(Trial, trial_id)
+    if trial is None:
+        raise NotFound("trial", trial_id)
+    return trial
+
+
+def channels(session: Session, trial_id: int) -> list[dict]:
+    rows = session.execute(
+        select(TraceChannel.channel, TraceChannel.n, TraceChannel.dtype, TraceChannel.rate_hz,
+               TraceChannel.vmin, TraceChannel.vmax).where(TraceChannel.trial_id == trial_id)
+        .order_by(TraceChannel.channel)).all()
+    return [dict(r._mapping) for r in rows]
+
+
+def read_channel(session: Session, trial_id: int, channel: str, points: int | None) -> tuple[np.ndarray, np.ndarray, int]:
+    """(t, values, stored length); downsampled to ``points`` unless ``points`` is None (raw)."""
+    row = session.execute(
+        select(TraceChannel.n, TraceChannel.dtype, TraceChannel.values, TraceChannel.t, TraceChannel.t0,
+               TraceChannel.rate_hz)
+        .where(TraceChannel.trial_id == trial_id, TraceChannel.channel == channel)).first()
+    if row is None:
+        if session.get(Trial, trial_id) is None:
+            raise NotFound("trial", trial_id)
+        raise NotFound(f"channel of trial {trial_id}:", repr(channel))
+    n, dtype, packed, packed_t, t0, rate_hz = row  # unpack: Row.t is a Row attribute, not the column
+    values = np.frombuffer(packed, dtype=dtype).astype(np.float64)
+    t = np.frombuffer(packed_t, dtype="<f8") if packed_t is not None else t0 + np.arange(n) / rate_hz
+    if points is not None and n > points:
+        keep = minmax_indices(values, points)
+        t, values = t[keep], values[keep]
+    return t, values, n
+
+
+def list_stmt(task=None, method=None, source=None, experiment_id=None, job_id=None, outcome=None,
+              since=None, until=None, annotated=None):
+    stmt = select(Trial).order_by(Trial.id.desc())
+    for col, val in ((Trial.task, task), (Trial.method, method), (Trial.source, source),
+                     (Trial.experiment_id, experiment_id), (Trial.job_id, job_id), (Trial.eff_outcome, outcome)):
+        if val is not None:
+            stmt = stmt.where(col == val)
+    if since is not None:
+        stmt = stmt.where(Trial.created_at >= since)
+    if until is not None:
+        stmt = stmt.where(Trial.created_at < until)
+    if annotated is True:
+        stmt = stmt.where(Trial.annotation_count > 0)
+    elif annotated is False:
+        stmt = stmt.where(Trial.annotation_count == 0)
+    return stmt

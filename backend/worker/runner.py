@@ -1,0 +1,252 @@
+"""Runs one attempt of a job inside a worker: claim the row, run each stage through
+``fardp.pipeline.run_stage`` with hooks that write into the row, heartbeat, finish.
+
+Every write is guarded by (job id, attempt, worker, status running): once the reaper has
+requeued a job, a worker that was only presumed dead cannot overwrite the new attempt — it
+sees that it lost the job and stops its stage through ``should_cancel``.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+import socket
+import threading
+import time
+import traceback
+from collections import deque
+from pathlib import Path
+
+from sqlalchemy import select, update
+from sqlalchemy.orm import Session, sessionmaker
+
+from backend.artifacts import service as artifacts
+from backend.db import make_engine, make_session_factory, utcnow
+from backend.jobs.models import Job, JobStage
+from backend.settings import Settings
+from backend.trials import service as trials
+from fardp import pipeline
+from fardp.eval.records import TrialRecord
+
+log = logging.getLogger(__name__)
+METRICS_HISTORY_MAX = 2000
+
+
+def worker_name() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def run_job_attempt(settings: Settings, job_id: int, attempt: int) -> str:
+    engine = make_engine(settings.resolved_database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        runner = JobRunner(make_session_factory(engine), settings, job_id, attempt)
+        if not runner.claim():
+            log.info("job %s attempt %s: stale or cancelled delivery, skipped", job_id, attempt)
+            return "skipped"
+        return runner.run()
+    finally:
+        engine.dispose()
+
+
+class JobRunner:
+    def __init__(self, session_factory: sessionmaker[Session], settings: Settings, job_id: int, attempt: int):
+        self.sf = session_factory
+        self.settings = settings
+        self.job_id = job_id
+        self.attempt = attempt
+        self.worker = worker_name()
+        self.workdir = settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+        self.lock = threading.Lock()  # hooks (stage thread) vs. heartbeat thread
+        self.lost = False  # the row no longer belongs to this attempt
+        self.cancel = False
+        self._last_cancel_check = 0.0
+        self._last_flush = 0.0
+        self._dirty: dict = {}
+        self._log = deque(maxlen=settings.log_tail_lines)
+        self._history: list = []
+        self._stages: list[str] = []
+        self._stage_pos = 0
+
+    # ---- row access -------------------------------------------------------------------------
+    def _guard(self, stmt):
+        return stmt.where(Job.id == self.job_id, Job.attempt == self.attempt, Job.worker == self.worker,
+                          Job.status == "running")
+
+    def _update_job(self, **values) -> bool:
+        with self.sf() as s:
+            res = s.execute(self._guard(update(Job)).values(updated_at=utcnow(), **values))
+            s.commit()
+        if res.rowcount != 1:
+            self.lost = True
+        return not self.lost
+
+    def _update_stage(self, position: int, **values) -> None:
+        with self.sf() as s:
+            owned = s.scalar(self._guard(select(Job.id)))
+            if owned is None:
+                self.lost = True
+                return
+            s.execute(update(JobStage).where(JobStage.job_id == self.job_id, JobStage.position == position)
+                      .values(**values))
+            s.execute(update(Job).where(Job.id == self.job_id).values(updated_at=utcnow()))
+            s.commit()
+
+    def claim(self) -> bool:
+        now = utcnow()
+        with self.sf() as s:
+            res = s.execute(update(Job).where(Job.id == self.job_id, Job.status == "queued",
+                                              Job.attempt == self.attempt, Job.cancel_requested.is_(False))
+                            .values(status="running", worker=self.worker, heartbeat_at=now, updated_at=now,
+                                    workdir=str(self.workdir), message=f"running on {self.worker}"))
+            if res.rowcount != 1:
+                s.rollback()
+                return False
+            s.execute(update(Job).where(Job.id == self.job_id, Job.started_at.is_(None)).values(started_at=now))
+            job = s.get(Job, self.job_id)
+            self.spec = pipeline.JobSpec(task=job.task, method=job.method, preset=job.preset,
+                                         overrides=list(job.overrides), stages=[st.name for st in job.stages],
+                                         seed=job.seed)
+            self.experiment_id = job.experiment_id
+            self._stage_done = {st.position: st.status == "succeeded" for st in job.stages}
+            self._stages = [st.name for st in job.stages]
+            self._history = list(job.metrics_history or [])
+            self._log.extend((job.log_tail or "").splitlines())
+            s.commit()
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        return True
+
+    # ---- hooks --------------------------------------------------------------------------------
+    def _overall(self, frac: float) -> float:
+        return min(1.0, (self._stage_pos + max(0.0, min(1.0, frac))) / max(1, len(self._stages)))
+
+    def on_progress(self, frac: float, message: str = "") -> None:
+        with self.lock:
+            self._dirty.update(progress=self._overall(float(frac)), message=str(message)[:2000])
+            self._stage_progress = max(0.0, min(1.0, float(frac)))
+        self._maybe_flush()
+
+    def on_metrics(self, metrics: dict) -> None:
+        clean = json.loads(json.dumps(metrics, default=float))
+        with self.lock:
+            self._history.append({"stage": self._stages[self._stage_pos], **clean})
+            del self._history[:-METRICS_HISTORY_MAX]
+            self._dirty["metrics"] = clean
+            self._dirty["metrics_history"] = list(self._history)
+        self._maybe_flush()
+
+    def on_log(self, line: str) -> None:
+        with self.lock:
+            for part in str(line).splitlines() or [""]:
+                self._log.append(part[:1000])
+            self._dirty["log_tail"] = "\n".join(self._log)
+        self._maybe_flush()
+
+    def on_checkpoint(self, path: Path, meta: dict) -> None:
+        """The stage has written ``path`` atomically; copy it into the store, then register it."""
+        meta = {"stage": self._stages[self._stage_pos], **(meta or {})}
+        with self.sf() as s:
+            row = artifacts.register(s, self.settings.resolved_artifact_root, self.job_id, self.workdir,
+                                     Path(path), meta)
+            s.commit()
+            self.on_log(f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}")
+
+    def on_trial(self, path: Path) -> None:
+        record = TrialRecord.load(path)
+        with self.sf() as s:
+            trials.ingest_record(s, record, self.job_id, self.experiment_id)
+            s.commit()
+
+    def should_cancel(self) -> bool:
+        now = time.monotonic()
+        if now - self._last_cancel_check > 1.0:
+            self._last_cancel_check = now
+            self._check_row()
+        return self.cancel or self.lost
+
+    def _check_row(self) -> None:
+        with self.sf() as s:
+            row = s.execute(select(Job.cancel_requested, Job.status, Job.attempt, Job.worker)
+                            .where(Job.id == self.job_id)).first()
+        if row is None or row.status != "running" or row.attempt != self.attempt or row.worker != self.worker:
+            self.lost = True
+        elif row.cancel_requested:
+            self.cancel = True
+
+    def _maybe_flush(self, force: bool = False) -> None:
+        now = time.monotonic()
+        if not force and now - self._last_flush < self.settings.progress_flush_s:
+            return
+        with self.lock:
+            values, self._dirty = self._dirty, {}
+            stage_progress = getattr(self, "_stage_progress", None)
+        self._last_flush = now
+        if values:
+            self._update_job(**values)
+        if stage_progress is not None:
+            self._update_stage(self._stage_pos, progress=stage_progress)
+
+    def hooks(self) -> pipeline.StageHooks:
+        return pipeline.StageHooks(on_progress=self.on_progress, on_metrics=self.on_metrics, on_log=self.on_log,
+                                   on_checkpoint=self.on_checkpoint, on_trial=self.on_trial,
+                                   should_cancel=self.should_cancel)
+
+    # ---- heartbeat ----------------------------------------------------------------------------
+    def _heartbeat(self, stop: threading.Event) -> None:
+        while not stop.wait(self.settings.heartbeat_interval_s):
+            try:
+                with self.sf() as s:
+                    res = s.execute(self._guard(update(Job)).values(heartbeat_at=utcnow()))
+                    s.commit()
+                if res.rowcount != 1:
+                    self.lost = True
+                    return
+                self._check_row()
+            except Exception:  # a busy database: try again next beat
+                log.exception("heartbeat failed")
+
+    # ---- the attempt --------------------------------------------------------------------------
+    def run(self) -> str:
+        stop = threading.Event()
+        beat = threading.Thread(target=self._heartbeat, args=(stop,), name=f"heartbeat-{self.job_id}", daemon=True)
+        beat.start()
+        try:
+            return self._run_stages()
+        finally:
+            stop.set()
+            beat.join(timeout=5)
+
+    def _run_stages(self) -> str:
+        hooks = self.hooks()
+        try:
+            for pos, stage in enumerate(self._stages):
+                self._stage_pos = pos
+                self._stage_progress = None
+                if self._stage_done.get(pos):
+                    continue
+                hooks.check_cancel()
+                self._update_job(current_stage=stage, progress=self._overall(0.0), message=f"{stage}: started")
+                self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
+                result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
+                self._maybe_flush(force=True)
+                self._update_stage(pos, status="succeeded", progress=1.0, finished_at=utcnow(),
+                                   result=json.loads(json.dumps(result or {}, default=str)))
+            self._maybe_flush(force=True)
+            self._update_job(status="succeeded", progress=1.0, finished_at=utcnow(), current_stage=None,
+                             message="succeeded")
+            return "succeeded"
+        except pipeline.Cancelled:
+            if self.lost:
+                return "lost"
+            self._maybe_flush(force=True)
+            self._update_stage(self._stage_pos, status="cancelled", finished_at=utcnow())
+            self._update_job(status="cancelled", finished_at=utcnow(), message="cancelled")
+            return "cancelled"
+        except Exception as e:
+            if self.lost:
+                return "lost"
+            log.exception("job %s failed", self.job_id)
+            self._maybe_flush(force=True)
+            self._update_stage(self._stage_pos, status="failed", finished_at=utcnow())
+            self._update_job(status="failed", finished_at=utcnow(), message=f"{type(e).__name__}: {e}"[:2000],
+                             error=traceback.format_exc()[-8000:])
+            return "failed"
