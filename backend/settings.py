@@ -28,6 +28,8 @@ class Settings(BaseSettings):
     page_size_max: int = 500
     sqlite_busy_timeout_ms: int = 30_000
 
+    queue: str = "fardp"  # the Celery queue jobs go to (one lab per queue on a shared broker)
+
     # Job machinery. A stage may run for hours on a GPU: Redis must not redeliver a task that
     # is still running, so its visibility timeout is far above the longest stage.
     heartbeat_interval_s: float = 5.0

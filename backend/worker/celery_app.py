@@ -8,9 +8,6 @@ from celery import Celery
 
 from backend.settings import Settings, get_settings
 
-QUEUE = "fardp"
-
-
 def transport_options(settings: Settings) -> dict:
     url = settings.resolved_broker_url
     if url.startswith("sqla+sqlite"):
@@ -29,7 +26,7 @@ def make_celery(settings: Settings) -> Celery:
         worker_prefetch_multiplier=1,
         worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
         task_ignore_result=True,  # the job row holds the outcome
-        task_default_queue=QUEUE,
+        task_default_queue=settings.queue,
         broker_transport_options=transport_options(settings),
         broker_connection_retry_on_startup=True,
         worker_hijack_root_logger=False,

@@ -20,6 +20,7 @@ from pathlib import Path
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
+import backend.models  # noqa: F401  (every table, so that foreign keys resolve)
 from backend.artifacts import service as artifacts
 from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import Job, JobStage

@@ -1,0 +1,59 @@
+"""A stand-in training stage for the job-machinery tests (crash, cancel, progress) that do not
+need the real stages: it "trains" for N steps, writes checkpoints atomically, resumes from the
+newest one, reports progress/metrics/logs and saves a trial record every few steps.
+
+Registered in ``fardp.pipeline.STAGES`` by the tests and by ``lab_worker.py``; parameters come
+from the environment because a JobSpec carries only validated config overrides."""
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from fardp.eval.records import Trace, TrialRecord
+
+STAGE = "train_test"
+REF = "lab_stages:run_train"
+
+
+def run_train(spec, workdir: Path, hooks) -> dict:
+    steps = int(os.environ.get("LAB_TEST_STEPS", "20"))
+    sleep = float(os.environ.get("LAB_TEST_SLEEP", "0.02"))
+    every = int(os.environ.get("LAB_TEST_CKPT_EVERY", "5"))
+    fail_at = int(os.environ.get("LAB_TEST_FAIL_AT", "-1"))
+    out = Path(workdir) / STAGE
+    out.mkdir(parents=True, exist_ok=True)
+    start, parent = 0, None
+    done = sorted(out.glob("ckpt_*.json"), key=lambda p: int(p.stem.split("_")[1]))
+    if done:  # resume from the newest complete checkpoint
+        parent = done[-1]
+        start = json.loads(parent.read_text())["step"]
+        hooks.on_log(f"resumed from step {start}")
+        # A crash can fall between writing a file and reporting it: re-report what the resume relies
+        # on. Registration is idempotent (checkpoints by sha256, trials by uid).
+        hooks.on_checkpoint(parent, {"step": start, "parent": str(done[-2]) if len(done) > 1 else None})
+        for trial in sorted((out / "trials").glob("*.json")):
+            hooks.on_trial(trial)
+    for step in range(start + 1, steps + 1):
+        hooks.check_cancel()
+        time.sleep(sleep)
+        hooks.on_progress(step / steps, f"step {step}/{steps}")
+        hooks.on_metrics({"step": step, "loss": 1.0 / step})
+        if step % every == 0:
+            # the trial first, then the checkpoint: resuming from step k implies trial k was saved
+            rec = TrialRecord(task=spec.task, method=spec.method, outcome="success", seed=step, lane="left",
+                              uid=f"trainstep{step:06d}",
+                              traces={"force_z": Trace(np.arange(30) / 30.0, np.sin(np.arange(30.0)))})
+            hooks.on_trial(rec.save(out / "trials"))
+            path = out / f"ckpt_{step}.json"
+            tmp = out / f".ckpt_{step}.json.tmp"
+            tmp.write_text(json.dumps({"step": step, "weights": [step] * 1000}))
+            tmp.replace(path)  # atomic: the file appears complete or not at all
+            hooks.on_checkpoint(path, {"step": step, "parent": str(parent) if parent else None})
+            parent = path
+        if step == fail_at:
+            raise RuntimeError(f"boom at step {step}")
+    return {"steps": steps}

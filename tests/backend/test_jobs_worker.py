@@ -1,0 +1,194 @@
+"""The job machinery through a real Celery worker process: on the embedded ``sqla+sqlite`` broker
+and (in CI, ``FARDP_TEST_REDIS_URL``) on Redis. Uses the stand-in stage from ``lab_stages``."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import pytest
+from sqlalchemy import select
+
+from backend.artifacts.models import Checkpoint
+from backend.artifacts.store import sha256_of
+from backend.jobs.dispatch import Dispatcher
+from backend.trials.models import Trial
+from backend.worker.reaper import reap
+from fardp import pipeline
+from lab_helpers import Lab
+from lab_stages import REF, STAGE
+
+from conftest import NO_REDIS, REDIS_URL
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent.parent
+FAST = dict(heartbeat_interval_s=0.3, heartbeat_timeout_s=2.0, progress_flush_s=0.1, events_poll_s=0.1)
+
+
+class Worker:
+    """One ``celery worker --pool=solo`` process with the lab's settings in its environment."""
+
+    def __init__(self, lab: Lab, log: Path, **env):
+        s = lab.settings
+        self.env = {**os.environ, "PYTHONPATH": f"{ROOT}{os.pathsep}{HERE}",
+                    "FARDP_DATA_DIR": str(s.data_dir), "FARDP_DATABASE_URL": s.resolved_database_url,
+                    "FARDP_BROKER_URL": s.resolved_broker_url, "FARDP_QUEUE": s.queue,
+                    "FARDP_HEARTBEAT_INTERVAL_S": str(s.heartbeat_interval_s),
+                    "FARDP_PROGRESS_FLUSH_S": str(s.progress_flush_s), **env}
+        self.log = open(log, "ab")
+        self.proc = subprocess.Popen([sys.executable, str(HERE / "lab_worker.py")], env=self.env, cwd=ROOT,
+                                     stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
+
+    def kill(self):
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait(10)
+
+    def stop(self):
+        if self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(15)
+            except subprocess.TimeoutExpired:
+                self.kill()
+        self.log.close()
+
+
+@pytest.fixture(params=["sqla", "redis"])
+def broker(request, tmp_path):
+    if request.param == "redis":
+        if not REDIS_URL:
+            pytest.skip(NO_REDIS)
+        return REDIS_URL
+    return f"sqla+sqlite:///{tmp_path / 'broker.sqlite'}"
+
+
+@pytest.fixture
+def lab(sqlite_url, tmp_path, broker, monkeypatch):
+    monkeypatch.setitem(pipeline.STAGES, STAGE, REF)
+    lab = Lab(sqlite_url, tmp_path, broker_url=broker, queue=f"test-{uuid.uuid4().hex[:8]}", **FAST)
+    lab.dispatcher_real = Dispatcher(lab.settings)
+    lab.app.state.dispatcher = lab.dispatcher_real
+    return lab
+
+
+@pytest.fixture
+def workers(lab, tmp_path):
+    started: list[Worker] = []
+
+    def start(**env) -> Worker:
+        w = Worker(lab, tmp_path / "worker.log", **env)
+        started.append(w)
+        return w
+
+    yield start
+    for w in started:
+        w.stop()
+
+
+def wait_for(lab: Lab, job_id: int, pred, timeout: float = 90.0, what: str = "") -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = lab.get(f"/jobs/{job_id}").json()
+        if pred(job):
+            return job
+        time.sleep(0.2)
+    log = (Path(lab.settings.data_dir) / "worker.log")
+    raise AssertionError(f"timed out waiting for {what}: {json.dumps(job)[:1500]}\n"
+                         f"{log.read_text()[-3000:] if log.exists() else ''}")
+
+
+def submit(lab: Lab) -> int:
+    r = lab.post("/jobs", {"task": "dual_button_press", "stages": [STAGE]})
+    assert r.status_code == 201, r.text
+    return r.json()["id"]
+
+
+def _checkpoints_are_whole(lab: Lab, job_id: int) -> list[Checkpoint]:
+    with lab.app.state.session_factory() as s:
+        rows = list(s.scalars(select(Checkpoint).where(Checkpoint.job_id == job_id)))
+    for row in rows:
+        path = lab.settings.resolved_artifact_root / row.path
+        assert path.exists() and sha256_of(path) == row.sha256 and path.stat().st_size == row.size_bytes
+        json.loads(path.read_text())  # complete, parseable
+    return rows
+
+
+def test_job_runs_to_success(lab, workers):
+    workers(LAB_TEST_STEPS="20")
+    job_id = submit(lab)
+    job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), what="success")
+    assert job["status"] == "succeeded", job
+    assert job["progress"] == 1.0 and job["stages"][0]["status"] == "succeeded"
+    assert job["metrics"]["step"] == 20 and len(job["metrics_history"]) == 20
+    rows = _checkpoints_are_whole(lab, job_id)
+    assert [r.meta["step"] for r in rows] == [5, 10, 15, 20]
+    assert rows[1].parent_id == rows[0].id and rows[0].stage == STAGE  # lineage
+    cps = lab.get(f"/jobs/{job_id}/checkpoints").json()
+    assert len(cps) == 4 and lab.client.get(f"/api/v1/checkpoints/{cps[0]['id']}/file",
+                                            headers=lab.h()).status_code == 200
+    trials = lab.get(f"/trials?job_id={job_id}").json()
+    assert trials["total"] == 4
+    trace = lab.get(f"/trials/{trials['items'][0]['id']}/traces/force_z?raw=true").json()
+    assert trace["n"] == 30
+
+
+def test_cancel_running_job_and_failure(lab, workers):
+    workers(LAB_TEST_STEPS="400", LAB_TEST_SLEEP="0.05")
+    job_id = submit(lab)
+    wait_for(lab, job_id, lambda j: j["status"] == "running" and j["progress"] > 0, what="running")
+    assert lab.post(f"/jobs/{job_id}/cancel").json()["cancel_requested"] is True
+    job = wait_for(lab, job_id, lambda j: j["status"] != "running", what="cancelled")
+    assert job["status"] == "cancelled" and job["stages"][0]["status"] == "cancelled"
+    assert job["progress"] < 1.0
+
+
+def test_failing_stage_marks_job_failed_and_retry_resumes(lab, workers, monkeypatch):
+    workers(LAB_TEST_STEPS="12", LAB_TEST_FAIL_AT="7")
+    job_id = submit(lab)
+    job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), what="failure")
+    assert job["status"] == "failed" and "boom at step 7" in job["error"]
+    assert lab.get(f"/jobs/{job_id}").json()["stages"][0]["status"] == "failed"
+
+
+def test_sigkill_mid_stage_is_requeued_and_finishes(lab, workers):
+    first = workers(LAB_TEST_STEPS="60", LAB_TEST_SLEEP="0.08")
+    job_id = submit(lab)
+    wait_for(lab, job_id, lambda j: j["metrics"].get("step", 0) >= 17, what="a few checkpoints")
+    first.kill()  # mid-stage, possibly mid-checkpoint
+    with lab.app.state.session_factory() as s:
+        trials_before = set(s.scalars(select(Trial.uid).where(Trial.job_id == job_id)))
+    before = _checkpoints_are_whole(lab, job_id)
+    assert len(before) >= 3 and len(trials_before) >= 3
+    time.sleep(lab.settings.heartbeat_timeout_s + 0.5)
+    assert reap(lab.app.state.session_factory, lab.settings, lab.dispatcher_real) == [(job_id, "queued")]
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "queued" and job["attempt"] == 2
+    workers(LAB_TEST_STEPS="60", LAB_TEST_SLEEP="0.02")
+    job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), what="resumed job")
+    assert job["status"] == "succeeded", job
+    assert "resumed from step" in lab.get(f"/jobs/{job_id}").json()["log_tail"]
+    after = _checkpoints_are_whole(lab, job_id)
+    assert {r.id for r in before} <= {r.id for r in after}  # nothing stored was lost
+    assert sorted(r.meta["step"] for r in after) == list(range(5, 61, 5))  # no duplicates either
+    with lab.app.state.session_factory() as s:
+        trials_after = set(s.scalars(select(Trial.uid).where(Trial.job_id == job_id)))
+    assert trials_before <= trials_after and len(trials_after) == 12
+    assert all(not r.path.startswith("tmp") for r in after)  # a copy cut short stays a .part, unregistered
+
+
+def test_reaper_marks_lost_after_last_attempt(lab, workers):
+    lab.settings.max_attempts = 1
+    w = workers(LAB_TEST_STEPS="200", LAB_TEST_SLEEP="0.05")
+    job_id = submit(lab)
+    wait_for(lab, job_id, lambda j: j["status"] == "running", what="running")
+    w.kill()
+    time.sleep(lab.settings.heartbeat_timeout_s + 0.5)
+    assert reap(lab.app.state.session_factory, lab.settings, lab.dispatcher_real) == [(job_id, "lost")]
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "lost" and "stopped heartbeating" in job["message"]
+    assert lab.post(f"/jobs/{job_id}/retry").json()["status"] == "queued"
