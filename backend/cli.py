@@ -1,0 +1,184 @@
+"""``fardp-lab``: run the lab service.
+
+    fardp-lab up [--data-dir DIR]   migrations, admin token on first start, then API + worker + viewer
+    fardp-lab migrate               apply Alembic revisions to FARDP_DATABASE_URL
+    fardp-lab token NAME [--role R] create a user (if new) and print a fresh token
+    fardp-lab api | worker | viewer one process (what docker-compose runs)
+    fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from backend.settings import Settings
+
+
+def _settings(args) -> Settings:
+    # --data-dir wins over FARDP_DATA_DIR; children inherit it through the environment.
+    if getattr(args, "data_dir", None):
+        os.environ["FARDP_DATA_DIR"] = str(Path(args.data_dir).resolve())
+    from backend.settings import get_settings
+
+    get_settings.cache_clear()
+    return get_settings()
+
+
+def prepare(settings: Settings) -> str | None:
+    """Create the data directory, put the SQLite broker in WAL mode, migrate, first admin token."""
+    from backend.auth.service import ensure_admin
+    from backend.db import make_engine, make_session_factory
+    from backend.migrate import upgrade
+
+    settings.resolved_data_dir.mkdir(parents=True, exist_ok=True)
+    settings.resolved_artifact_root.mkdir(parents=True, exist_ok=True)
+    broker = settings.resolved_broker_url
+    if broker.startswith("sqla+sqlite:///"):
+        with sqlite3.connect(broker[len("sqla+sqlite:///"):]) as conn:  # WAL is a property of the file
+            conn.execute("PRAGMA journal_mode=WAL")
+    upgrade(settings.resolved_database_url)
+    engine = make_engine(settings.resolved_database_url)
+    with make_session_factory(engine)() as session:
+        token = ensure_admin(session)
+        session.commit()
+    engine.dispose()
+    if token and settings.resolved_database_url.startswith("sqlite"):
+        path = settings.resolved_data_dir / "admin-token.txt"
+        path.write_text(token + "\n")
+        path.chmod(0o600)
+    return token
+
+
+def _children(settings: Settings, with_worker: bool, with_viewer: bool) -> dict[str, list[str]]:
+    py = sys.executable
+    cmds = {"api": [py, "-m", "uvicorn", "backend.asgi:app", "--host", settings.api_host,
+                    "--port", str(settings.api_port), "--log-level", "warning"]}
+    if with_worker:
+        # prefork with one child: worker_max_tasks_per_child replaces the child after each job
+        cmds["worker"] = [py, "-m", "celery", "-A", "backend.worker.celery_app", "worker", "--pool=prefork",
+                          "-c", "1", "-Q", settings.queue, "--loglevel=INFO", "--without-gossip",
+                          "--without-mingle"]
+    if with_viewer:
+        cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.api_host,
+                          "--port", str(settings.viewer_port)]
+    return cmds
+
+
+def up(args) -> int:
+    if args.host:
+        os.environ["FARDP_API_HOST"] = args.host
+    if args.port:
+        os.environ["FARDP_API_PORT"] = str(args.port)
+    settings = _settings(args)
+    token = prepare(settings)
+    procs: dict[str, subprocess.Popen] = {}
+    for name, cmd in _children(settings, not args.no_worker, not args.no_viewer).items():
+        procs[name] = subprocess.Popen(cmd, start_new_session=True)  # own group: we stop them, not the tty
+    url = f"http://{settings.api_host}:{settings.api_port}"
+    print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.api_host}:"
+          f"{settings.viewer_port}, data {settings.resolved_data_dir}", flush=True)
+    if token:
+        print(f"fardp lab: admin token (shown once; also in {settings.resolved_data_dir / 'admin-token.txt'} "
+              f"for the embedded database): {token}", flush=True)
+    stopping = False
+
+    def _stop(*_):
+        nonlocal stopping
+        stopping = True
+
+    signal.signal(signal.SIGINT, _stop)
+    signal.signal(signal.SIGTERM, _stop)
+    code = 0
+    while not stopping:
+        for name, p in procs.items():
+            if p.poll() is not None:
+                print(f"fardp lab: {name} exited with {p.returncode}; stopping", file=sys.stderr, flush=True)
+                stopping, code = True, 1
+        time.sleep(0.2)
+    _terminate(procs)
+    return code
+
+
+def _terminate(procs: dict[str, subprocess.Popen], grace_s: float = 15.0) -> None:
+    for p in procs.values():
+        if p.poll() is None:
+            try:
+                os.killpg(p.pid, signal.SIGTERM)
+            except ProcessLookupError:
+                pass
+    deadline = time.monotonic() + grace_s
+    for p in procs.values():
+        try:
+            p.wait(max(0.1, deadline - time.monotonic()))
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
+
+
+def token(args) -> int:
+    from sqlalchemy import select
+
+    from backend.auth import service
+    from backend.auth.models import User
+    from backend.db import make_engine, make_session_factory
+
+    settings = _settings(args)
+    engine = make_engine(settings.resolved_database_url)
+    with make_session_factory(engine)() as s:
+        user = s.scalar(select(User).where(User.name == args.name)) or service.create_user(s, args.name, args.role)
+        _, tok = service.issue_token(s, user, "fardp-lab token")
+        s.commit()
+    print(tok)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="fardp-lab", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("up", help="start API, worker and viewer on one machine")
+    p.add_argument("--data-dir", help="database, broker and artifacts live here (default ./.lab)")
+    p.add_argument("--host")
+    p.add_argument("--port", type=int)
+    p.add_argument("--no-worker", action="store_true")
+    p.add_argument("--no-viewer", action="store_true")
+    for name in ("migrate", "api", "worker", "viewer", "reap"):
+        q = sub.add_parser(name)
+        q.add_argument("--data-dir")
+    p = sub.add_parser("token", help="print a new API token for a user (created if new)")
+    p.add_argument("name")
+    p.add_argument("--role", default="viewer", choices=["viewer", "annotator", "admin"])
+    p.add_argument("--data-dir")
+    args = parser.parse_args(argv)
+    if args.cmd == "up":
+        return up(args)
+    if args.cmd == "token":
+        return token(args)
+    settings = _settings(args)
+    if args.cmd == "migrate":
+        t = prepare(settings)
+        if t:
+            print(f"admin token (shown once): {t}")
+        return 0
+    if args.cmd == "reap":
+        from backend.app import create_app
+        from backend.worker.reaper import reap
+
+        app = create_app(settings, run_reaper=False)
+        print(reap(app.state.session_factory, settings, app.state.dispatcher))
+        return 0
+    cmd = _children(settings, True, True)[args.cmd]
+    if args.cmd == "api":
+        cmd[cmd.index("--host") + 1] = os.environ.get("FARDP_API_HOST", settings.api_host)
+    os.execv(cmd[0], cmd)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

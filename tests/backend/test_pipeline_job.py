@@ -1,0 +1,56 @@
+"""The real pipeline through a real worker: demos -> stage1 -> stage2 -> stage3 -> eval on the
+``tiny`` preset, from queued to succeeded, with its checkpoints registered and its trials stored.
+
+NEEDS THE REAL STAGES: it skips (naming the missing module) until ``fardp.sim.demos``,
+``fardp.training.stage1/2/3`` and ``fardp.eval.evaluate`` are on the branch.
+"""
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+
+from fardp import pipeline
+from test_jobs_worker import _checkpoints_are_whole, wait_for  # noqa: F401 (fixtures below)
+from test_jobs_worker import broker, lab, workers  # noqa: F401
+
+
+def _missing_stages() -> list[str]:
+    missing = []
+    for stage in pipeline.STAGE_ORDER:
+        module = pipeline.STAGES[stage].partition(":")[0]
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except ModuleNotFoundError:
+            found = False
+        if not found:
+            missing.append(module)
+    return missing
+
+
+@pytest.mark.slow
+def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
+    missing = _missing_stages()
+    if missing:
+        pytest.skip(f"real pipeline stages not merged yet (missing: {', '.join(missing)})")
+    if lab.settings.resolved_broker_url.startswith("redis"):
+        pytest.skip("the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_jobs_worker")
+    workers(MUJOCO_GL="egl")
+    r = lab.post("/jobs", {"task": "dual_button_press", "method": "fardp", "preset": "tiny",
+                           "stages": list(pipeline.STAGE_ORDER)})
+    assert r.status_code == 201, r.text
+    job_id = r.json()["id"]
+    job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), timeout=900,
+                   what="the tiny pipeline")
+    assert job["status"] == "succeeded", (job["message"], lab.get(f"/jobs/{job_id}").json()["error"])
+    assert [s["status"] for s in job["stages"]] == ["succeeded"] * 5
+    rows = _checkpoints_are_whole(lab, job_id)
+    assert {"stage1", "stage2", "stage3"} <= {r.stage for r in rows}, [r.stage for r in rows]
+    trials = lab.get(f"/trials?job_id={job_id}&limit=500").json()
+    assert trials["total"] > 0
+    detail = lab.get(f"/trials/{trials['items'][0]['id']}").json()
+    assert detail["channels"], "eval trials are stored with their traces"
+    ch = detail["channels"][0]["channel"]
+    assert lab.get(f"/trials/{detail['id']}/traces/{ch}?points=100").json()["n"] > 0
+    summary = lab.get(f"/results/summary?job_id={job_id}").json()
+    assert summary["rates"][0]["n"] == trials["total"]
