@@ -1,0 +1,41 @@
+"""docker-compose.yml: the services and settings the deployment relies on. ``docker compose config``
+validates it when the compose plugin exists; the structural checks run everywhere."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _compose() -> dict:
+    return yaml.safe_load((ROOT / "docker-compose.yml").read_text())
+
+
+def test_compose_structure():
+    c = _compose()
+    assert set(c["services"]) == {"postgres", "redis", "api", "worker", "viewer"}
+    api, worker = c["services"]["api"], c["services"]["worker"]
+    assert "migrate" in " ".join(api["command"]) and " api" in " ".join(api["command"])
+    assert api["environment"]["FARDP_DATABASE_URL"].startswith("postgresql+psycopg://")
+    assert worker["environment"]["FARDP_BROKER_URL"].startswith("redis://")
+    devices = worker["deploy"]["resources"]["reservations"]["devices"]
+    assert devices[0]["driver"] == "nvidia" and "gpu" in devices[0]["capabilities"]
+    assert {"pgdata", "artifacts"} <= set(c["volumes"])
+    assert "artifacts:/data/artifacts" in worker["volumes"] and "artifacts:/data/artifacts" in api["volumes"]
+    assert (ROOT / "Dockerfile").exists()
+
+
+def test_docker_compose_config():
+    docker = shutil.which("docker")
+    if docker is None:
+        pytest.skip("docker client not installed; `docker compose config` not run")
+    if subprocess.run([docker, "compose", "version"], capture_output=True).returncode != 0:
+        pytest.skip("the docker compose plugin is missing; `docker compose config` not run")
+    out = subprocess.run([docker, "compose", "-f", str(ROOT / "docker-compose.yml"), "config", "--quiet"],
+                         capture_output=True, text=True, cwd=ROOT)
+    assert out.returncode == 0, out.stderr
