@@ -52,7 +52,7 @@ def _token_from(request: Request) -> str | None:
     return request.query_params.get("token") or request.cookies.get("fardp_token")
 
 
-def current_user(request: Request, session: SessionDep) -> User:
+def _authenticate(request: Request, session: Session) -> User:
     token = _token_from(request)
     if not token:
         raise AppError("missing API token (Authorization: Bearer <token>)", 401)
@@ -63,9 +63,11 @@ def current_user(request: Request, session: SessionDep) -> User:
 
 
 def require(role: str):
+    """One dependency that authenticates and checks the role (one thread hop, one query)."""
     need = ROLES.index(role)
 
-    def check(user: Annotated[User, Depends(current_user)]) -> User:
+    def check(request: Request, session: SessionDep) -> User:
+        user = _authenticate(request, session)
         if ROLES.index(user.role) < need:
             raise AppError(f"role {role} required (this token's user {user.name!r} is {user.role})", 403)
         return user

@@ -18,10 +18,9 @@ def hash_token(token: str) -> str:
 
 
 def user_for_token(session: Session, token: str) -> User | None:
-    row = session.scalar(select(ApiToken).where(ApiToken.token_hash == hash_token(token)))
-    if row is None or row.revoked_at is not None:
-        return None
-    return row.user
+    """One indexed join per request: auth is on every call's critical path."""
+    return session.scalar(select(User).join(ApiToken, ApiToken.user_id == User.id)
+                          .where(ApiToken.token_hash == hash_token(token), ApiToken.revoked_at.is_(None)))
 
 
 def create_user(session: Session, name: str, role: str) -> User:

@@ -147,7 +147,7 @@ def test_cancel_running_job_and_failure(lab, workers):
     assert job["progress"] < 1.0
 
 
-def test_failing_stage_marks_job_failed_and_retry_resumes(lab, workers, monkeypatch):
+def test_failing_stage_marks_job_failed(lab, workers):
     workers(LAB_TEST_STEPS="12", LAB_TEST_FAIL_AT="7")
     job_id = submit(lab)
     job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), what="failure")
