@@ -83,10 +83,13 @@ def cancel(session: Session, job_id: int) -> Job:
 
 
 def retry(session: Session, job_id: int, dispatcher) -> Job:
-    """Requeue a failed/cancelled/lost job; finished stages are skipped (their DONE.json)."""
+    """Requeue a failed/cancelled/lost job as a new attempt; finished stages are skipped (their
+    DONE.json). A queued job is sent again (its broker message may be gone, e.g. a worker killed
+    after taking it from the embedded broker); the new attempt number makes stale copies no-ops."""
     job = get(session, job_id)
-    if job.status not in ("failed", "cancelled", "lost"):
-        raise AppError(f"job {job_id} is {job.status}; only failed, cancelled or lost jobs can be retried", 409)
+    if job.status not in ("queued", "failed", "cancelled", "lost"):
+        raise AppError(f"job {job_id} is {job.status}; only queued, failed, cancelled or lost jobs can be retried",
+                       409)
     job.status = "queued"
     job.attempt += 1
     job.cancel_requested = False

@@ -24,12 +24,15 @@ def reap(session_factory: sessionmaker[Session], settings: Settings, dispatcher)
     touched, to_send = [], []
     with session_factory() as session:
         stale = session.execute(
-            select(Job.id, Job.attempt, Job.worker).where(Job.status == "running", Job.heartbeat_at < cutoff)).all()
-        for job_id, attempt, worker in stale:
-            requeue = attempt < settings.max_attempts
-            values = dict(status="queued" if requeue else "lost", worker=None, updated_at=utcnow(),
-                          message=f"worker {worker} stopped heartbeating; "
-                                  + (f"requeued as attempt {attempt + 1}" if requeue else "no attempts left"))
+            select(Job.id, Job.attempt, Job.worker, Job.cancel_requested)
+            .where(Job.status == "running", Job.heartbeat_at < cutoff)).all()
+        for job_id, attempt, worker, cancel in stale:
+            requeue = attempt < settings.max_attempts and not cancel
+            final = "cancelled" if cancel else "lost"
+            values = dict(status="queued" if requeue else final, worker=None, updated_at=utcnow(),
+                          message=f"worker {worker} stopped heartbeating; " + (
+                              f"requeued as attempt {attempt + 1}" if requeue else
+                              "it had been asked to cancel" if cancel else "no attempts left"))
             if requeue:
                 values["attempt"] = attempt + 1
             else:
@@ -40,7 +43,7 @@ def reap(session_factory: sessionmaker[Session], settings: Settings, dispatcher)
             if res.rowcount != 1:
                 continue
             session.execute(update(JobStage).where(JobStage.job_id == job_id, JobStage.status == "running")
-                            .values(status="pending" if requeue else "failed"))
+                            .values(status="pending" if requeue else "cancelled" if cancel else "failed"))
             touched.append((job_id, values["status"]))
             if requeue:
                 to_send.append((job_id, attempt + 1))

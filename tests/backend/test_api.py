@@ -229,3 +229,25 @@ def test_sse_streams_job_and_trial_events(lab):
     assert "trial" in events and "job" in events
     data = [json.loads(line[6:]) for line in text.splitlines() if line.startswith("data: ")]
     assert any(d.get("status") == "cancelled" for d in data)
+
+
+def test_reaper_requeues_stale_running_jobs_and_respects_cancel(lab):
+    from datetime import timedelta
+
+    from backend.db import utcnow
+    from backend.jobs.models import Job
+    from backend.worker.reaper import reap
+
+    ids = [lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"] for _ in range(3)]
+    with lab.app.state.session_factory() as s:
+        for job_id, beat in zip(ids, (600, 600, 1)):
+            job = s.get(Job, job_id)
+            job.status, job.worker, job.heartbeat_at = "running", "gone:1", utcnow() - timedelta(seconds=beat)
+        s.get(Job, ids[1]).cancel_requested = True
+        s.commit()
+    lab.dispatcher.sent.clear()
+    touched = reap(lab.app.state.session_factory, lab.settings, lab.dispatcher)
+    assert sorted(touched) == [(ids[0], "queued"), (ids[1], "cancelled")]  # ids[2] is still beating
+    assert lab.dispatcher.sent == [(ids[0], 2)]
+    assert lab.get(f"/jobs/{ids[0]}").json()["attempt"] == 2
+    assert reap(lab.app.state.session_factory, lab.settings, lab.dispatcher) == []
