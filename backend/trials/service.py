@@ -10,10 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 from sqlalchemy import insert, select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.errors import AppError, NotFound
 from backend.experiments import service as experiments
+from backend.jobs.models import Job
 from backend.trials.codec import DTYPES, decode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
@@ -119,6 +121,8 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         f = f"{field}[{i}]" if len(trials) > 1 or field == "trials" else field
         decoded.append(_decode_trial(trial, f))
         experiments.check_exists(session, trial.experiment_id, f"{f}.experiment_id")
+        if trial.job_id is not None and session.get(Job, trial.job_id) is None:
+            raise AppError(f"{f}.job_id: job {trial.job_id} does not exist", 422, f"{f}.job_id")
     existing = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
     out: list[tuple[Trial, bool]] = []
     trace_rows: list[dict] = []
@@ -131,7 +135,16 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         session.add(row)
         new_rows.append((row, channels))
         out.append((row, True))
-    session.flush()  # assigns trial ids
+    try:
+        session.flush()  # assigns trial ids
+    except IntegrityError:
+        # The same uid committed meanwhile by a concurrent upload (a client retrying a request that
+        # is still in flight): nothing of ours was written; answer with the stored trials.
+        session.rollback()
+        stored = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
+        if len(stored) != len(uids):
+            raise AppError(f"{field}: a concurrent upload conflicted; retry", 409) from None
+        return [(stored[u], False) for u in uids]
     for row, channels in new_rows:
         trace_rows.extend(_trace_rows(row.id, channels))
     if trace_rows:

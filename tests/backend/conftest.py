@@ -6,7 +6,6 @@ applied once per backend and session; tables are emptied between tests.
 """
 from __future__ import annotations
 
-import os
 import uuid
 from urllib.parse import quote
 
@@ -17,10 +16,7 @@ from backend.db import make_engine
 from backend.migrate import upgrade
 from backend.models import Base
 
-POSTGRES_URL = os.environ.get("FARDP_TEST_POSTGRES_URL")
-REDIS_URL = os.environ.get("FARDP_TEST_REDIS_URL")
-NO_POSTGRES = "FARDP_TEST_POSTGRES_URL is not set (.ci/run sets it); PostgreSQL variant not run"
-NO_REDIS = "FARDP_TEST_REDIS_URL is not set (.ci/run sets it); Redis variant not run"
+from lab_env import NO_POSTGRES, POSTGRES_URL
 
 
 def postgres_schema_url(base: str, schema: str) -> str:

@@ -23,7 +23,7 @@ from fardp import pipeline
 from lab_helpers import Lab
 from lab_stages import REF, STAGE
 
-from conftest import NO_REDIS, REDIS_URL
+from lab_env import NO_REDIS, REDIS_URL
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
@@ -68,9 +68,24 @@ def broker(request, tmp_path):
 
 
 @pytest.fixture
-def lab(sqlite_url, tmp_path, broker, monkeypatch):
+def queue(broker):
+    """A queue of the test's own, so that no test sees another's messages; removed from Redis after."""
+    name = f"test-{uuid.uuid4().hex[:8]}"
+    yield name
+    if broker.startswith("redis"):
+        import redis
+
+        client = redis.Redis.from_url(broker)
+        keys = list(client.scan_iter(match=f"*{name}*"))  # the queue and kombu's bindings for it
+        if keys:
+            client.delete(*keys)
+        client.close()
+
+
+@pytest.fixture
+def lab(sqlite_url, tmp_path, broker, queue, monkeypatch):
     monkeypatch.setitem(pipeline.STAGES, STAGE, REF)
-    lab = Lab(sqlite_url, tmp_path, broker_url=broker, queue=f"test-{uuid.uuid4().hex[:8]}", **FAST)
+    lab = Lab(sqlite_url, tmp_path, broker_url=broker, queue=queue, **FAST)
     lab.dispatcher_real = Dispatcher(lab.settings)
     lab.app.state.dispatcher = lab.dispatcher_real
     return lab

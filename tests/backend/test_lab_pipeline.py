@@ -11,8 +11,8 @@ import importlib.util
 import pytest
 
 from fardp import pipeline
-from test_jobs_worker import _checkpoints_are_whole, wait_for  # noqa: F401 (fixtures below)
-from test_jobs_worker import broker, lab, workers  # noqa: F401
+from test_lab_jobs import _checkpoints_are_whole, wait_for
+from test_lab_jobs import broker, lab, queue, workers  # noqa: F401 (fixtures)
 
 
 def _missing_stages() -> list[str]:
@@ -34,7 +34,7 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
     if missing:
         pytest.skip(f"real pipeline stages not merged yet (missing: {', '.join(missing)})")
     if lab.settings.resolved_broker_url.startswith("redis"):
-        pytest.skip("the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_jobs_worker")
+        pytest.skip("the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_lab_jobs")
     workers(MUJOCO_GL="egl")
     r = lab.post("/jobs", {"task": "dual_button_press", "method": "fardp", "preset": "tiny",
                            "stages": list(pipeline.STAGE_ORDER)})

@@ -113,6 +113,8 @@ def _bad(mutate):
     (lambda b: b.update(outcome="meh"), "trial.outcome", 422),
     (lambda b: b.update(failure_category="timeout"), "trial.failure_category", 422),
     (lambda b: b["traces"][0].pop("values"), "traces", 422),
+    (lambda b: b.update(job_id=424242), "trial.job_id", 422),
+    (lambda b: b.update(experiment_id=424242), "trial.experiment_id", 422),
 ])
 def test_trial_bad_input(lab, mutate, field, status):
     r = lab.post("/trials", _bad(mutate))
@@ -251,3 +253,14 @@ def test_reaper_requeues_stale_running_jobs_and_respects_cancel(lab):
     assert lab.dispatcher.sent == [(ids[0], 2)]
     assert lab.get(f"/jobs/{ids[0]}").json()["attempt"] == 2
     assert reap(lab.app.state.session_factory, lab.settings, lab.dispatcher) == []
+
+
+def test_concurrent_upload_of_one_uid_stores_it_once(lab):
+    from concurrent.futures import ThreadPoolExecutor
+
+    body = trial(channels=5, n=900)
+    with ThreadPoolExecutor(4) as pool:
+        results = list(pool.map(lambda _: lab.post("/trials", body), range(8)))
+    assert sorted(r.status_code for r in results) == [200] * 7 + [201], [r.text for r in results]
+    assert len({r.json()["trial"]["id"] for r in results}) == 1
+    assert lab.get("/trials").json()["total"] == 1
