@@ -3,7 +3,7 @@ states (``backend.worker.runner``); the reaper owns ``lost`` (``backend.worker.r
 from __future__ import annotations
 
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, selectinload
 
 from backend.db import utcnow
 from backend.deps import after_commit
@@ -107,7 +107,7 @@ def retry(session: Session, job_id: int, dispatcher) -> Job:
 
 
 def list_stmt(status=None, task=None, method=None, experiment_id=None):
-    stmt = select(Job).order_by(Job.id.desc())
+    stmt = select(Job).options(selectinload(Job.stages)).order_by(Job.id.desc())  # no N+1 over a page
     for col, val in ((Job.status, status), (Job.task, task), (Job.method, method),
                      (Job.experiment_id, experiment_id)):
         if val is not None:

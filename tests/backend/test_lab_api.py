@@ -127,7 +127,18 @@ def test_payload_above_limit_is_413(db_url, tmp_path):
     lab = Lab(db_url, tmp_path, max_request_bytes=50_000)
     r = lab.post("/trials", trial(channels=4, n=2000))
     assert r.status_code == 413 and "limit" in r.json()["detail"]
+    import json
+
+    body = json.dumps(trial(channels=4, n=2000)).encode()
+    chunks = (body[i:i + 8192] for i in range(0, len(body), 8192))  # no Content-Length: counted as it streams
+    r = lab.client.post("/api/v1/trials", content=chunks,
+                        headers={**lab.h("annotator"), "content-type": "application/json"})
+    assert r.status_code == 413 and "limit" in r.json()["detail"]
     assert lab.get("/trials").json()["total"] == 0
+    small = json.dumps(trial(channels=2, n=100)).encode()
+    r = lab.client.post("/api/v1/trials", content=(small[i:i + 1000] for i in range(0, len(small), 1000)),
+                        headers={**lab.h("annotator"), "content-type": "application/json"})
+    assert r.status_code == 201, r.text
 
 
 def test_auth_roles(lab):
