@@ -33,6 +33,14 @@ log = logging.getLogger(__name__)
 METRICS_HISTORY_MAX = 2000
 
 
+def _jsonable(value):
+    """numpy/torch scalars become floats; anything else its string (metrics must never fail a job)."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return str(value)
+
+
 def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -127,7 +135,7 @@ class JobRunner:
         self._maybe_flush()
 
     def on_metrics(self, metrics: dict) -> None:
-        clean = json.loads(json.dumps(metrics, default=float))
+        clean = json.loads(json.dumps(metrics, default=_jsonable))
         with self.lock:
             self._history.append({"stage": self._stages[self._stage_pos], **clean})
             del self._history[:-METRICS_HISTORY_MAX]
@@ -230,7 +238,7 @@ class JobRunner:
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
                 self._maybe_flush(force=True)
                 self._update_stage(pos, status="succeeded", progress=1.0, finished_at=utcnow(),
-                                   result=json.loads(json.dumps(result or {}, default=str)))
+                                   result=json.loads(json.dumps(result or {}, default=_jsonable)))
             self._maybe_flush(force=True)
             self._update_job(status="succeeded", progress=1.0, finished_at=utcnow(), current_stage=None,
                              message="succeeded")

@@ -44,7 +44,7 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
                    what="the tiny pipeline")
     assert job["status"] == "succeeded", (job["message"], lab.get(f"/jobs/{job_id}").json()["error"])
     assert [s["status"] for s in job["stages"]] == ["succeeded"] * 5
-    rows = _checkpoints_are_whole(lab, job_id)
+    rows = _checkpoints_are_whole(lab, job_id, stand_in=False)
     assert {"stage1", "stage2", "stage3"} <= {r.stage for r in rows}, [r.stage for r in rows]
     trials = lab.get(f"/trials?job_id={job_id}&limit=500").json()
     assert trials["total"] > 0
