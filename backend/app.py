@@ -24,10 +24,11 @@ def _routers() -> list[APIRouter]:
     from backend.events.endpoints import router as events
     from backend.experiments.endpoints import router as experiments
     from backend.jobs.endpoints import router as jobs
+    from backend.meta.endpoints import router as meta
     from backend.results.endpoints import router as results
     from backend.trials.endpoints import router as trials
 
-    return [auth, experiments, jobs, checkpoints, trials, annotations, results, events]
+    return [meta, auth, experiments, jobs, checkpoints, trials, annotations, results, events]
 
 
 def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bool | None = None) -> FastAPI:

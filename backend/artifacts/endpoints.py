@@ -1,14 +1,24 @@
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated
+
+from fastapi import APIRouter, Depends
 from fastapi.responses import FileResponse
 
 from backend.artifacts import service
 from backend.artifacts.schemas import CheckpointOut
 from backend.deps import SessionDep, SettingsDep, Viewer
 from backend.errors import AppError
+from backend.pagination import Page, PageParams, page_params, paginate
 
 router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
+
+
+@router.get("", response_model=Page[CheckpointOut])
+def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
+          job_id: int | None = None, stage: str | None = None, sha256: str | None = None):
+    items, total = paginate(session, service.list_stmt(job_id, stage, sha256), page)
+    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
 
 
 @router.get("/{checkpoint_id}", response_model=CheckpointOut)

@@ -57,3 +57,11 @@ def get(session: Session, checkpoint_id: int) -> Checkpoint:
     if row is None:
         raise NotFound("checkpoint", checkpoint_id)
     return row
+
+
+def list_stmt(job_id: int | None = None, stage: str | None = None, sha256: str | None = None):
+    stmt = select(Checkpoint).order_by(Checkpoint.id.desc())
+    for col, val in ((Checkpoint.job_id, job_id), (Checkpoint.stage, stage), (Checkpoint.sha256, sha256)):
+        if val is not None:
+            stmt = stmt.where(col == val)
+    return stmt

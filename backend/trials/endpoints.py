@@ -66,6 +66,19 @@ def get(trial_id: int, session: SessionDep, _: Viewer):
                        channels=[ChannelInfo(**c) for c in service.channels(session, trial_id)])
 
 
+@router.get("/{trial_id}/traces", response_model=dict[str, TraceOut])
+def read_traces(trial_id: int, session: SessionDep, _: Viewer,
+                channels: str = Query(..., description="comma-separated channel names"),
+                points: int = Query(1000, ge=2, le=200_000), raw: bool = False):
+    """Several channels of one trial in one call (a dashboard plot), each downsampled alike."""
+    out = {}
+    for channel in [c for c in channels.split(",") if c][:100]:
+        t, v, n = service.read_channel(session, trial_id, channel, None if raw else points)
+        out[channel] = dict(channel=channel, n=n, downsampled=len(v) < n, t=t.tolist(), values=v.tolist(),
+                            encoding="json")
+    return JSONResponse(out)
+
+
 @router.get("/{trial_id}/traces/{channel:path}", response_model=TraceOut)
 def read_trace(trial_id: int, channel: str, session: SessionDep, _: Viewer,
                points: int = Query(1000, ge=2, le=200_000, description="at most this many points (min/max kept)"),

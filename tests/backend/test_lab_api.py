@@ -12,6 +12,12 @@ def lab(db_url, tmp_path):
     return Lab(db_url, tmp_path)
 
 
+def test_meta_vocabulary(lab):
+    meta = lab.get("/meta").json()
+    assert "dual_button_press" in meta["tasks"] and "fardp" in meta["methods"] and "tiny" in meta["presets"]
+    assert meta["stages"][0] == "demos" and "left" in meta["lanes"]
+
+
 def test_health_and_openapi(lab):
     assert lab.client.get("/api/v1/health").json() == {"status": "ok"}
     paths = lab.client.get("/api/v1/openapi.json").json()["paths"]
@@ -76,6 +82,9 @@ def test_trial_upload_idempotent_and_trace_reads(lab):
     b = lab.get(f"/trials/{tid}/traces/ch1?raw=true&encoding=base64").json()
     assert b["encoding"] == "base64-f8"
     assert lab.get(f"/trials/{tid}/traces/nope").status_code == 404
+    both = lab.get(f"/trials/{tid}/traces?channels=ch0,ch2&points=50").json()
+    assert set(both) == {"ch0", "ch2"} and all(len(c["values"]) <= 50 for c in both.values())
+    assert lab.get(f"/trials/{tid}/traces?channels=ch0,zz").status_code == 404
     assert lab.get(f"/trials/by-uid/{body['uid']}").json()["id"] == tid
 
 

@@ -146,6 +146,7 @@ def test_job_runs_to_success(lab, workers):
     rows = _checkpoints_are_whole(lab, job_id)
     assert [r.meta["step"] for r in rows] == [5, 10, 15, 20]
     assert rows[1].parent_id == rows[0].id and rows[0].stage == STAGE  # lineage
+    assert lab.get(f"/checkpoints?job_id={job_id}&stage={STAGE}").json()["total"] == 4
     cps = lab.get(f"/jobs/{job_id}/checkpoints").json()
     assert len(cps) == 4 and lab.client.get(f"/api/v1/checkpoints/{cps[0]['id']}/file",
                                             headers=lab.h()).status_code == 200

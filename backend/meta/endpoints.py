@@ -1,0 +1,35 @@
+"""What a client needs to build its forms: the valid tasks, methods, presets, stages and labels."""
+from __future__ import annotations
+
+from fastapi import APIRouter
+from pydantic import BaseModel
+
+from backend.auth.models import ROLES
+from backend.deps import Viewer
+from fardp import pipeline
+from fardp.config import PRESET_DIR
+from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
+from fardp.interfaces import TASK_NAMES
+from fardp.policies.registry import method_names
+
+router = APIRouter(tags=["meta"])
+
+
+class Vocabulary(BaseModel):
+    tasks: list[str]
+    methods: list[str]
+    presets: list[str]
+    stages: list[str]
+    outcomes: list[str]
+    failure_categories: list[str]
+    lanes: list[str]
+    sources: list[str]
+    roles: list[str]
+
+
+@router.get("/meta", response_model=Vocabulary)
+def vocabulary(_: Viewer):
+    return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(),
+                      presets=sorted(p.stem for p in PRESET_DIR.glob("*.yaml")), stages=list(pipeline.STAGE_ORDER),
+                      outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
+                      sources=list(SOURCES), roles=list(ROLES))
