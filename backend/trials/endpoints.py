@@ -47,15 +47,7 @@ def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(pa
 
 @router.get("/by-uid/{uid}", response_model=TrialOut)
 def get_by_uid(uid: str, session: SessionDep, _: Viewer):
-    from sqlalchemy import select
-
-    from backend.errors import NotFound
-    from backend.trials.models import Trial
-
-    trial = session.scalar(select(Trial).where(Trial.uid == uid))
-    if trial is None:
-        raise NotFound("trial with uid", repr(uid))
-    return trial
+    return service.get_by_uid(session, uid)
 
 
 @router.get("/{trial_id}", response_model=TrialDetail)

@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from backend.errors import AppError, NotFound
 from backend.experiments import service as experiments
 from backend.jobs.models import Job
-from backend.trials.codec import DTYPES, decode_array
+from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
@@ -174,8 +174,6 @@ def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
 
 
 def _b64(arr: np.ndarray) -> str:
-    from backend.trials.codec import encode_array
-
     return encode_array(arr, "f8")
 
 
@@ -183,6 +181,13 @@ def get(session: Session, trial_id: int) -> Trial:
     trial = session.get(Trial, trial_id)
     if trial is None:
         raise NotFound("trial", trial_id)
+    return trial
+
+
+def get_by_uid(session: Session, uid: str) -> Trial:
+    trial = session.scalar(select(Trial).where(Trial.uid == uid))
+    if trial is None:
+        raise NotFound("trial with uid", repr(uid))
     return trial
 
 

@@ -152,6 +152,7 @@ class JobRunner:
 
     def on_checkpoint(self, path: Path, meta: dict) -> None:
         """The stage has written ``path`` atomically; copy it into the store, then register it."""
+        self._ensure_owned()
         meta = {"stage": self._stages[self._stage_pos], **(meta or {})}
         with self.sf() as s:
             row = artifacts.register(s, self.settings.resolved_artifact_root, self.job_id, self.workdir,
@@ -160,10 +161,16 @@ class JobRunner:
             self.on_log(f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}")
 
     def on_trial(self, path: Path) -> None:
+        self._ensure_owned()
         record = TrialRecord.load(path)
         with self.sf() as s:
             trials.ingest_record(s, record, self.job_id, self.experiment_id)
             s.commit()
+
+    def _ensure_owned(self) -> None:
+        """A worker that lost its job (reaped while presumed dead) registers nothing more."""
+        if self.lost:
+            raise pipeline.Cancelled()
 
     def should_cancel(self) -> bool:
         now = time.monotonic()

@@ -50,7 +50,7 @@ class Worker:
 
     def stop(self):
         if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGTERM)
+            os.killpg(self.proc.pid, signal.SIGQUIT)  # Celery's cold shutdown: the test is over
             try:
                 self.proc.wait(15)
             except subprocess.TimeoutExpired:
