@@ -50,11 +50,7 @@ class Worker:
 
     def stop(self):
         if self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGQUIT)  # Celery's cold shutdown: the test is over
-            try:
-                self.proc.wait(15)
-            except subprocess.TimeoutExpired:
-                self.kill()
+            self.kill()  # the test is over; a graceful Celery shutdown only costs seconds here
         self.log.close()
 
 
