@@ -108,16 +108,14 @@ def up(args) -> int:
 def _terminate(procs: dict[str, subprocess.Popen], grace_s: float = 15.0) -> None:
     for p in procs.values():
         if p.poll() is None:
-            try:
-                os.killpg(p.pid, signal.SIGTERM)
-            except ProcessLookupError:
-                pass
+            # the main process only: Celery's main process shuts its pool children down itself
+            p.send_signal(signal.SIGTERM)
     deadline = time.monotonic() + grace_s
     for p in procs.values():
         try:
             p.wait(max(0.1, deadline - time.monotonic()))
         except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)
+            os.killpg(p.pid, signal.SIGKILL)  # the whole group, pool children included
             p.wait()
 
 
