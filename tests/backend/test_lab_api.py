@@ -284,3 +284,34 @@ def test_concurrent_upload_of_one_uid_stores_it_once(lab):
     assert sorted(r.status_code for r in results) == [200] * 7 + [201], [r.text for r in results]
     assert len({r.json()["trial"]["id"] for r in results}) == 1
     assert lab.get("/trials").json()["total"] == 1
+
+
+def test_eval_records_from_workers_drop_non_finite_channels(lab):
+    import numpy as np
+
+    from backend.trials import service
+    from fardp.eval.records import Trace, TrialRecord
+
+    t = np.arange(10) / 30.0
+    rec = TrialRecord(task="dual_box_flip", method="fardp", outcome="failure", failure_category="timeout",
+                      traces={"force_z": Trace(t, np.ones(10)), "sigma": Trace(t, np.full(10, np.nan))})
+    with lab.app.state.session_factory() as s:
+        trial_row, created = service.ingest_record(s, rec, None, None)
+        s.commit()
+        again = service.ingest_record(s, rec, None, None)[1]  # a resumed eval reports it again
+    assert created and not again
+    detail = lab.get(f"/trials/{trial_row.id}").json()
+    assert [c["channel"] for c in detail["channels"]] == ["force_z"]
+    assert detail["info"]["dropped_channels"] == ["sigma"]
+
+
+def test_results_date_and_experiment_filters(lab):
+    exp = lab.post("/experiments", {"name": "dated"}).json()["id"]
+    lab.post("/trials/bulk", {"trials": [trial(experiment_id=exp, channels=0) for _ in range(3)]
+                              + [trial(channels=0)]})
+    assert lab.get("/results/summary").json()["trials"] == 4
+    assert lab.get(f"/results/summary?experiment_id={exp}").json()["rates"][0]["n"] == 3
+    assert lab.get("/results/summary?since=2100-01-01T00:00:00Z").json()["trials"] == 0
+    assert lab.get("/results/summary?until=2100-01-01T00:00:00Z").json()["trials"] == 4
+    r = lab.get("/results/summary?since=yesterday")
+    assert r.status_code == 422 and "since" in r.json()["detail"]
