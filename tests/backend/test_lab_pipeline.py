@@ -1,8 +1,8 @@
 """The real pipeline through a real worker: demos -> stage1 -> stage2 -> stage3 -> eval on the
 ``tiny`` preset, from queued to succeeded, with its checkpoints registered and its trials stored.
 
-NEEDS THE REAL STAGES: it skips (naming the missing module) until ``fardp.sim.demos``,
-``fardp.training.stage1/2/3`` and ``fardp.eval.evaluate`` are on the branch.
+Needs the real stages (``fardp.sim.demos``, ``fardp.training.stage1/2/3``, ``fardp.eval.evaluate``):
+it skips naming any that is missing. About two minutes on 2 busy cores.
 """
 from __future__ import annotations
 
@@ -46,6 +46,10 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
     assert [s["status"] for s in job["stages"]] == ["succeeded"] * 5
     rows = _checkpoints_are_whole(lab, job_id, stand_in=False)
     assert {"stage1", "stage2", "stage3"} <= {r.stage for r in rows}, [r.stage for r in rows]
+    by_id = {r.id: r for r in rows}
+    for r in rows:
+        if r.stage in ("stage2", "stage3"):  # lineage: both start from a Stage 1 checkpoint
+            assert r.parent_id is not None and by_id[r.parent_id].stage == "stage1", (r.stage, r.meta)
     trials = lab.get(f"/trials?job_id={job_id}&limit=500").json()
     assert trials["total"] > 0
     detail = lab.get(f"/trials/{trials['items'][0]['id']}").json()
