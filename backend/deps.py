@@ -1,11 +1,12 @@
 """Request dependencies: the one session per request (the only place that commits) and auth."""
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 from fastapi import Depends, Request
 from sqlalchemy.orm import Session
+from starlette.concurrency import run_in_threadpool
 
 from backend.auth import service as auth_service
 from backend.auth.models import ROLES, User
@@ -18,19 +19,36 @@ def after_commit(session: Session, fn: Callable[[], None]) -> None:
     session.info.setdefault("after_commit", []).append(fn)
 
 
-def _session(request: Request) -> Iterator[Session]:
+async def _session(request: Request) -> AsyncIterator[Session]:
+    # Creating a Session does no I/O, so it happens on the event loop; the blocking end of the
+    # request (commit or rollback, close) runs in one worker-thread hop.
     session = request.app.state.session_factory()
     try:
         yield session
+    except BaseException:
+        await run_in_threadpool(_rollback_and_close, session)
+        raise
+    callbacks = await run_in_threadpool(_commit_and_close, session)
+    for fn in callbacks:
+        fn()
+
+
+def _commit_and_close(session: Session) -> list[Callable[[], None]]:
+    try:
         session.commit()
-        callbacks = session.info.pop("after_commit", [])
+        return session.info.pop("after_commit", [])
     except BaseException:
         session.rollback()
         raise
     finally:
         session.close()
-    for fn in callbacks:
-        fn()
+
+
+def _rollback_and_close(session: Session) -> None:
+    try:
+        session.rollback()
+    finally:
+        session.close()
 
 
 # scope="function": commit before the response is sent, so a failed commit is a 500, never a 2xx.

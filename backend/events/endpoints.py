@@ -57,8 +57,12 @@ async def events(request: Request, _: Viewer, job_id: int | None = None,
                 tq = tq.where(Trial.job_id == job_id)
             return [_job_event(j) for j in s.scalars(jq.limit(500))], [_trial_event(t) for t in s.scalars(tq)]
 
+    # The starting point is taken now, before the response starts: a change made right after the
+    # request was answered is never missed.
+    first_job, first_trial = await run_in_threadpool(snapshot)
+
     async def stream():
-        since_job, since_trial = await run_in_threadpool(snapshot)
+        since_job, since_trial = first_job, first_trial
         sent, start = 0, time.monotonic()
         while True:
             if await request.is_disconnected():

@@ -9,8 +9,14 @@ import base64
 import binascii
 
 import numpy as np
+from starlette.responses import JSONResponse
 
 from backend.errors import AppError
+
+try:  # orjson writes numpy arrays directly; the fallback converts to lists first
+    import orjson
+except ImportError:  # pragma: no cover
+    orjson = None
 
 DTYPES = {"f4": "<f4", "f8": "<f8"}
 
@@ -40,3 +46,20 @@ def decode_array(data: str | list[float], dtype: str, field: str) -> np.ndarray:
 
 def encode_array(arr: np.ndarray, dtype: str = "f8") -> str:
     return base64.b64encode(np.ascontiguousarray(arr, dtype=DTYPES[dtype]).tobytes()).decode()
+
+
+class ArrayJSONResponse(JSONResponse):
+    """JSON with numpy arrays inside (trace reads)."""
+
+    def render(self, content) -> bytes:
+        if orjson is not None:
+            return orjson.dumps(content, option=orjson.OPT_SERIALIZE_NUMPY)
+        return super().render(_lists(content))
+
+
+def _lists(obj):
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, dict):
+        return {k: _lists(v) for k, v in obj.items()}
+    return obj

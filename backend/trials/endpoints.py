@@ -4,12 +4,11 @@ from datetime import datetime
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, Query, Response
-from fastapi.responses import JSONResponse
 
 from backend.deps import Annotator, SessionDep, Viewer
 from backend.pagination import Page, PageParams, page_params, paginate
 from backend.trials import service
-from backend.trials.codec import encode_array
+from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
                                     TrialDetail, TrialIn, TrialOut)
 
@@ -66,9 +65,8 @@ def read_traces(trial_id: int, session: SessionDep, _: Viewer,
     out = {}
     for channel in [c for c in channels.split(",") if c][:100]:
         t, v, n = service.read_channel(session, trial_id, channel, None if raw else points)
-        out[channel] = dict(channel=channel, n=n, downsampled=len(v) < n, t=t.tolist(), values=v.tolist(),
-                            encoding="json")
-    return JSONResponse(out)
+        out[channel] = dict(channel=channel, n=n, downsampled=len(v) < n, t=t, values=v, encoding="json")
+    return ArrayJSONResponse(out)
 
 
 @router.get("/{trial_id}/traces/{channel:path}", response_model=TraceOut)
@@ -81,5 +79,5 @@ def read_trace(trial_id: int, channel: str, session: SessionDep, _: Viewer,
         body = dict(channel=channel, n=n, downsampled=len(v) < n, t=encode_array(t), values=encode_array(v),
                     encoding="base64-f8")
     else:
-        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=t.tolist(), values=v.tolist(), encoding="json")
-    return JSONResponse(body)  # already plain data: skip a second validation pass over the arrays
+        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=t, values=v, encoding="json")
+    return ArrayJSONResponse(body)  # already plain data: skip a second validation pass over the arrays

@@ -242,7 +242,8 @@ def test_sse_streams_job_and_trial_events(lab):
     import json
 
     job = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()
-    with lab.client.stream("GET", "/api/v1/events", params={"token": lab.tokens["viewer"], "timeout_s": 1.5}) as r:
+    params = {"token": lab.tokens["viewer"], "max_events": 2, "timeout_s": 20}
+    with lab.client.stream("GET", "/api/v1/events", params=params) as r:
         assert r.status_code == 200
         lab.post("/trials", trial())
         lab.post(f"/jobs/{job['id']}/cancel")
