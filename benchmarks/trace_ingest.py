@@ -7,7 +7,8 @@ schema). The API runs as a real uvicorn process; this process is the client (htt
 Prints one JSON line:
 
 - ``ingest_points_per_s``: 20 trials x 20 channels x 900 samples uploaded one trial per request
-  (base64 little-endian float64 values at a fixed rate), samples per second of wall time;
+  (base64 little-endian float64 values at a fixed rate), samples per second of wall time, median of
+  3 rounds (``_best``: the fastest round);
 - ``read_one_channel_ms_median``: GET of one 900-sample channel (JSON), median of 200;
 - ``summary_ms_median``: GET /results/summary over 10,000 stored trials (3 methods x 3 tasks,
   some annotated), median of 30.
@@ -37,6 +38,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 TRIALS, CHANNELS, SAMPLES = 20, 20, 900
+ROUNDS = 3  # ingest rounds; the median is reported
 SUMMARY_TRIALS = 10_000
 
 
@@ -118,15 +120,17 @@ def run_backend(db_url: str, data_dir: Path) -> dict:
                         break
                 except httpx.HTTPError:
                     time.sleep(0.1)
-            bodies = [json.dumps(p).encode() for p in _payloads()]
             http.post("/trials", content=json.dumps(_payloads()[0]).encode())  # warm-up (imports, caches)
-            t0 = time.perf_counter()
-            ids = []
-            for body in bodies:
-                r = http.post("/trials", content=body)
-                r.raise_for_status()
-                ids.append(r.json()["trial"]["id"])
-            ingest_s = time.perf_counter() - t0
+            rounds, ids = [], []
+            for _ in range(ROUNDS):  # fresh uids each round; a shared machine makes single rounds noisy
+                bodies = [json.dumps(p).encode() for p in _payloads()]
+                t0 = time.perf_counter()
+                for body in bodies:
+                    r = http.post("/trials", content=body)
+                    r.raise_for_status()
+                    ids.append(r.json()["trial"]["id"])
+                rounds.append(time.perf_counter() - t0)
+            ingest_s = statistics.median(rounds)
             reads = []
             for i in range(220):
                 t = time.perf_counter()
@@ -146,6 +150,7 @@ def run_backend(db_url: str, data_dir: Path) -> dict:
         server.wait(10)
     points = TRIALS * CHANNELS * SAMPLES
     return {"ingest_points_per_s": round(points / ingest_s), "ingest_s": round(ingest_s, 4),
+            "ingest_points_per_s_best": round(points / min(rounds)),
             "read_one_channel_ms_median": round(statistics.median(reads[20:]) * 1000, 3),
             "summary_ms_median": round(statistics.median(summaries[3:]) * 1000, 2)}
 
@@ -155,7 +160,8 @@ def main() -> int:
     parser.add_argument("--postgres", default=os.environ.get("FARDP_TEST_POSTGRES_URL"))
     args = parser.parse_args()
     out = {"benchmark": "trace_ingest", "trials": TRIALS, "channels": CHANNELS, "samples": SAMPLES,
-           "summary_trials": SUMMARY_TRIALS}
+           "summary_trials": SUMMARY_TRIALS, "cpus": os.cpu_count(),
+           "load_avg_1m_before": round(os.getloadavg()[0], 2)}  # the latencies scale with a busy machine
     with tempfile.TemporaryDirectory() as tmp:
         out["sqlite"] = run_backend(f"sqlite:///{tmp}/bench.sqlite", Path(tmp))
         if args.postgres:
