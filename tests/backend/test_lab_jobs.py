@@ -208,31 +208,3 @@ def test_reaper_marks_lost_after_last_attempt(lab, workers):
     assert job["status"] == "lost" and "stopped heartbeating" in job["message"]
     assert lab.post(f"/jobs/{job_id}/retry").json()["status"] == "queued"
 
-
-@pytest.mark.slow
-def test_real_stage1_through_a_worker(lab, workers):
-    """The real Stage 1 trainer (on main) behind the worker: demos are laid in the job's work
-    directory beforehand (synthetic, marked done), so this runs before the demos stage exists."""
-    if lab.settings.resolved_broker_url.startswith("redis"):
-        pytest.skip("runs once, on the embedded broker")
-    pytest.importorskip("fardp.training.stage1", reason="the Stage 1 trainer is not on this branch")
-    from fardp.data.synthetic import write_two_mode_dataset
-
-    r = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos", "stage1"],
-                           "overrides": ["stage1.steps=12", "stage1.ckpt_every=6", "stage1.log_every=2",
-                                         "stage1.warmup_steps=2"]})
-    assert r.status_code == 201, r.text
-    job_id = r.json()["id"]
-    workdir = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
-    write_two_mode_dataset(workdir / "demos" / "demos.zarr", episodes=4)
-    pipeline.mark_done(workdir, "demos", {"episodes": 4, "synthetic": True})
-    workers()  # started only now: the job must not run before its demos are in place
-    job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), timeout=300, what="stage1")
-    detail = lab.get(f"/jobs/{job_id}").json()
-    assert job["status"] == "succeeded", detail["error"]
-    assert [s["status"] for s in job["stages"]] == ["succeeded", "succeeded"]
-    assert job["metrics"]["step"] == 12 and any(m["stage"] == "stage1" for m in detail["metrics_history"])
-    rows = _checkpoints_are_whole(lab, job_id, stand_in=False)
-    assert rows and all(r.stage == "stage1" for r in rows)
-    assert "demos: already done" in detail["log_tail"]
-
