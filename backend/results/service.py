@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.results.schemas import PairwiseTest, ResultsSummary, SuccessRate
-from backend.results.stats import fisher_exact, wilson
+from fardp.eval.stats import fisher_exact, wilson
 from backend.trials.models import Trial
 
 

@@ -30,12 +30,20 @@ def test_compose_structure():
     assert (ROOT / "Dockerfile").exists()
 
 
-def test_docker_compose_config():
+def _compose_command() -> list[str] | None:
+    """``docker compose`` (the v2 plugin) if present, else Debian's ``docker-compose`` (v1, which ./lab installs)."""
     docker = shutil.which("docker")
-    if docker is None:
-        pytest.skip("docker client not installed; `docker compose config` not run")
-    if subprocess.run([docker, "compose", "version"], capture_output=True).returncode != 0:
-        pytest.skip("the docker compose plugin is missing; `docker compose config` not run")
-    out = subprocess.run([docker, "compose", "-f", str(ROOT / "docker-compose.yml"), "config", "--quiet"],
+    if docker and subprocess.run([docker, "compose", "version"], capture_output=True).returncode == 0:
+        return [docker, "compose"]
+    if shutil.which("docker-compose"):
+        return [shutil.which("docker-compose")]
+    return None
+
+
+def test_docker_compose_config():
+    cmd = _compose_command()
+    if cmd is None:
+        pytest.skip("neither the docker compose plugin nor docker-compose is installed; compose config not run")
+    out = subprocess.run([*cmd, "-f", str(ROOT / "docker-compose.yml"), "config", "--quiet"],
                          capture_output=True, text=True, cwd=ROOT)
     assert out.returncode == 0, out.stderr

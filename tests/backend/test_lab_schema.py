@@ -8,7 +8,7 @@ from alembic.migration import MigrationContext
 
 from backend.db import make_engine
 from backend.models import Base
-from backend.results.stats import fisher_exact, wilson
+from fardp.eval.stats import fisher_exact, wilson
 from backend.trials.downsample import minmax_indices
 
 
