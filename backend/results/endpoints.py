@@ -8,6 +8,7 @@ from fastapi import APIRouter
 from backend.deps import SessionDep, Viewer
 from backend.results import service
 from backend.results.schemas import ResultsSummary
+from backend.results.tables import build_tables
 
 router = APIRouter(prefix="/results", tags=["results"])
 
@@ -20,3 +21,13 @@ def summary(session: SessionDep, _: Viewer, experiment_id: int | None = None,
     """``annotated_only``: only trials with at least one annotation (whose newest one counts)."""
     return service.summary(session, experiment_id=experiment_id, source=source, since=since, until=until,
                            annotated_only=annotated_only, task=task, method=method, job_id=job_id)
+
+
+@router.get("/tables")
+def tables(session: SessionDep, _: Viewer, source: Literal["sim", "real"] = "sim",
+           experiment_id: int | None = None, annotated_only: bool = False, job_id: int | None = None):
+    """The paper's Tables I-III and the pre-contact lane counts (Fig. 8) for one source: sim and
+    real trials are never pooled, so ``source`` always has a value (default ``sim``)."""
+    s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
+                        job_id=job_id)
+    return {"source": source, "experiment_id": experiment_id, "trials": s.trials, **build_tables(s.rates)}
