@@ -39,8 +39,11 @@ def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(pa
           task: str | None = None, method: str | None = None,
           source: Literal["sim", "real"] | None = None, experiment_id: int | None = None,
           job_id: int | None = None, outcome: str | None = None, since: datetime | None = None,
-          until: datetime | None = None, annotated: bool | None = None):
-    stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated)
+          until: datetime | None = None, annotated: bool | None = None,
+          lane: str | None = Query(None, description="pre-contact lane; 'none' = no contact reached"),
+          sort: str = Query("-id", description="id, created_at, duration_s, task, method or outcome; - descends")):
+    stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated,
+                             lane, sort)
     items, total = paginate(session, stmt, page)
     return Page(items=items, total=total, offset=page.offset, limit=page.limit)
 

@@ -213,13 +213,28 @@ def read_channel(session: Session, trial_id: int, channel: str, points: int | No
     return t, values, n
 
 
+SORTS = {"id": Trial.id, "created_at": Trial.created_at, "duration_s": Trial.duration_s, "task": Trial.task,
+         "method": Trial.method, "outcome": Trial.eff_outcome}
+
+
 def list_stmt(task=None, method=None, source=None, experiment_id=None, job_id=None, outcome=None,
-              since=None, until=None, annotated=None):
-    stmt = select(Trial).order_by(Trial.id.desc())
+              since=None, until=None, annotated=None, lane=None, sort="-id"):
+    """``lane="none"`` selects trials that reached no contact; ``sort`` is a key of SORTS, ``-`` for
+    descending (ties broken by id so that pages never overlap)."""
+    key = sort.lstrip("-")
+    if key not in SORTS:
+        raise AppError(f"sort: {sort!r} is not one of {sorted(SORTS)} (prefix - for descending)", 422, "sort")
+    col = SORTS[key]
+    desc = sort.startswith("-")
+    stmt = select(Trial).order_by(col.desc() if desc else col.asc(), Trial.id.desc() if desc else Trial.id.asc())
     for col, val in ((Trial.task, task), (Trial.method, method), (Trial.source, source),
                      (Trial.experiment_id, experiment_id), (Trial.job_id, job_id), (Trial.eff_outcome, outcome)):
         if val is not None:
             stmt = stmt.where(col == val)
+    if lane == "none":
+        stmt = stmt.where(Trial.eff_lane.is_(None))
+    elif lane is not None:
+        stmt = stmt.where(Trial.eff_lane == lane)
     if since is not None:
         stmt = stmt.where(Trial.created_at >= since)
     if until is not None:
