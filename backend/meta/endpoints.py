@@ -33,3 +33,27 @@ def vocabulary(_: Viewer):
                       presets=sorted(p.stem for p in PRESET_DIR.glob("*.yaml")), stages=list(pipeline.STAGE_ORDER),
                       outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
                       sources=list(SOURCES), roles=list(ROLES))
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict) and v:
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+@router.get("/meta/config")
+def config_keys(_: Viewer, preset: str = "tiny"):
+    """Every overridable config key with its value in ``preset`` (what a launch form suggests)."""
+    from backend.errors import AppError
+    from fardp.config import ConfigError, to_dict
+    from fardp.experiment import load_experiment
+
+    try:
+        resolved = to_dict(load_experiment(preset))
+    except ConfigError as e:
+        raise AppError(f"preset: {e}", 422, "preset") from None
+    return {"preset": preset, "keys": _flatten(resolved)}
