@@ -13,6 +13,7 @@ from backend.errors import install_error_handler
 from backend.jobs.dispatch import Dispatcher
 from backend.limits import BodySizeLimit
 from backend.settings import Settings, get_settings
+from backend.web.pages import install as install_pages
 
 API_PREFIX = "/api/v1"
 
@@ -82,5 +83,6 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
         return {"status": "ok"}
 
     app.include_router(api)
+    install_pages(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
     return app

@@ -1,0 +1,100 @@
+// One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
+import { API, api, clearFieldErrors, el, events, pct, setJsonTwin, showPageError, startPage, token, when } from "./api.js";
+
+const root = document.getElementById("job-root");
+const jobId = Number(root.dataset.jobId);
+const FINAL = ["succeeded", "failed", "cancelled", "lost"];
+let refreshing = null;
+
+function renderJob(j) {
+  root.dataset.status = j.status;
+  const badge = document.getElementById("job-status");
+  badge.textContent = j.status;
+  badge.className = `badge status-${j.status}`;
+  const facts = [["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
+    ["seed", j.seed], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
+    ["created", when(j.created_at)], ["started", when(j.started_at)], ["finished", when(j.finished_at)]];
+  document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
+  document.getElementById("job-progress-bar").style.width = `${(100 * j.progress).toFixed(1)}%`;
+  document.getElementById("job-message").textContent = `${pct(j.progress)} · ${j.message}`;
+  document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", {},
+    el("td", {}, s.name), el("td", {}, el("span", { class: `badge status-${s.status}` }, s.status)),
+    el("td", {}, pct(s.progress)), el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
+  document.getElementById("log-tail").textContent = j.log_tail || "";
+  document.getElementById("job-error").textContent = j.error || "none";
+  document.getElementById("cancel").disabled = FINAL.includes(j.status);
+  document.getElementById("retry").disabled = !["queued", "failed", "cancelled", "lost"].includes(j.status);
+  plotLosses(j.metrics_history || []);
+}
+
+// One curve per (stage, loss key): metrics_history entries look like {stage, step, loss, loss_l, ...}.
+function plotLosses(history) {
+  const curves = new Map();
+  history.forEach((m, i) => {
+    for (const [k, v] of Object.entries(m)) {
+      if (!k.startsWith("loss") || typeof v !== "number") continue;
+      const name = `${m.stage || "?"} ${k}`;
+      if (!curves.has(name)) curves.set(name, { name, x: [], y: [], mode: "lines" });
+      curves.get(name).x.push(m.step ?? i);
+      curves.get(name).y.push(v);
+    }
+  });
+  const div = document.getElementById("loss-plot");
+  if (!curves.size) {
+    div.textContent = "No loss reported yet.";
+    return;
+  }
+  if (!div.dataset.plotted) div.textContent = "";
+  div.dataset.plotted = "true";
+  Plotly.react(div, [...curves.values()], {
+    height: 320, margin: { t: 10, r: 10, b: 40, l: 60 }, xaxis: { title: { text: "step" } },
+    yaxis: { title: { text: "loss" }, type: "log" }, legend: { orientation: "h" },
+  }, { displaylogo: false, responsive: true });
+}
+
+async function renderCheckpoints() {
+  const items = await api(`/jobs/${jobId}/checkpoints`);
+  document.querySelector("#checkpoint-table tbody").replaceChildren(...items.map((c) => el("tr", {},
+    el("td", {}, c.id), el("td", {}, c.stage), el("td", {}, `${(c.size_bytes / 1024).toFixed(1)} KiB`),
+    el("td", { class: "mono" }, c.sha256.slice(0, 12)), el("td", {}, when(c.created_at)),
+    el("td", {}, el("a", { href: `${API}/checkpoints/${c.id}/file?token=${encodeURIComponent(token())}` }, "download")))));
+}
+
+async function refresh() {
+  const j = await api(`/jobs/${jobId}`);
+  renderJob(j);
+  await renderCheckpoints();
+  return j;
+}
+
+// Events arrive up to a few per second; coalesce them into one refresh at a time.
+function scheduleRefresh() {
+  if (refreshing) return;
+  refreshing = refresh().catch(showPageError).finally(() => { refreshing = null; });
+}
+
+async function act(action) {
+  const box = root.querySelector(".actions");
+  clearFieldErrors(box);
+  try {
+    renderJob(await api(`/jobs/${jobId}/${action}`, { method: "POST" }));
+  } catch (err) {
+    box.querySelector('[data-error-for="action"]').textContent = err.detail || String(err);
+  }
+}
+
+async function main() {
+  await startPage();
+  setJsonTwin(`/jobs/${jobId}`);
+  document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
+  document.getElementById("job-results").href = `/api/v1/results/summary?job_id=${jobId}`;
+  document.getElementById("cancel").addEventListener("click", () => act("cancel"));
+  document.getElementById("retry").addEventListener("click", () => act("retry"));
+  await refresh();
+  const source = events({ job_id: jobId });
+  source.addEventListener("job", scheduleRefresh);
+  source.addEventListener("trial", scheduleRefresh);
+  root.dataset.ready = "true";
+}
+
+main().catch(showPageError);

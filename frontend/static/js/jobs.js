@@ -1,0 +1,105 @@
+// Jobs: the list with live status (server-sent events) and the launch form, whose choices come
+// from /meta and whose config keys come from /meta/config for the chosen preset.
+import { api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showFieldError,
+  showPageError, startPage, when } from "./api.js";
+
+const form = document.getElementById("job-form");
+const rows = new Map(); // job id -> <tr>
+
+function jobRow(j) {
+  return el("tr", { dataset: { jobId: j.id, status: j.status } },
+    el("td", {}, el("a", { href: `/jobs/${j.id}` }, j.id)), el("td", {}, j.task), el("td", {}, j.method),
+    el("td", {}, j.preset), el("td", {}, j.stages.map((s) => s.name).join(" → ")),
+    el("td", { class: "status" }, el("span", { class: `badge status-${j.status}` }, j.status)),
+    el("td", { class: "progress-cell" }, pct(j.progress)), el("td", { class: "message" }, j.message),
+    el("td", {}, when(j.created_at)));
+}
+
+function updateRow(ev) {
+  const tr = rows.get(ev.id);
+  if (!tr) return false;
+  tr.dataset.status = ev.status;
+  tr.querySelector(".status").replaceChildren(el("span", { class: `badge status-${ev.status}` }, ev.status));
+  tr.querySelector(".progress-cell").textContent = pct(ev.progress);
+  tr.querySelector(".message").textContent = ev.message;
+  return true;
+}
+
+async function loadJobs() {
+  const page = await api("/jobs", { params: { limit: 100 } });
+  const body = document.querySelector("#job-table tbody");
+  rows.clear();
+  body.replaceChildren(...page.items.map((j) => {
+    const tr = jobRow(j);
+    rows.set(j.id, tr);
+    return tr;
+  }));
+}
+
+function listenForChanges() {
+  const source = events();
+  source.addEventListener("job", async (msg) => {
+    if (!updateRow(JSON.parse(msg.data))) await loadJobs(); // a job this list has not seen yet
+  });
+}
+
+async function showConfigKeys() {
+  const preview = document.getElementById("config-preview");
+  try {
+    const cfg = await api("/meta/config", { params: { preset: form.preset.value } });
+    const lines = Object.entries(cfg.keys).map(([k, v]) => `${k}=${JSON.stringify(v)}`);
+    preview.textContent = lines.join("\n");
+    document.getElementById("config-keys").replaceChildren(...lines.map((l) => el("option", { value: l })));
+  } catch (err) {
+    preview.textContent = err.message;
+  }
+}
+
+function formBody() {
+  return {
+    task: form.task.value,
+    method: form.method.value,
+    preset: form.preset.value,
+    stages: [...form.querySelectorAll('input[name="stages"]:checked')].map((i) => i.value),
+    overrides: form.overrides.value.split("\n").map((s) => s.trim()).filter(Boolean),
+    seed: form.seed.value === "" ? 0 : Number(form.seed.value),
+    experiment_id: form.experiment_id.value ? Number(form.experiment_id.value) : null,
+  };
+}
+
+async function launch(ev) {
+  ev.preventDefault();
+  clearFieldErrors(form);
+  try {
+    const job = await api("/jobs", { method: "POST", body: formBody() });
+    location.href = `/jobs/${job.id}`;
+  } catch (err) {
+    showFieldError(form, err);
+  }
+}
+
+async function setUpForm() {
+  const [meta, exps] = await Promise.all([api("/meta"), api("/experiments", { params: { limit: 500 } })]);
+  fillSelect(form.task, meta.tasks, { keepFirst: false });
+  fillSelect(form.method, meta.methods, { keepFirst: false });
+  fillSelect(form.preset, meta.presets, { keepFirst: false });
+  form.preset.value = meta.presets.includes("tiny") ? "tiny" : meta.presets[0];
+  fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
+    { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
+  document.getElementById("stage-choices").replaceChildren(...meta.stages.map((s) =>
+    el("label", {}, el("input", { type: "checkbox", name: "stages", value: s, checked: true }), ` ${s} `)));
+  form.preset.addEventListener("change", showConfigKeys);
+  form.addEventListener("submit", launch);
+  await showConfigKeys();
+}
+
+async function main() {
+  const user = await startPage();
+  setJsonTwin("/jobs", { limit: 100 });
+  await loadJobs();
+  listenForChanges();
+  if (roleAtLeast(user, "annotator")) await setUpForm();
+  document.body.dataset.ready = "true";
+}
+
+main().catch(showPageError);

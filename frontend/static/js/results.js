@@ -1,0 +1,84 @@
+// Results: the paper's tables (I-III) and the pre-contact lane chart (Fig. 8), computed by the API
+// from the stored trials for one source at a time.
+import { api, el, fillSelect, pct, readQuery, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+
+const LANE_ORDER = ["right", "middle_right", "middle_left", "left", "none"];
+const form = document.getElementById("results-filters");
+
+function state() {
+  return {
+    experiment_id: form.experiment_id.value,
+    source: form.source.value,
+    annotated_only: form.annotated_only.checked ? "true" : "",
+  };
+}
+
+function cell(c) {
+  if (!c || c.n === 0) return el("td", { class: "empty" }, "–");
+  const ci = c.ci ? `[${(100 * c.ci[0]).toFixed(0)}–${(100 * c.ci[1]).toFixed(0)}%]` : "";
+  return el("td", { dataset: { k: c.k, n: c.n } }, el("span", { class: "kn" }, `${c.k}/${c.n}`),
+    el("span", { class: "rate" }, ` ${pct(c.rate)} `), el("span", { class: "ci" }, ci));
+}
+
+function renderTable(table, tasks, source) {
+  const head = el("tr", {}, el("th", {}, "Method"), tasks.map((t) => el("th", { title: t.name }, t.label)),
+    el("th", {}, "Avg."));
+  const rows = table.rows.map((r) => el("tr", { dataset: { method: r.method } },
+    el("th", { scope: "row", title: r.method }, r.label),
+    tasks.map((t) => cell(r.cells[t.name])),
+    el("td", { class: "avg", title: r.pooled.n ? `pooled ${r.pooled.k}/${r.pooled.n}` : "" }, pct(r.average))));
+  return el("section", { class: "card", id: `table-${table.id}`, dataset: { table: table.id } },
+    el("h2", {}, `Table ${table.id}. ${table.title} `, el("span", { class: `badge source-${source}` }, source)),
+    el("table", { class: "grid results" }, el("thead", {}, head), el("tbody", {}, rows)));
+}
+
+function renderLanes(lanes, tasks) {
+  const box = document.getElementById("lane-charts");
+  box.replaceChildren();
+  for (const task of tasks) {
+    const rows = lanes.filter((l) => l.task === task.name);
+    if (!rows.length) continue;
+    const div = el("div", { class: "chart", id: `lanes-${task.name}` });
+    box.append(div);
+    const traces = rows.map((r) => ({
+      type: "bar", name: r.method, x: LANE_ORDER,
+      y: LANE_ORDER.map((lane) => r.lanes[lane] || 0),
+    }));
+    Plotly.newPlot(div, traces, {
+      title: { text: task.label }, barmode: "group", height: 300, margin: { t: 40, r: 10, b: 60, l: 40 },
+      yaxis: { title: { text: "trials" } }, legend: { orientation: "h" },
+    }, { displaylogo: false, responsive: true });
+  }
+  if (!box.children.length) box.append(el("p", { class: "hint" }, "No finished trials for this filter."));
+}
+
+async function load() {
+  const s = state();
+  writeQuery(s);
+  setJsonTwin("/results/tables", s);
+  document.getElementById("source-banner").textContent = `Showing ${s.source} trials only.`;
+  try {
+    const data = await api("/results/tables", { params: s });
+    const box = document.getElementById("tables");
+    box.replaceChildren(...data.tables.map((t) => renderTable(t, data.tasks, data.source)));
+    if (!data.tables.length) box.append(el("p", { class: "hint" }, `No ${s.source} trials yet.`));
+    renderLanes(data.lanes, data.tasks);
+  } catch (err) {
+    showPageError(err);
+  }
+}
+
+async function main() {
+  await startPage();
+  const q = readQuery();
+  const exps = await api("/experiments", { params: { limit: 500 } });
+  fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
+    { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
+  form.experiment_id.value = q.experiment_id || "";
+  form.source.value = q.source === "real" ? "real" : "sim";
+  form.annotated_only.checked = q.annotated_only === "true";
+  form.addEventListener("change", load);
+  await load();
+}
+
+main().catch(showPageError);
