@@ -1,24 +1,76 @@
 """The viser viewer process (its own port; the dashboard embeds it in an iframe).
 
-For now it serves the static scene of an empty workspace; trial replay (issue 6) adds per-client
-scenes on top of this server.
+Each browser client gets its own :class:`ClientSession`. The dashboard's iframe connects with
+``?websocket=ws://HOST:PORT/trial/<id>``: viser's client opens its websocket on that path, and the
+server reads the trial id from it, so the trial page shows its own trial without any extra round
+trip. A client that opens the viewer plainly picks a trial in the viewer's own controls.
 """
 from __future__ import annotations
 
 import argparse
+import re
 import signal
 import threading
 
+TRIAL_PATH = re.compile(r"/trial/(\d+)")
 
-def serve(host: str, port: int, stop: threading.Event) -> None:
-    import viser
 
-    server = viser.ViserServer(host=host, port=port, verbose=False)
-    server.scene.add_grid("/workspace/grid", width=1.0, height=1.0, cell_size=0.05)
-    server.scene.add_frame("/workspace/origin", axes_length=0.1, axes_radius=0.004)
-    print(f"[viewer] viser on http://{host}:{port}", flush=True)
+def trial_id_of(server, client) -> int | None:
+    """The trial named in the client's websocket path, if any."""
+    # viser keeps the websocket connections in its (private) infra server; without them we fall back
+    # to the per-client trial chooser, so a viser upgrade that moves them degrades, not breaks.
+    conns = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
+    conn = conns.get(client.client_id)
+    path = getattr(getattr(conn, "request", None), "path", "") or ""
+    m = TRIAL_PATH.search(path)
+    return int(m.group(1)) if m else None
+
+
+class Viewer:
+    """A running viser server with one replay session per connected client."""
+
+    def __init__(self, host: str, port: int, source):
+        import viser
+
+        from backend.viewer.session import ClientSession
+
+        self.source = source
+        self.sessions: dict[int, ClientSession] = {}
+        self.server = viser.ViserServer(host=host, port=port, verbose=False)
+        self.server.scene.set_up_direction("+z")
+        self.server.scene.add_grid("/workspace/grid", width=1.0, height=1.0, cell_size=0.05)
+        self.server.scene.add_frame("/workspace/origin", axes_length=0.1, axes_radius=0.004)
+
+        @self.server.on_client_connect
+        def _(client):
+            client.camera.position = (-0.42, -0.32, 0.3)
+            client.camera.look_at = (-0.08, 0.0, 0.04)
+            self.sessions[client.client_id] = ClientSession(client, source, trial_id_of(self.server, client))
+
+        @self.server.on_client_disconnect
+        def _(client):
+            session = self.sessions.pop(client.client_id, None)
+            if session is not None:
+                session.close()
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def stop(self) -> None:
+        for session in list(self.sessions.values()):
+            session.close()
+        self.server.stop()
+
+
+def serve(host: str, port: int, stop: threading.Event, settings=None) -> None:
+    from backend.settings import get_settings
+    from backend.viewer.source import TrialSource
+
+    viewer = Viewer(host, port, TrialSource.from_settings(settings or get_settings()))
+    print(f"[viewer] viser on http://{host}:{viewer.port}", flush=True)
     stop.wait()
-    server.stop()
+    viewer.stop()
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
-    serve(args.host, args.port, stop)
+    serve(args.host, args.port, stop, s)
     return 0
 
 

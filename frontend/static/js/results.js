@@ -35,17 +35,22 @@ function renderTable(table, tasks, source) {
 function renderLanes(lanes, tasks) {
   const box = document.getElementById("lane-charts");
   box.replaceChildren();
+  // all divs first, then the plots: each chart is sized to its final grid cell
+  const charts = [];
   for (const task of tasks) {
     const rows = lanes.filter((l) => l.task === task.name);
     if (!rows.length) continue;
     const div = el("div", { class: "chart", id: `lanes-${task.name}` });
     box.append(div);
+    charts.push([div, task, rows]);
+  }
+  for (const [div, task, rows] of charts) {
     const traces = rows.map((r) => ({
       type: "bar", name: r.method, x: LANE_ORDER,
       y: LANE_ORDER.map((lane) => r.lanes[lane] || 0),
     }));
     Plotly.newPlot(div, traces, {
-      title: { text: task.label }, barmode: "group", height: 300, margin: { t: 40, r: 10, b: 60, l: 40 },
+      title: { text: task.label }, barmode: "group", height: 320, margin: { t: 40, r: 10, b: 60, l: 40 },
       yaxis: { title: { text: "trials" } }, legend: { orientation: "h" },
     }, { displaylogo: false, responsive: true });
   }
