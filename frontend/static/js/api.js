@@ -118,8 +118,11 @@ export function el(tag, attrs = {}, ...children) {
 }
 
 export function fillSelect(select, values, { keepFirst = true, labels = {} } = {}) {
+  // keep the template's fixed choices ("all", "none") and the current choice
+  const current = select.value;
   const first = keepFirst ? [...select.options].filter((o) => o.value === "" || o.value === "none") : [];
   select.replaceChildren(...first, ...values.map((v) => el("option", { value: v }, labels[v] || v)));
+  if ([...select.options].some((o) => o.value === current)) select.value = current;
 }
 
 // Page state lives in the URL so that a link can be shared.
