@@ -61,17 +61,33 @@ def dash(sqlite_url, tmp_path):
         viewer.stop()
 
 
+_BROWSER: dict = {}
+
+
+def _shared_browser():
+    """One Playwright and one chromium per test process: tests/browser and tests/viewer each have a
+    conftest, and a second sync Playwright in the same process would refuse to start."""
+    if "browser" not in _BROWSER:
+        import atexit
+
+        from playwright.sync_api import sync_playwright
+
+        pw = sync_playwright().start()
+        _BROWSER["browser"] = pw.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
+
+        def close():
+            _BROWSER["browser"].close()
+            pw.stop()
+
+        atexit.register(close)
+    return _BROWSER["browser"]
+
+
 @pytest.fixture(scope="session")
 def chromium():
-    path = chromium_path()
-    if path is None:
+    if chromium_path() is None:
         pytest.skip(NO_CHROMIUM)
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=path, args=CHROMIUM_ARGS)
-        yield browser
-        browser.close()
+    return _shared_browser()
 
 
 @pytest.fixture
