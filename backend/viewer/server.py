@@ -43,8 +43,8 @@ class Viewer:
 
         @self.server.on_client_connect
         def _(client):
-            client.camera.position = (-0.42, -0.32, 0.3)
-            client.camera.look_at = (-0.08, 0.0, 0.04)
+            client.camera.position = (-0.32, -0.34, 0.5)
+            client.camera.look_at = (-0.06, 0.0, 0.03)
             self.sessions[client.client_id] = ClientSession(client, source, trial_id_of(self.server, client))
 
         @self.server.on_client_disconnect
