@@ -33,8 +33,8 @@ def _b64(a) -> str:
 
 def rollout_channels(seed: int = 0, n: int = 240, lane_y: float = 0.04) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """A 30 Hz trial: the TCP threads a lane, touches the object at ~60% of the way, the force and σ
-    rise after contact and the policy switches from mode l to h (policy calls at 10 Hz before
-    contact, 30 Hz after, as the runtime does)."""
+    rise after contact, and the policy switches from mode l to h shortly before (policy calls at
+    10 Hz in mode l, 30 Hz in mode h, as the runtime does)."""
     rng = np.random.default_rng(seed)
     t = np.arange(n) / 30.0
     s = np.linspace(0, 1, n)
@@ -45,8 +45,10 @@ def rollout_channels(seed: int = 0, n: int = 240, lane_y: float = 0.04) -> dict[
     fx = np.where(contact, 6 + 2 * np.sin(20 * s), 0) + 0.05 * rng.normal(size=n)
     ch = {"tcp_x": (t, x), "tcp_y": (t, y), "tcp_z": (t, z), "fx": (t, -fx), "fy": (t, 0.1 * fx),
           "fz": (t, 0.3 * fx), "contact": (t, contact.astype(float))}
-    call_t = np.concatenate([t[: int(0.6 * n)][::3], t[int(0.6 * n):]])
-    sigma = np.where(call_t > t[int(0.6 * n)], 6.0, 1.0) + 0.2 * rng.normal(size=len(call_t))
+    # σ rises as the tool closes in on the object (the last ~10% of the approach) and stays high
+    switch = int(0.5 * n)
+    call_t = np.concatenate([t[:switch][::3], t[switch:]])
+    sigma = np.where(call_t >= t[switch], 6.0, 1.0) + 0.2 * rng.normal(size=len(call_t))
     ch["sigma"] = (call_t, sigma)
     ch["mode"] = (call_t, (sigma > 3.5).astype(float))
     return ch

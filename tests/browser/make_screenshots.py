@@ -38,6 +38,22 @@ def seed_lab(lab, n=20):
         assert r.status_code == 201, r.text
 
 
+CLOSE_TOASTS = """() => {
+    for (const node of document.querySelectorAll('*')) {
+        if (node.childElementCount === 0 && node.textContent.includes('Software WebGL')) {
+            let box = node;
+            while (box && !box.querySelector('button')) box = box.parentElement;
+            if (box) box.querySelector('button').click();
+        }
+    }
+}"""
+
+
+def close_viser_toasts(locator) -> None:
+    """viser warns that WebGL runs in software (headless chromium has no GPU); close it for the picture."""
+    locator.evaluate(CLOSE_TOASTS.replace("() =>", "(_) =>", 1))
+
+
 def main(out: Path) -> None:
     from lab_dash_fixtures import free_port
     from lab_helpers import Lab
@@ -71,9 +87,13 @@ def main(out: Path) -> None:
         page.goto(f"{server.url}/trials/{trial_id}")
         page.wait_for_selector("#trial-root[data-ready=true]")
         time.sleep(4)  # the embedded viewer connects and draws
+        close_viser_toasts(page.frame_locator("#viewer-frame").locator("body"))
+        time.sleep(0.5)
         page.screenshot(path=str(out / "dashboard-trial.png"), full_page=True)
         page.goto(f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/trial/{trial_id}")
         time.sleep(6)
+        close_viser_toasts(page.locator("body"))
+        time.sleep(0.5)
         page.screenshot(path=str(out / "viewer.png"))
         browser.close()
     viewer.stop()
