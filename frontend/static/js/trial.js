@@ -10,9 +10,10 @@ const LANE_KEYS = { q: "right", w: "middle_right", e: "middle_left", r: "left", 
 const DEFAULT_TAU = 3.5; // FARDPPolicy's default when a trial's config stores none
 let trial;
 
-// τ as the run used it: its config's stage 2 threshold, else what the trial's info recorded.
+// τ as the run used it: what the trial's info recorded (a calibrated τ), else its config's stage 2 threshold.
 function threshold(t) {
-  const tau = (t.config && t.config.stage2 && t.config.stage2.tau) ?? (t.info && t.info.tau);
+  if (t.info && typeof t.info.tau === "number") return { tau: t.info.tau, from: "the trial's info" };
+  const tau = t.config && t.config.stage2 && t.config.stage2.tau;
   return typeof tau === "number" ? { tau, from: "the trial's config" } : { tau: DEFAULT_TAU, from: "runtime default" };
 }
 
