@@ -7,6 +7,7 @@ checkboxes toggle visibility instead of re-sending data.
 """
 from __future__ import annotations
 
+import logging
 import threading
 import time
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from backend.viewer.replay import MODE_COLORS, Replay, force_arrows, path_segments, static_boxes
 
+log = logging.getLogger(__name__)
 PLAY_FPS = 20.0
 PANEL_POINTS = 400  # σ/force panel: enough for the eye, small enough to resend as the cursor moves
 
@@ -84,6 +86,10 @@ class ClientSession:
             replay = self.source.load(trial_id)
         except (LookupError, ValueError) as e:
             self.status.content = f"**Cannot replay:** {e}"
+            return
+        except Exception as e:  # e.g. the database is not migrated yet: say so in the viewer, keep serving
+            log.exception("loading trial %s for the viewer failed", trial_id)
+            self.status.content = f"**Cannot replay trial {trial_id}:** {type(e).__name__}: {e}"
             return
         with self._lock:
             self._playing.clear()

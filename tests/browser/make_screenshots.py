@@ -1,6 +1,8 @@
-"""Screenshots for the README: ``python tests/browser/make_screenshots.py [OUT_DIR]`` (default
-docs/img). Seeds a throwaway lab with sim trials of several methods, then photographs the results
-page, a trial page and the viewer with Debian chromium."""
+"""Screenshots for the README: ``python tests/browser/make_screenshots.py [OUT_DIR] [RUN_DIR]``
+(default docs/img). Seeds a throwaway lab with synthetic sim trials of several methods (the results
+page), adds the eval trials of a real run if RUN_DIR is given (e.g. from ``fardp pipeline --config
+tiny --out RUN_DIR``), then photographs the results page, a trial page and the viewer with Debian
+chromium."""
 from __future__ import annotations
 
 import sys
@@ -54,7 +56,23 @@ def close_viser_toasts(locator) -> None:
     locator.evaluate(CLOSE_TOASTS.replace("() =>", "(_) =>", 1))
 
 
-def main(out: Path) -> None:
+def add_run_trials(lab, run_dir: Path) -> int | None:
+    """Store a run's eval trials (as a worker would) and return the id of one that reached contact."""
+    from backend.trials.service import ingest_record
+    from fardp.eval.records import load_trials
+
+    chosen = None
+    with lab.app.state.session_factory() as session:
+        for record in load_trials(run_dir / "eval" / "trials"):
+            trial, _ = ingest_record(session, record, None, None)
+            session.flush()
+            if chosen is None and "mode" in record.traces and record.traces["mode"].values.max() >= 0.5:
+                chosen = trial.id
+        session.commit()
+    return chosen
+
+
+def main(out: Path, run_dir: Path | None = None) -> None:
     from lab_dash_fixtures import free_port
     from lab_helpers import Lab
     from lab_server import LiveServer
@@ -84,6 +102,8 @@ def main(out: Path) -> None:
         page.wait_for_selector("#table-III")
         page.wait_for_selector("#lanes-dual_switch_toggle .main-svg")
         page.screenshot(path=str(out / "dashboard-results.png"), full_page=True)
+        if run_dir is not None:  # after the results picture, whose tables are the synthetic ones
+            trial_id = add_run_trials(lab, run_dir) or trial_id
         page.goto(f"{server.url}/trials/{trial_id}")
         page.wait_for_selector("#trial-root[data-ready=true]")
         time.sleep(4)  # the embedded viewer connects and draws
@@ -101,4 +121,4 @@ def main(out: Path) -> None:
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("docs/img"))
+    main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("docs/img"), Path(sys.argv[2]) if len(sys.argv) > 2 else None)
