@@ -46,9 +46,11 @@ function plotLosses(history) {
   }
   if (!div.dataset.plotted) div.textContent = "";
   div.dataset.plotted = "true";
+  // log scale unless some loss is not positive (stage 2's uncertainty-weighted loss can go negative)
+  const positive = [...curves.values()].every((c) => c.y.every((v) => v > 0));
   Plotly.react(div, [...curves.values()], {
     height: 320, margin: { t: 10, r: 10, b: 40, l: 60 }, xaxis: { title: { text: "step" } },
-    yaxis: { title: { text: "loss" }, type: "log" }, legend: { orientation: "h" },
+    yaxis: { title: { text: "loss" }, type: positive ? "log" : "linear" }, legend: { orientation: "h" },
   }, { displaylogo: false, responsive: true });
 }
 
