@@ -11,8 +11,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-MODE_COLORS = {0: (42, 111, 219), 1: (232, 121, 30)}  # l: blue, h: orange (the dashboard's legend)
+MODE_COLORS = {0: (42, 111, 219), 1: (232, 121, 30)}  # l: blue, h: orange (the dashboard's legend, sRGB)
 NO_MODE_COLOR = (140, 140, 140)  # trials without a mode channel (baselines)
+
+
+def srgb_to_linear(rgb) -> tuple[int, int, int]:
+    """viser hands per-vertex colours to three.js as linear values (a uniform colour is converted, a
+    vertex colour is not), so the path would look paler than its legend; send the linear equivalent."""
+    c = np.asarray(rgb, dtype=float) / 255.0
+    lin = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    return tuple(int(round(x)) for x in 255 * lin)
+
+
+# What the path's vertices carry so that they display as MODE_COLORS.
+MODE_VERTEX_COLORS = {m: srgb_to_linear(rgb) for m, rgb in MODE_COLORS.items()}
+NO_MODE_VERTEX_COLOR = srgb_to_linear(NO_MODE_COLOR)
 PATH_CHANNELS = ("tcp_x", "tcp_y", "tcp_z")
 FORCE_CHANNELS = ("fx", "fy", "fz")
 MAX_PATH_POINTS = 3000  # a 30 Hz path of 100 s; longer paths are subsampled evenly
@@ -53,10 +66,10 @@ def hold_mode(sample_t: np.ndarray, call_t: np.ndarray, call_mode: np.ndarray) -
 
 
 def mode_colors(mode: np.ndarray) -> np.ndarray:
-    """(N, 3) uint8 colours of the mode values."""
+    """(N, 3) uint8 vertex colours of the mode values."""
     out = np.empty((len(mode), 3), dtype=np.uint8)
-    out[:] = NO_MODE_COLOR
-    for value, rgb in MODE_COLORS.items():
+    out[:] = NO_MODE_VERTEX_COLOR
+    for value, rgb in MODE_VERTEX_COLORS.items():
         out[mode == value] = rgb
     return out
 
@@ -70,7 +83,7 @@ def path_segments(path: np.ndarray, mode: np.ndarray) -> tuple[np.ndarray, np.nd
     return points, np.stack([colors[:-1], colors[1:]], axis=1)
 
 
-def force_arrows(path: np.ndarray, force: np.ndarray, every: int = 6, metres_per_newton: float = 0.01,
+def force_arrows(path: np.ndarray, force: np.ndarray, every: int = 10, metres_per_newton: float = 0.01,
                  min_newtons: float = 0.5) -> np.ndarray:
     """(M, 2, 3) arrows from the TCP along the measured force, every ``every`` samples, skipping
     near-zero forces (before contact they would be noise dots)."""

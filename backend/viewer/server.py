@@ -39,7 +39,7 @@ class Viewer:
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
         self.server.scene.add_grid("/workspace/grid", width=1.0, height=1.0, cell_size=0.05)
-        self.server.scene.add_frame("/workspace/origin", axes_length=0.1, axes_radius=0.004)
+        self.server.scene.add_frame("/workspace/origin", axes_length=0.04, axes_radius=0.0015)
 
         @self.server.on_client_connect
         def _(client):

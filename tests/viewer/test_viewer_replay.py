@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from backend.viewer.replay import MODE_COLORS, build, force_arrows, hold_mode, path_segments
+from backend.viewer.replay import MODE_VERTEX_COLORS, build, force_arrows, hold_mode, path_segments
 from lab_dash import rollout_channels, trial_payload
 
 
@@ -28,7 +28,7 @@ def test_segment_colours_follow_the_mode_trace():
     t = ch["tcp_x"][0]
     mode = expected_mode_at(t, *ch["mode"])
     assert 0 < mode.sum() < len(mode)  # the trial switches from l to h
-    want = np.array([MODE_COLORS[m] for m in mode])
+    want = np.array([MODE_VERTEX_COLORS[m] for m in mode])
     np.testing.assert_array_equal(colors[:, 0], want[:-1])
     np.testing.assert_array_equal(colors[:, 1], want[1:])
     np.testing.assert_allclose(points[:, 0, 0], ch["tcp_x"][1][:-1], rtol=1e-6)
@@ -70,7 +70,7 @@ def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
         for s in sessions:
             ch = rollout_channels(seed=1 if s.replay.trial_id == a else 2)
             mode = expected_mode_at(ch["tcp_x"][0], *ch["mode"])
-            np.testing.assert_array_equal(s.segment_colors[:, 0], [MODE_COLORS[m] for m in mode[:-1]])
+            np.testing.assert_array_equal(s.segment_colors[:, 0], [MODE_VERTEX_COLORS[m] for m in mode[:-1]])
     finally:
         for p in pages:
             p.close()
