@@ -72,7 +72,7 @@ def _sign_in(page, url, token):
     page.wait_for_url(f"{url}/results")
 
 
-def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms):  # noqa: F811
+def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms, overrides=()):  # noqa: F811
     """Launch from the form, follow the job page to success without a reload, open its trials."""
     _sign_in(page, live.url, lab.tokens["annotator"])
     _open_form(live.url, page)
@@ -85,6 +85,7 @@ def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms):  # noqa: F
             box.insertAdjacentHTML('beforeend', `<label><input type=checkbox name=stages value="${s}"> ${s}</label>`);
         for (const input of box.querySelectorAll('input')) input.checked = stages.includes(input.value);
     }""", stages)
+    page.fill('textarea[name="overrides"]', "\n".join(overrides))
     listing = chromium.new_page()  # a second tab on the job list watches the status change live
     _sign_in(listing, live.url, lab.tokens["viewer"])
     listing.goto(f"{live.url}/jobs")
@@ -127,6 +128,12 @@ def test_launch_the_tiny_pipeline_from_the_form(lab, live, workers, page, chromi
     if lab.settings.resolved_broker_url.startswith("redis"):
         pytest.skip("the full pipeline runs once, on the embedded broker")
     workers(MUJOCO_GL="egl")
-    job_id = _launch_and_watch(lab, live, page, chromium, list(pipeline.STAGE_ORDER), timeout_ms=600_000)
+    # every real stage on the tiny preset; fewer optimiser steps and one eval trial keep it near a minute
+    overrides = ["stage1.steps=30", "stage3.optim.steps=20", "eval.trials=1"]
+    job_id = _launch_and_watch(lab, live, page, chromium, list(pipeline.STAGE_ORDER), timeout_ms=600_000,
+                               overrides=overrides)
     job = lab.get(f"/jobs/{job_id}").json()
     assert [s["status"] for s in job["stages"]] == ["succeeded"] * 5
+    assert job["overrides"] == overrides and job["config"]["eval"]["trials"] == 1
+    detail = lab.get(f"/trials/{lab.get(f'/trials?job_id={job_id}').json()['items'][0]['id']}").json()
+    assert {"tcp_x", "sigma", "mode", "fx"} <= {c["channel"] for c in detail["channels"]}  # what the pages plot
