@@ -27,6 +27,7 @@ class ClientSession:
         self.replay: Replay | None = None
         self.handles: dict[str, object] = {}
         self._playing = threading.Event()
+        self._clock = 0.0  # playback time, seconds
         self._closed = threading.Event()
         self._lock = threading.Lock()
         self._build_gui()
@@ -44,7 +45,7 @@ class ClientSession:
         load.on_click(lambda _: self.load(int(self.trial_input.value)))
         gui.add_markdown(_legend())
         self.time = gui.add_slider("Time (s)", min=0.0, max=1.0, step=0.01, initial_value=0.0)
-        self.time.on_update(lambda _: self._show_time(float(self.time.value)))
+        self.time.on_update(self._on_time)
         self.play = gui.add_button("Play / pause")
         self.play.on_click(lambda _: self._toggle_play())
         self.speed = gui.add_slider("Speed", min=0.1, max=4.0, step=0.1, initial_value=1.0)
@@ -56,12 +57,21 @@ class ClientSession:
             box.on_update(lambda _, n=name: self._set_visible(n))
         self.panel = None
 
+    def _on_time(self, event) -> None:
+        # While playing, the clock is the server's: a slider value coming back from the browser is an
+        # echo of an older frame and would drag playback backwards.
+        if event.client is not None and self._playing.is_set():
+            return
+        self._clock = float(self.time.value)
+        self._show_time(self._clock)
+
     def _toggle_play(self) -> None:
         if self._playing.is_set():
             self._playing.clear()
         elif self.replay is not None:
             if float(self.time.value) >= self.time.max:
                 self.time.value = self.time.min
+            self._clock = float(self.time.value)
             self._playing.set()
 
     def _play_loop(self) -> None:
@@ -72,9 +82,9 @@ class ClientSession:
             dt, last = now - last, now
             if not self._playing.is_set() or self.replay is None:
                 continue
-            t = min(float(self.time.value) + dt * float(self.speed.value), self.time.max)
-            self.time.value = t  # fires on_update -> _show_time
-            if t >= self.time.max:
+            self._clock = min(self._clock + dt * float(self.speed.value), self.time.max)
+            self.time.value = self._clock  # fires _on_time -> _show_time
+            if self._clock >= self.time.max:
                 self._playing.clear()
 
     def close(self) -> None:

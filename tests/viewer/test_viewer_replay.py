@@ -71,6 +71,20 @@ def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
             ch = rollout_channels(seed=1 if s.replay.trial_id == a else 2)
             mode = expected_mode_at(ch["tcp_x"][0], *ch["mode"])
             np.testing.assert_array_equal(s.segment_colors[:, 0], [MODE_VERTEX_COLORS[m] for m in mode[:-1]])
+        # play in the first client: its time advances, its σ/force cursor and TCP marker follow, the other waits
+        first = next(s for s in sessions if s.replay.trial_id == a)
+        other = next(s for s in sessions if s is not first)
+        pages[0].get_by_role("button", name="Play / pause").click()
+        deadline = time.monotonic() + 15
+        while float(first.time.value) < 1.5 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pages[0].get_by_role("button", name="Play / pause").click()  # pause, then compare at rest
+        time.sleep(0.5)
+        t_now = float(first.time.value)
+        assert t_now >= 1.0 and float(other.time.value) == other.time.min
+        i = first.replay.index_at(t_now)
+        assert first.figure.layout.shapes[0].x0 == pytest.approx(t_now)
+        np.testing.assert_allclose(first.handles["tcp"].position, first.replay.path[i], atol=1e-6)
     finally:
         for p in pages:
             p.close()
