@@ -89,7 +89,7 @@ async function main() {
   await startPage();
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
-  document.getElementById("job-results").href = `/api/v1/results/summary?job_id=${jobId}`;
+  document.getElementById("job-results").href = `/results?job_id=${jobId}`;
   document.getElementById("cancel").addEventListener("click", () => act("cancel"));
   document.getElementById("retry").addEventListener("click", () => act("retry"));
   await refresh();

@@ -49,7 +49,6 @@ async function showConfigKeys() {
     const cfg = await api("/meta/config", { params: { preset: form.preset.value } });
     const lines = Object.entries(cfg.keys).map(([k, v]) => `${k}=${JSON.stringify(v)}`);
     preview.textContent = lines.join("\n");
-    document.getElementById("config-keys").replaceChildren(...lines.map((l) => el("option", { value: l })));
   } catch (err) {
     preview.textContent = err.message;
   }

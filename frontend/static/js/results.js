@@ -9,6 +9,7 @@ function state() {
   return {
     experiment_id: form.experiment_id.value,
     source: form.source.value,
+    job_id: form.job_id.value,
     annotated_only: form.annotated_only.checked ? "true" : "",
   };
 }
@@ -82,6 +83,7 @@ async function main() {
   form.experiment_id.value = q.experiment_id || "";
   form.source.value = q.source === "real" ? "real" : "sim";
   form.annotated_only.checked = q.annotated_only === "true";
+  form.job_id.value = q.job_id || "";
   form.addEventListener("change", load);
   await load();
 }
