@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from fardp.config import load_config, preset_path
 from fardp.data.windows import DataConfig
 from fardp.eval.config import EvalConfig
+from fardp.policies.baselines import BaselinesConfig
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.sim.config import DemosConfig, SimConfig
 from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig
@@ -26,6 +27,7 @@ class ExperimentConfig:
     stage2: IndicatorConfig = field(default_factory=IndicatorConfig)
     stage3: DistillConfig = field(default_factory=DistillConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
+    baselines: BaselinesConfig = field(default_factory=BaselinesConfig)  # the paper's baselines (issue 7)
 
 
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:

@@ -1,14 +1,70 @@
-"""Method name -> (config class, policy class), imported lazily so that importing the registry is cheap.
+"""Method name -> its config, network, runtime policy and training stages, imported lazily so that importing
+the registry is cheap.
 
-Each entry is ``"module.path:ConfigClass"`` and ``"module.path:PolicyClass"``. Add a method by
-adding its folder and one line here; no ``isinstance`` special cases elsewhere.
+References are ``"module.path:Name"``. ``stages`` maps the pipeline's training stages (stage1, stage2,
+stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks)`` and ``cli_train(args)``);
+a training stage a method does not list is skipped. ``demos`` and ``eval`` are shared by every method.
+``policy`` names a factory ``(run_dir, cfg, seed=0) -> Policy`` building the runtime policy of a trained run.
+Add a method by adding its folder and one entry here; no ``isinstance`` special cases elsewhere.
 """
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass, field
 
-METHODS: dict[str, tuple[str, str]] = {
-    "fardp": ("fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel"),
+FARDP_STAGE1 = "fardp.training.stage1"
+FARDP_STAGE3 = "fardp.training.stage3"
+BASELINE_STAGE = "fardp.training.baseline"  # trains a baseline network with the shared loop
+
+
+@dataclass(frozen=True)
+class MethodSpec:
+    config: str  # the method's typed config dataclass
+    model: str  # the network: compute_loss(batch) -> (loss, info)
+    policy: str  # factory (run_dir, cfg, seed) -> object with reset() / act(obs) -> PolicyStep
+    stages: dict[str, str] = field(default_factory=dict)  # training stage -> module
+    summary: str = ""
+
+
+METHODS: dict[str, MethodSpec] = {
+    "fardp": MethodSpec(
+        "fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel",
+        "fardp.policies.fardp.factory:policy_from_run",
+        {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
+        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler"),
+    "dp": MethodSpec(
+        "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
+        "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
+        "Diffusion Policy: vision-only 1D-conv UNet, open-loop chunks"),
+    "rdp": MethodSpec(
+        "fardp.policies.rdp.config:RDPConfig", "fardp.policies.rdp.model:RDPModel",
+        "fardp.policies.rdp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
+        "Reactive Diffusion Policy: slow latent diffusion + fast wrench-reactive decoder"),
+    "implicit_rdp": MethodSpec(
+        "fardp.policies.implicit_rdp.config:ImplicitRDPConfig", "fardp.policies.implicit_rdp.model:ImplicitRDPModel",
+        "fardp.policies.implicit_rdp.model:policy_from_run", {"stage1": BASELINE_STAGE},
+        "ImplicitRDP: fixed-frequency visual-force diffusion, DDIM at every control step"),
+    "regression": MethodSpec(
+        "fardp.policies.regression.config:RegressionConfig", "fardp.policies.regression.model:RegressionModel",
+        "fardp.policies.regression.model:policy_from_run", {"stage1": BASELINE_STAGE},
+        "Regression Policy w/ Force: the backbone with an MSE objective"),
+    "hf_alone": MethodSpec(
+        "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
+        "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
+        "High-frequency alone: the Stage 1 model in mode h, one undistilled step"),
+    "hf_distilled": MethodSpec(
+        "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
+        "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
+        "High-frequency distilled alone: the Stage 3 student, no indicator switching"),
+    "meanflow": MethodSpec(
+        "fardp.policies.meanflow.config:MeanFlowConfig", "fardp.policies.meanflow.model:MeanFlowModel",
+        "fardp.policies.meanflow.model:policy_from_run", {"stage1": BASELINE_STAGE},
+        "MeanFlow Policy: one step on a learned mean velocity field"),
+    "consistency": MethodSpec(
+        "fardp.policies.consistency.config:ConsistencyConfig", "fardp.policies.consistency.model:ConsistencyModel",
+        "fardp.policies.consistency.model:policy_from_run",
+        {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
+        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step"),
 }
 
 
@@ -21,9 +77,23 @@ def method_names() -> list[str]:
     return sorted(METHODS)
 
 
-def get_method(name: str):
-    """Return (config_cls, policy_cls) for a method name; unknown names raise KeyError with the known ones."""
+def get_spec(name: str) -> MethodSpec:
     if name not in METHODS:
         raise KeyError(f"unknown method {name!r} (known: {', '.join(method_names())})")
-    cfg_ref, pol_ref = METHODS[name]
-    return _load(cfg_ref), _load(pol_ref)
+    return METHODS[name]
+
+
+def get_method(name: str):
+    """Return (config_cls, model_cls) for a method name; unknown names raise KeyError with the known ones."""
+    spec = get_spec(name)
+    return _load(spec.config), _load(spec.model)
+
+
+def stage_module(name: str, stage: str) -> str | None:
+    """The module that runs a training stage of a method, or None when the stage does not apply."""
+    return get_spec(name).stages.get(stage)
+
+
+def build_policy(name: str, run_dir, cfg, seed: int = 0):
+    """The runtime policy (reset / act) of a trained run of a method."""
+    return _load(get_spec(name).policy)(run_dir, cfg, seed=seed)

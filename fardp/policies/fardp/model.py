@@ -132,14 +132,19 @@ class FARDPModel(nn.Module):
         return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- 3. action tokens -----------------------------------------------------------------------
-    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
-        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                cond: torch.Tensor | None = None) -> torch.Tensor:
+        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da).
+        ``k`` may be a float tensor (continuous time); ``cond`` (B, d) is an extra embedding added to the
+        timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval)."""
         B, n, _ = a_k.shape
         if n > fctx.n_force:
             raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
         if isinstance(k, int):
             k = torch.full((B,), k, dtype=torch.long)
         temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
+        if cond is not None:
+            temb = temb + cond
         x = self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
         causal = self._causal(n)
         force_vis = torch.zeros(n, fctx.n_force, dtype=torch.bool)

@@ -1,0 +1,14 @@
+"""High-frequency alone: the Stage 1 FA-RDP network (trained jointly on both modes, Eq. 4) run in mode h
+with one undistilled call at k = K per control step. DESIGN.md §4b: the x-prediction at k = K is
+essentially untrained under the eps-loss, which is the gap Stage 3 closes (paper Table III)."""
+from __future__ import annotations
+
+from fardp.policies.backbone import fixed_mode_policy
+
+
+def policy_from_run(run_dir, cfg=None, seed: int = 0):
+    from fardp.training.baseline import find_checkpoint
+    from fardp.training.stage1 import load_stage1
+
+    teacher, nz, cfg, _ = load_stage1(find_checkpoint(run_dir, "stage1", "stage1.pt"))
+    return fixed_mode_policy(teacher, nz, cfg, "h", seed=seed, steps=cfg.baselines.hf_alone.h_steps)
