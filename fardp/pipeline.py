@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 STAGE_ORDER = ("demos", "stage1", "stage2", "stage3", "eval")
+TRAINING_STAGES = ("stage1", "stage2", "stage3")  # what these train depends on the method (its registry entry)
 
 # stage name -> "module:function"; the modules are written by the parts that own them.
 STAGES: dict[str, str] = {
@@ -83,10 +84,26 @@ def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks 
     if done is not None:
         hooks.on_log(f"{stage}: already done, skipping")
         return done
-    mod, _, fn = STAGES[stage].partition(":")
-    result = getattr(importlib.import_module(mod), fn)(spec, workdir, hooks)
+    ref = stage_ref(stage, spec.method)
+    if ref is None:  # e.g. stage2 of a baseline: nothing to train, recorded as done so a job shows why
+        result = {"skipped": True, "reason": f"method {spec.method!r} has no {stage}"}
+        hooks.on_log(f"{stage}: skipped ({result['reason']})")
+    else:
+        mod, _, fn = ref.partition(":")
+        result = getattr(importlib.import_module(mod), fn)(spec, workdir, hooks)
     mark_done(workdir, stage, result)
     return result
+
+
+def stage_ref(stage: str, method: str) -> str | None:
+    """``module:function`` running a stage for a method; None when a training stage does not apply to it.
+    demos and eval are shared by every method; FA-RDP's training stages are those of :data:`STAGES`."""
+    if stage not in TRAINING_STAGES:
+        return STAGES[stage]
+    from fardp.policies.registry import stage_module
+
+    mod = stage_module(method, stage)
+    return None if mod is None else f"{mod}:run_stage"
 
 
 def run_pipeline(spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:

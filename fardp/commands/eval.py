@@ -10,7 +10,9 @@ DESCRIPTION = """Run closed-loop trials of a trained FA-RDP run through the late
 
   fardp eval --policy runs/button --task dual_button_press --trials 20
 
---policy is a run folder holding stage1/stage1.pt (and stage2/stage2.pt, stage3/stage3.pt when trained).
+--policy is a run folder holding stage1/stage1.pt (and stage2/stage2.pt, stage3/stage3.pt when trained),
+or, with --method NAME, a baseline's run folder (e.g. stage1/dp.pt): every method is evaluated by the
+same harness, the same 100 Hz command layer and the same seeds.
 Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
 lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
 the lab service ingests. Seeds default to the held-out range 10000+."""
@@ -26,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
                    help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
     p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
-    p.add_argument("--method", default=None, help="method name stored with the trials [fardp or fardp-<mode>]")
+    p.add_argument("--method", default="fardp", help="registered method of the run (fardp, dp, rdp, ...) [fardp]")
+    p.add_argument("--label", default=None, help="method name stored with the trials [METHOD, or fardp-<mode>]")
     p.add_argument("--out", default=None, help="folder for the trial records [POLICY/eval-TASK]")
     p.add_argument("--quiet", action="store_true")
 
@@ -45,19 +48,28 @@ def run(args) -> int:
     from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
     from fardp.interfaces import TASK_NAMES
     from fardp.policies.fardp.runtime import FARDPPolicy
-    from fardp.training.stage1 import load_stage1
 
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    from fardp.policies.registry import build_policy, method_names
+    from fardp.training.baseline import load_run_config
+
+    if args.method not in method_names():
+        raise SystemExit(f"fardp eval: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     run_dir = Path(args.policy)
-    ck1 = run_dir / "stage1" / "stage1.pt" if (run_dir / "stage1" / "stage1.pt").exists() else run_dir / "stage1.pt"
-    _, _, cfg, _ = load_stage1(ck1)
-    kw = {"mode_policy": args.mode}
-    if args.tau is not None:
-        kw["tau"] = args.tau
-    method = args.method or ("fardp" if args.mode == "adaptive" else f"fardp-{args.mode}")
+    cfg = load_run_config(run_dir)
+    if args.method == "fardp":  # FA-RDP's own switches: the mode policy and the indicator threshold
+        kw = {"mode_policy": args.mode}
+        if args.tau is not None:
+            kw["tau"] = args.tau
+        make_policy = lambda: FARDPPolicy.from_run(run_dir, **kw)  # noqa: E731
+        default_label = "fardp" if args.mode == "adaptive" else f"fardp-{args.mode}"
+    else:
+        make_policy = lambda: build_policy(args.method, run_dir, cfg)  # noqa: E731
+        default_label = args.method
+    method = args.label or default_label
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
-    records = evaluate(lambda: FARDPPolicy.from_run(run_dir, **kw), args.task, parse_seeds(args),
+    records = evaluate(make_policy, args.task, parse_seeds(args),
                        sim_config_for(cfg.sim, cfg.model.obs), args.latency, method=method, config=to_dict(cfg),
                        out_dir=out, progress=not args.quiet)
     s = summarize(records)

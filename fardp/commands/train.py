@@ -7,31 +7,45 @@ import json
 import sys
 from pathlib import Path
 
-HELP = "train a stage: stage1 (joint multi-frequency diffusion), stage2 (indicator), stage3 (MCD)"
+HELP = "train a stage of FA-RDP (stage1 diffusion, stage2 indicator, stage3 MCD) or of a baseline (--method)"
 DESCRIPTION = """Train one FA-RDP stage.
 
   fardp train stage1 --config configs/cpu-small.yaml --data demos.zarr --out runs/button [key=value ...]
   fardp train stage2 --from runs/button/stage1.pt --data demos.zarr --out runs/button [key=value ...]
   fardp train stage3 --from runs/button/stage1.pt --data demos.zarr --out runs/button [key=value ...]
 
-Overrides are dotted config keys, e.g. stage1.steps=2000 model.d_model=64. A run resumes from the
-checkpoint in --out if one exists (same optimizer, EMA and RNG state)."""
+Baselines (paper §V-B) train with --method NAME through the same loop on the same data; `fardp train
+stage1 --method dp ...` writes OUT/dp.pt. What each stage means depends on the method: hf_alone is
+FA-RDP's stage1, hf_distilled its stage1 + stage3, consistency distils a stage-1 teacher in stage3
+(--from STAGE1_CKPT); dp, rdp, implicit_rdp, regression and meanflow have a stage1 only.
 
-STAGE_MODULES = {"stage1": "fardp.training.stage1", "stage2": "fardp.training.stage2", "stage3": "fardp.training.stage3"}
+Overrides are dotted config keys, e.g. stage1.steps=2000 model.d_model=64 baselines.dp.ddim_steps=16.
+A run resumes from the checkpoint in --out if one exists (same optimizer, EMA and RNG state)."""
+
+STAGES = ("stage1", "stage2", "stage3")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("stage", choices=sorted(STAGE_MODULES), help="which stage to train")
+    p.add_argument("stage", choices=STAGES, help="which stage to train")
+    p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...) [fardp]")
     p.add_argument("--config", default="cpu-small", help="preset name (tiny, cpu-small, paper) or YAML path [cpu-small]")
     p.add_argument("--data", required=True, help="episode dataset (zarr) written by `fardp demos` or a robot recorder")
     p.add_argument("--out", required=True, help="output folder for the checkpoint")
-    p.add_argument("--from", dest="from_ckpt", default=None, help="stage 1 checkpoint (stage2/stage3)")
+    p.add_argument("--from", dest="from_ckpt", default=None, help="stage 1 checkpoint (stage2/stage3, consistency)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
 
 
 def run(args) -> int:
-    mod = importlib.import_module(STAGE_MODULES[args.stage])
+    from fardp.policies.registry import get_spec, method_names, stage_module
+
+    if args.method not in method_names():
+        raise SystemExit(f"fardp train: unknown method {args.method!r} (methods: {', '.join(method_names())})")
+    module = stage_module(args.method, args.stage)
+    if module is None:
+        have = ", ".join(get_spec(args.method).stages) or "none"
+        raise SystemExit(f"fardp train: method {args.method!r} has no {args.stage} (its stages: {have})")
+    mod = importlib.import_module(module)
     result = mod.cli_train(args)
     print(json.dumps(result, default=str))
     return 0

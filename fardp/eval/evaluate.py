@@ -72,7 +72,7 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
     """Pipeline entry: evaluate the run in ``workdir`` on the spec's task; trials go to ``workdir/eval/trials``."""
     from fardp.config import to_dict
     from fardp.experiment import load_for_spec
-    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.policies.registry import build_policy
 
     cfg = load_for_spec(spec)
     workdir = Path(workdir)
@@ -85,7 +85,7 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
         hooks.on_trial(p)
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
-    records = evaluate(lambda: FARDPPolicy.from_run(workdir, mode_policy=cfg.eval.mode_policy, seed=spec.seed),
+    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed),
                        spec.task, seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s,
                        method=spec.method, config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
                        check_cancel=hooks.check_cancel, progress=False)

@@ -137,3 +137,14 @@ def cli_train(args) -> dict:
     last = tr.train()
     return {"checkpoint": str(tr.ckpt_path), "method": args.method, "final": last,
             "wall_s": round(time.perf_counter() - t0, 1)}
+
+
+def load_run_config(run_dir: str | Path):
+    """The experiment config stored with a run's checkpoints (any method's, Stage 1 first)."""
+    from fardp.experiment import ExperimentConfig
+
+    run_dir = Path(run_dir)
+    for folder in (run_dir / "stage1", run_dir, run_dir / "stage3"):
+        for p in sorted(folder.glob("*.pt")):
+            return from_dict(ExperimentConfig, checkpoint.load(p)["config"])
+    raise FileNotFoundError(f"no checkpoint in {run_dir} (looked in stage1/, ./ and stage3/)")

@@ -1,0 +1,155 @@
+"""Train and evaluate FA-RDP and every baseline in sim, and print the paper's Tables I-III (k/n per task with
+Wilson 95% intervals, average success) plus each method's median control-step latency.
+
+    python benchmarks/paper_tables.py --preset tiny --trials 2 --tasks dual_button_press      # minutes
+    python benchmarks/paper_tables.py --preset cpu-small --trials 20                          # hours, 2 cores
+
+Per task: scripted demos (``--demos`` episodes, default the preset's), then one FA-RDP run (stage1-3; hf_alone
+and hf_distilled are evaluated from its checkpoints, consistency distils its Stage 1), and one run per other
+baseline, all through ``fardp.pipeline`` with the same preset, data and seeds. Every trial goes through
+``fardp.eval.evaluate`` (latency-faithful, shared 100 Hz command layer). Runs resume: finished stages are not
+redone, so an interrupted benchmark continues where it stopped. Results: OUT/results.json.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from fardp.interfaces import TASK_NAMES  # noqa: E402
+
+TABLES = {
+    "Table I. Main success rates": ["dp", "rdp", "implicit_rdp", "regression", "fardp"],
+    "Table II. Indicator-guided switching": ["hf_distilled", "fardp"],
+    "Table III. High-frequency distillation": ["hf_alone", "meanflow", "consistency", "hf_distilled"],
+}
+LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression Policy w/ Force",
+          "fardp": "FA-RDP (Ours)", "hf_alone": "High-frequency alone policy", "meanflow": "MeanFlow Policy",
+          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy"}
+TASK_COLUMNS = {"dual_box_flip": "Box", "dual_button_press": "Button", "dual_switch_toggle": "Switch"}
+# methods evaluated from another method's run folder (no training of their own)
+SHARED_RUN = {"hf_alone": "fardp", "hf_distilled": "fardp"}
+TRAIN_STAGES = ["stage1", "stage2", "stage3"]
+
+
+def log(msg: str) -> None:
+    print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
+
+
+def link(src: Path, dst: Path) -> None:
+    if not dst.exists():
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        dst.symlink_to(src.resolve(), target_is_directory=src.is_dir())
+
+
+def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str]) -> Path:
+    """The run folder of a method on a task, trained through the pipeline (finished stages are skipped)."""
+    from fardp.pipeline import JobSpec, StageHooks, run_pipeline
+    from fardp.policies.registry import FARDP_STAGE1, stage_module
+
+    if method in SHARED_RUN:
+        return root / SHARED_RUN[method]
+    run = root / method
+    link(demos, run / "demos" / "demos.zarr")
+    if method != "fardp" and stage_module(method, "stage1") == FARDP_STAGE1:
+        link(root / "fardp" / "stage1", run / "stage1")  # the same Stage 1 network FA-RDP starts from
+    t0 = time.perf_counter()
+    last = {}
+    hooks = StageHooks(on_metrics=lambda m: last.update(m))
+    run_pipeline(JobSpec(task=task, method=method, preset=preset, overrides=overrides, stages=TRAIN_STAGES), run, hooks)
+    log(f"{task} {method}: trained in {time.perf_counter() - t0:.0f} s (last loss {last.get('loss', float('nan')):.4f})")
+    return run
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--preset", default="cpu-small", help="config preset for every method [cpu-small]")
+    p.add_argument("--trials", type=int, default=20, help="trials per method and task [20]")
+    p.add_argument("--tasks", nargs="+", default=list(TASK_NAMES), choices=TASK_NAMES)
+    p.add_argument("--methods", nargs="+", default=None, help="subset of methods [all in the tables]")
+    p.add_argument("--demos", type=int, default=None, help="demo episodes per task [the preset's demos.episodes]")
+    p.add_argument("--seed-start", type=int, default=10_000, help="first evaluation seed [10000]")
+    p.add_argument("--latency", default="preset", help="'measured', seconds, or 'preset' (eval.latency_s) [preset]")
+    p.add_argument("--out", default="runs/paper_tables", help="benchmark folder [runs/paper_tables]")
+    p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides for every method")
+    args = p.parse_args(argv)
+    os.environ.setdefault("MUJOCO_GL", "egl")
+
+    from benchmarks.sim_demos import record_demos
+    from fardp.eval.evaluate import evaluate, sim_config_for, summarize
+    from fardp.experiment import load_experiment
+    from fardp.policies.registry import build_policy
+
+    cfg = load_experiment(args.preset, args.overrides)
+    latency = cfg.eval.latency_s if args.latency == "preset" else (None if args.latency == "measured" else float(args.latency))
+    wanted = args.methods or list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
+    order = ["fardp"] + [m for m in wanted if m != "fardp"]  # hf_*/consistency build on FA-RDP's run
+    seeds = [args.seed_start + i for i in range(args.trials)]
+    out = Path(args.out)
+    results: dict[str, dict[str, dict]] = {}
+    t_all = time.perf_counter()
+    for task in args.tasks:
+        root = out / task
+        demos = root / "demos.zarr"
+        if not demos.exists():
+            t0 = time.perf_counter()
+            record_demos(task, demos, args.demos or cfg.demos.episodes, sim_config_for(cfg.sim, cfg.model.obs),
+                         seed=cfg.demos.seed)
+            log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
+        for method in order:
+            if method not in wanted and not (method == "fardp" and any(m in wanted for m in ("hf_alone", "hf_distilled", "consistency"))):
+                continue
+            run = train_method(method, task, root, demos, args.preset, args.overrides)
+            if method not in wanted:
+                continue
+            t0 = time.perf_counter()
+            recs = evaluate(lambda: build_policy(method, run, cfg), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
+                            latency, method=method, out_dir=root / "trials" / method, progress=False)
+            s = summarize(recs)
+            results.setdefault(method, {})[task] = s
+            log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, "
+                f"median step {s['latency_median_ms']:.1f} ms")
+    (out / "results.json").write_text(json.dumps({"preset": args.preset, "overrides": args.overrides, "trials": args.trials,
+                                                  "latency": latency, "results": results}, indent=1))
+    print(format_tables(results, args.tasks))
+    log(f"total {time.perf_counter() - t_all:.0f} s; results in {out / 'results.json'}")
+    return 0
+
+
+def format_tables(results: dict, tasks: list[str]) -> str:
+    from fardp.eval.stats import wilson
+
+    lines = []
+    for title, methods in TABLES.items():
+        rows = [m for m in methods if m in results]
+        if not rows:
+            continue
+        head = f"{'Method':<40}" + "".join(f"{TASK_COLUMNS[t]:>22}" for t in tasks) + f"{'Avg.':>8}{'median step':>14}"
+        lines += ["", title, head, "-" * len(head)]
+        for m in rows:
+            cells, k_all, n_all, lat = [], 0, 0, []
+            for t in tasks:
+                s = results[m].get(t)
+                if s is None:
+                    cells.append(f"{'-':>22}")
+                    continue
+                lo, hi = wilson(s["k"], s["n"])
+                cells.append(f"{s['k']:>3}/{s['n']:<3} [{100 * lo:3.0f}-{100 * hi:3.0f}%]".rjust(22))
+                k_all, n_all = k_all + s["k"], n_all + s["n"]
+                if s["latency_median_ms"] is not None:
+                    lat.append(s["latency_median_ms"])
+            avg = f"{100 * k_all / n_all:.1f}%" if n_all else "-"
+            lat_s = f"{sum(lat) / len(lat):.1f} ms" if lat else "-"
+            lines.append(f"{LABELS[m]:<40}" + "".join(cells) + f"{avg:>8}{lat_s:>14}")
+    lines.append("\ncells: successes/trials [Wilson 95% interval]; Avg.: pooled over tasks; median step: median "
+                 "control-step (act) latency, averaged over tasks")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

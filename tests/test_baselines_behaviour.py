@@ -1,0 +1,115 @@
+"""What distinguishes the baselines: DP ignores the wrench, RDP's fast decoder reacts to it (causally), and on
+a two-mode toy target the regression policy returns the mean while the diffusion policies return modes."""
+import numpy as np
+import pytest
+import torch
+
+from fardp.data.synthetic import SyntheticObsStream, write_two_mode_dataset
+from fardp.data.windows import WRENCH_H, Normalizer
+from fardp.experiment import load_experiment
+from fardp.policies.dp.model import DPModel
+from fardp.policies.dp.runtime import DPPolicy
+from fardp.policies.rdp.model import RDPModel
+from fardp.policies.rdp.runtime import RDPPolicy
+from fardp.training.baseline import BaselineTrainer
+from fardp.training.stage1 import to_torch
+
+
+def identity_normalizer(lowdim_dim=3):
+    z9, o9 = np.zeros(9), np.ones(9)
+    return Normalizer({"action": {"shift": z9, "scale": o9 * 0.1}, "proprio": {"shift": z9, "scale": o9},
+                       "wrench": {"shift": np.zeros(6), "scale": np.ones(6)},
+                       "lowdim": {"shift": np.zeros(lowdim_dim), "scale": np.ones(lowdim_dim)}})
+
+
+def tiny_cfg():
+    return load_experiment("tiny", ["baselines.dp.ddim_steps=3", "baselines.rdp.ddim_steps=3"])
+
+
+class WrenchOverride:
+    """The same observation stream with the wrench replaced by a strong, different signal."""
+
+    def __init__(self, stream, seed=1):
+        self.stream, self.rng = stream, np.random.default_rng(seed)
+
+    def obs(self, t):
+        o = self.stream.obs(t)
+        o["wrench"] = self.rng.normal(0, 20.0, o["wrench"].shape)
+        return o
+
+
+def targets(policy, stream, steps=14, start=1.0):
+    out, t = [], start
+    for _ in range(steps):
+        st = policy.act(stream.obs(t))
+        out.append(st.target)
+        t += st.hold
+    return np.array(out)
+
+
+def test_dp_ignores_the_wrench():
+    cfg = tiny_cfg()
+    torch.manual_seed(0)
+    model = DPModel.build(cfg, lowdim_dim=3, n_cameras=2)
+    a = targets(DPPolicy(model, identity_normalizer(), seed=3), SyntheticObsStream(0))
+    b = targets(DPPolicy(model, identity_normalizer(), seed=3), WrenchOverride(SyntheticObsStream(0)))
+    np.testing.assert_array_equal(a, b)
+    assert len(np.unique(a[:, 0])) > 1  # it does act: the chunk is executed step by step
+
+
+def test_rdp_fast_decoder_reacts_to_the_wrench_causally():
+    cfg = tiny_cfg()
+    torch.manual_seed(0)
+    model = RDPModel.build(cfg, lowdim_dim=3, n_cameras=2)
+    a = targets(RDPPolicy(model, identity_normalizer(), seed=3), SyntheticObsStream(0))
+    b = targets(RDPPolicy(model, identity_normalizer(), seed=3), WrenchOverride(SyntheticObsStream(0)))
+    assert np.abs(a - b).max() > 1e-4, "the fast decoder ignored the wrench"
+    # causality: wrench samples after action p do not change actions <= p
+    latent = torch.randn(2, cfg.baselines.rdp.latent_steps, cfg.baselines.rdp.latent_dim)
+    w = torch.randn(2, cfg.model.timing.force_warmup + 48, 6)
+    w2 = w.clone()
+    p = 20
+    w2[:, cfg.model.timing.force_warmup + p + 1:] += 5.0
+    x, x2 = model.decode(latent, w), model.decode(latent, w2)
+    torch.testing.assert_close(x[:, :p + 1], x2[:, :p + 1])
+    assert (x[:, p + 1:] - x2[:, p + 1:]).abs().max() > 1e-4
+
+
+# ----- two modes: the regression policy averages them, the diffusion policies keep them ----------------------
+MODE_OVERRIDES = ["stage1.lr=2e-3", "stage1.batch_size=32", "stage1.warmup_steps=20", "stage1.ema_decay=0.98",
+                  "stage1.ckpt_every=100000", "stage1.log_every=100000"]
+
+
+@pytest.fixture(scope="module")
+def two_mode(tmp_path_factory):
+    return write_two_mode_dataset(tmp_path_factory.mktemp("two_mode") / "d.zarr", episodes=12)
+
+
+def sample_offsets(method, tr, n=48):
+    """The y offset (m) of the second half of the chunk for n draws at one observation."""
+    model = tr.state.ema.model.eval()
+    b = to_torch(tr.windows.batch(np.zeros(n, dtype=int), tr.normalizer))
+    g = torch.Generator().manual_seed(5)
+    with torch.no_grad():
+        if method == "dp":
+            chunk = model.sample_chunk(b, torch.randn(n, 16, 9, generator=g))
+        else:
+            fctx = model.encode_force(model.encode_slow(b), b[WRENCH_H], "h")
+            chunk = model.sample(fctx, torch.randn(n, 48, 9, generator=g), "h", steps=8)
+    y = tr.normalizer.unnormalize("action", chunk)[:, chunk.shape[1] // 2:, 1].mean(1).numpy()
+    return y
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method,steps", [("regression", 150), ("dp", 300), ("implicit_rdp", 300)])
+def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, two_mode, tmp_path):
+    cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}"])
+    tr = BaselineTrainer(cfg, method, two_mode, tmp_path, show_progress=False)
+    tr.train()
+    y = sample_offsets(method, tr)
+    near_pos, near_neg = np.mean(np.abs(y - 0.05) < 0.02), np.mean(np.abs(y + 0.05) < 0.02)
+    if method == "regression":
+        assert np.all(np.abs(y) < 0.02), f"regression should return the mean offset 0, got {np.round(y, 3)}"
+    else:
+        assert near_pos > 0.2 and near_neg > 0.2, f"{method}: +{near_pos:.2f} / -{near_neg:.2f}: {np.round(y, 3)}"
+        assert near_pos + near_neg > 0.6, f"{method}: too many samples between the modes: {np.round(y, 3)}"
