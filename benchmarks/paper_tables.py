@@ -19,6 +19,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from fardp.interfaces import TASK_NAMES  # noqa: E402
@@ -45,6 +47,22 @@ def link(src: Path, dst: Path) -> None:
     if not dst.exists():
         dst.parent.mkdir(parents=True, exist_ok=True)
         dst.symlink_to(src.resolve(), target_is_directory=src.is_dir())
+
+
+class TimedPolicy:
+    """Keeps the wall time of every act() call (the control-step latency the harness also charges)."""
+
+    def __init__(self, policy):
+        self.policy, self.latencies = policy, []
+
+    def reset(self) -> None:
+        self.policy.reset()
+
+    def act(self, obs: dict):
+        t0 = time.perf_counter()
+        step = self.policy.act(obs)
+        self.latencies.append(time.perf_counter() - t0)
+        return step
 
 
 def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str]) -> Path:
@@ -108,9 +126,11 @@ def main(argv=None) -> int:
             if method not in wanted:
                 continue
             t0 = time.perf_counter()
-            recs = evaluate(lambda: build_policy(method, run, cfg), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
+            timed = TimedPolicy(build_policy(method, run, cfg))
+            recs = evaluate(lambda: timed, task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
                             latency, method=method, out_dir=root / "trials" / method, progress=False)
             s = summarize(recs)
+            s["latency_median_ms"] = 1e3 * float(np.median(timed.latencies))
             results.setdefault(method, {})[task] = s
             log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, "
                 f"median step {s['latency_median_ms']:.1f} ms")

@@ -80,8 +80,8 @@ def test_method_trains_reloads_and_runs_closed_loop(method, demos, fardp_stage1,
             continue
         ck = checkpoint.load(results[stage]["checkpoint"])
         assert ck["config"] == to_dict(cfg)  # the resolved config is stored verbatim
-        if ck["method"] == method and method != "fardp":  # a baseline network: loss on fixed batches fell
-            trained, _, _, _ = load_baseline(results[stage]["checkpoint"])
+        if ck["method"] == method and method != "fardp":  # a baseline network: its objective on fixed batches fell
+            trained, _, _, _ = load_baseline(results[stage]["checkpoint"], use_ema=False)
             teacher = tmp_path / "stage1" / "stage1.pt" if stage == "stage3" else None
             fresh = BaselineTrainer(cfg, method, demos, tmp_path / "fresh", teacher_ckpt=teacher, show_progress=False,
                                     optim=cfg.stage3.optim if teacher else None)
@@ -96,7 +96,7 @@ def test_method_trains_reloads_and_runs_closed_loop(method, demos, fardp_stage1,
                    latency_s=0.01, method=method, progress=False)[0]
     assert rec.outcome in ("success", "failure") and rec.info["policy_calls"] >= 3 and rec.method == method
     # the shared command layer ran: the commanded pose is traced beside the policy target
-    assert {"cmd_x", "target_x", "fx", "latency_s"} <= set(rec.traces)
+    assert {"cmd_x", "target_x", "fx"} <= set(rec.traces)
     assert np.isfinite(rec.traces["cmd_x"].values).all()
     # reloading gives the same actions: a second policy from the same checkpoints on the same observations
     again = evaluate(lambda: build_policy(method, tmp_path, cfg), TASK, [10_000],

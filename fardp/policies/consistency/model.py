@@ -33,8 +33,8 @@ from fardp.policies.fardp.model import FARDPModel, ForceContext
 
 
 class ConsistencyModel(torch.nn.Module):
-    """Student network + frozen teacher (both FA-RDP Transformers); the target theta^- is kept outside the
-    module tree so that it is neither optimised nor averaged by the loop's EMA."""
+    """Student network, frozen teacher and target theta^- (all FA-RDP Transformers). Only the student is
+    optimised; the target is part of the state so that a resumed run continues with the same target."""
 
     @classmethod
     def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher: FARDPModel | None = None) -> "ConsistencyModel":
@@ -52,7 +52,7 @@ class ConsistencyModel(torch.nn.Module):
             for m in self.student.modules():
                 if hasattr(m, "reset_parameters"):
                     m.reset_parameters()
-        self._target = [copy.deepcopy(self.student).eval().requires_grad_(False)]  # a list: not a submodule
+        self.target = copy.deepcopy(self.student).eval().requires_grad_(False)
         self.schedule = teacher.schedule
         K = self.schedule.K
         self.grid = torch.linspace(K, 0, ccfg.grid_steps + 1).round().long().unique_consecutive()  # (N+1,) descending
@@ -62,11 +62,8 @@ class ConsistencyModel(torch.nn.Module):
     def train(self, mode: bool = True):
         super().train(mode)
         self.teacher.eval()
+        self.target.eval()
         return self
-
-    @property
-    def target(self) -> FARDPModel:
-        return self._target[0]
 
     # ----- EDM preconditioning ------------------------------------------------------------------------
     def consistency_fn(self, net: FARDPModel, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
@@ -107,11 +104,6 @@ class ConsistencyModel(torch.nn.Module):
 
     def optimizer_groups(self, weight_decay: float) -> list[dict]:
         return self.student.optimizer_groups(weight_decay)
-
-    def load_state_dict(self, state_dict, strict: bool = True, assign: bool = False):
-        out = super().load_state_dict(state_dict, strict, assign)
-        self.target.load_state_dict(self.student.state_dict())
-        return out
 
     # ----- the runtime's network interface (FARDPPolicy calls these) --------------------------------------
     def encode_slow(self, batch: dict):
