@@ -20,7 +20,8 @@ from fardp.training.stage1 import to_torch
 TASK = "dual_button_press"
 TRAIN_STAGES = ["stage1", "stage2", "stage3"]
 # tiny networks, a short episode and few DDIM steps, so that all methods fit in the test budget
-OVERRIDES = ["stage1.steps=24", "stage1.batch_size=8", "stage1.log_every=4", "stage1.lr=2e-3", "stage2.optim.steps=10",
+# one thread per process: on a shared 2-core machine two threads oversubscribe the cores (50x slower steps)
+OVERRIDES = ["stage1.threads=1", "stage2.optim.threads=1", "stage3.optim.threads=1", "stage1.steps=24", "stage1.batch_size=8", "stage1.log_every=4", "stage1.lr=2e-3", "stage2.optim.steps=10",
              "stage3.optim.steps=16", "stage3.optim.batch_size=8", "stage3.optim.log_every=4", "stage3.optim.lr=1e-3",
              "sim.episode_seconds=1.5", "baselines.implicit_rdp.ddim_steps=3", "baselines.dp.ddim_steps=3",
              "baselines.rdp.ddim_steps=3", "baselines.consistency.grid_steps=5"]

@@ -76,7 +76,8 @@ def test_rdp_fast_decoder_reacts_to_the_wrench_causally():
 
 
 # ----- two modes: the regression policy averages them, the diffusion policies keep them ----------------------
-MODE_OVERRIDES = ["stage1.lr=2e-3", "stage1.batch_size=32", "stage1.warmup_steps=20", "stage1.ema_decay=0.98",
+# one thread: on a shared 2-core machine two threads per process oversubscribe the cores (50x slower steps)
+MODE_OVERRIDES = ["stage1.threads=1", "stage1.lr=2e-3", "stage1.batch_size=32", "stage1.warmup_steps=20", "stage1.ema_decay=0.98",
                   "stage1.ckpt_every=100000", "stage1.log_every=100000"]
 
 
@@ -101,7 +102,7 @@ def sample_offsets(method, tr, n=48):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("method,steps", [("regression", 150), ("dp", 300), ("implicit_rdp", 300)])
+@pytest.mark.parametrize("method,steps", [("regression", 150), ("dp", 800), ("implicit_rdp", 300)])
 def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, two_mode, tmp_path):
     cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}"])
     tr = BaselineTrainer(cfg, method, two_mode, tmp_path, show_progress=False)

@@ -23,6 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--stages", default=",".join(STAGE_ORDER), help=f"comma-separated subset [{','.join(STAGE_ORDER)}]")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...); training stages a "
+                   "method does not have are skipped [fardp]")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
 
 
@@ -39,8 +41,13 @@ def run(args) -> int:
     unknown = [s for s in stages if s not in STAGE_ORDER]
     if unknown:
         raise SystemExit(f"fardp pipeline: unknown stage {unknown[0]!r} (stages: {', '.join(STAGE_ORDER)})")
+    from fardp.policies.registry import method_names
+
+    if args.method not in method_names():
+        raise SystemExit(f"fardp pipeline: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     load_experiment(args.config, args.overrides)  # validate before any work starts
-    spec = JobSpec(task=args.task, preset=args.config, overrides=list(args.overrides), stages=stages, seed=args.seed)
+    spec = JobSpec(task=args.task, method=args.method, preset=args.config, overrides=list(args.overrides),
+                   stages=stages, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.json").write_text(json.dumps(spec.__dict__, indent=1))

@@ -5,5 +5,6 @@ from __future__ import annotations
 def policy_from_run(run_dir, cfg=None, seed: int = 0):
     from fardp.policies.fardp.runtime import FARDPPolicy
 
-    mode = cfg.eval.mode_policy if cfg is not None else "adaptive"
-    return FARDPPolicy.from_run(run_dir, mode_policy=mode, seed=seed)
+    if cfg is None:
+        return FARDPPolicy.from_run(run_dir, seed=seed)
+    return FARDPPolicy.from_run(run_dir, mode_policy=cfg.eval.mode_policy, seed=seed, threads=cfg.stage1.threads)
