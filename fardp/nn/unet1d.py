@@ -40,7 +40,6 @@ class ConditionalUnet1D(nn.Module):
 
     def __init__(self, d_in: int, d_cond: int, widths: tuple[int, ...], kernel: int = 5, groups: int = 8):
         super().__init__()
-        self.levels = len(widths)
         self.down, self.up = nn.ModuleList(), nn.ModuleList()
         c = d_in
         for i, w in enumerate(widths):
