@@ -132,12 +132,17 @@ class FARDPModel(nn.Module):
         return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- 3. action tokens -----------------------------------------------------------------------
-    def action_tokens(self, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
-        """Noisy chunk (B, n, Da) + timestep k -> action tokens (B, n, d) at the mode's grid positions."""
+    def action_tokens(self, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                      cond: torch.Tensor | None = None) -> torch.Tensor:
+        """Noisy chunk (B, n, Da) + timestep k -> action tokens (B, n, d) at the mode's grid positions.
+        ``k`` may be a float tensor (continuous time); ``cond`` (B, d) is an extra embedding added to the
+        timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval)."""
         B, n, _ = a_k.shape
         if isinstance(k, int):
             k = torch.full((B,), k, dtype=torch.long)
         temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
+        if cond is not None:
+            temb = temb + cond
         return self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
 
     def _action_mask(self, n: int, n_slow: int, n_force: int) -> torch.Tensor:
@@ -147,12 +152,13 @@ class FARDPModel(nn.Module):
         force_vis[:, :min(n, n_force)] = causal[:, :min(n, n_force)]
         return torch.cat([torch.ones(n, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
 
-    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> torch.Tensor:
+    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                cond: torch.Tensor | None = None) -> torch.Tensor:
         """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
         n = a_k.shape[1]
         if n > fctx.n_force:
             raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
-        x = self.action_tokens(a_k, k, mode)
+        x = self.action_tokens(a_k, k, mode, cond)
         mask = self._action_mask(n, fctx.n_slow, fctx.n_force)
         for blk, kv in zip(self.blocks, fctx.kv):
             x, _ = blk(x, kv, mask)
