@@ -18,6 +18,7 @@ model:
   diffusion:
     ddim_steps: 4
 stage1:
+  threads: 1  # test-sized tensors gain nothing from intra-op threads; two oversubscribe a busy CI box
   steps: 60
   batch_size: 16
   lr: 1.0e-3
@@ -29,6 +30,7 @@ stage2:
   d_model: 32
   n_heads: 2
   optim:
+    threads: 1
     steps: 60
     batch_size: 32
     lr: 3.0e-3
@@ -37,6 +39,7 @@ stage2:
     log_every: 10
 stage3:
   optim:
+    threads: 1
     steps: 40
     batch_size: 16
     lr: 3.0e-4
