@@ -8,7 +8,7 @@ is rendered with the methods that have trials; one with fewer than two such meth
 from __future__ import annotations
 
 from backend.results.schemas import SuccessRate
-from backend.results.stats import wilson
+from fardp.eval.stats import wilson
 
 TASK_COLUMNS = (("dual_box_flip", "Box"), ("dual_button_press", "Button"), ("dual_switch_toggle", "Switch"))
 
