@@ -77,6 +77,7 @@ def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms, overrides=(
     _sign_in(page, live.url, lab.tokens["annotator"])
     _open_form(live.url, page)
     page.select_option('select[name="task"]', "dual_button_press")
+    page.select_option('select[name="method"]', "fardp")
     page.select_option('select[name="preset"]', "tiny")
     # the stand-in stage is not in the form's list (it exists only in the tests): add it
     page.evaluate("""(stages) => {

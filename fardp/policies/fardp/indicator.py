@@ -10,6 +10,10 @@ import torch.nn as nn
 
 from fardp.nn.transformer import Block
 
+# sigma = 1 + exp(s) is capped at 1 + e^20 (~5e8): on near-deterministic calibration data the optimum
+# sigma* = alpha / (gamma e) is unbounded, and an overflow to inf would poison traces and thresholds.
+MAX_LOGIT = 20.0
+
 
 class IndicatorHead(nn.Module):
     def __init__(self, d_backbone: int, d_model: int = 64, n_layers: int = 1, n_heads: int = 4):
@@ -28,7 +32,7 @@ class IndicatorHead(nn.Module):
         return self.out(self.ln(x[:, 0])).squeeze(-1)
 
     def sigma(self, slow_tokens: torch.Tensor) -> torch.Tensor:
-        return 1 + torch.exp(self.logit(slow_tokens))
+        return 1 + torch.exp(self.logit(slow_tokens).clamp(max=MAX_LOGIT))
 
     def optimizer_groups(self, weight_decay: float) -> list[dict]:
         decay = [p for p in self.parameters() if p.dim() >= 2]
@@ -38,6 +42,7 @@ class IndicatorHead(nn.Module):
 
 def indicator_loss(s: torch.Tensor, e: torch.Tensor, gamma: float, alpha: float) -> torch.Tensor:
     """gamma * e * sigma - alpha * log(sigma), with log(sigma) = softplus(s) computed stably."""
+    s = s.clamp(max=MAX_LOGIT)
     sigma = 1 + torch.exp(s)
     log_sigma = torch.nn.functional.softplus(s)
     return (gamma * e * sigma - alpha * log_sigma).mean()

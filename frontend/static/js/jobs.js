@@ -81,6 +81,7 @@ async function setUpForm() {
   const [meta, exps] = await Promise.all([api("/meta"), api("/experiments", { params: { limit: 500 } })]);
   fillSelect(form.task, meta.tasks, { keepFirst: false });
   fillSelect(form.method, meta.methods, { keepFirst: false });
+  if (meta.methods.includes("fardp")) form.method.value = "fardp";  // the method this lab is about
   fillSelect(form.preset, meta.presets, { keepFirst: false });
   form.preset.value = meta.presets.includes("tiny") ? "tiny" : meta.presets[0];
   fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
