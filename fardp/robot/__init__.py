@@ -1,0 +1,6 @@
+"""The real-robot runtime: a small ``Robot`` protocol (``base``), its simulator and Flexiv adapters, the
+100 Hz command thread on a real clock (``control``), safety limits (``safety``), the observation and
+recording side (``sensing``), one deployed trial (``trial``) and the on-disk upload queue (``upload``)."""
+from fardp.robot.base import Frame, Robot, RobotError, RobotState, now
+
+__all__ = ["Frame", "Robot", "RobotError", "RobotState", "now"]

@@ -1,0 +1,75 @@
+"""The Flexiv adapter against a fake ``flexivrdk``: the RDK start-up sequence, commands at 100 Hz on the
+real-clock command thread, and a wrench above the limit stops the arm and aborts the trial."""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from fardp.robot.flexiv import FlexivConfig, FlexivRobot
+from fardp.robot.safety import SafetyConfig
+from fardp.robot.trial import TrialConfig, run_trial
+from robot_fakes import HoldPolicy, install_fake_flexivrdk
+
+
+@pytest.fixture
+def rdk(monkeypatch):
+    return install_fake_flexivrdk(monkeypatch)
+
+
+def test_startup_sequence(rdk):
+    robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
+    robot.start()
+    calls = rdk.instances[0].calls
+    assert calls == ["Robot(Rizon4s-000001)", "ClearFault", "Enable", "SwitchMode(NRT_PRIMITIVE_EXECUTION)",
+                     "ExecutePrimitive(ZeroFTSensor)", "SwitchMode(NRT_CARTESIAN_MOTION_FORCE)",
+                     "SetCartesianImpedance", "SetMaxContactWrench"]
+
+
+def test_missing_rdk_is_a_clear_error(monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "flexivrdk", None)  # import raises ImportError
+    with pytest.raises(Exception, match="flexivrdk 2.1"):
+        FlexivRobot(FlexivConfig(serial="x")).start()
+
+
+def test_commands_at_100hz_and_wrench_limit_aborts(rdk):
+    robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
+    robot.start()
+    fake = rdk.instances[0]
+    fake.wrench = np.array([0.0, 0.0, 5.0, 0, 0, 0])  # in contact, below the limit
+    # after ~1 s of normal running, a 60 N push (limit 40 N)
+    timer = threading.Timer(1.0, lambda: setattr(fake, "wrench", np.array([0.0, 0.0, 60.0, 0, 0, 0])))
+    timer.start()
+    res = run_trial(robot, HoldPolicy(), TrialConfig(task="dual_button_press", max_seconds=5.0,
+                                                     safety=SafetyConfig(max_force=40.0)))
+    timer.cancel()
+    rec = res.record
+    assert rec.outcome == "aborted" and rec.source == "real"
+    assert "wrench" in rec.abort_reason and "40.0 N" in rec.abort_reason
+    assert "Stop" in fake.calls
+    assert rec.duration_s < 3.0  # stopped at the violation, not at the time limit
+    t = np.array([s[0] for s in fake.sent])
+    assert len(t) > 50
+    period = np.median(np.diff(t))
+    assert period == pytest.approx(0.01, rel=0.2)  # 100 Hz, loosely: the host is loaded
+    # force compensation went into the command: p_cmd_z = p_z - lambda * f_z (f_z ~ 5 N before the push)
+    z = np.array([s[1][2] for s in fake.sent[10:60]])
+    assert np.median(z) == pytest.approx(0.3 - 1e-4 * 5.0, abs=2e-4)
+    # the traces a lab trial needs
+    for ch in ("fz", "tcp_z", "cmd_z", "sigma", "mode", "latency_s", "command_period_s"):
+        assert ch in rec.traces, ch
+    assert np.max(rec.traces["fz"].values) < 40.0  # the violating sample stopped the arm before recording
+
+
+def test_frozen_sensor_trips_the_watchdog(rdk):
+    robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
+    robot.start()
+    fake = rdk.instances[0]
+    threading.Timer(0.5, lambda: setattr(fake, "freeze", True)).start()
+    res = run_trial(robot, HoldPolicy(), TrialConfig(task="dual_button_press", max_seconds=4.0,
+                                                     safety=SafetyConfig(stale_s=0.1)))
+    assert res.record.outcome == "aborted" and res.record.abort_reason.startswith("watchdog")
+    assert "Stop" in fake.calls
