@@ -114,3 +114,42 @@ class HoldPolicy:
             time.sleep(self.latency)
         return PolicyStep(target=np.asarray(obs["tcp_pose"]).copy(), hold=self.hold,
                           info={"sigma": 1.0, "mode": "h", "inference_s": self.latency})
+
+
+def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.002):
+    """A run folder with a Stage 1 checkpoint of random weights, in the format training writes, so the
+    deploy command loads it like a trained run. A small action scale keeps its targets near the TCP
+    (the runtime is under test, not the policy)."""
+    from pathlib import Path
+
+    import torch
+
+    from fardp.config import to_dict
+    from fardp.data.windows import Normalizer
+    from fardp.experiment import load_experiment
+    from fardp.policies.fardp.model import FARDPModel
+    from fardp.training import checkpoint
+
+    cfg = load_experiment(preset)
+    torch.manual_seed(0)
+    model = FARDPModel(cfg.model, lowdim_dim=13, n_cameras=len(cfg.data.cameras))
+    z9, o9 = np.zeros(9), np.ones(9)
+    nz = Normalizer({"action": {"shift": z9, "scale": o9 * action_scale}, "proprio": {"shift": z9, "scale": o9},
+                     "wrench": {"shift": np.zeros(6), "scale": np.ones(6)},
+                     "lowdim": {"shift": np.zeros(13), "scale": np.ones(13)}})
+    nz.stats["action"]["scale"][3:] = 1.0  # the 6D rotation is not rescaled (as training does)
+    path = Path(folder) / "stage1" / "stage1.pt"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    checkpoint.save_atomic({"stage": "stage1", "method": "fardp", "config": to_dict(cfg),
+                            "state": {"ema": {"model": model.state_dict()}},
+                            "model_kwargs": {"lowdim_dim": 13, "n_cameras": len(cfg.data.cameras)},
+                            "normalizer": nz.state_dict(), "task": "dual_button_press"}, path)
+    from fardp.policies.fardp.indicator import IndicatorHead
+
+    kw = {"d_backbone": cfg.model.d_model, "d_model": cfg.stage2.d_model, "n_layers": cfg.stage2.n_layers,
+          "n_heads": cfg.stage2.n_heads}
+    p2 = Path(folder) / "stage2" / "stage2.pt"  # an indicator too, so sigma and mode are real channels
+    p2.parent.mkdir(parents=True, exist_ok=True)
+    checkpoint.save_atomic({"stage": "stage2", "method": "fardp", "config": to_dict(cfg),
+                            "head": IndicatorHead(**kw).state_dict(), "head_kwargs": kw}, p2)
+    return Path(folder)

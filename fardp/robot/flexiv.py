@@ -60,8 +60,10 @@ class FlexivRobot:
 
     # ---- lifecycle ---------------------------------------------------------------------------
     def start(self) -> None:
-        rdk = self.rdk = import_rdk()
-        r = self.robot = rdk.Robot(self.cfg.serial)
+        """Safe to call before every trial: it re-tares the F/T sensor (the arm must be out of contact)
+        and re-enters motion-force mode after a stop."""
+        rdk = self.rdk = self.rdk or import_rdk()
+        r = self.robot = self.robot or rdk.Robot(self.cfg.serial)
         if r.fault():
             r.ClearFault()
             self._wait(lambda: not r.fault(), "clear the fault (check the e-stop and the pendant)")
@@ -74,7 +76,8 @@ class FlexivRobot:
         r.SetCartesianImpedance(list(self.cfg.stiffness), list(self.cfg.damping))
         r.SetMaxContactWrench(list(self.cfg.max_contact_wrench))
         for cam in self.cameras:
-            cam.start()
+            if cam._thread is None:
+                cam.start()
         self._stopped = False
 
     def _wait(self, ready, what: str) -> None:

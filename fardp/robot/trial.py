@@ -156,8 +156,12 @@ def _record(cfg, hub, pol, cmd, robot, reason, verdict, duration, seed, ended_by
     traces = {k: Trace(t, v) for k, v in tr.items()}
     call_t = np.asarray(pol.call_t)
     for k, vals in pol.calls.items():
-        if len(vals) == len(call_t) and len(vals):
-            traces[k] = Trace(call_t, np.asarray(vals))
+        vals = np.asarray(vals, dtype=np.float64)
+        if len(vals) != len(call_t):  # a channel the policy reports only sometimes has no timestamps
+            continue
+        ok = np.isfinite(vals)  # e.g. sigma is NaN without a Stage 2 indicator: no point, not a NaN point
+        if ok.any():
+            traces[k] = Trace(call_t[ok], vals[ok])
     ticks = np.asarray(cmd.tick_times)
     if len(ticks) > 1:  # the command loop's own timing, for spotting an overloaded host afterwards
         traces["command_period_s"] = Trace(ticks[1:] - hub.t0, np.diff(ticks))

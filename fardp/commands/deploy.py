@@ -1,0 +1,161 @@
+"""``fardp deploy``: run a trained policy on the robot, trial after trial, and send every trial to the lab."""
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+HELP = "run a trained policy on the robot (flexiv or sim), record each trial, upload it for annotation"
+DESCRIPTION = """Deploy a trained run on a robot through the real-robot runtime: the policy runs in one thread,
+the 100 Hz command layer (interpolation + p_cmd = p_policy - lambda f_ext, the simulator's own code) in
+another, and safety limits (workspace box, TCP speed, contact wrench, stale-data watchdog) stop the robot
+and end the trial as aborted with the reason.
+
+  fardp deploy --policy runs/button --robot flexiv --serial Rizon4s-123456 --task dual_button_press \\
+               --camera-wrist 0 --camera-third 2 --lab http://lab:8765 --token $FARDP_LAB_TOKEN
+
+Per trial the operator is prompted to reset the scene and start; Enter stops a running trial, Ctrl-C
+stops the robot and ends the session (the trial is kept, as aborted). --yes answers every prompt (tests,
+scripted rehearsal on --robot sim, where the simulator also judges the outcome).
+
+Every trial is written to OUT/episodes.zarr (the episode dataset format, cameras 10 Hz, wrench/TCP
+pose/targets 30 Hz, one clock) and to OUT/trials/pending as a trial record with traces (sigma, mode,
+wrench, TCP pose, commands, latency, command period). With --lab the pending trials are uploaded as
+source "real", so they wait in the dashboard's annotation queue; without a connection they stay queued
+and go up on the next run or with --upload-pending, never twice (the lab deduplicates on the trial uid).
+The lab URL and token may also come from FARDP_LAB_URL / FARDP_LAB_TOKEN."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policy", help="run folder with the stage checkpoints (as for fardp eval)")
+    p.add_argument("--task", help="dual_box_flip | dual_switch_toggle | dual_button_press")
+    p.add_argument("--method", default="fardp", help="registered method of the run [fardp]")
+    p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive", help="FA-RDP mode policy [adaptive]")
+    p.add_argument("--label", default=None, help="method name stored with the trials [METHOD]")
+    p.add_argument("--trials", type=int, default=10, help="trials to run [10]")
+    p.add_argument("--seconds", type=float, default=None, help="time limit per trial [the run's sim episode length]")
+    p.add_argument("--out", default=None, help="session folder [runs/deploy/TASK-YYYYmmdd-HHMMSS]")
+    p.add_argument("--lab", default=os.environ.get("FARDP_LAB_URL"), help="lab service URL [$FARDP_LAB_URL]")
+    p.add_argument("--token", default=os.environ.get("FARDP_LAB_TOKEN"), help="lab API token [$FARDP_LAB_TOKEN]")
+    p.add_argument("--experiment-id", type=int, default=None, help="lab experiment the trials belong to")
+    p.add_argument("--upload-pending", action="store_true", help="only upload the queued trials of --out, then exit")
+    p.add_argument("--yes", action="store_true", help="non-interactive: answer every operator prompt with its default")
+    from fardp.robot.setup import add_robot_arguments
+
+    add_robot_arguments(p)
+
+
+def _client(args):
+    if not args.lab:
+        return None
+    if not args.token:
+        raise SystemExit("fardp deploy: --lab needs --token (or FARDP_LAB_TOKEN)")
+    from fardp.tracking import Client
+
+    return Client(args.lab, args.token, timeout=10.0, retries=2)
+
+
+def _flush(queue, client, experiment_id, say) -> None:
+    if client is None or not queue.pending():
+        return
+    r = queue.flush(client, experiment_id)
+    if r.uploaded or r.repeats:
+        say(f"lab: uploaded {len(r.uploaded)} trial(s)" + (f", {len(r.repeats)} already there" if r.repeats else ""))
+    if r.pending:
+        say(f"lab: {len(r.pending)} trial(s) stay queued in {queue.pending_dir} ({r.error})")
+
+
+def load_policy(args, cfg, run_dir: Path):
+    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.policies.registry import build_policy, method_names
+
+    if args.method not in method_names():
+        raise SystemExit(f"fardp deploy: unknown method {args.method!r} (methods: {', '.join(method_names())})")
+    if args.method == "fardp":
+        if args.mode == "adaptive":  # a run without Stage 2 falls back to its one mode (from_run decides)
+            return FARDPPolicy.from_run(run_dir), "fardp"
+        return FARDPPolicy.from_run(run_dir, mode_policy=args.mode), f"fardp-{args.mode}"
+    return build_policy(args.method, run_dir, cfg), args.method
+
+
+def sim_verdict(robot) -> dict:
+    info = robot.outcome()
+    return {"outcome": "success" if info["success"] else "failure", "failure_category": info["failure_category"],
+            "lane": info["lane"], "failure_detail": info["failure_detail"]}
+
+
+def run(args) -> int:
+    from fardp.robot.operator import Operator
+    from fardp.robot.upload import TrialQueue
+
+    op = Operator(interactive=not args.yes)
+    client = _client(args)
+    if args.upload_pending:
+        if not args.out or client is None:
+            raise SystemExit("fardp deploy --upload-pending needs --out (the session folder) and --lab/--token")
+        queue = TrialQueue(Path(args.out) / "trials")
+        _flush(queue, client, args.experiment_id, op.say)
+        return 0 if not queue.pending() else 1
+    if not args.policy or not args.task or not args.robot:
+        raise SystemExit("fardp deploy: --policy, --task and --robot are required")
+    from fardp.config import to_dict
+    from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
+    from fardp.eval.evaluate import sim_config_for
+    from fardp.interfaces import TASK_NAMES
+    from fardp.robot.setup import make_robot, safety_from_args
+    from fardp.robot.trial import TrialConfig, run_trial
+    from fardp.training.baseline import load_run_config
+
+    if args.task not in TASK_NAMES:
+        raise SystemExit(f"fardp deploy: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    run_dir = Path(args.policy)
+    cfg = load_run_config(run_dir)
+    policy, default_label = load_policy(args, cfg, run_dir)
+    out = Path(args.out or f"runs/deploy/{args.task}-{time.strftime('%Y%m%d-%H%M%S')}")
+    queue = TrialQueue(out / "trials")
+    writer = EpisodeDatasetWriter(out / "episodes.zarr", task=args.task, source="real", robot=args.robot)
+    _flush(queue, client, args.experiment_id, op.say)  # what an earlier offline session left behind
+    tcfg = TrialConfig(task=args.task, method=args.label or default_label,
+                       max_seconds=args.seconds or cfg.sim.episode_seconds,
+                       force_comp_lambda=cfg.sim.force_comp_lambda, force_compensation=cfg.sim.force_compensation,
+                       safety=safety_from_args(args))
+    sim = args.robot == "sim"
+    robot = make_robot(args, args.task, sim_config_for(cfg.sim, cfg.model.obs))
+    interrupted, counts = False, {}
+    try:
+        for i in range(args.trials):
+            seed = args.seed_start + i if sim else None
+            if sim:
+                robot.reset_scene(seed)
+            if not op.wait_start(f"trial {i + 1}/{args.trials}: reset the scene"):
+                break
+            robot.start()
+            op.arm_stop_key()
+            judge = (lambda: sim_verdict(robot)) if sim else op.judge
+            res = run_trial(robot, policy, tcfg, seed=seed, should_stop=op.stop_requested, judge=judge,
+                            config=to_dict(cfg))
+            rec = res.record
+            try:
+                rec.info["episode"] = res.recorder.write(writer, attrs={
+                    "seed": seed, "success": rec.outcome == "success", "source": "real", "robot": robot.name,
+                    "trial_uid": rec.uid, "outcome": rec.outcome})
+            except EpisodeError as e:  # e.g. aborted before the first camera frame: the trial still counts
+                rec.info["episode_error"] = str(e)
+            queue.enqueue(rec)
+            counts[rec.outcome] = counts.get(rec.outcome, 0) + 1
+            loop = rec.info["command_loop"]
+            op.say(f"trial {i + 1}: {rec.outcome}" + (f" ({rec.abort_reason})" if rec.abort_reason else "")
+                   + f", {rec.duration_s:.1f} s, {rec.info['policy_calls']} policy calls, command period "
+                     f"median {loop['period_median_s'] * 1e3:.2f} ms, p99 error {loop['err_p99_s'] * 1e3:.2f} ms")
+            _flush(queue, client, args.experiment_id, op.say)
+            if res.interrupted:
+                interrupted = True
+                break
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        robot.stop()
+        robot.close()
+    op.say(f"session {out}: " + (", ".join(f"{n} {k}" for k, n in counts.items()) or "no trials"))
+    return 130 if interrupted else 0
