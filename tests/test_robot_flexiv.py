@@ -73,3 +73,23 @@ def test_frozen_sensor_trips_the_watchdog(rdk):
                                                      safety=SafetyConfig(stale_s=0.1)))
     assert res.record.outcome == "aborted" and res.record.abort_reason.startswith("watchdog")
     assert "Stop" in fake.calls
+
+
+def test_ctrl_c_stops_the_robot_and_keeps_the_trial(rdk):
+    import _thread
+
+    robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
+    robot.start()
+    fake = rdk.instances[0]
+    timer = threading.Timer(0.5, _thread.interrupt_main)  # what Ctrl-C does to the main thread
+    timer.start()
+    res = run_trial(robot, HoldPolicy(), TrialConfig(task="dual_button_press", max_seconds=5.0))
+    timer.cancel()
+    assert res.interrupted and res.record.outcome == "aborted"
+    assert res.record.abort_reason == "operator interrupt (Ctrl-C)"
+    assert "Stop" in fake.calls and res.record.duration_s < 2.0
+    n = len(fake.sent)
+    import time
+
+    time.sleep(0.1)
+    assert len(fake.sent) == n  # no command after the stop
