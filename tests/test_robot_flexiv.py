@@ -93,3 +93,19 @@ def test_ctrl_c_stops_the_robot_and_keeps_the_trial(rdk):
 
     time.sleep(0.1)
     assert len(fake.sent) == n  # no command after the stop
+
+
+def test_wrench_is_tool_on_world_in_the_world_frame(rdk):
+    """A TCP rotated 90 deg about z, pushed by the world along its own -x (tcp_wrench), reads as the tool
+    pushing along world +y; a build with ext_wrench_in_world is read directly (sign flipped)."""
+    import types
+
+    robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
+    robot.start()
+    fake = rdk.instances[0]
+    q = [np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)]
+    fake.states = lambda: types.SimpleNamespace(tcp_pose=[0.4, 0, 0.3, *q], tcp_wrench=[-10.0, 0, 0, 0, 0, 0])
+    np.testing.assert_allclose(robot.state().wrench[:3], [0, 10.0, 0], atol=1e-9)
+    fake.states = lambda: types.SimpleNamespace(tcp_pose=[0.4, 0, 0.3, *q], tcp_wrench=[1.0] * 6,
+                                                ext_wrench_in_world=[0, 0, -7.0, 0, 0, 0])
+    np.testing.assert_allclose(robot.state().wrench[:3], [0, 0, 7.0], atol=1e-9)

@@ -29,9 +29,10 @@ class FlexivConfig:
     stiffness: tuple[float, ...] = (1500.0, 1500.0, 1500.0, 100.0, 100.0, 100.0)
     damping: tuple[float, ...] = (0.7,) * 6
     max_contact_wrench: tuple[float, ...] = (40.0, 40.0, 40.0, 10.0, 10.0, 10.0)
-    # states().tcp_wrench is read in the TCP frame and as the wrench the world applies to the tool; the
-    # runtime wants the tool-on-world wrench in the world frame, so it is rotated and negated.
-    wrench_in_tcp_frame: bool = True
+    # The runtime wants the wrench the tool applies to the world, in the world frame. The RDK reports the
+    # external wrench applied *on* the TCP (hence the sign), as ``ext_wrench_in_world`` (world frame)
+    # where the build has it, else as ``tcp_wrench`` in the TCP frame (rotated here by the TCP pose).
+    wrench_field: str = "auto"  # "auto" | "ext_wrench_in_world" | "tcp_wrench"
     wrench_sign: float = -1.0
     cameras: list[CameraConfig] = field(default_factory=list)
     timeout_s: float = 20.0  # for each blocking start-up step
@@ -110,13 +111,17 @@ class FlexivRobot:
         with self._lock:
             s = self.robot.states()
         pose = np.asarray(s.tcp_pose, dtype=np.float64)
-        wrench = self.cfg.wrench_sign * np.asarray(s.tcp_wrench, dtype=np.float64)
-        if self.cfg.wrench_in_tcp_frame:
+        field = self.cfg.wrench_field
+        if field == "auto":
+            field = "ext_wrench_in_world" if hasattr(s, "ext_wrench_in_world") else "tcp_wrench"
+        raw_wrench = getattr(s, field)
+        wrench = self.cfg.wrench_sign * np.asarray(raw_wrench, dtype=np.float64)
+        if field == "tcp_wrench":
             rot = quat_to_mat(pose[3:7])
             wrench = np.concatenate([rot @ wrench[:3], rot @ wrench[3:]])
         # The RDK gives no sample time; real sensor data always carries noise, so a reading that stays
         # bit-identical keeps the time it last changed and the watchdog sees a frozen stream as stale.
-        raw = (tuple(s.tcp_pose), tuple(s.tcp_wrench))
+        raw = (tuple(s.tcp_pose), tuple(raw_wrench))
         t = now()
         if raw != self._last_raw:
             self._last_raw, self._last_change_t = raw, t

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import threading
+import time
 
 import numpy as np
 
@@ -114,7 +115,7 @@ class SimRobot:
                 for _ in range(n):  # physics runs on past the outcome: the runtime decides when to end
                     self.env._control_tick()
                 self._publish()
-            threading.Event().wait(CONTROL_DT / 2)
+            time.sleep(CONTROL_DT / 2)
 
     def _publish(self) -> None:
         env = self.env
