@@ -32,7 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", help="dual_box_flip | dual_switch_toggle | dual_button_press")
     p.add_argument("--method", default="fardp", help="registered method of the run [fardp]")
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive", help="FA-RDP mode policy [adaptive]")
-    p.add_argument("--label", default=None, help="method name stored with the trials [METHOD]")
+    p.add_argument("--label", default=None,
+                   help="method name stored with the trials; the lab accepts registered method names [METHOD]")
     p.add_argument("--trials", type=int, default=10, help="trials to run [10]")
     p.add_argument("--seconds", type=float, default=None, help="time limit per trial [the run's sim episode length]")
     p.add_argument("--out", default=None, help="session folder [runs/deploy/TASK-YYYYmmdd-HHMMSS]")
@@ -73,9 +74,10 @@ def load_policy(args, cfg, run_dir: Path):
     if args.method not in method_names():
         raise SystemExit(f"fardp deploy: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     if args.method == "fardp":
+        # the lab knows methods by their registered names, so a forced mode is recorded in info, not the name
         if args.mode == "adaptive":  # a run without Stage 2 falls back to its one mode (from_run decides)
             return FARDPPolicy.from_run(run_dir), "fardp"
-        return FARDPPolicy.from_run(run_dir, mode_policy=args.mode), f"fardp-{args.mode}"
+        return FARDPPolicy.from_run(run_dir, mode_policy=args.mode), "fardp"
     return build_policy(args.method, run_dir, cfg), args.method
 
 
@@ -136,6 +138,7 @@ def run(args) -> int:
             res = run_trial(robot, policy, tcfg, seed=seed, should_stop=op.stop_requested, judge=judge,
                             config=to_dict(cfg))
             rec = res.record
+            rec.info["mode_policy"] = getattr(policy, "mode_policy", None)
             try:
                 rec.info["episode"] = res.recorder.write(writer, attrs={
                     "seed": seed, "success": rec.outcome == "success", "source": "real", "robot": robot.name,
