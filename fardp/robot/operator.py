@@ -16,9 +16,18 @@ class Operator:
     def say(self, msg: str) -> None:
         print(msg, file=self.out, flush=True)
 
+    def _release_stdin(self) -> None:
+        # A trial that ended on its own leaves the stop-key thread blocked on stdin; let it take one
+        # Enter first, or it and the next prompt would race for the operator's answer.
+        if self._reader is not None and self._reader.is_alive():
+            self.say("trial over -- press Enter")
+            self._stop.wait()
+        self._reader = None
+
     def ask(self, msg: str, default: str = "") -> str:
         if not self.interactive:
             return default
+        self._release_stdin()
         try:
             return input(msg).strip().lower() or default
         except EOFError:  # stdin closed: behave as non-interactive from now on
@@ -27,11 +36,6 @@ class Operator:
 
     def wait_start(self, what: str) -> bool:
         """True to start the next trial, False to end the session."""
-        if self._reader is not None and self._reader.is_alive():
-            # the last trial ended on its own and the stop-key thread still owns stdin: its Enter starts
-            self.say(f"{what} -- Enter to start")
-            self._stop.wait()
-            return True
         return self.ask(f"{what} -- Enter to start, q to quit: ", "") != "q"
 
     def arm_stop_key(self) -> None:
