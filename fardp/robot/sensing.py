@@ -34,12 +34,14 @@ class SensorHub:
         self._last_kept: dict[str, float] = {}
         self._last_seen: dict[str, float] = {}  # newest frame time per stream (host clock), for the watchdog
         self.trace_rows: list = []
+        self._latest_pose: np.ndarray | None = None
 
     def on_tick(self, t_tick: float, st: RobotState, cmd: np.ndarray, target: np.ndarray,
                 frames: dict[str, Frame]) -> None:
         """One command tick: ``t_tick`` on the episode clock; readings stamped on the host clock."""
         ts = st.t - self.t0
         with self._lock:
+            self._latest_pose = st.tcp_pose.copy()  # "tcp_pose" of an observation is the newest, not the grid's
             if t_tick >= self._next_grid - 1e-9:
                 if not self._wrench or ts > self._wrench[-1][0]:
                     self._wrench.append((ts, st.wrench.copy()))
@@ -75,11 +77,12 @@ class SensorHub:
             w = list(self._wrench)
             poses = list(self._pose)
             images = {k: list(v) for k, v in self._images.items()}
+            latest = self._latest_pose
         if not w:
             raise RuntimeError("no robot state sampled yet")
         w = [w[0]] * (HISTORY - len(w)) + w
         poses = [poses[0]] * (HISTORY - len(poses)) + poses
-        obs = {"t": float(t), "tcp_pose": poses[-1].copy(), "tcp_pose_hist": np.asarray(poses),
+        obs = {"t": float(t), "tcp_pose": (latest if latest is not None else poses[-1]).copy(), "tcp_pose_hist": np.asarray(poses),
                "wrench": np.asarray([s for _, s in w]), "wrench_t": np.asarray([s for s, _ in w])}
         cam_t = None
         for name, fr in images.items():
