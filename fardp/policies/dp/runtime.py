@@ -17,7 +17,7 @@ MODE = "l"  # DP runs on the 10 Hz grid
 
 
 class DPPolicy:
-    def __init__(self, model, normalizer, cameras=("rgb_wrist", "rgb_third"), seed: int = 0, threads: int = 2):
+    def __init__(self, model, normalizer, cameras=("rgb_wrist", "rgb_third"), seed: int = 0, threads: int = 1):
         self.model = model.eval()
         self.tm = model.cfg.timing
         self.adapter = ObsAdapter(model.cfg, normalizer, tuple(cameras))

@@ -16,7 +16,7 @@ MODE = "h"  # the fast decoder runs on the 30 Hz grid
 
 
 class RDPPolicy:
-    def __init__(self, model, normalizer, cameras=("rgb_wrist", "rgb_third"), seed: int = 0, threads: int = 2):
+    def __init__(self, model, normalizer, cameras=("rgb_wrist", "rgb_third"), seed: int = 0, threads: int = 1):
         self.model = model.eval()
         self.tm = model.cfg.timing
         self.adapter = ObsAdapter(model.cfg, normalizer, tuple(cameras))
