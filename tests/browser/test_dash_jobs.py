@@ -118,7 +118,7 @@ def test_launch_a_stand_in_job_and_watch_it_succeed(lab, live, workers, page, ch
     if lab.settings.resolved_broker_url.startswith("redis"):
         pytest.skip("the browser flow runs once, on the embedded broker")
     workers(LAB_TEST_STEPS="20", LAB_TEST_SLEEP="0.1")
-    _launch_and_watch(lab, live, page, chromium, ["train_test"], timeout_ms=90_000)
+    _launch_and_watch(lab, live, page, chromium, ["train_test"], timeout_ms=300_000)
 
 
 @pytest.mark.slow

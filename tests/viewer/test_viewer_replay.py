@@ -79,8 +79,15 @@ def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
         while float(first.time.value) < 1.5 and time.monotonic() < deadline:
             time.sleep(0.1)
         pages[0].get_by_role("button", name="Play / pause").click()  # pause, then compare at rest
-        time.sleep(0.5)
+        # wait until the paused state settles: the browser may still echo a slider value from before the pause
+        deadline = time.monotonic() + 10
         t_now = float(first.time.value)
+        while time.monotonic() < deadline:
+            time.sleep(0.5)
+            t_next = float(first.time.value)
+            if t_next == t_now and first.figure.layout.shapes[0].x0 == pytest.approx(t_now):
+                break
+            t_now = t_next
         # it advanced (under load the browser may echo back a slightly older slider value after the pause,
         # so only 'moved forward' is asserted, not how far); the other client stayed at its start
         assert t_now > float(first.time.min) + 0.1 and float(other.time.value) == other.time.min
