@@ -20,6 +20,24 @@ SOURCES = ("sim", "real")
 MODES = {"l": 0, "h": 1}  # numeric encoding of the frequency mode in the "mode" trace channel
 
 
+HARNESS_CHANNELS = ("latency_s",)  # per-call channels the harness records itself
+
+
+def call_channels(info: dict) -> dict[str, float]:
+    """The per-call trace values in a ``PolicyStep.info``: numbers as they are, the string ``mode`` encoded by
+    :data:`MODES`. Keys the harness records itself are skipped, so a policy reporting its own ``latency_s``
+    cannot double a channel (and so lose it to the equal-length check)."""
+    out = {}
+    for k, v in (info or {}).items():
+        if k in HARNESS_CHANNELS:
+            continue
+        if k == "mode" and isinstance(v, str):
+            out[k] = float(MODES.get(v, -1))
+        elif isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
+            out[k] = float(v)
+    return out
+
+
 @dataclass
 class Trace:
     t: np.ndarray  # (N,) seconds since trial start

@@ -12,7 +12,7 @@ from typing import Callable, Union
 
 import numpy as np
 
-from fardp.eval.records import Trace, TrialRecord
+from fardp.eval.records import Trace, TrialRecord, call_channels
 from fardp.interfaces import Policy
 
 # "measured": wall clock of each act(); a float: that many seconds every call; a callable
@@ -48,12 +48,8 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
         lat = max(_latency(latency, time.perf_counter() - t0, obs, step), 0.0)
         call_t.append(float(obs["t"]))
         calls["latency_s"].append(lat)
-        for k, v in (step.info or {}).items():
-            if isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
-                calls.setdefault(k, []).append(float(v))
-            elif isinstance(v, str) and k == "mode":
-                from fardp.eval.records import MODES
-                calls.setdefault(k, []).append(float(MODES.get(v, -1)))
+        for k, v in call_channels(step.info).items():
+            calls.setdefault(k, []).append(v)
         if lat > 0:
             env.advance(lat)  # the previous target keeps being applied while the policy thinks
         obs, _, terminated, truncated, info = env.step(step)

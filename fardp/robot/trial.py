@@ -18,7 +18,7 @@ import numpy as np
 
 from fardp.control.command_layer import DEFAULT_LAMBDA, CommandLayer
 from fardp.data.recorder import MultiRateRecorder
-from fardp.eval.records import MODES, Trace, TrialRecord
+from fardp.eval.records import Trace, TrialRecord, call_channels
 from fardp.interfaces import COMMAND_HZ, Policy
 from fardp.robot.base import Robot, now
 from fardp.robot.control import CommandThread
@@ -79,11 +79,8 @@ class PolicyThread:
     def _log(self, t: float, lat: float, info: dict) -> None:
         self.call_t.append(t)
         self.calls["latency_s"].append(lat)
-        for k, v in info.items():
-            if k == "mode" and isinstance(v, str):
-                self.calls.setdefault(k, []).append(float(MODES.get(v, -1)))
-            elif isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool):
-                self.calls.setdefault(k, []).append(float(v))
+        for k, v in call_channels(info).items():
+            self.calls.setdefault(k, []).append(v)
 
 
 @dataclass

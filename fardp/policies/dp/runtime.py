@@ -43,7 +43,7 @@ class DPPolicy:
         i = due_index(self.tm, MODE, self.t_start, float(obs["t"]))  # 3. the action due now, open loop
         self.step += 1
         info = {"mode": MODE, "slow_tick": float(slow_tick), "chunk_index": float(i),
-                "latency_s": time.perf_counter() - t_call}
+                "inference_s": time.perf_counter() - t_call}
         return PolicyStep(target=absolute_pose(self.ref, self.actions[i]), hold=self.tm.stride(MODE) / GRID_HZ, info=info)
 
 

@@ -45,7 +45,7 @@ class RDPPolicy:
         self.step += 1
         action = self.nz.unnormalize("action", a).numpy().astype(np.float64)
         info = {"mode": MODE, "slow_tick": float(slow_tick), "chunk_index": float(i),
-                "latency_s": time.perf_counter() - t_call}
+                "inference_s": time.perf_counter() - t_call}
         return PolicyStep(target=absolute_pose(self.ref, action), hold=self.tm.stride(MODE) / GRID_HZ, info=info)
 
 
