@@ -62,7 +62,7 @@ class LoopbackRobot:
 
 
 class Idle:
-    def reset(self):
+    def reset(self, seed=None):
         pass
 
     def act(self, obs):

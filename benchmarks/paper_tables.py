@@ -55,8 +55,8 @@ class TimedPolicy:
     def __init__(self, policy):
         self.policy, self.latencies = policy, []
 
-    def reset(self) -> None:
-        self.policy.reset()
+    def reset(self, seed: int | None = None) -> None:
+        self.policy.reset(seed=seed)
 
     def act(self, obs: dict):
         t0 = time.perf_counter()

@@ -40,7 +40,9 @@ class PolicyStep:
 
 
 class Policy(Protocol):
-    def reset(self) -> None: ...
+    # seed: the trial's seed (the sim rollout passes it) so that a stochastic policy draws noise of its own
+    # per trial; None (the real robot) continues the policy's generator.
+    def reset(self, seed: int | None = None) -> None: ...
 
     def act(self, obs: dict) -> PolicyStep: ...
 

@@ -105,7 +105,7 @@ class HoldPolicy:
         self.hold, self.latency = hold, latency
         self.calls = 0
 
-    def reset(self):
+    def reset(self, seed=None):
         self.calls = 0
 
     def act(self, obs):

@@ -16,7 +16,7 @@ def test_call_channels_encode_mode_and_skip_harness_keys():
 class HoldPolicy:
     """Holds the start pose; reports its own latency_s like a careless policy would."""
 
-    def reset(self):
+    def reset(self, seed=None):
         self.pose = None
 
     def act(self, obs):

@@ -21,7 +21,7 @@ class StepResponse:
     def __init__(self, sleep_s: float = 0.0):
         self.sleep_s = sleep_s
 
-    def reset(self):
+    def reset(self, seed=None):
         self.start = None
 
     def act(self, obs):

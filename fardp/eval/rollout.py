@@ -38,7 +38,7 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
     if recorder is not None:
         recorder.reset()
         env.attach_recorder(recorder)  # starts with the t = 0 samples the reset took
-    policy.reset()
+    policy.reset(seed=seed)
     calls: dict[str, list] = {"latency_s": []}
     call_t: list[float] = []
     done = False

@@ -17,7 +17,7 @@ KINESTHETIC_STIFFNESS = (150.0, 150.0, 150.0, 10.0, 10.0, 10.0)
 
 
 class Kinesthetic:
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         pass
 
     def act(self, obs: dict) -> PolicyStep:

@@ -56,7 +56,7 @@ class ScriptedDemonstrator:
         self.dt = 1.0 / hz
         self.lane: str | None = None
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:  # the lane comes from its own rng or the env option
         layout = self.env.layout
         forced = self.forced_lane or getattr(self.env, "requested_lane", None)  # constructor, else reset option
         if forced is not None and forced not in LANES:

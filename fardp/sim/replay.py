@@ -15,8 +15,8 @@ class RecordingPolicy:
         self.targets: list[np.ndarray] = []
         self.holds: list[float] = []
 
-    def reset(self) -> None:
-        self.policy.reset()
+    def reset(self, seed: int | None = None) -> None:
+        self.policy.reset(seed=seed)
         self.targets, self.holds = [], []
 
     def act(self, obs: dict) -> PolicyStep:
@@ -34,7 +34,7 @@ class OpenLoopReplay:
         self.hold = float(hold)
         self.i = 0
 
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         self.i = 0
 
     def act(self, obs: dict) -> PolicyStep:

@@ -12,6 +12,7 @@ from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.policies.chunking import due_index
 from fardp.policies.fardp.obs_adapter import ObsAdapter
+from fardp.policies.noise import trial_generator
 
 MODE = "l"  # DP runs on the 10 Hz grid
 
@@ -24,8 +25,8 @@ class DPPolicy:
         self.nz, self.seed, self.threads = normalizer, seed, threads
         self.reset()
 
-    def reset(self) -> None:
-        self.gen = torch.Generator().manual_seed(self.seed)
+    def reset(self, seed: int | None = None) -> None:
+        self.gen = trial_generator(self.seed, seed, getattr(self, "gen", None))
         self.actions: np.ndarray | None = None  # (H_l, 9) unnormalised relative actions of the current chunk
         self.step = 0
 

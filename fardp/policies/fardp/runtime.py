@@ -23,6 +23,7 @@ from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.policies.fardp.model import FARDPModel, ForceContext, SlowContext
 from fardp.policies.fardp.obs_adapter import ObsAdapter
+from fardp.policies.noise import trial_generator
 
 ModePolicy = Literal["adaptive", "l", "h"]
 
@@ -88,9 +89,9 @@ class FARDPPolicy:
         return cls(teacher, nz, cameras=cfg.data.cameras, indicator=indicator, student=student, **kwargs)
 
     # ----- the policy interface ---------------------------------------------------------------------
-    def reset(self) -> None:
+    def reset(self, seed: int | None = None) -> None:
         self.chunk: Chunk | None = None
-        self.gen = torch.Generator().manual_seed(self.seed)
+        self.gen = trial_generator(self.seed, seed, getattr(self, "gen", None))
         self.ticks = 0
 
     @torch.no_grad()

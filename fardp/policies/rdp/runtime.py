@@ -11,6 +11,7 @@ from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.policies.chunking import due_index
 from fardp.policies.fardp.obs_adapter import ObsAdapter
+from fardp.policies.noise import trial_generator
 
 MODE = "h"  # the fast decoder runs on the 30 Hz grid
 
@@ -23,8 +24,8 @@ class RDPPolicy:
         self.nz, self.seed, self.threads = normalizer, seed, threads
         self.reset()
 
-    def reset(self) -> None:
-        self.gen = torch.Generator().manual_seed(self.seed)
+    def reset(self, seed: int | None = None) -> None:
+        self.gen = trial_generator(self.seed, seed, getattr(self, "gen", None))
         self.latent: torch.Tensor | None = None  # (1, L, Dz) of the current chunk
         self.step = 0
 
