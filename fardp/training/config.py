@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal
 
 
 @dataclass
@@ -27,6 +28,11 @@ class IndicatorConfig:
     num_samples: int = 8  # N low-frequency samples per calibration example
     gamma: float = 1.0  # error penalty
     alpha: float = 1.0  # log-sigma regulariser; sigma* = alpha / (gamma * e)
+    # "mean": gamma is divided by the calibration split's mean e, so sigma* = alpha * mean_e / (gamma * e) has no
+    # units: sigma* = alpha / gamma at the average ambiguity, and tau = 3.5 means "3.5x less ambiguous than
+    # average" on every task. "none": Eq. 6 literally; then sigma scales with 1 / e in normalised action units
+    # (on the button task sigma came out at ~500 before and ~4,000 in contact, and tau = 3.5 never chose l).
+    e_reference: Literal["mean", "none"] = "mean"
     tau: float = 3.5  # mode threshold: sigma > tau -> high-frequency sampler (calibrate per task)
     d_model: int = 64
     n_layers: int = 1

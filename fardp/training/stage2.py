@@ -42,6 +42,15 @@ def residuals_and_tokens(model, windows: WindowDataset, normalizer, num_samples:
     return torch.cat(es), torch.cat(toks)
 
 
+def effective_gamma(gamma: float, e: torch.Tensor, reference: str) -> float:
+    """The gamma of the loss: as configured, or divided by the mean calibration error (see IndicatorConfig)."""
+    if reference == "none":
+        return float(gamma)
+    if reference == "mean":
+        return float(gamma) / max(float(e.mean()), 1e-12)
+    raise ValueError(f"stage2.e_reference must be 'mean' or 'none', got {reference!r}")
+
+
 class Stage2Trainer:
     def __init__(self, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path, overrides=(),
                  show_progress: bool = True):
@@ -61,18 +70,20 @@ class Stage2Trainer:
         self.e, self.tokens = residuals_and_tokens(self.backbone, self.calib, self.normalizer, icfg.num_samples,
                                                    self.cfg.model.diffusion.ddim_steps, icfg.optim.seed)
         residual_s = time.perf_counter() - t0
+        self.gamma_effective = effective_gamma(icfg.gamma, self.e, icfg.e_reference)
 
         def loss(state):
             idx = torch.from_numpy(state.np_rng.integers(0, len(self.e), icfg.optim.batch_size))
             s = self.head.logit(self.tokens[idx])
-            l = indicator_loss(s, self.e[idx], icfg.gamma, icfg.alpha)
+            l = indicator_loss(s, self.e[idx], self.gamma_effective, icfg.alpha)
             return l, {"loss": l.item(), "sigma_mean": float((1 + s.detach().exp()).mean())}
 
         last = run_loop(self.state, icfg.optim, loss, lambda st: on_checkpoint(self.save()), on_metrics, check_cancel,
                         desc="stage2", show_progress=self.show_progress)
         with torch.no_grad():
             sig = self.head.eval().sigma(self.tokens).numpy()
-        self.summary = {"e_median": float(self.e.median()), "e_p90": float(self.e.quantile(0.9)),
+        self.summary = {"e_mean": float(self.e.mean()), "gamma_effective": self.gamma_effective,
+                        "e_median": float(self.e.median()), "e_p90": float(self.e.quantile(0.9)),
                         "sigma_median": float(np.median(sig)), "calib_windows": len(self.e),
                         "calib_episodes": list(self.calib.episodes), "residual_s": residual_s, **last}
         self.save()
