@@ -94,19 +94,27 @@ def sample_offsets(method, tr, n=48):
     with torch.no_grad():
         if method == "dp":
             chunk = model.sample_chunk(b, torch.randn(n, 16, 9, generator=g))
+        elif method == "rdp":  # the slow latent diffusion draws the mode; the fast decoder follows it
+            rc = model.rcfg
+            chunk = model.decode(model.sample_latent(b, torch.randn(n, rc.latent_steps, rc.latent_dim, generator=g)),
+                                 b[WRENCH_H])
         else:
             fctx = model.encode_force(model.encode_slow(b), b[WRENCH_H], "h")
-            chunk = model.sample(fctx, torch.randn(n, 48, 9, generator=g), "h", steps=8)
+            chunk = model.sample(fctx, torch.randn(n, 48, 9, generator=g), "h", steps=10)
     y = tr.normalizer.unnormalize("action", chunk)[:, chunk.shape[1] // 2:, 1].mean(1).numpy()
     return y
 
 
-# The diffusion side is DP here: the backbone's diffusion objective (ImplicitRDP's, FA-RDP's h-mode term) keeping
-# both modes is tests/test_stage1.py's check, which needs ~700 steps of the Transformer (too slow to repeat here).
+# ImplicitRDP is the FA-RDP Transformer trained in mode h alone; with x-prediction and the eps-loss its
+# high-noise region trains slowly, so it gets a wider model and a gentler learning rate (as tests/test_stage1.py).
+TRANSFORMER = ["model.d_model=64", "model.n_heads=4", "stage1.lr=1e-3", "stage1.batch_size=64"]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("method,steps", [("regression", 150), ("dp", 1500)])
-def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, two_mode, tmp_path):
-    cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}"])
+@pytest.mark.parametrize("method,steps,extra", [("regression", 150, []), ("dp", 1500, []), ("rdp", 1500, []),
+                                                ("implicit_rdp", 1000, TRANSFORMER)])
+def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, extra, two_mode, tmp_path):
+    cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}", *extra])
     tr = BaselineTrainer(cfg, method, two_mode, tmp_path, show_progress=False)
     tr.train()
     y = sample_offsets(method, tr)
