@@ -3,49 +3,22 @@ slow observation; the next h_e^l = 10 control steps execute its actions by the c
 and without reading the wrench."""
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import torch
 
-from fardp.geometry import absolute_pose
-from fardp.interfaces import GRID_HZ, PolicyStep
-from fardp.policies.chunking import due_index
-from fardp.policies.fardp.obs_adapter import ObsAdapter
-from fardp.policies.noise import trial_generator
-
-MODE = "l"  # DP runs on the 10 Hz grid
+from fardp.policies.chunking import ChunkedPolicy
 
 
-class DPPolicy:
-    def __init__(self, model, normalizer, cameras=("rgb_wrist", "rgb_third"), seed: int = 0, threads: int = 1):
-        self.model = model.eval()
-        self.tm = model.cfg.timing
-        self.adapter = ObsAdapter(model.cfg, normalizer, tuple(cameras))
-        self.nz, self.seed, self.threads = normalizer, seed, threads
-        self.reset()
+class DPPolicy(ChunkedPolicy):
+    MODE = "l"  # DP runs on the 10 Hz grid
 
-    def reset(self, seed: int | None = None) -> None:
-        self.gen = trial_generator(self.seed, seed, getattr(self, "gen", None))
-        self.actions: np.ndarray | None = None  # (H_l, 9) unnormalised relative actions of the current chunk
-        self.step = 0
+    def start_chunk(self, batch: dict) -> None:
+        noise = torch.randn(1, self.tm.horizon(self.MODE), self.model.cfg.action_dim, generator=self.gen)
+        chunk = self.model.sample_chunk(batch, noise)  # one DDIM sampling per chunk, from the slow observation
+        self.actions = self.nz.unnormalize("action", chunk[0]).numpy().astype(np.float64)  # (H_l, 9)
 
-    @torch.no_grad()
-    def act(self, obs: dict) -> PolicyStep:
-        torch.set_num_threads(self.threads)
-        t_call = time.perf_counter()
-        slow_tick = self.actions is None or self.step >= self.tm.exec_steps(MODE)
-        if slow_tick:
-            batch, t0, self.ref = self.adapter.slow_batch(obs)  # 1. slow observation (never the wrench)
-            noise = torch.randn(1, self.tm.horizon(MODE), self.model.cfg.action_dim, generator=self.gen)
-            chunk = self.model.sample_chunk(batch, noise)  # 2. one DDIM sampling per chunk
-            self.actions = self.nz.unnormalize("action", chunk[0]).numpy().astype(np.float64)
-            self.t_start, self.step = self.adapter.chunk_start(t0), 0
-        i = due_index(self.tm, MODE, self.t_start, float(obs["t"]))  # 3. the action due now, open loop
-        self.step += 1
-        info = {"mode": MODE, "slow_tick": float(slow_tick), "chunk_index": float(i),
-                "inference_s": time.perf_counter() - t_call}
-        return PolicyStep(target=absolute_pose(self.ref, self.actions[i]), hold=self.tm.stride(MODE) / GRID_HZ, info=info)
+    def action_now(self, obs: dict, i: int) -> np.ndarray:
+        return self.actions[i]  # open loop: the wrench is never read
 
 
 def policy_from_run(run_dir, cfg=None, seed: int = 0):
