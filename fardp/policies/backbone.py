@@ -9,6 +9,15 @@ from fardp.data.windows import ACTION_H, ACTION_L, WRENCH_H, WRENCH_L
 CHUNK_KEYS = {"h": (ACTION_H, WRENCH_H), "l": (ACTION_L, WRENCH_L)}  # mode -> (action key, wrench key)
 
 
+class AppendThenSample:
+    """Mixin for networks with a sampler of their own (not FA-RDP's DDIM, which fuses the append of the new
+    force tokens into its first network call): the runtime's ``sample_extending`` appends, then samples."""
+
+    def sample_extending(self, ctx, fctx, wrench_new, a_K, mode: str, steps: int):
+        fctx = self.extend_force(ctx, fctx, wrench_new, mode)
+        return self.sample(fctx, a_K, mode, steps), fctx
+
+
 def fixed_mode_policy(model, normalizer, cfg, mode: str, seed: int = 0, steps: int = 1, student=None):
     """FA-RDP's runtime (Alg. 1) pinned to one mode: per control step, ``steps`` calls of the network's
     sampler on the cached slow context and the prefix of the chunk's initial noise."""

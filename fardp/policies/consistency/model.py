@@ -28,11 +28,11 @@ import torch
 import torch.nn.functional as F
 
 from fardp.data.windows import ACTION_H, WRENCH_H
-from fardp.policies.backbone import fixed_mode_policy, load_run_model
+from fardp.policies.backbone import AppendThenSample, fixed_mode_policy, load_run_model
 from fardp.policies.fardp.model import FARDPModel, ForceContext
 
 
-class ConsistencyModel(torch.nn.Module):
+class ConsistencyModel(AppendThenSample, torch.nn.Module):
     """Student network, frozen teacher and target theta^- (all FA-RDP Transformers). Only the student is
     optimised; the target is part of the state so that a resumed run continues with the same target."""
 

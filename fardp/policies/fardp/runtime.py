@@ -147,11 +147,8 @@ class FARDPPolicy:
         if c.fctx is None or n > c.fctx.n_force:  # Z_fast: append the newest wrench samples' force tokens
             start = 0 if c.fctx is None else c.fctx.n_force
             wrench = self.adapter.wrench(obs, c.t_start, c.mode, n, start)
-            if type(net).sample is FARDPModel.sample:  # the DDIM sampler: fuse the append into its first call
-                a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps)
-            else:  # a network with its own one-step sampler (baselines): append, then sample
-                c.fctx = net.extend_force(c.ctx, c.fctx, wrench, c.mode)
-                a_hat = net.sample(c.fctx, a_pre, c.mode, steps)
+            # FA-RDP's DDIM fuses the append into its first call; baselines with their own sampler append first
+            a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps)
         else:
             a_hat = net.sample(c.fctx, a_pre, c.mode, steps)
         return self.nz.unnormalize("action", a_hat[0, -1]).numpy().astype(np.float64)

@@ -7,13 +7,13 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from fardp.policies.backbone import CHUNK_KEYS, fixed_mode_policy, load_run_model
+from fardp.policies.backbone import CHUNK_KEYS, AppendThenSample, fixed_mode_policy, load_run_model
 from fardp.policies.fardp.model import FARDPModel, ForceContext
 
 QUERY_TIMESTEP = 0  # the timestep embedding the (noise-free) query is presented with
 
 
-class RegressionModel(FARDPModel):
+class RegressionModel(AppendThenSample, FARDPModel):
     frequency = "h"
 
     @classmethod
