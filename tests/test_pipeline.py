@@ -50,6 +50,7 @@ def test_eval_command_prints_wilson_summary(tiny_run, tmp_path, capsys):
     text = capsys.readouterr().out
     assert "Wilson 95%" in text and "pre-contact lanes" in text
     assert json.loads((tmp_path / "summary.json").read_text())["n"] == 1
+    assert len(load_trials(tmp_path)) == 1  # the summary beside the trials is not read as a trial
 
 
 def test_unknown_task_is_rejected(capsys):

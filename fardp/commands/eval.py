@@ -46,6 +46,7 @@ def parse_seeds(args) -> list[int]:
 def run(args) -> int:
     from fardp.config import to_dict
     from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
+    from fardp.eval.records import SUMMARY_FILE
     from fardp.interfaces import TASK_NAMES
     from fardp.policies.fardp.runtime import FARDPPolicy
 
@@ -74,5 +75,5 @@ def run(args) -> int:
                        out_dir=out, progress=not args.quiet)
     s = summarize(records)
     print(format_summary(s, f"{method} on {args.task}: "))
-    (out / "summary.json").write_text(json.dumps(s, indent=1))
+    (out / SUMMARY_FILE).write_text(json.dumps(s, indent=1))
     return 0

@@ -112,8 +112,11 @@ class TrialRecord:
         return cls(**meta, traces=traces)
 
 
+SUMMARY_FILE = "summary.json"  # what `fardp eval` writes beside the trials it ran: not a trial record
+
+
 def load_trials(folder: str | Path) -> list[TrialRecord]:
-    return [TrialRecord.load(p) for p in sorted(Path(folder).glob("*.json"))]
+    return [TrialRecord.load(p) for p in sorted(Path(folder).glob("*.json")) if p.name != SUMMARY_FILE]
 
 
 def _default(o):
