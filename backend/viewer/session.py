@@ -18,6 +18,10 @@ from backend.viewer.replay import MODE_COLORS, Replay, force_arrows, path_segmen
 log = logging.getLogger(__name__)
 PLAY_FPS = 20.0
 PANEL_POINTS = 400  # σ/force panel: enough for the eye, small enough to resend as the cursor moves
+# While playing, the panel's cursor moves at most this often: each move re-sends and re-plots the whole Plotly
+# figure, and at PLAY_FPS that kept a browser's main thread busy (a second client on a slow machine stopped
+# answering). The 3D marker still moves at PLAY_FPS; a pause or a seek updates the cursor at once.
+PANEL_PERIOD_S = 0.25
 
 
 class ClientSession:
@@ -28,6 +32,7 @@ class ClientSession:
         self.handles: dict[str, object] = {}
         self._playing = threading.Event()
         self._clock = 0.0  # playback time, seconds
+        self._panel_sent = 0.0  # monotonic time of the last cursor update on the panel
         self._closed = threading.Event()
         self._lock = threading.Lock()
         self._build_gui()
@@ -68,6 +73,7 @@ class ClientSession:
     def _toggle_play(self) -> None:
         if self._playing.is_set():
             self._playing.clear()
+            self._show_time(self._clock)  # the cursor catches up with the paused clock
         elif self.replay is not None:
             if float(self.time.value) >= self.time.max:
                 self.time.value = self.time.min
@@ -86,6 +92,7 @@ class ClientSession:
             self.time.value = self._clock  # fires _on_time -> _show_time
             if self._clock >= self.time.max:
                 self._playing.clear()
+                self._show_time(self._clock)
 
     def close(self) -> None:
         self._closed.set()
@@ -175,8 +182,10 @@ class ClientSession:
         if np.linalg.norm(vec) < 1e-4:  # a zero-length arrow has no direction to draw
             vec = np.array([0.0, 0.0, 1e-4])
         self.handles["force_now"].points = np.stack([r.path[i], r.path[i] + vec])[None].astype(np.float32)
-        if self.panel is not None:
+        now = time.monotonic()
+        if self.panel is not None and (not self._playing.is_set() or now - self._panel_sent >= PANEL_PERIOD_S):
             # the cursor on the σ/force panel follows the slider
+            self._panel_sent = now
             self.figure.layout.shapes = [dict(type="line", x0=t, x1=t, y0=0, y1=1, yref="paper",
                                               line=dict(color="#333", width=1))]
             self.panel.figure = self.figure

@@ -15,8 +15,11 @@ BACKEND_TESTS = HERE.parent / "backend"
 if str(BACKEND_TESTS) not in sys.path:
     sys.path.insert(0, str(BACKEND_TESTS))  # reuse the service tests' Lab, LiveServer, workers
 
+# The last three keep background tabs animating: a test drives two viewer clients in two tabs, and a throttled
+# tab gets no animation frames, so Playwright's actionability checks on it wait forever.
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking", "--disable-component-update",
-                 "--disable-sync", "--no-first-run"]
+                 "--disable-sync", "--no-first-run", "--disable-background-timer-throttling",
+                 "--disable-backgrounding-occluded-windows", "--disable-renderer-backgrounding"]
 NO_CHROMIUM = "Debian chromium is not installed (apt-get install -y chromium; ./lab installs it)"
 LAYOUT = {"start": [-0.3, 0.0, 0.05], "object_pos": [0.05, 0.0, 0.06], "contact": [0.04, 0.0, 0.06],
           "front_block_right": [-0.1, -0.075, 0.06], "center_post": [-0.1, 0.0, 0.06],

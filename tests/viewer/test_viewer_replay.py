@@ -61,7 +61,10 @@ def _viewer_url(dash, trial_id):
 def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
     a = dash.upload(trial_payload(seed=1))
     b = dash.upload(trial_payload(seed=2, method="fardp", outcome="failure", lane="right"))
-    pages = [chromium.new_page() for _ in range(2)]
+    # two users: a browser context (window) each, so neither is a background tab that gets no animation frames
+    # (Playwright's click waits for two of them); a small viewport, as both render the 3D scene in software
+    contexts = [chromium.new_context(viewport={"width": 800, "height": 600}) for _ in range(2)]
+    pages = [c.new_page() for c in contexts]
     try:
         for p, trial_id in zip(pages, (a, b)):
             p.goto(_viewer_url(dash, trial_id))
@@ -74,11 +77,13 @@ def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
         # play in the first client: its time advances, its σ/force cursor and TCP marker follow, the other waits
         first = next(s for s in sessions if s.replay.trial_id == a)
         other = next(s for s in sessions if s is not first)
-        pages[0].get_by_role("button", name="Play / pause").click()
+        # the click as a DOM event: a real mouse click waits for the renderer's input pipeline, which two tabs
+        # rendering WebGL in software on a loaded 2-core machine can starve for longer than any timeout
+        pages[0].get_by_role("button", name="Play / pause").dispatch_event("click")
         deadline = time.monotonic() + 15
         while float(first.time.value) < 1.5 and time.monotonic() < deadline:
             time.sleep(0.1)
-        pages[0].get_by_role("button", name="Play / pause").click()  # pause, then compare at rest
+        pages[0].get_by_role("button", name="Play / pause").dispatch_event("click")  # pause, then compare at rest
         # wait until the paused state settles: the browser may still echo a slider value from before the pause
         deadline = time.monotonic() + 10
         t_now = float(first.time.value)
@@ -95,8 +100,8 @@ def test_each_client_replays_its_own_trial_with_mode_colours(dash, chromium):
         assert first.figure.layout.shapes[0].x0 == pytest.approx(t_now)
         np.testing.assert_allclose(first.handles["tcp"].position, first.replay.path[i], atol=1e-6)
     finally:
-        for p in pages:
-            p.close()
+        for c in contexts:
+            c.close()
 
 
 @pytest.mark.browser
