@@ -18,6 +18,14 @@ class NotFound(AppError):
         super().__init__(f"{what} {key} not found", 404)
 
 
+def get_or_404(session, model, key, what: str):
+    """The row of ``model`` with primary key ``key``, or NotFound naming it as ``what``."""
+    row = session.get(model, key)
+    if row is None:
+        raise NotFound(what, key)
+    return row
+
+
 def install_error_handler(app: FastAPI) -> None:
     @app.exception_handler(AppError)
     async def _handle(_request: Request, exc: AppError):

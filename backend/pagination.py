@@ -28,7 +28,8 @@ def page_params(offset: int = Query(0, ge=0), limit: int = Query(50, ge=1, le=MA
     return PageParams(offset=offset, limit=limit)
 
 
-def paginate(session: Session, stmt: Select, params: PageParams) -> tuple[list, int]:
+def paginate(session: Session, stmt: Select, params: PageParams) -> Page:
+    """One page of ``stmt``'s rows with the total count; the endpoint's response_model types the items."""
     total = session.scalar(select(func.count()).select_from(stmt.order_by(None).subquery()))
     rows = session.scalars(stmt.offset(params.offset).limit(params.limit)).all()
-    return list(rows), int(total or 0)
+    return Page(items=list(rows), total=int(total or 0), offset=params.offset, limit=params.limit)

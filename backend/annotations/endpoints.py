@@ -29,5 +29,4 @@ def history(trial_id: int, session: SessionDep, _: Viewer):
 @router.get("/annotations/queue", response_model=Page[TrialOut])
 def queue(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           task: str | None = None, method: str | None = None, experiment_id: int | None = None):
-    items, total = paginate(session, service.queue_stmt(task, method, experiment_id), page)
-    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+    return paginate(session, service.queue_stmt(task, method, experiment_id), page)

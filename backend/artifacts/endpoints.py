@@ -17,8 +17,7 @@ router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
 @router.get("", response_model=Page[CheckpointOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           job_id: int | None = None, stage: str | None = None, sha256: str | None = None):
-    items, total = paginate(session, service.list_stmt(job_id, stage, sha256), page)
-    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+    return paginate(session, service.list_stmt(job_id, stage, sha256), page)
 
 
 @router.get("/{checkpoint_id}", response_model=CheckpointOut)

@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 from backend.artifacts.models import Checkpoint
 from backend.artifacts.store import store_file
 from backend.db import utcnow
-from backend.errors import NotFound
+from backend.errors import get_or_404
 
 
 def register(session: Session, root: Path, job_id: int | None, workdir: Path, path: Path, meta: dict) -> Checkpoint:
@@ -53,10 +53,7 @@ def for_job(session: Session, job_id: int) -> list[Checkpoint]:
 
 
 def get(session: Session, checkpoint_id: int) -> Checkpoint:
-    row = session.get(Checkpoint, checkpoint_id)
-    if row is None:
-        raise NotFound("checkpoint", checkpoint_id)
-    return row
+    return get_or_404(session, Checkpoint, checkpoint_id, "checkpoint")
 
 
 def list_stmt(job_id: int | None = None, stage: str | None = None, sha256: str | None = None):

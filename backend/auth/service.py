@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session
 
 from backend.auth.models import ROLES, ApiToken, User
 from backend.db import utcnow
-from backend.errors import AppError, NotFound
+from backend.errors import AppError, get_or_404
 
 TOKEN_PREFIX = "fardp_"
 
@@ -44,10 +44,7 @@ def issue_token(session: Session, user: User, label: str = "") -> tuple[ApiToken
 
 
 def get_user(session: Session, user_id: int) -> User:
-    user = session.get(User, user_id)
-    if user is None:
-        raise NotFound("user", user_id)
-    return user
+    return get_or_404(session, User, user_id, "user")
 
 
 def list_users(session: Session) -> list[User]:
@@ -55,9 +52,7 @@ def list_users(session: Session) -> list[User]:
 
 
 def revoke_token(session: Session, token_id: int, actor: User) -> ApiToken:
-    row = session.get(ApiToken, token_id)
-    if row is None:
-        raise NotFound("token", token_id)
+    row = get_or_404(session, ApiToken, token_id, "token")
     if actor.role != "admin" and row.user_id != actor.id:
         raise AppError("only an admin can revoke another user's token", 403)
     row.revoked_at = row.revoked_at or utcnow()

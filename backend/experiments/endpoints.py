@@ -19,8 +19,7 @@ def create(body: ExperimentCreate, session: SessionDep, user: Annotator):
 
 @router.get("", response_model=Page[ExperimentOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)]):
-    items, total = paginate(session, service.list_stmt(), page)
-    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+    return paginate(session, service.list_stmt(), page)
 
 
 @router.get("/{experiment_id}", response_model=ExperimentOut)

@@ -3,7 +3,7 @@ from __future__ import annotations
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.errors import AppError, NotFound
+from backend.errors import AppError, get_or_404
 from backend.experiments.models import Experiment
 
 
@@ -17,10 +17,7 @@ def create(session: Session, name: str, description: str, user_id: int | None) -
 
 
 def get(session: Session, experiment_id: int) -> Experiment:
-    exp = session.get(Experiment, experiment_id)
-    if exp is None:
-        raise NotFound("experiment", experiment_id)
-    return exp
+    return get_or_404(session, Experiment, experiment_id, "experiment")
 
 
 def check_exists(session: Session, experiment_id: int | None, field: str = "experiment_id") -> None:

@@ -24,8 +24,7 @@ def create(body: JobCreate, request: Request, session: SessionDep, user: Annotat
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           status: Status | None = None, task: str | None = None, method: str | None = None,
           experiment_id: int | None = None):
-    items, total = paginate(session, service.list_stmt(status, task, method, experiment_id), page)
-    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+    return paginate(session, service.list_stmt(status, task, method, experiment_id), page)
 
 
 @router.get("/{job_id}", response_model=JobDetail)

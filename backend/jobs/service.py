@@ -7,7 +7,7 @@ from sqlalchemy.orm import Session, selectinload
 
 from backend.db import utcnow
 from backend.deps import after_commit
-from backend.errors import AppError, NotFound
+from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
 from backend.jobs.models import FINAL_STATES, Job, JobStage
 from backend.jobs.schemas import JobCreate
@@ -62,10 +62,7 @@ def create(session: Session, body: JobCreate, user_id: int | None, dispatcher) -
 
 
 def get(session: Session, job_id: int) -> Job:
-    job = session.get(Job, job_id)
-    if job is None:
-        raise NotFound("job", job_id)
-    return job
+    return get_or_404(session, Job, job_id, "job")
 
 
 def cancel(session: Session, job_id: int) -> Job:

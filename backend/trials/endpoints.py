@@ -43,8 +43,7 @@ def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(pa
           sort: str = Query("-id", description="id, created_at, duration_s, task, method or outcome; - descends")):
     stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated,
                              lane, sort)
-    items, total = paginate(session, stmt, page)
-    return Page(items=items, total=total, offset=page.offset, limit=page.limit)
+    return paginate(session, stmt, page)
 
 
 @router.get("/by-uid/{uid}", response_model=TrialOut)

@@ -13,7 +13,7 @@ from sqlalchemy import insert, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend.errors import AppError, NotFound
+from backend.errors import AppError, NotFound, get_or_404
 from backend.experiments import service as experiments
 from backend.jobs.models import Job
 from backend.trials.codec import DTYPES, decode_array, encode_array
@@ -178,10 +178,7 @@ def _b64(arr: np.ndarray) -> str:
 
 
 def get(session: Session, trial_id: int) -> Trial:
-    trial = session.get(Trial, trial_id)
-    if trial is None:
-        raise NotFound("trial", trial_id)
-    return trial
+    return get_or_404(session, Trial, trial_id, "trial")
 
 
 def get_by_uid(session: Session, uid: str) -> Trial:
