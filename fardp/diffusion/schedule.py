@@ -41,6 +41,11 @@ class NoiseSchedule:
         a, s = self._coef(k, x0)
         return a * x0 + s * eps
 
+    def snr(self, k: torch.Tensor) -> torch.Tensor:
+        """Signal-to-noise ratio ab_k / (1 - ab_k) per timestep, with the same clamp as ``eps_from_x``."""
+        ab = self.alpha_bar.to(k.device)[k]
+        return ab / (1 - ab).clamp_min(self.min_noise_std ** 2)
+
     def eps_from_x(self, x_k: torch.Tensor, x0_hat: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         """Eq. 2: eps_hat = (A_k - sqrt(ab_k) A_hat) / sqrt(1 - ab_k)."""
         a, s = self._coef(k, x_k)

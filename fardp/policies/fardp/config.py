@@ -52,6 +52,16 @@ class DiffusionConfig:
     schedule: Literal["squaredcos_cap_v2"] = "squaredcos_cap_v2"
     ddim_steps: int = 10  # low-frequency sampler
     min_noise_std: float = 1e-3
+    # Per-timestep weight of the eps-loss (Eq. 3). "eps": the paper's unweighted ||eps_hat - eps||^2, which
+    # for an x-prediction network weights the x-error by SNR_k (~1600 at k = 0, 0.02 at k = 90), so the
+    # high-noise timesteps where a mode is chosen get almost no gradient. "min_snr": the eps-loss times
+    # min(SNR_k, gamma) / SNR_k (Min-SNR-gamma, Hang et al. 2023): the x-error weight is capped at gamma.
+    loss_weighting: Literal["eps", "min_snr"] = "eps"
+    min_snr_gamma: float = 5.0
+
+    def __post_init__(self):
+        if self.min_snr_gamma <= 0:
+            raise ValueError(f"model.diffusion.min_snr_gamma must be > 0, got {self.min_snr_gamma}")
 
 
 @dataclass

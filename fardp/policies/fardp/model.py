@@ -17,10 +17,10 @@ from dataclasses import dataclass
 
 import torch
 import torch.nn as nn
-import torch.nn.functional as F
 
 from fardp.data.windows import ACTION_H, ACTION_L, IMAGES, LOWDIM, PROPRIO, WRENCH_H, WRENCH_L
 from fardp.diffusion import NoiseSchedule
+from fardp.diffusion.loss import weighted_eps_loss
 from fardp.nn.encoders import ImageEncoder, MLPToken, WrenchGRU, sinusoidal_table, timestep_embedding
 from fardp.nn.transformer import KV, Block
 from fardp.policies.fardp.config import FARDPConfig
@@ -196,7 +196,8 @@ class FARDPModel(nn.Module):
         a_k = self.schedule.add_noise(action, eps, k)  # Eq. 1
         x0_hat = self.denoise(self.encode_force(ctx, wrench, mode), a_k, k, mode)
         eps_hat = self.schedule.eps_from_x(a_k, x0_hat, k)  # Eq. 2
-        return F.mse_loss(eps_hat, eps)  # Eq. 3
+        d = self.cfg.diffusion
+        return weighted_eps_loss(eps_hat, eps, k, self.schedule, d.loss_weighting, d.min_snr_gamma)  # Eq. 3
 
     def compute_loss(self, batch: dict, generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
         """Joint multi-frequency objective L_MF = L_eps^l + L_eps^h (Eq. 4); one slow encoding serves both."""
