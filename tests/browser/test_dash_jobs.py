@@ -96,7 +96,10 @@ def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms, overrides=(
     job_id = int(page.url.rsplit("/", 1)[1])
     page.wait_for_selector("#job-root[data-ready=true]")
     page.evaluate("() => { window.sameDocument = true; }")  # gone if the page reloads
-    page.wait_for_selector('#job-root[data-status="succeeded"]', timeout=timeout_ms)
+    try:
+        page.wait_for_selector('#job-root[data-status="succeeded"]', timeout=timeout_ms)
+    except Exception as exc:  # say where it stuck: the job as the API sees it, the page, the worker's log
+        raise AssertionError(_stuck_report(lab, page, job_id)) from exc
     assert page.evaluate("() => window.sameDocument === true")
     listing.wait_for_selector(f'#job-table tr[data-job-id="{job_id}"][data-status="succeeded"]', timeout=30_000)
     listing.close()
@@ -111,6 +114,18 @@ def _launch_and_watch(lab, live, page, chromium, stages, timeout_ms, overrides=(
     page.click("#trial-table tbody tr a")
     page.wait_for_selector("#trial-root[data-ready=true]")
     return job_id
+
+
+def _stuck_report(lab, page, job_id) -> str:
+    import json
+    from pathlib import Path
+
+    job = lab.get(f"/jobs/{job_id}").json()
+    log = Path(lab.settings.data_dir) / "worker.log"
+    return (f"job {job_id} never showed as succeeded on its page.\nAPI: {json.dumps(job)[:1500]}\n"
+            f"page: data-status={page.get_attribute('#job-root', 'data-status')!r} "
+            f"message={page.text_content('#job-message')!r}\n"
+            f"worker log tail:\n{log.read_text()[-3000:] if log.exists() else '(none)'}")
 
 
 def test_launch_a_stand_in_job_and_watch_it_succeed(lab, live, workers, page, chromium):  # noqa: F811
@@ -138,3 +153,41 @@ def test_launch_the_tiny_pipeline_from_the_form(lab, live, workers, page, chromi
     assert job["overrides"] == overrides and job["config"]["eval"]["trials"] == 1
     detail = lab.get(f"/trials/{lab.get(f'/trials?job_id={job_id}').json()['items'][0]['id']}").json()
     assert {"tcp_x", "sigma", "mode", "fx"} <= {c["channel"] for c in detail["channels"]}  # what the pages plot
+
+
+def test_a_change_during_a_refresh_in_flight_still_reaches_the_job_page(dash, page):
+    """The job's last change can arrive while the page is still fetching the state before it; that
+    event must lead to one more fetch, not be dropped (the page then sat on "running" for good)."""
+    import time
+
+    from sqlalchemy import update
+
+    from backend.db import utcnow
+    from backend.jobs.models import Job
+
+    job_id = dash.lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"]
+
+    def set_status(status):
+        with dash.lab.app.state.session_factory() as s:
+            s.execute(update(Job).where(Job.id == job_id).values(status=status, message=status, updated_at=utcnow()))
+            s.commit()
+
+    dash.sign_in(page, "viewer")
+    page.goto(f"{dash.url}/jobs/{job_id}")
+    page.wait_for_selector('#job-root[data-ready=true][data-status="queued"]')
+    held = []
+
+    def hold_one_answer(route):
+        """Answer the job fetch with the state at request time, but only after the job has moved on."""
+        if held:
+            return route.continue_()
+        held.append(route.request.url)
+        response = route.fetch()  # the server has read the job: still "running"
+        set_status("succeeded")   # the final change lands while this answer is in flight
+        time.sleep(1.0)           # the "succeeded" event reaches the page during this second
+        route.fulfill(response=response)
+
+    page.route(f"**/api/v1/jobs/{job_id}", hold_one_answer)
+    set_status("running")  # its event starts the refresh that is held above
+    page.wait_for_selector('#job-root[data-status="succeeded"]', timeout=15_000)
+    assert held, "the refresh was never intercepted: the test did not exercise the race"

@@ -54,8 +54,19 @@ export function apiUrl(path, params = {}) {
 }
 
 // An EventSource cannot send headers, so the token goes in the query (the API accepts ?token=).
+// The stream reconnects by itself and resumes after the last event it got (the server reads Last-Event-ID).
 export function events(params = {}) {
   return new EventSource(apiUrl("/events", { ...params, token: token() }));
+}
+
+// Resolves once the stream is open: its starting point is then fixed on the server, so a page that fetches
+// its state after this misses no change between the fetch and the stream. A stream that does not open in
+// `ms` (a buffering proxy, say) does not hold the page up.
+export function streamOpened(source, ms = 3000) {
+  return new Promise((resolve) => {
+    source.addEventListener("open", resolve, { once: true });
+    setTimeout(resolve, ms);
+  });
 }
 
 function goToLogin() {

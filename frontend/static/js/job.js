@@ -1,10 +1,12 @@
 // One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
-import { API, api, clearFieldErrors, el, events, pct, setJsonTwin, showPageError, startPage, token, when } from "./api.js";
+import { API, api, clearFieldErrors, el, events, pct, setJsonTwin, showPageError, startPage, streamOpened, token, when }
+  from "./api.js";
 
 const root = document.getElementById("job-root");
 const jobId = Number(root.dataset.jobId);
 const FINAL = ["succeeded", "failed", "cancelled", "lost"];
 let refreshing = null;
+let again = false; // an event came during the refresh in flight
 
 function renderJob(j) {
   root.dataset.status = j.status;
@@ -69,10 +71,20 @@ async function refresh() {
   return j;
 }
 
-// Events arrive up to a few per second; coalesce them into one refresh at a time.
+// Events arrive up to a few per second; coalesce them into one refresh at a time. An event that
+// arrives while a refresh is in flight may describe a change that refresh already missed (the job's
+// last one, say), so it earns one more refresh when the current one ends: never dropped.
 function scheduleRefresh() {
-  if (refreshing) return;
-  refreshing = refresh().catch(showPageError).finally(() => { refreshing = null; });
+  if (refreshing) {
+    again = true;
+    return refreshing;
+  }
+  again = false;
+  refreshing = refresh().catch(showPageError).finally(() => {
+    refreshing = null;
+    if (again) scheduleRefresh();
+  });
+  return refreshing;
 }
 
 async function act(action) {
@@ -92,10 +104,11 @@ async function main() {
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
   document.getElementById("cancel").addEventListener("click", () => act("cancel"));
   document.getElementById("retry").addEventListener("click", () => act("retry"));
-  await refresh();
   const source = events({ job_id: jobId });
   source.addEventListener("job", scheduleRefresh);
   source.addEventListener("trial", scheduleRefresh);
+  await streamOpened(source); // before the first fetch, so that no change falls between the two
+  await scheduleRefresh();
   root.dataset.ready = "true";
 }
 

@@ -1,7 +1,7 @@
 // Jobs: the list with live status (server-sent events) and the launch form, whose choices come
 // from /meta and whose config keys come from /meta/config for the chosen preset.
 import { api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showFieldError,
-  showPageError, startPage, when } from "./api.js";
+  showPageError, startPage, streamOpened, when } from "./api.js";
 
 const form = document.getElementById("job-form");
 const rows = new Map(); // job id -> <tr>
@@ -41,6 +41,7 @@ function listenForChanges() {
   source.addEventListener("job", async (msg) => {
     if (!updateRow(JSON.parse(msg.data))) await loadJobs(); // a job this list has not seen yet
   });
+  return streamOpened(source);
 }
 
 async function showConfigKeys() {
@@ -96,8 +97,8 @@ async function setUpForm() {
 async function main() {
   const user = await startPage();
   setJsonTwin("/jobs", { limit: 100 });
+  await listenForChanges(); // the stream first: a change made while the list loads still arrives
   await loadJobs();
-  listenForChanges();
   if (roleAtLeast(user, "annotator")) await setUpForm();
   document.body.dataset.ready = "true";
 }
