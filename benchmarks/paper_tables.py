@@ -8,7 +8,15 @@ Per task: scripted demos (``--demos`` episodes, default the preset's), then one 
 and hf_distilled are evaluated from its checkpoints, consistency distils its Stage 1), and one run per other
 baseline, all through ``fardp.pipeline`` with the same preset, data and seeds. Every trial goes through
 ``fardp.eval.evaluate`` (latency-faithful, shared 100 Hz command layer). Runs resume: finished stages are not
-redone, so an interrupted benchmark continues where it stopped. Results: OUT/results.json.
+redone, so an interrupted benchmark continues where it stopped. Results: OUT/results.json, or ``--results FILE``.
+
+The results file is merged, not overwritten: a row (method, task) already in it is not trained or evaluated
+again (``--redo`` forces it), and every finished row is written at once. A full cpu-small run is about a day
+on 2 cores, so it can be spread over several machines or sessions that share one results file, e.g. the one
+kept in the repository:
+
+    python benchmarks/paper_tables.py --tasks dual_button_press --methods regression \
+        --results benchmarks/results/paper_tables_cpu-small.json
 """
 from __future__ import annotations
 
@@ -94,9 +102,18 @@ def main(argv=None) -> int:
     p.add_argument("--seed-start", type=int, default=10_000, help="first evaluation seed [10000]")
     p.add_argument("--latency", default="preset", help="'measured', seconds, or 'preset' (eval.latency_s) [preset]")
     p.add_argument("--out", default="runs/paper_tables", help="benchmark folder [runs/paper_tables]")
+    p.add_argument("--results", default=None, help="results file to merge into [OUT/results.json]")
+    p.add_argument("--redo", action="store_true", help="train and evaluate rows the results file already has")
+    p.add_argument("--print-only", action="store_true", help="print the tables of the results file and stop")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides for every method")
     args = p.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
+    out = Path(args.out)
+    results_path = Path(args.results) if args.results else out / "results.json"
+    store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
+    if args.print_only:
+        print(format_tables(store.results, args.tasks))
+        return 0
 
     from benchmarks.sim_demos import record_demos
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
@@ -108,10 +125,12 @@ def main(argv=None) -> int:
     wanted = args.methods or list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
     order = ["fardp"] + [m for m in wanted if m != "fardp"]  # hf_*/consistency build on FA-RDP's run
     seeds = [args.seed_start + i for i in range(args.trials)]
-    out = Path(args.out)
-    results: dict[str, dict[str, dict]] = {}
     t_all = time.perf_counter()
     for task in args.tasks:
+        todo = [m for m in wanted if args.redo or not store.has(m, task)]
+        if not todo:
+            log(f"{task}: every wanted row is in {results_path} already (--redo to run them again)")
+            continue
         root = out / task
         demos = root / "demos.zarr"
         if not demos.exists():
@@ -120,10 +139,10 @@ def main(argv=None) -> int:
                          seed=cfg.demos.seed)
             log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
         for method in order:
-            if method not in wanted and not (method == "fardp" and any(m in wanted for m in ("hf_alone", "hf_distilled", "consistency"))):
+            if method not in todo and not (method == "fardp" and any(m in todo for m in ("hf_alone", "hf_distilled", "consistency"))):
                 continue
             run = train_method(method, task, root, demos, args.preset, args.overrides)
-            if method not in wanted:
+            if method not in todo:
                 continue
             t0 = time.perf_counter()
             timed = TimedPolicy(build_policy(method, run, cfg))
@@ -131,14 +150,61 @@ def main(argv=None) -> int:
                             latency, method=method, out_dir=root / "trials" / method, progress=False)
             s = summarize(recs)
             s["latency_median_ms"] = 1e3 * float(np.median(timed.latencies))
-            results.setdefault(method, {})[task] = s
+            s.update(latency_model=latency, seeds=[seeds[0], seeds[-1]], commit=git_commit(), finished=time.strftime("%Y-%m-%d %H:%M"))
+            store.put(method, task, s)  # written now: an interrupted run keeps every finished row
             log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, "
                 f"median step {s['latency_median_ms']:.1f} ms")
-    (out / "results.json").write_text(json.dumps({"preset": args.preset, "overrides": args.overrides, "trials": args.trials,
-                                                  "latency": latency, "results": results}, indent=1))
-    print(format_tables(results, args.tasks))
-    log(f"total {time.perf_counter() - t_all:.0f} s; results in {out / 'results.json'}")
+    print(format_tables(store.results, args.tasks))
+    log(f"total {time.perf_counter() - t_all:.0f} s; results in {results_path}")
     return 0
+
+
+def git_commit() -> str | None:
+    import subprocess
+
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
+                              cwd=Path(__file__).parent, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def protocol_overrides(overrides: list[str]) -> list[str]:
+    """The overrides that change what is measured: thread counts only change how fast (one core per run
+    when two share a machine), so rows trained with different ones belong in one table."""
+    return [o for o in overrides if not o.split("=", 1)[0].endswith("threads")]
+
+
+class ResultsFile:
+    """method -> task -> summary, for one preset, trial count and override list; merged and saved per row."""
+
+    def __init__(self, path: Path, data: dict):
+        self.path, self.data = path, data
+
+    @property
+    def results(self) -> dict:
+        return self.data["results"]
+
+    @classmethod
+    def open(cls, path: Path, preset: str, trials: int, overrides: list[str]) -> "ResultsFile":
+        head = {"preset": preset, "trials": trials, "overrides": protocol_overrides(overrides)}
+        if not path.exists():
+            return cls(path, {**head, "results": {}})
+        data = json.loads(path.read_text())
+        theirs = {k: data.get(k) for k in head}
+        if theirs != head:  # rows of another protocol would make one table of incomparable numbers
+            raise SystemExit(f"{path} holds results for {theirs}, not {head}: pass another --results file")
+        return cls(path, data)
+
+    def has(self, method: str, task: str) -> bool:
+        return task in self.results.get(method, {})
+
+    def put(self, method: str, task: str, summary: dict) -> None:
+        self.results.setdefault(method, {})[task] = summary
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = self.path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(self.data, indent=1))
+        tmp.replace(self.path)
 
 
 def format_tables(results: dict, tasks: list[str]) -> str:

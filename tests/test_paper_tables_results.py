@@ -1,0 +1,55 @@
+"""benchmarks/paper_tables.py keeps one results file across runs: finished rows are not redone, rows of another
+protocol are refused, and the tables print from what the file holds."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from benchmarks import paper_tables
+
+ROW = {"k": 3, "n": 4, "latency_median_ms": 5.0}
+
+
+def _file(tmp_path, **head):
+    path = tmp_path / "results.json"
+    data = {"preset": "tiny", "trials": 4, "overrides": [], "results": {"regression": {"dual_button_press": ROW}}}
+    path.write_text(json.dumps({**data, **head}))
+    return path
+
+
+def _run(tmp_path, path, *extra):
+    return paper_tables.main(["--preset", "tiny", "--trials", "4", "--tasks", "dual_button_press", "--methods",
+                              "regression", "--out", str(tmp_path / "out"), "--results", str(path), *extra])
+
+
+def test_a_row_already_in_the_results_file_is_not_trained_again(tmp_path, capsys):
+    path = _file(tmp_path)
+    assert _run(tmp_path, path) == 0
+    out = capsys.readouterr().out
+    assert "already" in out and "3/4" in out and "Regression Policy w/ Force" in out
+    assert not (tmp_path / "out" / "dual_button_press").exists()  # no demos recorded, nothing trained
+    assert json.loads(path.read_text())["results"]["regression"]["dual_button_press"] == ROW
+
+
+def test_rows_of_another_protocol_are_refused(tmp_path):
+    with pytest.raises(SystemExit, match="not .*'trials': 4"):
+        _run(tmp_path, _file(tmp_path, trials=20))
+
+
+def test_thread_counts_are_not_part_of_the_protocol(tmp_path, capsys):
+    assert _run(tmp_path, _file(tmp_path), "stage1.threads=1", "stage3.optim.threads=1") == 0
+    with pytest.raises(SystemExit, match="overrides"):
+        _run(tmp_path, _file(tmp_path), "stage1.steps=10")
+
+
+def test_print_only_prints_the_merged_tables(tmp_path, capsys):
+    assert _run(tmp_path, _file(tmp_path), "--print-only") == 0
+    assert "Table I" in capsys.readouterr().out
+
+
+def test_put_writes_each_row_at_once(tmp_path):
+    store = paper_tables.ResultsFile.open(tmp_path / "r" / "results.json", "tiny", 4, [])
+    store.put("dp", "dual_switch_toggle", ROW)
+    again = paper_tables.ResultsFile.open(tmp_path / "r" / "results.json", "tiny", 4, [])
+    assert again.has("dp", "dual_switch_toggle") and not again.has("dp", "dual_button_press")
