@@ -1,8 +1,9 @@
 """End to end on one task: demos -> stage1 -> stage2 -> stage3 -> eval, with the issue-4 quality numbers.
 
 Prints one JSON line: each stage's wall time, success over 20 held-out seeds (k/n, Wilson 95%), the
-pre-contact lanes over 40 trials, and the mean indicator sigma before vs in contact (paper Fig. 9).
-Stages are resumable: rerunning with the same --out continues where it stopped.
+pre-contact lanes over 40 trials, and the mean indicator sigma before vs in contact (paper Fig. 9). Then the
+two samplers alone on the first ``--contrasts`` seeds (mode l: Stage 1 with DDIM; mode h: the Stage 3 student),
+which say which phase fails when FA-RDP does. Stages are resumable: rerunning with the same --out continues where it stopped.
 
     python benchmarks/e2e_button.py --out runs/e2e-button [--preset cpu-small] [--task dual_button_press] [key=value ...]
 """
@@ -33,14 +34,15 @@ def sigma_by_contact(records) -> dict:
             "n_calls_pre": len(pre), "n_calls_contact": len(contact)}
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
     ap.add_argument("--preset", default="cpu-small")
     ap.add_argument("--task", default="dual_button_press")
     ap.add_argument("--trials", type=int, default=40, help="held-out trials; success is reported over the first 20 too")
+    ap.add_argument("--contrasts", type=int, default=20, help="trials of mode l and of mode h alone (0: none) [20]")
     ap.add_argument("overrides", nargs="*")
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
 
     from fardp.eval.evaluate import summarize
     from fardp.eval.records import load_trials
@@ -70,7 +72,27 @@ def main() -> None:
                       "success_all": {k: all_[k] for k in ("k", "n", "success_rate", "wilson95")},
                       "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
                       "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
-                      **sigma_by_contact(records)}))
+                      **sigma_by_contact(records), "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
+
+
+def contrasts(run_dir: Path, task: str, seeds: list[int]) -> dict:
+    """k/n and failure categories of each sampler alone, on the same first seeds as FA-RDP."""
+    from fardp.eval.evaluate import evaluate, sim_config_for, summarize
+    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.training.baseline import load_run_config
+
+    if not seeds:
+        return {}
+    cfg = load_run_config(run_dir)
+    result = {}
+    for mode in ("l", "h"):
+        recs = evaluate(lambda: FARDPPolicy.from_run(run_dir, mode_policy=mode), task, seeds,  # noqa: B023
+                        sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s, method=f"fardp-{mode}",
+                        out_dir=run_dir / f"eval-{mode}", progress=False)
+        s = summarize(recs)
+        result[mode] = {"k": s["k"], "n": s["n"], "failures": s["failures"]}
+        print(f"[e2e] mode {mode} alone: {s['k']}/{s['n']}", flush=True)
+    return result
 
 
 if __name__ == "__main__":
