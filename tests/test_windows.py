@@ -65,3 +65,19 @@ def test_split_holds_out_calibration_episodes():
     assert s["calib"] == names[8:] and s["train"] == names[:8] and not set(s["train"]) & set(s["calib"])
     with pytest.raises(EpisodeError, match="too few"):
         split_episodes(names[:1], DataConfig(calib_fraction=0.5))
+
+
+def test_obs_noise_touches_only_the_scene_input_and_is_reproducible():
+    import numpy as np
+
+    from fardp.data.windows import ACTION_H, LOWDIM, PROPRIO, WRENCH_H, add_obs_noise
+
+    rng = np.random.default_rng(0)
+    batch = {PROPRIO: np.zeros((64, 2, 9), np.float32), LOWDIM: np.zeros((64, 2, 10), np.float32),
+             ACTION_H: np.ones((64, 48, 9), np.float32), WRENCH_H: np.ones((64, 60, 6), np.float32)}
+    noisy = add_obs_noise(batch, 0.3, np.random.default_rng(1))
+    assert noisy[LOWDIM].std() == pytest.approx(0.3, rel=0.05) and noisy[LOWDIM].dtype == np.float32
+    assert np.all(batch[LOWDIM] == 0)  # the input batch is untouched
+    assert all(noisy[k] is batch[k] for k in (PROPRIO, ACTION_H, WRENCH_H))
+    assert np.array_equal(add_obs_noise(batch, 0.3, np.random.default_rng(1))[LOWDIM], noisy[LOWDIM])
+    assert add_obs_noise(batch, 0.0, rng) is batch

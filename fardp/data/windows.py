@@ -39,6 +39,15 @@ class DataConfig:
     cameras: tuple[str, ...] = ("rgb_wrist", "rgb_third")
     calib_fraction: float = 0.2  # last episodes held out as the Stage 2 calibration split
     heldout_fraction: float = 0.0  # further episodes held out for validation
+    # Training-time Gaussian noise on the normalised low-dim scene input (object and obstacle poses), std in
+    # its mean/std units; 0 = none. With 48 training episodes a network can key its path on the exact
+    # coordinates of a layout it has seen; the noise makes it read them coarsely. Proprioception is left
+    # clean: it is min/max-scaled, where 0.1 is ~2 cm of TCP position.
+    obs_noise_std: float = 0.0
+
+    def __post_init__(self):
+        if self.obs_noise_std < 0:
+            raise ValueError(f"data.obs_noise_std must be >= 0, got {self.obs_noise_std}")
 
 
 def pose_to_proprio(pose: np.ndarray) -> np.ndarray:
@@ -208,6 +217,14 @@ class WindowDataset:
         else:
             b[IMAGES] = self.frames[self.image_idx[idx]].transpose(0, 1, 2, 5, 3, 4)  # (B, h_o, C, 3, H, W)
         return b
+
+
+def add_obs_noise(batch: dict[str, np.ndarray], std: float, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The batch with N(0, std^2) added to its normalised low-dim scene input (not to proprio, actions,
+    wrench or images); the batch itself is left as it was."""
+    if std <= 0 or LOWDIM not in batch:
+        return batch
+    return {**batch, LOWDIM: batch[LOWDIM] + rng.normal(0.0, std, batch[LOWDIM].shape).astype(batch[LOWDIM].dtype)}
 
 
 def split_episodes(names: list[str], data: DataConfig) -> dict[str, list[str]]:

@@ -17,7 +17,7 @@ import torch
 
 from fardp.config import from_dict, to_dict
 from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import Normalizer
+from fardp.data.windows import Normalizer, add_obs_noise
 from fardp.policies.registry import get_method
 from fardp.training import checkpoint
 from fardp.training.config import OptimConfig
@@ -60,7 +60,8 @@ class BaselineTrainer:
         if state.step > 0 and hasattr(self.model, "update_target"):
             self.model.update_target()  # a consistency target follows theta after every optimiser step
         idx = state.np_rng.integers(0, len(self.windows), self.optim.batch_size)
-        batch = to_torch(self.windows.batch(idx, self.normalizer), self.optim.device)
+        batch = add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng)
+        batch = to_torch(batch, self.optim.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)
 
     def save(self, state: LoopState) -> Path:
