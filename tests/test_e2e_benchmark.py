@@ -10,14 +10,21 @@ from benchmarks import e2e_button
 from test_baselines import OVERRIDES
 
 
-@pytest.mark.slow
-def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
+def _run(tmp_path, capsys) -> dict:
     e2e_button.main(["--out", str(tmp_path / "run"), "--preset", "tiny", "--trials", "2", "--contrasts", "1",
                      *[o for o in OVERRIDES if not o.startswith("sim.episode_seconds")]])  # demos need full episodes
     line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith('{"benchmark": "e2e"')]
     assert len(line) == 1
-    res = json.loads(line[0])
+    return json.loads(line[0])
+
+
+@pytest.mark.slow
+def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
+    res = _run(tmp_path, capsys)
     assert set(res["stage_wall_s"]) == {"demos", "stage1", "stage2", "stage3", "eval"}
     assert res["success_all"]["n"] == 2 and res["success_first20"]["n"] == 2
     assert {m: r["n"] for m, r in res["contrasts"].items()} == {"l": 1, "h": 1}
     assert (tmp_path / "run" / "eval-l").is_dir() and (tmp_path / "run" / "eval-h").is_dir()
+    # a rerun resumes: nothing is redone, and the stage wall times are the first run's, not the skip's
+    again = _run(tmp_path, capsys)
+    assert again["stage_wall_s"] == res["stage_wall_s"] and again["success_all"] == res["success_all"]

@@ -116,9 +116,11 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
         hooks.on_metrics({"stage": "stage2", **m})
         hooks.on_progress(m["step"] / total, f"stage2 step {m['step']}/{total}")
 
+    t0 = time.perf_counter()
     out = tr.train(metrics, hooks.check_cancel)
     hooks.on_checkpoint(tr.ckpt_path, {"stage": "stage2", "parent": str(tr.stage1_ckpt)})
-    return {"checkpoint": str(tr.ckpt_path), **{k: v for k, v in out.items() if k != "calib_episodes"}}
+    return {"checkpoint": str(tr.ckpt_path), **{k: v for k, v in out.items() if k != "calib_episodes"},
+            "wall_s": time.perf_counter() - t0}  # kept in the stage's result, so a resumed pipeline still reports it
 
 
 def cli_train(args) -> dict:
