@@ -72,3 +72,49 @@ def test_open_loop_replay_fails_under_other_hidden_parameters_but_reactive_demos
     assert blind_wins <= 10, f"open-loop replay succeeded {blind_wins}/20"
     # and it fails the way an unreactive press fails: too little, or too much
     assert {r.failure_category for r in blind if r.outcome != "success"} <= {"lost_contact", "timeout", "other"}
+
+
+def test_lanes_per_layout_gives_one_layout_several_lanes():
+    from fardp.sim.config import DemosConfig
+    from fardp.sim.demos import demo_jobs
+
+    assert demo_jobs(0, 3) == [(demo_jobs(0, 3)[i][0], None) for i in range(3)]  # the default: a layout per demo
+    assert len({s for s, _ in demo_jobs(0, 8)}) == 8
+    jobs = demo_jobs(0, 10, lanes_per_layout=4)
+    assert len(jobs) == 10 and len({s for s, _ in jobs}) == 3
+    for g in range(2):  # each whole layout: four different lanes on one seed
+        group = jobs[4 * g:4 * g + 4]
+        assert len({s for s, _ in group}) == 1 and {lane for _, lane in group} == {"right", "middle_right", "middle_left", "left"}
+    assert jobs[0][0] == demo_jobs(0, 1)[0][0]  # layout i uses the seed demo i would have used
+    two = demo_jobs(0, 6, lanes_per_layout=2)
+    assert [len({lane for s2, lane in two if s2 == s}) for s in {s for s, _ in two}] == [2, 2, 2]
+    with pytest.raises(ValueError, match="exclude"):
+        demo_jobs(0, 4, lane="left", lanes_per_layout=2)
+    with pytest.raises(ValueError, match="lanes_per_layout"):
+        DemosConfig(lanes_per_layout=5)
+
+
+def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_path):
+    from fardp.data.episodes import EpisodeDataset
+    from fardp.sim.config import SimConfig
+    from fardp.sim.demos import collect_demos
+
+    r = collect_demos("dual_button_press", tmp_path / "d.zarr", 2, sim=SimConfig(cameras=False), progress=False,
+                      lanes_per_layout=2)
+    assert r["episodes"] == 2
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    a, b = (ds.load(n) for n in ds.names)
+    assert a.attrs["seed"] == b.attrs["seed"] and a.attrs["lane"] != b.attrs["lane"]
+    assert np.array_equal(a.streams["lowdim"].data[0], b.streams["lowdim"].data[0])  # the same scene at t = 0
+
+
+def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):
+    from fardp.data.episodes import EpisodeDataset
+    from fardp.pipeline import JobSpec, StageHooks
+    from fardp.sim.demos import run_stage
+
+    spec = JobSpec(task="dual_button_press", preset="tiny", stages=["demos"],
+                   overrides=["demos.episodes=2", "demos.workers=1", "demos.lanes_per_layout=2"])
+    run_stage(spec, tmp_path, StageHooks())
+    ds = EpisodeDataset(tmp_path / "demos" / "demos.zarr")
+    assert len({ds.load(n).attrs["seed"] for n in ds.names}) == 1

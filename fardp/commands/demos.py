@@ -20,6 +20,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=2, help="simulation worker processes (default 2)")
     p.add_argument("--seed", type=int, default=0, help="base seed; episode i uses its own seed derived from it")
     p.add_argument("--lane", default=None, help="force one lane (right, middle_right, middle_left, left)")
+    p.add_argument("--lanes-per-layout", type=int, default=1,
+                   help="demos per layout, each through another lane (1-4; 4: the lane is random given the scene) [1]")
     p.add_argument("--preset", default=None, help="experiment preset or YAML whose 'sim' section to use")
     cams = p.add_mutually_exclusive_group()
     cams.add_argument("--cameras", dest="cameras", action="store_true", default=None, help="record wrist and third-view RGB")
@@ -43,6 +45,10 @@ def run(args) -> int:
 
     if args.lane is not None and args.lane not in LANES:
         raise SystemExit(f"fardp demos: error: unknown lane {args.lane!r}; lanes: {', '.join(LANES)}")
+    if args.lane is not None and args.lanes_per_layout > 1:
+        raise SystemExit("fardp demos: error: --lane and --lanes-per-layout > 1 exclude each other")
+    if not 1 <= args.lanes_per_layout <= 4:
+        raise SystemExit(f"fardp demos: error: --lanes-per-layout must be 1..4, got {args.lanes_per_layout}")
     if args.episodes < 1 or args.workers < 1:
         raise SystemExit("fardp demos: error: --episodes and --workers must be at least 1")
     sim = SimConfig()
@@ -54,7 +60,7 @@ def run(args) -> int:
     if args.image_size is not None:
         sim = replace(sim, image_size=args.image_size)
     result = collect_demos(args.task, args.out, args.episodes, workers=args.workers, seed=args.seed, sim=sim,
-                           lane=args.lane, progress=not args.no_progress)
+                           lane=args.lane, progress=not args.no_progress, lanes_per_layout=args.lanes_per_layout)
     print(f"wrote {result['episodes']} episodes of {result['task']} to {result['path']} "
           f"({result['failed_attempts']} failed attempts, {result['wall_s']} s, {result['workers']} workers)")
     return 0 if result["episodes"] == args.episodes else 1

@@ -25,3 +25,11 @@ class DemosConfig:
     workers: int = 2
     seed: int = 0
     max_attempts_factor: float = 2.0  # give up after episodes * factor attempts (failed demos are not kept)
+    # Demos per layout, each through a different lane (1: a new layout per demo, its lane at random). With one
+    # demo per layout a network can learn "layout -> lane" instead of a four-mode distribution; 4 makes the
+    # lane truly random given the observation (e.g. 60 demos = 15 layouts x 4 lanes).
+    lanes_per_layout: int = 1
+
+    def __post_init__(self):
+        if not 1 <= self.lanes_per_layout <= 4:
+            raise ValueError(f"demos.lanes_per_layout must be 1..4 (there are four lanes), got {self.lanes_per_layout}")

@@ -57,16 +57,37 @@ def _work(args: tuple[int, str | None]):
     return run_demo_episode(_worker_env, seed, lane)
 
 
+def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layout: int = 1) -> list[tuple[int, str | None]]:
+    """(episode seed, lane or None) per attempt. With ``lanes_per_layout`` k > 1, k consecutive attempts share
+    one layout seed and take k different lanes (a random choice per layout), so whole layouts stay together
+    in the episode-ordered train/calibration split."""
+    if lanes_per_layout <= 1:
+        return [(episode_seed(seed, i), lane) for i in range(attempts)]
+    if lane is not None:
+        raise ValueError("a forced lane and lanes_per_layout > 1 exclude each other")
+    import numpy as np
+
+    from fardp.eval.records import LANES
+
+    jobs = []
+    for layout in range((attempts + lanes_per_layout - 1) // lanes_per_layout):
+        s = episode_seed(seed, layout)
+        lanes = np.random.default_rng(s).permutation(LANES)[:lanes_per_layout]
+        jobs += [(s, str(name)) for name in lanes]
+    return jobs[:attempts]
+
+
 def collect_demos(task: str, out: str | Path, episodes: int, *, workers: int = 1, seed: int = 0,
                   sim: SimConfig | None = None, lane: str | None = None, progress: bool = True,
-                  on_progress=None, should_cancel=None, max_attempts_factor: float = 2.0) -> dict:
+                  on_progress=None, should_cancel=None, max_attempts_factor: float = 2.0,
+                  lanes_per_layout: int = 1) -> dict:
     """Collect ``episodes`` successful scripted demos of ``task`` into the dataset at ``out``."""
     task_name = get_task(task).name  # validates the name (lists known tasks)
     # demos run to the demonstrator's end (its retract is part of the demonstration)
     sim = replace(sim or SimConfig(), end_on_success=False)
     writer = EpisodeDatasetWriter(out, task=task_name, source="sim", sim=asdict(sim))
     max_attempts = max(episodes, int(episodes * max_attempts_factor))
-    jobs = [(episode_seed(seed, i), lane) for i in range(max_attempts)]
+    jobs = demo_jobs(seed, max_attempts, lane, lanes_per_layout)
     kept, failed, t0 = 0, 0, time.perf_counter()
     bar = _progress_bar(episodes, task_name) if progress else None
     if workers <= 1:
@@ -129,7 +150,7 @@ def run_stage(spec, workdir, hooks) -> dict:
 
     result = collect_demos(spec.task, tmp, demos.episodes, workers=demos.workers, seed=demos.seed + spec.seed,
                            sim=cfg.sim, progress=False, on_progress=hooks.on_progress, should_cancel=should_cancel,
-                           max_attempts_factor=demos.max_attempts_factor)
+                           max_attempts_factor=demos.max_attempts_factor, lanes_per_layout=demos.lanes_per_layout)
     if cancelled["flag"]:
         raise Cancelled()
     if result["episodes"] < demos.episodes:
