@@ -86,3 +86,16 @@ def test_stage3_resumes_and_records_parent(trained_stage1, tmp_path):
     assert tr2.state.step == 3
     ck = checkpoint.load(tmp_path / "stage3.pt")
     assert ck["parent_sha256"] == checkpoint.sha256(root / "stage1.pt") and ck["config"]["stage3"]["grid"] == [99, 79, 59, 39, 19, 0]
+
+
+def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1, capsys):
+    import json
+
+    from benchmarks import first_chunk_modes
+
+    root, data = trained_stage1
+    assert first_chunk_modes.main(["--ckpt", str(root / "stage1.pt"), "--data", str(data), "--episodes", "2",
+                                   "--samples", "8"]) == 0
+    line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith('{"benchmark"')][0]
+    rows = json.loads(line)["rows"]
+    assert len(rows) == 2 and all(len(r["histogram"]) == 16 for r in rows)

@@ -138,10 +138,13 @@ class WindowDataset:
         image_idx: list[np.ndarray] = []
         frame_offset = 0
         frames_by_cam: dict[str, list[np.ndarray]] = {c: [] for c in data.cameras}
+        starts, n_windows = [], 0
         for name in episodes:
             want = (LOWDIM,) if obs == "lowdim" else tuple(data.cameras)
             ep = dataset.load(name, streams=want)
             w = self._episode_windows(ep)
+            starts.append(n_windows)
+            n_windows += len(w[ACTION_H])
             for k, v in w.items():
                 if k in parts:
                     parts[k].append(v)
@@ -151,6 +154,7 @@ class WindowDataset:
                 image_idx.append(w["image_idx"] + frame_offset)
                 frame_offset += len(ep[data.cameras[0]].data)
         self.arrays = {k: np.concatenate(v).astype(np.float32) for k, v in parts.items() if v}
+        self.episode_start = np.asarray(starts, dtype=np.int64)  # index of each episode's first window
         if obs == "images":
             self.frames = np.stack([np.concatenate(frames_by_cam[c]) for c in data.cameras], axis=1)  # (F, C, H, W, 3)
             self.image_idx = np.concatenate(image_idx)  # (N, h_o)
