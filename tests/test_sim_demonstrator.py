@@ -118,3 +118,11 @@ def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):
     run_stage(spec, tmp_path, StageHooks())
     ds = EpisodeDataset(tmp_path / "demos" / "demos.zarr")
     assert len({ds.load(n).attrs["seed"] for n in ds.names}) == 1
+
+
+def test_bad_lane_options_leave_no_dataset_behind(tmp_path):
+    from fardp.sim.demos import collect_demos
+
+    with pytest.raises(ValueError, match="exclude"):
+        collect_demos("dual_button_press", tmp_path / "d.zarr", 2, lane="left", lanes_per_layout=2, progress=False)
+    assert not (tmp_path / "d.zarr").exists()

@@ -45,10 +45,12 @@ def run(args) -> int:
 
     if args.lane is not None and args.lane not in LANES:
         raise SystemExit(f"fardp demos: error: unknown lane {args.lane!r}; lanes: {', '.join(LANES)}")
-    if args.lane is not None and args.lanes_per_layout > 1:
-        raise SystemExit("fardp demos: error: --lane and --lanes-per-layout > 1 exclude each other")
-    if not 1 <= args.lanes_per_layout <= 4:
-        raise SystemExit(f"fardp demos: error: --lanes-per-layout must be 1..4, got {args.lanes_per_layout}")
+    from fardp.sim.config import check_lanes_per_layout
+
+    try:
+        check_lanes_per_layout(args.lanes_per_layout, args.lane)
+    except ValueError as e:
+        raise SystemExit(f"fardp demos: error: {e} (--lanes-per-layout, --lane)")
     if args.episodes < 1 or args.workers < 1:
         raise SystemExit("fardp demos: error: --episodes and --workers must be at least 1")
     sim = SimConfig()

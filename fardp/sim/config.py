@@ -31,5 +31,13 @@ class DemosConfig:
     lanes_per_layout: int = 1
 
     def __post_init__(self):
-        if not 1 <= self.lanes_per_layout <= 4:
-            raise ValueError(f"demos.lanes_per_layout must be 1..4 (there are four lanes), got {self.lanes_per_layout}")
+        check_lanes_per_layout(self.lanes_per_layout)
+
+
+def check_lanes_per_layout(lanes_per_layout: int, lane: str | None = None) -> None:
+    """ValueError unless 1..4 lanes per layout, and a forced lane only with one (the config, the demo
+    collector and ``fardp demos`` share this check)."""
+    if not 1 <= lanes_per_layout <= 4:
+        raise ValueError(f"demos.lanes_per_layout must be 1..4 (there are four lanes), got {lanes_per_layout}")
+    if lane is not None and lanes_per_layout > 1:
+        raise ValueError("a forced lane and lanes_per_layout > 1 exclude each other")

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from fardp.data.episodes import EpisodeDatasetWriter
 from fardp.data.recorder import MultiRateRecorder
-from fardp.sim.config import DemosConfig, SimConfig
+from fardp.sim.config import DemosConfig, SimConfig, check_lanes_per_layout
 from fardp.sim.tasks import get_task
 
 SEED_STRIDE = 1_000_003
@@ -61,10 +61,9 @@ def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layou
     """(episode seed, lane or None) per attempt. With ``lanes_per_layout`` k > 1, k consecutive attempts share
     one layout seed and take k different lanes (a random choice per layout), so whole layouts stay together
     in the episode-ordered train/calibration split."""
-    if lanes_per_layout <= 1:
+    check_lanes_per_layout(lanes_per_layout, lane)
+    if lanes_per_layout == 1:
         return [(episode_seed(seed, i), lane) for i in range(attempts)]
-    if lane is not None:
-        raise ValueError("a forced lane and lanes_per_layout > 1 exclude each other")
     import numpy as np
 
     from fardp.eval.records import LANES
@@ -85,9 +84,9 @@ def collect_demos(task: str, out: str | Path, episodes: int, *, workers: int = 1
     task_name = get_task(task).name  # validates the name (lists known tasks)
     # demos run to the demonstrator's end (its retract is part of the demonstration)
     sim = replace(sim or SimConfig(), end_on_success=False)
-    writer = EpisodeDatasetWriter(out, task=task_name, source="sim", sim=asdict(sim))
     max_attempts = max(episodes, int(episodes * max_attempts_factor))
-    jobs = demo_jobs(seed, max_attempts, lane, lanes_per_layout)
+    jobs = demo_jobs(seed, max_attempts, lane, lanes_per_layout)  # bad lane options fail before anything is written
+    writer = EpisodeDatasetWriter(out, task=task_name, source="sim", sim=asdict(sim))
     kept, failed, t0 = 0, 0, time.perf_counter()
     bar = _progress_bar(episodes, task_name) if progress else None
     if workers <= 1:

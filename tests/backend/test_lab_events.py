@@ -2,7 +2,6 @@
 is sent twice, and a reconnecting client (Last-Event-ID) gets what changed while it was away."""
 from __future__ import annotations
 
-import json
 from datetime import timedelta
 
 import pytest
@@ -81,5 +80,4 @@ def test_a_foreign_last_event_id_starts_from_now(lab):
     _job(lab)
     feed = ChangeFeed.resuming(lab.app.state.session_factory, "not-a-cursor")
     assert feed.poll() == ([], [])
-    data = json.loads(json.dumps(feed.cursor()))
-    assert data.endswith(f"|{feed.since_trial}")
+    assert feed.cursor().endswith(f"|{feed.since_trial}")
