@@ -81,3 +81,24 @@ def test_obs_noise_touches_only_the_scene_input_and_is_reproducible():
     assert all(noisy[k] is batch[k] for k in (PROPRIO, ACTION_H, WRENCH_H))
     assert np.array_equal(add_obs_noise(batch, 0.3, np.random.default_rng(1))[LOWDIM], noisy[LOWDIM])
     assert add_obs_noise(batch, 0.0, rng) is batch
+
+
+def test_start_windows_get_their_share_of_each_batch(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    for seed in range(3):
+        w.write_episode(ramp_episode(seconds=6.0, seed=seed))
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    win = WindowDataset(ds, ds.names, TimingConfig(), DataConfig(start_batch_fraction=0.25, start_window_s=0.3))
+    # the start windows are each episode's first three anchors (t0 = 0.1, 0.2, 0.3 s), and only those
+    assert np.array_equal(win.start_windows, (win.episode_start[:, None] + np.arange(3)).ravel())
+    np.testing.assert_allclose(win.arrays[LOWDIM][win.start_windows, -1, 0], np.tile([0.1, 0.2, 0.3], 3), atol=1e-6)
+    draws = np.concatenate([win.sample_indices(np.random.default_rng(s), 64) for s in range(50)])
+    share = np.isin(draws, win.start_windows).mean()
+    uniform = len(win.start_windows) / len(win)  # ~5%
+    assert share == pytest.approx(0.25 + 0.75 * uniform, abs=0.02)
+    # at fraction 0 the draw is exactly the plain uniform one, so existing runs keep their batches
+    plain = WindowDataset(ds, ds.names, TimingConfig(), DataConfig())
+    assert np.array_equal(plain.sample_indices(np.random.default_rng(3), 64),
+                          np.random.default_rng(3).integers(0, len(plain), 64))
+    with pytest.raises(ValueError, match="start_batch_fraction"):
+        DataConfig(start_batch_fraction=1.0)

@@ -44,10 +44,22 @@ class DataConfig:
     # coordinates of a layout it has seen; the noise makes it read them coarsely. Proprioception is left
     # clean: it is min/max-scaled, where 0.1 is ~2 cm of TCP position.
     obs_noise_std: float = 0.0
+    # Share of each training batch drawn from the windows of each episode's first ``start_window_s`` seconds;
+    # 0 = uniform over all windows. Demonstrations branch into their lanes only at the episode start: before
+    # the tool has moved, the slow observation does not tell the lanes apart, so those few windows (~4% of
+    # a button demo) are the only ones whose action distribution is multimodal. Drawn uniformly, a Stage 1
+    # run of 6,000 steps sees each of them a few hundred times and samples one blob between the lanes;
+    # the rest of the batch stays uniform.
+    start_batch_fraction: float = 0.0
+    start_window_s: float = 0.3
 
     def __post_init__(self):
         if self.obs_noise_std < 0:
             raise ValueError(f"data.obs_noise_std must be >= 0, got {self.obs_noise_std}")
+        if not 0 <= self.start_batch_fraction < 1:
+            raise ValueError(f"data.start_batch_fraction must be in [0, 1), got {self.start_batch_fraction}")
+        if self.start_window_s < 0:
+            raise ValueError(f"data.start_window_s must be >= 0, got {self.start_window_s}")
 
 
 def pose_to_proprio(pose: np.ndarray) -> np.ndarray:
@@ -138,13 +150,14 @@ class WindowDataset:
         image_idx: list[np.ndarray] = []
         frame_offset = 0
         frames_by_cam: dict[str, list[np.ndarray]] = {c: [] for c in data.cameras}
-        starts, n_windows = [], 0
+        starts, n_windows, since_start = [], 0, []
         for name in episodes:
             want = (LOWDIM,) if obs == "lowdim" else tuple(data.cameras)
             ep = dataset.load(name, streams=want)
             w = self._episode_windows(ep)
             starts.append(n_windows)
             n_windows += len(w[ACTION_H])
+            since_start.append(w["since_start"])
             for k, v in w.items():
                 if k in parts:
                     parts[k].append(v)
@@ -155,6 +168,8 @@ class WindowDataset:
                 frame_offset += len(ep[data.cameras[0]].data)
         self.arrays = {k: np.concatenate(v).astype(np.float32) for k, v in parts.items() if v}
         self.episode_start = np.asarray(starts, dtype=np.int64)  # index of each episode's first window
+        self.since_start = np.concatenate(since_start)  # (N,) s from the episode's first frame to the window's t0
+        self.start_windows = np.nonzero(self.since_start <= data.start_window_s + 1e-6)[0]
         if obs == "images":
             self.frames = np.stack([np.concatenate(frames_by_cam[c]) for c in data.cameras], axis=1)  # (F, C, H, W, 3)
             self.image_idx = np.concatenate(image_idx)  # (N, h_o)
@@ -182,7 +197,8 @@ class WindowDataset:
         t_start = t0[:, None] - (ho - 1) / CAMERA_HZ  # chunk index 0 of both modes: the first observation step
         pose_s, act_s, wr_s = ep["tcp_pose"], ep[self.data.action_source], ep["wrench"]
         ref = pose_s.data[_index_at(pose_s.t, t0)].astype(np.float64)  # (N, 7)
-        out = {REF_POSE: ref, PROPRIO: pose_to_proprio(pose_s.data[_index_at(pose_s.t, obs_times)].astype(np.float64))}
+        proprio = pose_to_proprio(pose_s.data[_index_at(pose_s.t, obs_times)].astype(np.float64))
+        out = {"since_start": t0 - clock.t[0], REF_POSE: ref, PROPRIO: proprio}
         for mode, key in (("h", ACTION_H), ("l", ACTION_L)):
             dt = tm.stride(mode) / GRID_HZ
             times = t_start + np.arange(tm.horizon(mode))[None] * dt  # (N, H)
@@ -201,6 +217,15 @@ class WindowDataset:
     def fit_normalizer(self) -> Normalizer:
         self.normalizer = Normalizer.fit(self.arrays)
         return self.normalizer
+
+    def sample_indices(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
+        """Window indices of one training batch: ``data.start_batch_fraction`` of it from the episodes' start
+        windows, the rest uniform over all windows (with the fraction at 0 exactly the uniform draw)."""
+        n_start = round(batch_size * self.data.start_batch_fraction)
+        idx = rng.integers(0, len(self), batch_size - n_start)
+        if n_start == 0:
+            return idx
+        return np.concatenate([idx, self.start_windows[rng.integers(0, len(self.start_windows), n_start)]])
 
     def batch(self, idx: np.ndarray, normalizer: Normalizer | None = None) -> dict[str, np.ndarray]:
         """Normalised numpy batch for window indices ``idx``."""

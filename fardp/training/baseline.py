@@ -59,7 +59,7 @@ class BaselineTrainer:
     def loss(self, state: LoopState):
         if state.step > 0 and hasattr(self.model, "update_target"):
             self.model.update_target()  # a consistency target follows theta after every optimiser step
-        idx = state.np_rng.integers(0, len(self.windows), self.optim.batch_size)
+        idx = self.windows.sample_indices(state.np_rng, self.optim.batch_size)
         batch = add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng)
         batch = to_torch(batch, self.optim.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)

@@ -56,7 +56,7 @@ class Stage1Trainer:
             self.normalizer = Normalizer.from_state_dict(ck["normalizer"])
 
     def loss(self, state: LoopState):
-        idx = state.np_rng.integers(0, len(self.windows), self.cfg.stage1.batch_size)
+        idx = self.windows.sample_indices(state.np_rng, self.cfg.stage1.batch_size)
         batch = add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng)
         batch = to_torch(batch, self.cfg.stage1.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)

@@ -51,7 +51,7 @@ class Stage3Trainer:
 
     def loss(self, state):
         s = self.teacher.schedule
-        idx = state.np_rng.integers(0, len(self.windows), self.dcfg.optim.batch_size)
+        idx = self.windows.sample_indices(state.np_rng, self.dcfg.optim.batch_size)
         b = to_torch(add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng))
         A = b[ACTION_H]
         B = A.shape[0]
