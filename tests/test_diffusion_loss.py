@@ -1,4 +1,5 @@
-"""The eps-loss weighting: "eps" is the paper's plain MSE (Eq. 3); "min_snr" caps the x-error weight at gamma."""
+"""The eps-loss weighting: "eps" is the paper's plain MSE (Eq. 3); "min_snr" caps the x-error weight at gamma;
+"x" weights the x-error alike at every timestep."""
 from __future__ import annotations
 
 import pytest
@@ -38,6 +39,14 @@ def test_min_snr_caps_the_x_error_weight(k, x_weight):
     else:  # low noise: the eps-loss equals SNR * x-MSE, capped here at gamma * x-MSE
         assert torch.allclose(plain, s.snr(kk)[0] * x_mse, rtol=1e-3)
         assert torch.allclose(got, x_weight * x_mse, rtol=1e-3) and got < plain / 10
+
+
+@pytest.mark.parametrize("k", [0, 50, 99])
+def test_x_weighting_is_the_plain_x_error_at_every_timestep(k):
+    s = NoiseSchedule(100)
+    kk = torch.full((4,), k)
+    x0, x0_hat, eps_hat, eps = _noised(s, kk)
+    assert torch.allclose(weighted_eps_loss(eps_hat, eps, kk, s, "x"), (x0_hat - x0).pow(2).mean(), rtol=1e-3)
 
 
 def test_the_weighting_is_a_config_choice_with_clear_errors():

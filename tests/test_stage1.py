@@ -91,3 +91,23 @@ def test_cli_train_stage1(two_mode, tmp_path, capsys):
 def test_cli_rejects_unknown_override(two_mode, tmp_path, capsys):
     rc = cli_main(["train", "stage1", "--config", "tiny", "--data", str(two_mode), "--out", str(tmp_path), "model.widht=3"])
     assert rc == 2 and "model.widht" in capsys.readouterr().err
+
+
+def test_every_trainer_draws_its_batches_through_the_augmenting_sampler(two_mode, tmp_path, monkeypatch):
+    """Stage 1, Stage 3 and the baselines see the data options (start windows, scene and wrench noise) only if
+    they draw through ``WindowDataset.training_batch``; a trainer that sliced windows itself would skip them."""
+    from fardp.data.windows import WindowDataset
+    from fardp.training.baseline import BaselineTrainer
+    from fardp.training.stage3 import Stage3Trainer
+
+    calls = []
+    real = WindowDataset.training_batch
+    monkeypatch.setattr(WindowDataset, "training_batch", lambda self, *a, **k: calls.append(1) or real(self, *a, **k))
+    cfg = load_experiment("tiny", ["stage1.steps=2", "stage3.optim.steps=2", "data.wrench_noise_std=0.2"])
+    tr = Stage1Trainer(cfg, two_mode, tmp_path / "s1", show_progress=False)
+    tr.train()
+    assert len(calls) == 2
+    Stage3Trainer(tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
+    assert len(calls) == 4
+    BaselineTrainer(cfg, "regression", two_mode, tmp_path / "reg", show_progress=False).train()
+    assert len(calls) == 6

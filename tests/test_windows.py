@@ -102,3 +102,25 @@ def test_start_windows_get_their_share_of_each_batch(tmp_path):
                           np.random.default_rng(3).integers(0, len(plain), 64))
     with pytest.raises(ValueError, match="start_batch_fraction"):
         DataConfig(start_batch_fraction=1.0)
+
+
+def test_wrench_noise_is_fresh_per_batch_in_newtons_and_leaves_the_rest_alone(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    w.write_episode(ramp_episode(seconds=6.0))
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    clean = WindowDataset(ds, ds.names, TimingConfig(), DataConfig())
+    noisy = WindowDataset(ds, ds.names, TimingConfig(), DataConfig(wrench_noise_std=0.2))
+    nz = clean.fit_normalizer()
+    a = clean.training_batch(np.random.default_rng(0), 256, nz)
+    b = noisy.training_batch(np.random.default_rng(0), 256, nz)
+    c = noisy.training_batch(np.random.default_rng(1), 256, nz)
+    for key in (ACTION_H, ACTION_L, PROPRIO, LOWDIM):
+        assert np.array_equal(a[key], b[key])  # same windows, only the wrench changes
+    scale = nz.stats["wrench"]["scale"]
+    for key in (WRENCH_H, WRENCH_L):
+        diff_n = (b[key] - a[key]) * scale  # back in N and N m
+        np.testing.assert_allclose(diff_n.reshape(-1, 6).std(0), [0.2, 0.2, 0.2, 0.02, 0.02, 0.02], rtol=0.05)
+    assert not np.allclose(b[WRENCH_H] - a[WRENCH_H], c[WRENCH_H] - clean.batch(
+        clean.sample_indices(np.random.default_rng(1), 256), nz)[WRENCH_H])  # a new draw each batch
+    with pytest.raises(ValueError, match="wrench_noise_std"):
+        DataConfig(wrench_noise_std=-0.1)

@@ -52,6 +52,12 @@ class DataConfig:
     # the rest of the batch stays uniform.
     start_batch_fraction: float = 0.0
     start_window_s: float = 0.3
+    # Training-time white noise on the wrench input, std in N (torques a tenth of it, in N m, as the simulated
+    # sensor's own noise); 0 = none. In free motion the wrench is nothing but sensor noise, and that noise
+    # realisation is a fingerprint of its demo: a network can key a demo's lane on it, and then a new
+    # realisation at run time moves its chunk (12 mm median at the end of the first chunk, button task).
+    # A fresh draw per batch makes the realisation worthless as a key.
+    wrench_noise_std: float = 0.0
 
     def __post_init__(self):
         if self.obs_noise_std < 0:
@@ -60,6 +66,8 @@ class DataConfig:
             raise ValueError(f"data.start_batch_fraction must be in [0, 1), got {self.start_batch_fraction}")
         if self.start_window_s < 0:
             raise ValueError(f"data.start_window_s must be >= 0, got {self.start_window_s}")
+        if self.wrench_noise_std < 0:
+            raise ValueError(f"data.wrench_noise_std must be >= 0, got {self.wrench_noise_std}")
 
 
 def pose_to_proprio(pose: np.ndarray) -> np.ndarray:
@@ -227,6 +235,13 @@ class WindowDataset:
             return idx
         return np.concatenate([idx, self.start_windows[rng.integers(0, len(self.start_windows), n_start)]])
 
+    def training_batch(self, rng: np.random.Generator, batch_size: int,
+                       normalizer: Normalizer | None = None) -> dict[str, np.ndarray]:
+        """One augmented training batch (the draw of ``sample_indices``, then scene-input and wrench noise)."""
+        nz = normalizer or self.normalizer
+        batch = add_obs_noise(self.batch(self.sample_indices(rng, batch_size), nz), self.data.obs_noise_std, rng)
+        return add_wrench_noise(batch, self.data.wrench_noise_std, nz, rng)
+
     def batch(self, idx: np.ndarray, normalizer: Normalizer | None = None) -> dict[str, np.ndarray]:
         """Normalised numpy batch for window indices ``idx``."""
         nz = normalizer or self.normalizer
@@ -254,6 +269,22 @@ def add_obs_noise(batch: dict[str, np.ndarray], std: float, rng: np.random.Gener
     if std <= 0 or LOWDIM not in batch:
         return batch
     return {**batch, LOWDIM: batch[LOWDIM] + rng.normal(0.0, std, batch[LOWDIM].shape).astype(batch[LOWDIM].dtype)}
+
+
+WRENCH_UNITS = np.array([1.0, 1.0, 1.0, 0.1, 0.1, 0.1], dtype=np.float32)  # N, N, N, N m, N m, N m per unit std
+
+
+def add_wrench_noise(batch: dict[str, np.ndarray], std: float, normalizer: Normalizer,
+                     rng: np.random.Generator) -> dict[str, np.ndarray]:
+    """The batch with white noise of ``std`` N (torques ``std``/10 N m) on both normalised wrench inputs, one
+    independent draw per sample; the batch itself is left as it was."""
+    if std <= 0:
+        return batch
+    per_dim = (std * WRENCH_UNITS / normalizer.stats["wrench"]["scale"]).astype(np.float32)  # in normalised units
+    out = dict(batch)
+    for key in (WRENCH_H, WRENCH_L):
+        out[key] = batch[key] + rng.normal(0.0, 1.0, batch[key].shape).astype(np.float32) * per_dim
+    return out
 
 
 def split_episodes(names: list[str], data: DataConfig) -> dict[str, list[str]]:

@@ -5,16 +5,19 @@ import torch
 
 from fardp.diffusion.schedule import NoiseSchedule
 
-WEIGHTINGS = ("eps", "min_snr")
+WEIGHTINGS = ("eps", "min_snr", "x")
 
 
 def timestep_weights(schedule: NoiseSchedule, k: torch.Tensor, weighting: str, gamma: float = 5.0) -> torch.Tensor:
-    """Weight per example on its eps-MSE: 1 for "eps"; min(SNR_k, gamma) / SNR_k for "min_snr"."""
+    """Weight per example on its eps-MSE: 1 for "eps"; min(SNR_k, gamma) / SNR_k for "min_snr"; 1 / SNR_k for
+    "x", which turns it into the plain x-error ||A_hat - A||^2 (every timestep weighted alike)."""
     if weighting == "eps":
         return torch.ones(k.shape, dtype=torch.float32, device=k.device)
     if weighting == "min_snr":
         snr = schedule.snr(k)
         return snr.clamp_max(gamma) / snr
+    if weighting == "x":
+        return 1.0 / schedule.snr(k)
     raise ValueError(f"unknown loss weighting {weighting!r}; expected one of {', '.join(WEIGHTINGS)}")
 
 

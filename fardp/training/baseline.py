@@ -17,7 +17,7 @@ import torch
 
 from fardp.config import from_dict, to_dict
 from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import Normalizer, add_obs_noise
+from fardp.data.windows import Normalizer
 from fardp.policies.registry import get_method
 from fardp.training import checkpoint
 from fardp.training.config import OptimConfig
@@ -59,8 +59,7 @@ class BaselineTrainer:
     def loss(self, state: LoopState):
         if state.step > 0 and hasattr(self.model, "update_target"):
             self.model.update_target()  # a consistency target follows theta after every optimiser step
-        idx = self.windows.sample_indices(state.np_rng, self.optim.batch_size)
-        batch = add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng)
+        batch = self.windows.training_batch(state.np_rng, self.optim.batch_size, self.normalizer)
         batch = to_torch(batch, self.optim.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)
 

@@ -10,7 +10,7 @@ import torch
 
 from fardp.config import from_dict, to_dict
 from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import IMAGES, Normalizer, WindowDataset, add_obs_noise, split_episodes
+from fardp.data.windows import IMAGES, Normalizer, WindowDataset, split_episodes
 from fardp.policies.fardp.model import FARDPModel
 from fardp.training import checkpoint
 from fardp.training.loop import LoopState, make_state, run_loop
@@ -56,8 +56,7 @@ class Stage1Trainer:
             self.normalizer = Normalizer.from_state_dict(ck["normalizer"])
 
     def loss(self, state: LoopState):
-        idx = self.windows.sample_indices(state.np_rng, self.cfg.stage1.batch_size)
-        batch = add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng)
+        batch = self.windows.training_batch(state.np_rng, self.cfg.stage1.batch_size, self.normalizer)
         batch = to_torch(batch, self.cfg.stage1.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)
 

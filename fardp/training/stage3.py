@@ -20,7 +20,7 @@ import torch
 import torch.nn.functional as F
 
 from fardp.config import from_dict, to_dict
-from fardp.data.windows import ACTION_H, WRENCH_H, add_obs_noise
+from fardp.data.windows import ACTION_H, WRENCH_H
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
 from fardp.training.stage1 import build_windows, load_frozen_stage1, to_torch
@@ -51,8 +51,7 @@ class Stage3Trainer:
 
     def loss(self, state):
         s = self.teacher.schedule
-        idx = self.windows.sample_indices(state.np_rng, self.dcfg.optim.batch_size)
-        b = to_torch(add_obs_noise(self.windows.batch(idx, self.normalizer), self.cfg.data.obs_noise_std, state.np_rng))
+        b = to_torch(self.windows.training_batch(state.np_rng, self.dcfg.optim.batch_size, self.normalizer))
         A = b[ACTION_H]
         B = A.shape[0]
         pair = self.pairs[torch.randint(0, len(self.pairs), (B,), generator=state.torch_gen)]

@@ -56,7 +56,8 @@ class DiffusionConfig:
     # for an x-prediction network weights the x-error by SNR_k (~1600 at k = 0, 0.02 at k = 90), so the
     # high-noise timesteps where a mode is chosen get almost no gradient. "min_snr": the eps-loss times
     # min(SNR_k, gamma) / SNR_k (Min-SNR-gamma, Hang et al. 2023): the x-error weight is capped at gamma.
-    loss_weighting: Literal["eps", "min_snr"] = "eps"
+    # "x": the eps-loss times 1 / SNR_k, i.e. the plain x-error, the same weight at every timestep.
+    loss_weighting: Literal["eps", "min_snr", "x"] = "eps"
     min_snr_gamma: float = 5.0
 
     def __post_init__(self):
