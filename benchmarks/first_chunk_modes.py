@@ -1,7 +1,12 @@
 """Does Stage 1 sample the demonstrated modes? Draws N mode-l samples (DDIM, eta = 0) of the first chunk of
-the first training window of several episodes and prints a histogram of one action coordinate at the chunk's
-last step, next to the demonstrated value. With four lanes per layout (``demos.lanes_per_layout=4``) a model
-that has the four modes shows four clusters; a blob around 0 means it has not learned them.
+each layout's first training window and prints a histogram of one action coordinate at the chunk's last step,
+next to the demonstrated values of that layout (all of them with ``demos.lanes_per_layout`` > 1; layouts are
+grouped by their identical first low-dim observation). A model that has the lanes as modes puts its samples
+near the demonstrated values and hits each of them; a blob around 0 means it has not learned them.
+
+It also redraws the same samples with a fresh sensor-noise realisation on the wrench (0.2 N, torques
+0.02 N m) and reports the median change: in free motion the wrench is only noise, so a chunk that moves with
+it is keyed on the noise of its demos.
 
     python benchmarks/first_chunk_modes.py --ckpt runs/x/stage1/stage1.pt --data runs/x/demos/demos.zarr
 """
@@ -17,6 +22,31 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+NEAR_MM = 20.0  # a sample this close to a demonstrated value counts as on that demo's lane
+HIT_SHARE = 1 / 16  # a demonstrated value is hit if at least this share of the samples is near it
+SENSOR_NOISE = np.array([0.2, 0.2, 0.2, 0.02, 0.02, 0.02])  # N, N m: the simulated sensor's white noise
+
+
+def layout_groups(windows) -> list[list[int]]:
+    """First windows of the episodes, grouped by layout (one group per episode without low-dim input)."""
+    from fardp.data.windows import LOWDIM
+
+    groups: dict = {}
+    for i, e in enumerate(windows.episode_start):
+        key = tuple(np.round(windows.arrays[LOWDIM][e].ravel(), 5)) if LOWDIM in windows.arrays else i
+        groups.setdefault(key, []).append(int(e))
+    return list(groups.values())
+
+
+def sample_last_step(model, nz, batch, a_K, steps: int, dim: int) -> np.ndarray:
+    """mm of action coordinate ``dim`` at the chunk's last step, one per sample."""
+    from fardp.data.windows import WRENCH_L
+
+    with torch.no_grad():
+        ctx = model.encode_slow(batch)
+        x = model.sample(model.encode_force(ctx, batch[WRENCH_L], "l"), a_K, "l", steps)
+    return 1000 * nz.unnormalize("action", x).numpy()[:, -1, dim]
+
 
 def main(argv=None) -> int:
     from fardp.data.windows import ACTION_L, WRENCH_L
@@ -25,7 +55,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ckpt", required=True, help="Stage 1 checkpoint")
     p.add_argument("--data", required=True, help="the demos it was trained on")
-    p.add_argument("--episodes", type=int, default=6, help="episodes to probe [6]")
+    p.add_argument("--layouts", "--episodes", type=int, default=8, dest="layouts", help="layouts to probe [8]")
     p.add_argument("--samples", type=int, default=64, help="samples per window [64]")
     p.add_argument("--dim", type=int, default=1, help="action coordinate (0 x, 1 y, 2 z) [1]")
     p.add_argument("--bin-mm", type=float, default=20.0, help="histogram bin width in mm [20]")
@@ -34,21 +64,37 @@ def main(argv=None) -> int:
     model, nz, cfg, _ = load_stage1(args.ckpt)
     w = build_windows(cfg, args.data, "train")
     edges = np.arange(-160, 160 + args.bin_mm, args.bin_mm)
+    noise_units = torch.as_tensor(SENSOR_NOISE / nz.stats["wrench"]["scale"], dtype=torch.float32)
     rows = []
-    for e in w.episode_start[:args.episodes]:
-        b = to_torch(w.batch(np.full(args.samples, e), nz))
-        with torch.no_grad():
-            ctx = model.encode_slow(b)
-            fctx = model.encode_force(ctx, b[WRENCH_L], "l")
-            a_K = torch.randn(b[ACTION_L].shape, generator=torch.Generator().manual_seed(0))
-            x = model.sample(fctx, a_K, "l", cfg.model.diffusion.ddim_steps)
-        v = 1000 * nz.unnormalize("action", x).numpy()[:, -1, args.dim]
-        demo = 1000 * float(nz.unnormalize("action", b[ACTION_L]).numpy()[0, -1, args.dim])
+    for group in layout_groups(w)[:args.layouts]:
+        b = to_torch(w.batch(np.full(args.samples, group[0]), nz))
+        a_K = torch.randn(b[ACTION_L].shape, generator=torch.Generator().manual_seed(0))
+        v = sample_last_step(model, nz, b, a_K, cfg.model.diffusion.ddim_steps, args.dim)
+        fresh = dict(b)  # 2. the same samples with a new sensor-noise realisation on the wrench
+        g = torch.Generator().manual_seed(1)
+        fresh[WRENCH_L] = b[WRENCH_L] + torch.randn(b[WRENCH_L].shape, generator=g) * noise_units
+        v2 = sample_last_step(model, nz, fresh, a_K, cfg.model.diffusion.ddim_steps, args.dim)
+        demos = [1000 * float(w.arrays[ACTION_L][e][-1, args.dim]) for e in group]  # raw arrays are in m
+        dist = np.abs(v[:, None] - np.array(demos)[None])  # (samples, demos)
+        near = dist.min(1) < NEAR_MM
+        per_demo = np.bincount(dist.argmin(1)[near], minlength=len(demos))
         hist = np.histogram(v, bins=edges)[0]
-        rows.append({"window": int(e), "demo_mm": round(demo, 1), "histogram": hist.tolist()})
-        print(f"window {e:5d}  demo {demo:7.1f} mm | " + " ".join(f"{h:2d}" for h in hist))
+        hit = int((per_demo >= HIT_SHARE * args.samples).sum())
+        rows.append({"window": group[0], "demos_mm": [round(d, 1) for d in demos], "histogram": hist.tolist(),
+                     "near_frac": float(near.mean()), "demos_hit": hit,
+                     "shift_mm_fresh_wrench_noise": float(np.median(np.abs(v2 - v)))})
+        print(f"window {group[0]:5d}  demos {' '.join(f'{d:6.0f}' for d in sorted(demos))} mm | "
+              + " ".join(f"{h:2d}" for h in hist) + f" | near {near.mean():.2f}, hit {hit}/{len(demos)}")
     print("bin starts (mm):" + " ".join(f"{x:5.0f}" for x in edges[:-1]))
-    print(json.dumps({"benchmark": "first_chunk_modes", "ckpt": args.ckpt, "bins_mm": edges.tolist(), "rows": rows}))
+    n_demos = sum(len(r["demos_mm"]) for r in rows)
+    summary = {"near_frac": float(np.mean([r["near_frac"] for r in rows])),
+               "demos_hit_frac": sum(r["demos_hit"] for r in rows) / n_demos,
+               "median_shift_mm_fresh_wrench_noise": float(np.median([r["shift_mm_fresh_wrench_noise"] for r in rows]))}
+    print(f"near a demonstrated value (< {NEAR_MM:.0f} mm): {summary['near_frac']:.2f}; demonstrated values hit: "
+          f"{summary['demos_hit_frac']:.2f}; median move with fresh wrench noise: "
+          f"{summary['median_shift_mm_fresh_wrench_noise']:.1f} mm")
+    print(json.dumps({"benchmark": "first_chunk_modes", "ckpt": args.ckpt, "bins_mm": edges.tolist(), "rows": rows,
+                      "summary": summary}))
     return 0
 
 

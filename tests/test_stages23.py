@@ -94,8 +94,23 @@ def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1,
     from benchmarks import first_chunk_modes
 
     root, data = trained_stage1
-    assert first_chunk_modes.main(["--ckpt", str(root / "stage1.pt"), "--data", str(data), "--episodes", "2",
+    assert first_chunk_modes.main(["--ckpt", str(root / "stage1.pt"), "--data", str(data), "--layouts", "2",
                                    "--samples", "8"]) == 0
     line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith('{"benchmark"')][0]
-    rows = json.loads(line)["rows"]
-    assert len(rows) == 2 and all(len(r["histogram"]) == 16 for r in rows)
+    out = json.loads(line)
+    rows = out["rows"]
+    assert len(rows) == 2 and all(len(r["histogram"]) == 16 and sum(r["histogram"]) <= 8 for r in rows)
+    assert all(0 <= r["near_frac"] <= 1 and r["shift_mm_fresh_wrench_noise"] >= 0 for r in rows)
+    assert set(out["summary"]) == {"near_frac", "demos_hit_frac", "median_shift_mm_fresh_wrench_noise"}
+
+
+def test_first_chunk_probe_groups_the_demos_of_one_layout(tmp_path):
+    """With several lanes per layout the probe compares the samples with every lane of that layout."""
+    from benchmarks.first_chunk_modes import layout_groups
+    from fardp.data.windows import LOWDIM
+
+    class W:  # three episodes, the first two in one scene
+        episode_start = np.array([0, 5, 9])
+        arrays = {LOWDIM: np.concatenate([np.zeros((5, 2, 3)), np.zeros((4, 2, 3)), np.ones((3, 2, 3))])}
+
+    assert layout_groups(W()) == [[0, 5], [9]]
