@@ -55,8 +55,10 @@ class DataConfig:
     # Training-time white noise on the wrench input, std in N (torques a tenth of it, in N m, as the simulated
     # sensor's own noise); 0 = none. In free motion the wrench is nothing but sensor noise, and that noise
     # realisation is a fingerprint of its demo: a network can key a demo's lane on it, and then a new
-    # realisation at run time moves its chunk (12 mm median at the end of the first chunk, button task).
-    # A fresh draw per batch makes the realisation worthless as a key.
+    # realisation at run time moves its chunk (85 mm median at the end of the first chunk, button task).
+    # A fresh draw per batch makes the realisation worthless as a key (10 mm), but at 0.2 N it also cost
+    # closed-loop success there (mode l 9/20 -> 2/20), so it is off by default. The two modes' inputs get
+    # independent draws.
     wrench_noise_std: float = 0.0
 
     def __post_init__(self):
