@@ -110,10 +110,15 @@ def main(argv=None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     out = Path(args.out)
     results_path = Path(args.results) if args.results else out / "results.json"
-    store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
-    if args.print_only:
-        print(format_tables(store.results, args.tasks))
+    if args.print_only:  # whatever protocol the file was recorded under: it is printed with its tables
+        if not results_path.exists():
+            raise SystemExit(f"{results_path}: no such results file")
+        data = json.loads(results_path.read_text())
+        print(f"{results_path}: preset {data.get('preset')}, {data.get('trials')} trials, "
+              f"overrides {' '.join(data.get('overrides') or []) or '(none)'}")
+        print(format_tables(data["results"], args.tasks))
         return 0
+    store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
 
     from benchmarks.sim_demos import record_demos
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize

@@ -48,6 +48,15 @@ def test_print_only_prints_the_merged_tables(tmp_path, capsys):
     assert "Table I" in capsys.readouterr().out
 
 
+def test_print_only_reads_a_file_of_any_protocol_and_names_it(tmp_path, capsys):
+    path = _file(tmp_path, trials=20, overrides=["demos.lanes_per_layout=4"])
+    assert paper_tables.main(["--results", str(path), "--tasks", "dual_button_press", "--print-only"]) == 0
+    out = capsys.readouterr().out
+    assert "20 trials" in out and "demos.lanes_per_layout=4" in out and "3/4" in out
+    with pytest.raises(SystemExit, match="no such results file"):
+        paper_tables.main(["--results", str(tmp_path / "missing.json"), "--print-only"])
+
+
 def test_put_writes_each_row_at_once(tmp_path):
     store = paper_tables.ResultsFile.open(tmp_path / "r" / "results.json", "tiny", 4, [])
     store.put("dp", "dual_switch_toggle", ROW)
