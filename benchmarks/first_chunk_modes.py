@@ -4,9 +4,9 @@ next to the demonstrated values of that layout (all of them with ``demos.lanes_p
 grouped by their identical first low-dim observation). A model that has the lanes as modes puts its samples
 near the demonstrated values and hits each of them; a blob around 0 means it has not learned them.
 
-It also redraws the same samples with a fresh sensor-noise realisation on the wrench (0.2 N, torques
-0.02 N m) and reports the median change: in free motion the wrench is only noise, so a chunk that moves with
-it is keyed on the noise of its demos.
+It also redraws the same samples with a fresh realisation of the simulated sensor's white noise on the
+wrench (``sim.wrench_noise_std``, 0.2 N and 0.02 N m by default) and reports the median change: in free
+motion the wrench is only noise, so a chunk that moves with it is keyed on the noise of its demos.
 
     python benchmarks/first_chunk_modes.py --ckpt runs/x/stage1/stage1.pt --data runs/x/demos/demos.zarr
 """
@@ -24,7 +24,6 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 NEAR_MM = 20.0  # a sample this close to a demonstrated value counts as on that demo's lane
 HIT_SHARE = 1 / 16  # a demonstrated value is hit if at least this share of the samples is near it
-SENSOR_NOISE = np.array([0.2, 0.2, 0.2, 0.02, 0.02, 0.02])  # N, N m: the simulated sensor's white noise
 
 
 def layout_groups(windows) -> list[list[int]]:
@@ -49,7 +48,7 @@ def sample_last_step(model, nz, batch, a_K, steps: int, dim: int) -> np.ndarray:
 
 
 def main(argv=None) -> int:
-    from fardp.data.windows import ACTION_L, WRENCH_L
+    from fardp.data.windows import ACTION_L, add_wrench_noise
     from fardp.training.stage1 import build_windows, load_stage1, to_torch
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -64,15 +63,14 @@ def main(argv=None) -> int:
     model, nz, cfg, _ = load_stage1(args.ckpt)
     w = build_windows(cfg, args.data, "train")
     edges = np.arange(-160, 160 + args.bin_mm, args.bin_mm)
-    noise_units = torch.as_tensor(SENSOR_NOISE / nz.stats["wrench"]["scale"], dtype=torch.float32)
     rows = []
     for group in layout_groups(w)[:args.layouts]:
-        b = to_torch(w.batch(np.full(args.samples, group[0]), nz))
+        window = w.batch(np.full(args.samples, group[0]), nz)
+        b = to_torch(window)
         a_K = torch.randn(b[ACTION_L].shape, generator=torch.Generator().manual_seed(0))
         v = sample_last_step(model, nz, b, a_K, cfg.model.diffusion.ddim_steps, args.dim)
-        fresh = dict(b)  # 2. the same samples with a new sensor-noise realisation on the wrench
-        g = torch.Generator().manual_seed(1)
-        fresh[WRENCH_L] = b[WRENCH_L] + torch.randn(b[WRENCH_L].shape, generator=g) * noise_units
+        # 2. the same samples with a new realisation of the sensor's own white noise on the wrench
+        fresh = to_torch(add_wrench_noise(window, cfg.sim.wrench_noise_std, nz, np.random.default_rng(1)))
         v2 = sample_last_step(model, nz, fresh, a_K, cfg.model.diffusion.ddim_steps, args.dim)
         demos = [1000 * float(w.arrays[ACTION_L][e][-1, args.dim]) for e in group]  # raw arrays are in m
         dist = np.abs(v[:, None] - np.array(demos)[None])  # (samples, demos)

@@ -113,10 +113,10 @@ def main(argv=None) -> int:
     if args.print_only:  # whatever protocol the file was recorded under: it is printed with its tables
         if not results_path.exists():
             raise SystemExit(f"{results_path}: no such results file")
-        data = json.loads(results_path.read_text())
-        print(f"{results_path}: preset {data.get('preset')}, {data.get('trials')} trials, "
-              f"overrides {' '.join(data.get('overrides') or []) or '(none)'}")
-        print(format_tables(data["results"], args.tasks))
+        store = ResultsFile.read(results_path)
+        print(f"{results_path}: preset {store.data.get('preset')}, {store.data.get('trials')} trials, "
+              f"overrides {' '.join(store.data.get('overrides') or []) or '(none)'}")
+        print(format_tables(store.results, args.tasks))
         return 0
     store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
 
@@ -195,11 +195,16 @@ class ResultsFile:
         head = {"preset": preset, "trials": trials, "overrides": protocol_overrides(overrides)}
         if not path.exists():
             return cls(path, {**head, "results": {}})
-        data = json.loads(path.read_text())
-        theirs = {k: data.get(k) for k in head}
+        store = cls.read(path)
+        theirs = {k: store.data.get(k) for k in head}
         if theirs != head:  # rows of another protocol would make one table of incomparable numbers
             raise SystemExit(f"{path} holds results for {theirs}, not {head}: pass another --results file")
-        return cls(path, data)
+        return store
+
+    @classmethod
+    def read(cls, path: Path) -> "ResultsFile":
+        """An existing results file as it is, whatever its protocol."""
+        return cls(path, json.loads(path.read_text()))
 
     def has(self, method: str, task: str) -> bool:
         return task in self.results.get(method, {})

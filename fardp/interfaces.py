@@ -30,6 +30,9 @@ WRENCH_HZ = 30.0
 COMMAND_HZ = 100.0
 HISTORY = 64  # 30 Hz samples of wrench/pose history in an observation (~2.1 s)
 CAMERA_HISTORY = 4
+# Per-component scale of wrench noise (force N, N, N; torque N m, N m, N m): torques at a tenth of the forces.
+# The simulated F/T sensor draws its noise and drift with it, and training-time wrench noise follows it.
+WRENCH_NOISE_SCALE = np.array([1.0, 1.0, 1.0, 0.1, 0.1, 0.1])
 
 
 @dataclass

@@ -23,7 +23,7 @@ import numpy as np
 
 from fardp.data.episodes import EpisodeDataset, EpisodeError
 from fardp.geometry import mat_to_rot6d, quat_to_mat, relative_action
-from fardp.interfaces import CAMERA_HZ, GRID_HZ
+from fardp.interfaces import CAMERA_HZ, GRID_HZ, WRENCH_NOISE_SCALE
 from fardp.policies.fardp.config import TimingConfig
 
 # Batch keys (shared by the dataset, the models and the trainers).
@@ -55,7 +55,7 @@ class DataConfig:
     # Training-time white noise on the wrench input, std in N (torques a tenth of it, in N m, as the simulated
     # sensor's own noise); 0 = none. In free motion the wrench is nothing but sensor noise, and that noise
     # realisation is a fingerprint of its demo: a network can key a demo's lane on it, and then a new
-    # realisation at run time moves its chunk (85 mm median at the end of the first chunk, button task).
+    # realisation at run time moves its chunk (73 mm median at the end of the first chunk, button task).
     # A fresh draw per batch makes the realisation worthless as a key (10 mm), but at 0.2 N it also cost
     # closed-loop success there (mode l 9/20 -> 2/20), so it is off by default. The two modes' inputs get
     # independent draws.
@@ -178,8 +178,8 @@ class WindowDataset:
                 frame_offset += len(ep[data.cameras[0]].data)
         self.arrays = {k: np.concatenate(v).astype(np.float32) for k, v in parts.items() if v}
         self.episode_start = np.asarray(starts, dtype=np.int64)  # index of each episode's first window
-        self.since_start = np.concatenate(since_start)  # (N,) s from the episode's first frame to the window's t0
-        self.start_windows = np.nonzero(self.since_start <= data.start_window_s + 1e-6)[0]
+        since_start = np.concatenate(since_start)  # (N,) s from the episode's first frame to the window's t0
+        self.start_windows = np.nonzero(since_start <= data.start_window_s + 1e-6)[0]
         if obs == "images":
             self.frames = np.stack([np.concatenate(frames_by_cam[c]) for c in data.cameras], axis=1)  # (F, C, H, W, 3)
             self.image_idx = np.concatenate(image_idx)  # (N, h_o)
@@ -273,16 +273,13 @@ def add_obs_noise(batch: dict[str, np.ndarray], std: float, rng: np.random.Gener
     return {**batch, LOWDIM: batch[LOWDIM] + rng.normal(0.0, std, batch[LOWDIM].shape).astype(batch[LOWDIM].dtype)}
 
 
-WRENCH_UNITS = np.array([1.0, 1.0, 1.0, 0.1, 0.1, 0.1], dtype=np.float32)  # N, N, N, N m, N m, N m per unit std
-
-
 def add_wrench_noise(batch: dict[str, np.ndarray], std: float, normalizer: Normalizer,
                      rng: np.random.Generator) -> dict[str, np.ndarray]:
     """The batch with white noise of ``std`` N (torques ``std``/10 N m) on both normalised wrench inputs, one
     independent draw per sample; the batch itself is left as it was."""
     if std <= 0:
         return batch
-    per_dim = (std * WRENCH_UNITS / normalizer.stats["wrench"]["scale"]).astype(np.float32)  # in normalised units
+    per_dim = (std * WRENCH_NOISE_SCALE / normalizer.stats["wrench"]["scale"]).astype(np.float32)  # in normalised units
     out = dict(batch)
     for key in (WRENCH_H, WRENCH_L):
         out[key] = batch[key] + rng.normal(0.0, 1.0, batch[key].shape).astype(np.float32) * per_dim

@@ -10,6 +10,8 @@ from collections import deque
 
 import numpy as np
 
+from fardp.interfaces import WRENCH_NOISE_SCALE
+
 
 class WrenchSensorModel:
     def __init__(self, noise_std: float, bias_drift: float, latency_s: float, rng: np.random.Generator):
@@ -17,7 +19,7 @@ class WrenchSensorModel:
         self.bias_drift = float(bias_drift)
         self.latency_s = float(latency_s)
         self.rng = rng
-        self._scale = np.array([1, 1, 1, 0.1, 0.1, 0.1])
+        self._scale = WRENCH_NOISE_SCALE
         self._history: deque = deque()
         self.bias = np.zeros(6)
         self._t_last = 0.0
