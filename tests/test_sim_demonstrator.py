@@ -106,6 +106,8 @@ def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_pat
     a, b = (ds.load(n) for n in ds.names)
     assert a.attrs["seed"] == b.attrs["seed"] and a.attrs["lane"] != b.attrs["lane"]
     assert np.array_equal(a.streams["lowdim"].data[0], b.streams["lowdim"].data[0])  # the same scene at t = 0
+    for ep in (a, b):  # each demo records when it succeeded; it runs on after that (the rest of its retract)
+        assert 4.0 < ep.attrs["success_t"] < ep.attrs["duration_s"]
 
 
 def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):

@@ -83,6 +83,13 @@ def test_failure_categories_on_constructed_cases():
     for i in range(30, 60):
         _tick(tr, i * 0.01, final_ok=True)
     assert tr.status == "success"
+    assert tr.decided_t == pytest.approx(0.29 + tr.rules.release_s)  # last contact at 0.29 s, then the release
+
+
+def test_a_still_running_tracker_has_no_decision_time():
+    tr = _tracker()
+    _tick(tr, 0.01, touching_correct=True, contact_force=1.0)
+    assert tr.status == "running" and tr.decided_t is None
 
 
 def test_categories_fire_in_simulation():

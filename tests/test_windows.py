@@ -47,6 +47,22 @@ def test_windows_align_streams_by_time(tmp_path):
     assert a[PROPRIO].shape[1:] == (2, 9)
 
 
+def test_end_at_success_drops_only_the_windows_after_the_task_was_done(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    w.write_episode(ramp_episode(), {"success_t": 2.0})  # a demo that runs on for 2 s after its success
+    w.write_episode(ramp_episode(seed=1))  # no success_t (e.g. a real-robot episode): all windows stay
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    tm = TimingConfig()
+    full = [WindowDataset(ds, [n], tm, DataConfig(), obs="lowdim") for n in ds.names]
+    cut = [WindowDataset(ds, [n], tm, DataConfig(end_at_success=True), obs="lowdim") for n in ds.names]
+    t0_full, t0_cut = (w_.arrays[LOWDIM][:, -1, 0] for w_ in (full[0], cut[0]))
+    assert t0_cut.max() <= 2.0 + 1e-6 and t0_full.max() > 3.5
+    np.testing.assert_array_equal(t0_cut, t0_full[t0_full <= 2.0 + 1e-6])  # the same windows up to success_t
+    # the futures of the kept windows still read the recorded targets past success_t
+    np.testing.assert_array_equal(cut[0].arrays[ACTION_H], full[0].arrays[ACTION_H][: len(t0_cut)])
+    assert len(cut[1]) == len(full[1])
+
+
 def test_missing_stream_is_reported_by_episode(tmp_path):
     w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
     s = ramp_episode()

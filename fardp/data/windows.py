@@ -60,6 +60,12 @@ class DataConfig:
     # closed-loop success there (mode l 9/20 -> 2/20), so it is off by default. The two modes' inputs get
     # independent draws.
     wrench_noise_std: float = 0.0
+    # Cut each episode's windows at its ``success_t`` attribute (when the task was done; sim demos record it,
+    # episodes without it keep all their windows). A demonstration runs on after success: the tool retracts
+    # to its standoff point and comes to rest there. That tail puts "stay where you are" and "go back" futures
+    # on the very states the approach passes through before it presses (the tool at rest 3 cm short of the
+    # button, no force), and an evaluation ends at success, so a policy never needs it.
+    end_at_success: bool = False
 
     def __post_init__(self):
         if self.obs_noise_std < 0:
@@ -202,6 +208,11 @@ class WindowDataset:
         # Anchors are the camera (or low-dim) frames with a full history; observation steps are frames, so a
         # jittered camera clock still gives consecutive frames. Other streams are read at those frames' times.
         frame_idx = np.arange(ho - 1, len(clock.t))[:, None] - (ho - 1 - np.arange(ho))[None]  # (N, h_o)
+        success_t = ep.attrs.get("success_t")
+        if self.data.end_at_success and success_t is not None:
+            frame_idx = frame_idx[clock.t[frame_idx[:, -1]] <= float(success_t) + 1e-6]
+            if len(frame_idx) == 0:
+                raise EpisodeError(f"episode {ep.name}: no observation window before its success_t={success_t}")
         obs_times = clock.t[frame_idx]  # (N, h_o)
         t0 = obs_times[:, -1]
         t_start = t0[:, None] - (ho - 1) / CAMERA_HZ  # chunk index 0 of both modes: the first observation step

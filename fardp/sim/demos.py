@@ -48,6 +48,8 @@ def run_demo_episode(env, seed: int, lane: str | None = None) -> tuple[dict, dic
         "seed": seed, "lane": trial.lane, "scripted_lane": demo.lane, "success": trial.outcome == "success",
         "failure_category": trial.failure_category, "params": trial.info["params"], "layout": trial.info["layout"],
         "duration_s": trial.duration_s, "source": "sim", "task": env.task.name,
+        # when the task was done: demos run on through their retract, training may stop at this time
+        "success_t": env.outcome.decided_t if trial.outcome == "success" else None,
     }
     return rec.streams(), attrs
 

@@ -39,6 +39,7 @@ class OutcomeTracker:
         self.last_correct_t = None
         self.filtered_force = 0.0
         self.peak_filtered_force = 0.0
+        self.decided_t: float | None = None  # sim time at which the outcome was decided
         self._t = None
 
     @property
@@ -47,6 +48,10 @@ class OutcomeTracker:
 
     def _fail(self, category: str, detail: str | None = None) -> None:
         self.status, self.failure_category, self.failure_detail = FAILURE, category, detail
+        self.decided_t = self._t
+
+    def _succeed(self) -> None:
+        self.status, self.decided_t = SUCCESS, self._t
 
     def update(self, t: float, *, touching_correct: bool, touching_wrong: bool, event: bool, final_ok: bool,
                knocked: bool, contact_force: float, force_limit: float | None = None) -> None:
@@ -72,7 +77,7 @@ class OutcomeTracker:
             return
         away = t - self.last_correct_t
         if self.event_seen and final_ok and away >= self.rules.release_s:
-            self.status = SUCCESS
+            self._succeed()
         elif away >= self.rules.lost_contact_s and not (self.event_seen and final_ok):
             self._fail("lost_contact")
 
@@ -81,7 +86,7 @@ class OutcomeTracker:
         if self.done:
             return
         if self.event_seen and final_ok:
-            self.status = SUCCESS
+            self._succeed()
         elif not self.touched_correct and self.wrong_contact_s >= self.rules.wrong_contact_min_s:
             self._fail("wrong_contact_location")
         elif self.touched_correct and not touching_correct:
