@@ -348,7 +348,6 @@ class ContactEnv:
             "t": float(self.data.time),
             "success": o.status == "success",
             "outcome": o.status,
-            "decided_t": o.decided_t,
             "failure_category": o.failure_category,
             "failure_detail": o.failure_detail,
             "contact": bool(c["touching"]),
