@@ -58,20 +58,23 @@ def main(argv=None) -> int:
     p.add_argument("--samples", type=int, default=64, help="samples per window [64]")
     p.add_argument("--dim", type=int, default=1, help="action coordinate (0 x, 1 y, 2 z) [1]")
     p.add_argument("--bin-mm", type=float, default=20.0, help="histogram bin width in mm [20]")
+    p.add_argument("--ddim-steps", type=int, default=None,
+                   help="DDIM steps of the samples [the checkpoint's model.diffusion.ddim_steps]")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     model, nz, cfg, _ = load_stage1(args.ckpt)
     w = build_windows(cfg, args.data, "train")
+    steps = args.ddim_steps or cfg.model.diffusion.ddim_steps
     edges = np.arange(-160, 160 + args.bin_mm, args.bin_mm)
     rows = []
     for group in layout_groups(w)[:args.layouts]:
         window = w.batch(np.full(args.samples, group[0]), nz)
         b = to_torch(window)
         a_K = torch.randn(b[ACTION_L].shape, generator=torch.Generator().manual_seed(0))
-        v = sample_last_step(model, nz, b, a_K, cfg.model.diffusion.ddim_steps, args.dim)
+        v = sample_last_step(model, nz, b, a_K, steps, args.dim)
         # 2. the same samples with a new realisation of the sensor's own white noise on the wrench
         fresh = to_torch(add_wrench_noise(window, cfg.sim.wrench_noise_std, nz, np.random.default_rng(1)))
-        v2 = sample_last_step(model, nz, fresh, a_K, cfg.model.diffusion.ddim_steps, args.dim)
+        v2 = sample_last_step(model, nz, fresh, a_K, steps, args.dim)
         demos = [1000 * float(w.arrays[ACTION_L][e][-1, args.dim]) for e in group]  # raw arrays are in m
         dist = np.abs(v[:, None] - np.array(demos)[None])  # (samples, demos)
         near = dist.min(1) < NEAR_MM
@@ -91,7 +94,7 @@ def main(argv=None) -> int:
     print(f"near a demonstrated value (< {NEAR_MM:.0f} mm): {summary['near_frac']:.2f}; demonstrated values hit: "
           f"{summary['demos_hit_frac']:.2f}; median move with fresh wrench noise: "
           f"{summary['median_shift_mm_fresh_wrench_noise']:.1f} mm")
-    print(json.dumps({"benchmark": "first_chunk_modes", "ckpt": args.ckpt, "bins_mm": edges.tolist(), "rows": rows,
+    print(json.dumps({"benchmark": "first_chunk_modes", "ckpt": args.ckpt, "ddim_steps": steps, "bins_mm": edges.tolist(), "rows": rows,
                       "summary": summary}))
     return 0
 

@@ -95,10 +95,11 @@ def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1,
 
     root, data = trained_stage1
     assert first_chunk_modes.main(["--ckpt", str(root / "stage1.pt"), "--data", str(data), "--layouts", "2",
-                                   "--samples", "8"]) == 0
+                                   "--samples", "8", "--ddim-steps", "3"]) == 0
     line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith('{"benchmark"')][0]
     out = json.loads(line)
     rows = out["rows"]
+    assert out["ddim_steps"] == 3
     assert len(rows) == 2 and all(len(r["histogram"]) == 16 and sum(r["histogram"]) <= 8 for r in rows)
     assert all(0 <= r["near_frac"] <= 1 and r["shift_mm_fresh_wrench_noise"] >= 0 for r in rows)
     assert set(out["summary"]) == {"near_frac", "demos_hit_frac", "median_shift_mm_fresh_wrench_noise"}

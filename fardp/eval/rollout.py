@@ -74,5 +74,7 @@ def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, confi
         lane=info["lane"], duration_s=float(info["t"]),
         info={"params": info["params"], "layout": info["layout"], "failure_detail": info["failure_detail"],
               "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
-              "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat)},
+              "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat),
+              # at the physics rate: an overload ends the trial between two 30 Hz trace samples
+              "peak_load": float(env.outcome.peak_filtered_force)},
         config=config, traces=traces)

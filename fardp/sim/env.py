@@ -292,9 +292,12 @@ class ContactEnv:
         self._last_grid = (t, self._measured.copy(), pose, target)
         self._wrench_hist.append((t, self._measured.copy()))
         self._pose_hist.append(pose)
-        c = self._contact
+        c, o = self._contact, self.outcome
+        # the object channels say when the press gave way and how close the load came to the rating
         self.trace_rows.append((t, *pose[:3], *self._cmd[:3], *target[:3], *self._measured,
-                                float(c["touching"]), float(np.linalg.norm(c["force"]))))
+                                float(c["touching"]), float(np.linalg.norm(c["force"])),
+                                float(self._state.q), float(o.event_seen), float(o.filtered_force),
+                                float(self.task.force_limit(self.params, self._state))))
         if self.recorder is not None:
             self.recorder.add("wrench", t, self._measured)
             self.recorder.add("tcp_pose", t, pose)
@@ -361,9 +364,12 @@ class ContactEnv:
         }
 
     def trace(self) -> dict[str, np.ndarray]:
-        """The 30 Hz trace of the episode so far: channel -> (N,) array, plus "t"."""
+        """The 30 Hz trace of the episode so far: channel -> (N,) array, plus "t". ``object_q`` is the object's
+        coordinate, ``event`` 1 from the click / toggle / tip on, ``load`` the filtered load that the overload
+        rule compares with ``load_limit``."""
         names = ("t", "tcp_x", "tcp_y", "tcp_z", "cmd_x", "cmd_y", "cmd_z", "target_x", "target_y", "target_z",
-                 "fx", "fy", "fz", "tx", "ty", "tz", "contact", "contact_force")
+                 "fx", "fy", "fz", "tx", "ty", "tz", "contact", "contact_force", "object_q", "event", "load",
+                 "load_limit")
         rows = np.asarray(self.trace_rows, dtype=np.float64)
         return {n: rows[:, i] for i, n in enumerate(names)}
 
