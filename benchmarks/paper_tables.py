@@ -92,6 +92,26 @@ def train_method(method: str, task: str, root: Path, demos: Path, preset: str, o
     return run
 
 
+def task_demos(task: str, root: Path, cfg, episodes: int) -> Path:
+    """The task's demos, shared by every method's run: recorded once with the run's ``demos.*`` and sim
+    settings (lanes per layout included), then reused."""
+    from benchmarks.sim_demos import record_demos
+    from fardp.eval.evaluate import sim_config_for
+
+    demos = root / "demos.zarr"
+    if not demos.exists():
+        t0 = time.perf_counter()
+        partial = root / "demos.zarr.partial"  # an interrupted recording is started again, never half-used
+        if partial.exists():
+            import shutil
+            shutil.rmtree(partial)
+        record_demos(task, partial, episodes, sim_config_for(cfg.sim, cfg.model.obs), seed=cfg.demos.seed,
+                     demos_cfg=cfg.demos)
+        partial.rename(demos)
+        log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
+    return demos
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="cpu-small", help="config preset for every method [cpu-small]")
@@ -120,7 +140,6 @@ def main(argv=None) -> int:
         return 0
     store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
 
-    from benchmarks.sim_demos import record_demos
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
     from fardp.experiment import load_experiment
     from fardp.policies.registry import build_policy
@@ -137,12 +156,7 @@ def main(argv=None) -> int:
             log(f"{task}: every wanted row is in {results_path} already (--redo to run them again)")
             continue
         root = out / task
-        demos = root / "demos.zarr"
-        if not demos.exists():
-            t0 = time.perf_counter()
-            record_demos(task, demos, args.demos or cfg.demos.episodes, sim_config_for(cfg.sim, cfg.model.obs),
-                         seed=cfg.demos.seed)
-            log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
+        demos = task_demos(task, root, cfg, args.demos or cfg.demos.episodes)
         for method in order:
             if method not in todo and not (method == "fardp" and any(m in todo for m in ("hf_alone", "hf_distilled", "consistency"))):
                 continue

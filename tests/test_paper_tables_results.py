@@ -62,3 +62,18 @@ def test_put_writes_each_row_at_once(tmp_path):
     store.put("dp", "dual_switch_toggle", ROW)
     again = paper_tables.ResultsFile.open(tmp_path / "r" / "results.json", "tiny", 4, [])
     assert again.has("dp", "dual_switch_toggle") and not again.has("dp", "dual_button_press")
+
+
+def test_the_demos_follow_the_runs_demos_settings(tmp_path):
+    """A results file recorded under demos.lanes_per_layout=4 must hold rows trained on four lanes per layout:
+    the benchmark's demos take the run's demos.* settings, as the pipeline's demos stage does."""
+    from fardp.data.episodes import EpisodeDataset
+    from fardp.experiment import load_experiment
+
+    cfg = load_experiment("tiny", ["demos.lanes_per_layout=2"])
+    path = paper_tables.task_demos("dual_button_press", tmp_path, cfg, episodes=2)
+    ds = EpisodeDataset(path)
+    a, b = (ds.load(n) for n in ds.names)
+    assert a.attrs["seed"] == b.attrs["seed"] and a.attrs["lane"] != b.attrs["lane"]
+    assert not (tmp_path / "demos.zarr.partial").exists()
+    assert paper_tables.task_demos("dual_button_press", tmp_path, cfg, episodes=2) == path  # reused, not redone
