@@ -45,6 +45,7 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
 
     from fardp.eval.evaluate import summarize
+    from fardp.eval.press import press_facts, summarize_press
     from fardp.eval.records import load_trials
     from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
 
@@ -72,7 +73,8 @@ def main(argv=None) -> None:
                       "success_all": {k: all_[k] for k in ("k", "n", "success_rate", "wilson95")},
                       "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
                       "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
-                      **sigma_by_contact(records), "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
+                      **sigma_by_contact(records), "press": summarize_press([press_facts(r) for r in records]),
+                      "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
 
 
 def contrasts(run_dir: Path, task: str, seeds: list[int]) -> dict:

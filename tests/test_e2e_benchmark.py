@@ -25,6 +25,7 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     assert res["success_all"]["n"] == 2 and res["success_first20"]["n"] == 2
     assert {m: r["n"] for m, r in res["contrasts"].items()} == {"l": 1, "h": 1}
     assert (tmp_path / "run" / "eval-l").is_dir() and (tmp_path / "run" / "eval-h").is_dir()
+    assert sum(g["n"] for g in res["press"].values()) == 2  # the press facts of every trial, by outcome
     # a rerun resumes: nothing is redone, and the stage wall times are the first run's, not the skip's
     again = _run(tmp_path, capsys)
     assert again["stage_wall_s"] == res["stage_wall_s"] and again["success_all"] == res["success_all"]
