@@ -6,7 +6,10 @@ near the demonstrated values and hits each of them; a blob around 0 means it has
 
 It also redraws the same samples with a fresh realisation of the simulated sensor's white noise on the
 wrench (``sim.wrench_noise_std``, 0.2 N and 0.02 N m by default) and reports the median change: in free
-motion the wrench is only noise, so a chunk that moves with it is keyed on the noise of its demos.
+motion the wrench is only noise, so a chunk that moves with it is keyed on the noise of its demos. Each of
+those samples has its own noise draw, so their near/hit figures say whether the lanes come back as modes once
+the wrench differs per sample: all samples of one window share its recorded noise, and a network that picks
+the lane from that noise sends them all one way.
 
     python benchmarks/first_chunk_modes.py --ckpt runs/x/stage1/stage1.pt --data runs/x/demos/demos.zarr
 """
@@ -47,6 +50,15 @@ def sample_last_step(model, nz, batch, a_K, steps: int, dim: int) -> np.ndarray:
     return 1000 * nz.unnormalize("action", x).numpy()[:, -1, dim]
 
 
+def near_and_hit(samples_mm: np.ndarray, demos_mm: list[float]) -> tuple[float, int]:
+    """Share of the samples within NEAR_MM of a demonstrated value, and how many demonstrated values get at
+    least HIT_SHARE of the samples."""
+    dist = np.abs(samples_mm[:, None] - np.array(demos_mm)[None])  # (samples, demos)
+    near = dist.min(1) < NEAR_MM
+    per_demo = np.bincount(dist.argmin(1)[near], minlength=len(demos_mm))
+    return float(near.mean()), int((per_demo >= HIT_SHARE * len(samples_mm)).sum())
+
+
 def main(argv=None) -> int:
     from fardp.data.windows import ACTION_L, add_wrench_noise
     from fardp.training.stage1 import build_windows, load_stage1, to_torch
@@ -76,24 +88,28 @@ def main(argv=None) -> int:
         fresh = to_torch(add_wrench_noise(window, cfg.sim.wrench_noise_std, nz, np.random.default_rng(1)))
         v2 = sample_last_step(model, nz, fresh, a_K, steps, args.dim)
         demos = [1000 * float(w.arrays[ACTION_L][e][-1, args.dim]) for e in group]  # raw arrays are in m
-        dist = np.abs(v[:, None] - np.array(demos)[None])  # (samples, demos)
-        near = dist.min(1) < NEAR_MM
-        per_demo = np.bincount(dist.argmin(1)[near], minlength=len(demos))
+        near, hit = near_and_hit(v, demos)
+        near2, hit2 = near_and_hit(v2, demos)
         hist = np.histogram(v, bins=edges)[0]
-        hit = int((per_demo >= HIT_SHARE * args.samples).sum())
         rows.append({"window": group[0], "demos_mm": [round(d, 1) for d in demos], "histogram": hist.tolist(),
-                     "near_frac": float(near.mean()), "demos_hit": hit,
-                     "shift_mm_fresh_wrench_noise": float(np.median(np.abs(v2 - v)))})
+                     "near_frac": near, "demos_hit": hit, "shift_mm_fresh_wrench_noise": float(np.median(np.abs(v2 - v))),
+                     # every sample with its own noise draw: lanes keyed on the wrench noise spread out here
+                     "histogram_fresh_wrench_noise": np.histogram(v2, bins=edges)[0].tolist(),
+                     "near_frac_fresh_wrench_noise": near2, "demos_hit_fresh_wrench_noise": hit2})
         print(f"window {group[0]:5d}  demos {' '.join(f'{d:6.0f}' for d in sorted(demos))} mm | "
-              + " ".join(f"{h:2d}" for h in hist) + f" | near {near.mean():.2f}, hit {hit}/{len(demos)}")
+              + " ".join(f"{h:2d}" for h in hist) + f" | near {near:.2f}, hit {hit}/{len(demos)}"
+              + f" | fresh noise: near {near2:.2f}, hit {hit2}/{len(demos)}")
     print("bin starts (mm):" + " ".join(f"{x:5.0f}" for x in edges[:-1]))
     n_demos = sum(len(r["demos_mm"]) for r in rows)
     summary = {"near_frac": float(np.mean([r["near_frac"] for r in rows])),
                "demos_hit_frac": sum(r["demos_hit"] for r in rows) / n_demos,
+               "near_frac_fresh_wrench_noise": float(np.mean([r["near_frac_fresh_wrench_noise"] for r in rows])),
+               "demos_hit_frac_fresh_wrench_noise": sum(r["demos_hit_fresh_wrench_noise"] for r in rows) / n_demos,
                "median_shift_mm_fresh_wrench_noise": float(np.median([r["shift_mm_fresh_wrench_noise"] for r in rows]))}
     print(f"near a demonstrated value (< {NEAR_MM:.0f} mm): {summary['near_frac']:.2f}; demonstrated values hit: "
           f"{summary['demos_hit_frac']:.2f}; median move with fresh wrench noise: "
-          f"{summary['median_shift_mm_fresh_wrench_noise']:.1f} mm")
+          f"{summary['median_shift_mm_fresh_wrench_noise']:.1f} mm; with fresh noise per sample: near "
+          f"{summary['near_frac_fresh_wrench_noise']:.2f}, hit {summary['demos_hit_frac_fresh_wrench_noise']:.2f}")
     print(json.dumps({"benchmark": "first_chunk_modes", "ckpt": args.ckpt, "ddim_steps": steps, "bins_mm": edges.tolist(), "rows": rows,
                       "summary": summary}))
     return 0

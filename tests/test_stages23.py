@@ -102,7 +102,9 @@ def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1,
     assert out["ddim_steps"] == 3
     assert len(rows) == 2 and all(len(r["histogram"]) == 16 and sum(r["histogram"]) <= 8 for r in rows)
     assert all(0 <= r["near_frac"] <= 1 and r["shift_mm_fresh_wrench_noise"] >= 0 for r in rows)
-    assert set(out["summary"]) == {"near_frac", "demos_hit_frac", "median_shift_mm_fresh_wrench_noise"}
+    assert set(out["summary"]) == {"near_frac", "demos_hit_frac", "median_shift_mm_fresh_wrench_noise",
+                                   "near_frac_fresh_wrench_noise", "demos_hit_frac_fresh_wrench_noise"}
+    assert all(sum(r["histogram_fresh_wrench_noise"]) <= 8 for r in rows)
 
 
 def test_first_chunk_probe_groups_the_demos_of_one_layout(tmp_path):
