@@ -48,6 +48,8 @@ def rollout_channels(seed: int = 0, n: int = 240, lane_y: float = 0.04) -> dict[
     fx = np.where(contact, 6 + 2 * np.sin(20 * s), 0) + 0.05 * rng.normal(size=n)
     ch = {"tcp_x": (t, x), "tcp_y": (t, y), "tcp_z": (t, z), "fx": (t, -fx), "fy": (t, 0.1 * fx),
           "fz": (t, 0.3 * fx), "contact": (t, contact.astype(float))}
+    # the object channels of a sim trial: it gives way at 80% of the trial, the load stays under its rating
+    ch.update({"event": (t, (s > 0.8).astype(float)), "load": (t, np.abs(fx)), "load_limit": (t, np.full(n, 9.0))})
     # σ rises as the tool closes in on the object (the last ~10% of the approach) and stays high
     switch = int(0.5 * n)
     call_t = np.concatenate([t[:switch][::3], t[switch:]])

@@ -21,16 +21,22 @@ def test_trial_page_plots_the_stored_sigma_wrench_and_mode(dash, page):
     page.goto(f"{dash.url}/trials/{trial_id}")
     page.wait_for_selector("#trial-root[data-ready=true]", timeout=20_000)
     data = _plot_data(page, "trace-plot")
-    for channel in ("sigma", "fx", "fy", "fz", "mode"):
+    for channel, name in (("sigma", "sigma"), ("fx", "fx"), ("fy", "fy"), ("fz", "fz"), ("mode", "mode"),
+                          ("load", "load"), ("load_limit", "load limit")):
         t, v = stored[channel]
-        np.testing.assert_allclose(data[channel]["x"], t, err_msg=channel)
-        np.testing.assert_allclose(data[channel]["y"], v, err_msg=channel)
+        np.testing.assert_allclose(data[name]["x"], t, err_msg=channel)
+        np.testing.assert_allclose(data[name]["y"], v, err_msg=channel)
     assert data["tau"]["y"] == [3.5, 3.5]  # the threshold from the trial's config
     # the h spans are shaded along the time axis: one rectangle from the first h call to the end
     shapes = page.evaluate("() => document.getElementById('trace-plot').layout.shapes")
+    rects = [s for s in shapes if s["type"] == "rect"]
     t, mode = stored["mode"]
     first_h = t[np.argmax(mode >= 0.5)]
-    assert len(shapes) == 1 and shapes[0]["x0"] == pytest.approx(first_h) and shapes[0]["x1"] == pytest.approx(t[-1])
+    assert len(rects) == 1 and rects[0]["x0"] == pytest.approx(first_h) and rects[0]["x1"] == pytest.approx(t[-1])
+    # the moment the object gave way is marked across the plot
+    t, event = stored["event"]
+    lines = [s for s in shapes if s["type"] == "line"]
+    assert len(lines) == 1 and lines[0]["x0"] == pytest.approx(t[np.argmax(event >= 0.5)])
     # a viewer may read, not annotate
     assert page.is_hidden("#annotation-form")
     assert page.js_errors == []

@@ -6,6 +6,7 @@ const root = document.getElementById("trial-root");
 const trialId = Number(root.dataset.trialId);
 const form = document.getElementById("annotation-form");
 const WRENCH = ["fx", "fy", "fz", "tx", "ty", "tz"];
+const OBJECT = ["load", "load_limit", "event"]; // sim trials: the load the overload rule checks, and the give
 const LANE_KEYS = { q: "right", w: "middle_right", e: "middle_left", r: "left", x: "" };
 const DEFAULT_TAU = 3.5; // FARDPPolicy's default when a trial's config stores none
 let trial;
@@ -42,7 +43,7 @@ function facts(t) {
 
 async function plotTraces(t) {
   const have = new Set(t.channels.map((c) => c.channel));
-  const wanted = ["sigma", "mode", ...WRENCH, "contact_force"].filter((c) => have.has(c));
+  const wanted = ["sigma", "mode", ...WRENCH, "contact_force", ...OBJECT].filter((c) => have.has(c));
   const div = document.getElementById("trace-plot");
   if (!wanted.length) {
     div.replaceChildren(el("p", { class: "hint" }, "This trial has no σ, mode or wrench channels."));
@@ -63,7 +64,24 @@ async function plotTraces(t) {
     data.push({ name: ch, x: series[ch].t, y: series[ch].values, xaxis: "x", yaxis: "y2",
       visible: ch.startsWith("t") || ch === "contact_force" ? "legendonly" : true });
   }
+  // the load against its rating: where "load" crosses "load limit" the trial failed with excess force
+  if (series.load) {
+    data.push({ name: "load", x: series.load.t, y: series.load.values, xaxis: "x", yaxis: "y2", line: { color: "#303030" } });
+  }
+  if (series.load_limit) {
+    data.push({ name: "load limit", x: series.load_limit.t, y: series.load_limit.values, xaxis: "x", yaxis: "y2",
+      line: { dash: "dot", color: "#b03030" } });
+  }
   const shapes = [];
+  const annotations = [];
+  const give = series.event ? series.event.values.findIndex((v) => v >= 0.5) : -1;
+  if (give >= 0) { // the click / toggle / tip: how the policy acts after it decides an overload
+    const tg = series.event.t[give];
+    shapes.push({ type: "line", xref: "x", yref: "paper", x0: tg, x1: tg, y0: 0, y1: 1,
+      line: { dash: "dot", width: 1.5, color: "#2a7a2a" } });
+    annotations.push({ x: tg, xref: "x", y: 1, yref: "paper", text: "object gave way", showarrow: false,
+      xanchor: "left", font: { color: "#2a7a2a", size: 11 } });
+  }
   if (series.mode) {
     data.push({ name: "mode", x: series.mode.t, y: series.mode.values, xaxis: "x", yaxis: "y3",
       line: { shape: "hv", color: "#d08020" } });
@@ -73,7 +91,7 @@ async function plotTraces(t) {
     }
   }
   await Plotly.newPlot(div, data, {
-    height: 560, margin: { t: 20, r: 20, b: 40, l: 60 }, shapes, legend: { orientation: "h" },
+    height: 560, margin: { t: 20, r: 20, b: 40, l: 60 }, shapes, annotations, legend: { orientation: "h" },
     grid: { rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom" },
     xaxis: { title: { text: "t (s)" } },
     yaxis: { title: { text: "σ" }, domain: [0.58, 1] },
