@@ -140,3 +140,36 @@ def test_wrench_noise_is_fresh_per_batch_in_newtons_and_leaves_the_rest_alone(tm
         clean.sample_indices(np.random.default_rng(1), 256), nz)[WRENCH_H])  # a new draw each batch
     with pytest.raises(ValueError, match="wrench_noise_std"):
         DataConfig(wrench_noise_std=-0.1)
+
+
+def test_a_wrench_deadband_erases_free_motion_noise_in_training_and_at_run_time_alike(tmp_path):
+    """Two demos that differ only in their sensor noise give identical wrench inputs below the band, so a
+    network cannot tell them apart by it; a contact force passes, shifted by the band."""
+    import torch
+
+    from fardp.data.windows import Normalizer
+
+    rng = np.random.default_rng(0)
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    for seed in (0, 1):
+        ep = ramp_episode(seconds=4.0)
+        t, wrench, hz = ep["wrench"]
+        noisy = rng.normal(0, 0.2, wrench.shape).astype(np.float32) * np.array([1, 1, 1, .1, .1, .1], np.float32)
+        noisy[len(t) // 2:, 0] += 5.0  # in contact for the second half
+        ep["wrench"] = (t, noisy, hz)
+        w.write_episode(ep)
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    banded = WindowDataset(ds, ds.names, TimingConfig(), DataConfig(wrench_deadband=0.8))
+    nz = banded.fit_normalizer()
+    first = [banded.batch(np.array([s]), nz)[WRENCH_H][0] for s in banded.episode_start]
+    np.testing.assert_array_equal(first[0], first[1])  # the free-motion start windows no longer differ
+    plain = Normalizer.fit(banded.arrays)  # without the band the two starts differ by their noise
+    assert not np.array_equal(*(plain.normalize("wrench", banded.arrays[WRENCH_H][s]) for s in banded.episode_start))
+    # the run-time path (a checkpoint's normaliser, torch or numpy input) applies the same band
+    again = Normalizer.from_state_dict(nz.state_dict())
+    contact = np.array([[5.3, 0.1, -0.3, 0.05, 0.0, 0.0]], np.float32)
+    expect = (np.array([[4.5, 0, 0, 0, 0, 0]], np.float32) - nz.stats["wrench"]["shift"]) / nz.stats["wrench"]["scale"]
+    np.testing.assert_allclose(again.normalize("wrench", contact), expect, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(again.normalize("wrench", torch.from_numpy(contact)).numpy(), expect, rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="wrench_deadband"):
+        DataConfig(wrench_deadband=-1.0)

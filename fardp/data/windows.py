@@ -66,6 +66,11 @@ class DataConfig:
     # on the very states the approach passes through before it presses (the tool at rest 3 cm short of the
     # button, no force), and an evaluation ends at success, so a policy never needs it.
     end_at_success: bool = False
+    # Soft deadband on the wrench input, in N (torques a tenth of it, in N m): w -> sign(w) max(|w| - d, 0)
+    # per component, before normalisation, in training and at run time alike (it is stored with the
+    # normaliser in every checkpoint). Free-motion readings (sensor noise 0.2 N, drift) become exactly 0, so a
+    # network cannot key a demo's lane on its noise realisation; contact forces pass, shifted by d. 0 = off.
+    wrench_deadband: float = 0.0
 
     def __post_init__(self):
         if self.obs_noise_std < 0:
@@ -76,6 +81,8 @@ class DataConfig:
             raise ValueError(f"data.start_window_s must be >= 0, got {self.start_window_s}")
         if self.wrench_noise_std < 0:
             raise ValueError(f"data.wrench_noise_std must be >= 0, got {self.wrench_noise_std}")
+        if self.wrench_deadband < 0:
+            raise ValueError(f"data.wrench_deadband must be >= 0, got {self.wrench_deadband}")
 
 
 def pose_to_proprio(pose: np.ndarray) -> np.ndarray:
@@ -92,7 +99,9 @@ class Normalizer:
     """Per-key affine maps fitted on the training split: x_n = (x - shift) / scale.
 
     Action translation goes to [-1, 1] by dataset limits; the 6D rotation is left as it is (it is
-    already bounded and its scale carries meaning). Wrench and low-dim observations: mean/std.
+    already bounded and its scale carries meaning). Wrench and low-dim observations: mean/std. The wrench
+    map may start with a soft deadband (``stats["wrench"]["deadband"]``, per component, raw units), so every
+    user of the normaliser, training batches and each runtime's observation adapter, applies it alike.
     """
 
     def __init__(self, stats: dict[str, dict[str, np.ndarray]]):
@@ -114,19 +123,27 @@ class Normalizer:
         return {"shift": flat.mean(0), "scale": np.maximum(flat.std(0), 1e-3)}
 
     @classmethod
-    def fit(cls, arrays: dict[str, np.ndarray]) -> "Normalizer":
+    def fit(cls, arrays: dict[str, np.ndarray], wrench_deadband: float = 0.0) -> "Normalizer":
+        """Fitted on raw training arrays; ``wrench_deadband`` (N, torques a tenth) is applied before the
+        wrench statistics are taken, as it is before every later normalisation."""
         actions = np.concatenate([arrays[ACTION_H].reshape(-1, 9), arrays[ACTION_L].reshape(-1, 9)])
         stats = {
             "action": cls._minmax(actions, dims=3),
             "proprio": cls._minmax(arrays[PROPRIO], dims=3),
-            "wrench": cls._meanstd(arrays[WRENCH_H]),
         }
+        if wrench_deadband > 0:
+            band = (wrench_deadband * WRENCH_NOISE_SCALE).astype(np.float32)
+            stats["wrench"] = {**cls._meanstd(soft_deadband(arrays[WRENCH_H], band)), "deadband": band}
+        else:
+            stats["wrench"] = cls._meanstd(arrays[WRENCH_H])
         if LOWDIM in arrays:
             stats["lowdim"] = cls._meanstd(arrays[LOWDIM])
         return cls(stats)
 
     def normalize(self, kind: str, x):
         s = self.stats[kind]
+        if "deadband" in s:
+            x = soft_deadband(x, _like(s["deadband"], x))
         return (x - _like(s["shift"], x)) / _like(s["scale"], x)
 
     def unnormalize(self, kind: str, x):
@@ -139,6 +156,13 @@ class Normalizer:
     @classmethod
     def from_state_dict(cls, d: dict) -> "Normalizer":
         return cls(d)
+
+
+def soft_deadband(x, band):
+    """sign(x) * max(|x| - band, 0), for numpy arrays and torch tensors (``band`` broadcast per component)."""
+    if isinstance(x, np.ndarray):
+        return (np.sign(x) * np.maximum(np.abs(x) - band, 0)).astype(x.dtype, copy=False)
+    return x.sign() * (x.abs() - band).clamp_min(0)
 
 
 def _like(a: np.ndarray, x):
@@ -236,7 +260,7 @@ class WindowDataset:
         return out
 
     def fit_normalizer(self) -> Normalizer:
-        self.normalizer = Normalizer.fit(self.arrays)
+        self.normalizer = Normalizer.fit(self.arrays, self.data.wrench_deadband)
         return self.normalizer
 
     def sample_indices(self, rng: np.random.Generator, batch_size: int) -> np.ndarray:
