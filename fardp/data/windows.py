@@ -133,7 +133,11 @@ class Normalizer:
         }
         if wrench_deadband > 0:
             band = (wrench_deadband * WRENCH_NOISE_SCALE).astype(np.float32)
-            stats["wrench"] = {**cls._meanstd(soft_deadband(arrays[WRENCH_H], band)), "deadband": band}
+            st = cls._meanstd(soft_deadband(arrays[WRENCH_H], band))
+            # a component that never leaves the band in the demos has std ~0: without this floor a reading
+            # just past the band at run time would normalise to hundreds. One band width maps to one unit.
+            st["scale"] = np.maximum(st["scale"], band)
+            stats["wrench"] = {**st, "deadband": band}
         else:
             stats["wrench"] = cls._meanstd(arrays[WRENCH_H])
         if LOWDIM in arrays:
