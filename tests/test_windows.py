@@ -172,6 +172,6 @@ def test_a_wrench_deadband_erases_free_motion_noise_in_training_and_at_run_time_
     np.testing.assert_allclose(again.normalize("wrench", contact), expect, rtol=1e-5, atol=1e-6)
     np.testing.assert_allclose(again.normalize("wrench", torch.from_numpy(contact)).numpy(), expect, rtol=1e-5, atol=1e-6)
     # a component that never left the band in the demos (fy here) still maps a reading past it to a sane value
-    np.testing.assert_array_less(np.abs(again.normalize("wrench", np.array([[0, 1.6, 0, 0, 0, 0]], np.float32))), 1.01)
+    assert again.normalize("wrench", np.array([[0, 1.6, 0, 0, 0, 0]], np.float32))[0, 1] == pytest.approx(1.0, abs=1e-3)
     with pytest.raises(ValueError, match="wrench_deadband"):
         DataConfig(wrench_deadband=-1.0)
