@@ -77,14 +77,20 @@ def test_frozen_sensor_trips_the_watchdog(rdk):
 
 def test_ctrl_c_stops_the_robot_and_keeps_the_trial(rdk):
     import _thread
+    import signal
 
+    # Ctrl-C as an operator's terminal delivers it, whatever handler an earlier test in this process left
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     robot = FlexivRobot(FlexivConfig(serial="Rizon4s-000001"))
     robot.start()
     fake = rdk.instances[0]
     timer = threading.Timer(0.5, _thread.interrupt_main)  # what Ctrl-C does to the main thread
     timer.start()
-    res = run_trial(robot, HoldPolicy(), TrialConfig(task="dual_button_press", max_seconds=5.0))
-    timer.cancel()
+    try:  # a long limit: on a loaded machine the timer may fire late, but it must still land inside the trial
+        res = run_trial(robot, HoldPolicy(), TrialConfig(task="dual_button_press", max_seconds=30.0))
+    finally:
+        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert res.interrupted and res.record.outcome == "aborted"
     assert res.record.abort_reason == "operator interrupt (Ctrl-C)"
     assert "Stop" in fake.calls and res.record.duration_s < 2.0
