@@ -70,6 +70,8 @@ class DataConfig:
     # per component, before normalisation, in training and at run time alike (it is stored with the
     # normaliser in every checkpoint). Free-motion readings (sensor noise 0.2 N, drift) become exactly 0, so a
     # network cannot key a demo's lane on its noise realisation; contact forces pass, shifted by d. 0 = off.
+    # ``wrench_noise_std`` (and first_chunk_modes.py's fresh-noise probe) add their noise after it, to the
+    # normalised input, so combined with a deadband that noise is not banded away.
     wrench_deadband: float = 0.0
 
     def __post_init__(self):
