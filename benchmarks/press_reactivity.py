@@ -16,14 +16,8 @@ import json
 from collections import Counter
 
 
-def outcome_key(trial) -> str:
-    """'success', or the failure's detail when it has one (excess_force), else its category."""
-    if trial.outcome == "success":
-        return "success"
-    return trial.info.get("failure_detail") or trial.failure_category or "other"
-
-
 def run(task: str, hz: float, latency: float, seeds: list[int], env=None) -> Counter:
+    from fardp.eval.press import outcome_key
     from fardp.eval.rollout import rollout
     from fardp.sim.config import SimConfig
     from fardp.sim.demonstrator import ScriptedDemonstrator

@@ -39,6 +39,13 @@ class PressFacts:
         return asdict(self)
 
 
+def outcome_key(record: TrialRecord) -> str:
+    """'success', or the failure's detail when it has one (excess_force), else its category."""
+    if record.outcome == "success":
+        return "success"
+    return (record.info or {}).get("failure_detail") or record.failure_category or "other"
+
+
 def _first(t: np.ndarray, flag: np.ndarray) -> float | None:
     on = np.flatnonzero(flag > 0.5)
     return float(t[on[0]]) if len(on) else None
@@ -82,7 +89,7 @@ def press_facts(record: TrialRecord) -> PressFacts:
     if contact_t is None and contact_x is not None:
         short = 1000.0 * float(contact_x[0] - np.max(tcp_x))
     return PressFacts(seed=record.seed, outcome=record.outcome,
-                      failure=(record.info or {}).get("failure_detail") or record.failure_category,
+                      failure=None if record.outcome == "success" else outcome_key(record),
                       lane=record.lane, contact_t=contact_t, mode_at_contact=_mode_at(record, contact_t),
                       approach_mm_s=approach, event_t=event_t, mode_at_event=_mode_at(record, event_t),
                       push_after_event_mm=push_after, peak_load=peak_load, peak_ratio=peak_ratio,
