@@ -6,6 +6,10 @@ two samplers alone on the first ``--contrasts`` seeds (mode l: Stage 1 with DDIM
 which say which phase fails when FA-RDP does. Stages are resumable: rerunning with the same --out continues where it stopped.
 
     python benchmarks/e2e_button.py --out runs/e2e-button [--preset cpu-small] [--task dual_button_press] [key=value ...]
+
+--calibrate TAUS sweeps the indicator threshold after Stage 3, as `fardp calibrate --write` does, on held-out seeds
+20000+ (disjoint from the demos' layouts and from the evaluation's 10000+), and evaluates with the best tau. An
+evaluation made with another tau (say, before calibrating) is kept beside it as eval-tau<TAU>/ and redone.
 """
 from __future__ import annotations
 
@@ -41,8 +45,12 @@ def main(argv=None) -> None:
     ap.add_argument("--task", default="dual_button_press")
     ap.add_argument("--trials", type=int, default=40, help="held-out trials; success is reported over the first 20 too")
     ap.add_argument("--contrasts", type=int, default=20, help="trials of mode l and of mode h alone (0: none) [20]")
+    ap.add_argument("--calibrate", metavar="TAUS", default=None,
+                    help="comma-separated taus to sweep after stage 3; evaluate with the best (default: stage 2's tau)")
+    ap.add_argument("--calibrate-trials", type=int, default=20, help="held-out trials per tau [20]")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
+    taus = parse_taus(args.calibrate) if args.calibrate else None
 
     from fardp.eval.evaluate import summarize
     from fardp.eval.press import press_facts, summarize_press
@@ -62,6 +70,9 @@ def main(argv=None) -> None:
                 print(f"[e2e] {stage} step {m.get('step')} loss {m.get('loss', float('nan')):.4f} "
                       f"{m.get('samples_per_s', 0):.0f} samples/s", flush=True)
 
+        if stage == "eval" and taus:
+            calibration = calibrate_tau(out, args.task, taus, args.calibrate_trials)
+            walls["calibrate"] = calibration.get("wall_s", 0.0)
         res = run_stage(stage, spec, out, StageHooks(on_log=print, on_metrics=metrics))
         walls[stage] = res.get("wall_s", time.perf_counter() - t0)
         print(f"[e2e] {stage} done ({walls[stage]:.0f} s)", flush=True)
@@ -73,8 +84,63 @@ def main(argv=None) -> None:
                       "success_all": {k: all_[k] for k in ("k", "n", "success_rate", "wilson95")},
                       "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
                       "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
+                      "tau": res.get("tau"), "calibration": calibration_summary(out) if taus else None,
                       **sigma_by_contact(records), "press": summarize_press([press_facts(r) for r in records]),
                       "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
+
+
+def parse_taus(text: str) -> list[float]:
+    try:
+        taus = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"--calibrate: {text!r} is not a comma-separated list of numbers") from None
+    if not taus or min(taus) <= 1.0:
+        raise SystemExit("--calibrate: give at least one tau, each above 1 (sigma = 1 + exp(s) > 1)")
+    return taus
+
+
+def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int, seed_start: int = 20_000) -> dict:
+    """Sweep tau on held-out seeds (reusing a finished sweep of the same taus and seeds), write
+    RUN/calibration.json as `fardp calibrate --write` does, and set aside an evaluation made with another tau."""
+    import shutil
+
+    from fardp.commands.calibrate import best_row, sweep
+    from fardp.pipeline import stage_done
+    from fardp.training.baseline import load_run_config
+
+    path = run_dir / "calibration.json"
+    seeds = [seed_start + i for i in range(trials)]
+    old = json.loads(path.read_text()) if path.exists() else {}
+    if old.get("taus") == taus and old.get("seeds") == seeds:
+        print(f"[e2e] calibrate: already done (tau = {old['tau']})", flush=True)
+        result = old
+    else:
+        t0 = time.perf_counter()
+        latency = load_run_config(run_dir).eval.latency_s  # the evaluation's latency model (None: measured)
+        rows = sweep(run_dir, task, taus, seeds, latency, progress=False)
+        best = best_row(rows)
+        result = {"task": task, "tau": best["tau"], "taus": taus, "seeds": seeds, "sweep": rows,
+                  "wall_s": time.perf_counter() - t0}
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(result, indent=1))
+        tmp.replace(path)
+        for r in rows:
+            print(f"[e2e] calibrate tau {r['tau']:g}: {r['k']}/{r['n']}  h-share {r['h_share']:.2f}", flush=True)
+        print(f"[e2e] calibrate: tau = {best['tau']:g}", flush=True)
+    done = stage_done(run_dir, "eval")
+    if done is not None and done.get("tau") != result["tau"]:
+        aside = run_dir / f"eval-tau{done.get('tau', 'unrecorded')}"
+        shutil.rmtree(aside, ignore_errors=True)
+        (run_dir / "eval").rename(aside)
+        print(f"[e2e] the evaluation made with tau {done.get('tau', '(unrecorded)')} is now {aside.name}/; redoing it",
+              flush=True)
+    return result
+
+
+def calibration_summary(run_dir: Path) -> dict:
+    c = json.loads((run_dir / "calibration.json").read_text())
+    return {"tau": c["tau"], "seeds": [c["seeds"][0], c["seeds"][-1]],
+            "sweep": [{k: r[k] for k in ("tau", "k", "n", "h_share")} for r in c["sweep"]]}
 
 
 def contrasts(run_dir: Path, task: str, seeds: list[int]) -> dict:

@@ -10,8 +10,8 @@ from benchmarks import e2e_button
 from test_baselines import OVERRIDES
 
 
-def _run(tmp_path, capsys) -> dict:
-    e2e_button.main(["--out", str(tmp_path / "run"), "--preset", "tiny", "--trials", "2", "--contrasts", "1",
+def _run(tmp_path, capsys, *extra) -> dict:
+    e2e_button.main(["--out", str(tmp_path / "run"), "--preset", "tiny", "--trials", "2", "--contrasts", "1", *extra,
                      *[o for o in OVERRIDES if not o.startswith("sim.episode_seconds")]])  # demos need full episodes
     line = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith('{"benchmark": "e2e"')]
     assert len(line) == 1
@@ -29,3 +29,24 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     # a rerun resumes: nothing is redone, and the stage wall times are the first run's, not the skip's
     again = _run(tmp_path, capsys)
     assert again["stage_wall_s"] == res["stage_wall_s"] and again["success_all"] == res["success_all"]
+
+    assert res["tau"] == 3.5 and res["calibration"] is None  # stage 2's tau until a calibration says otherwise
+
+    # --calibrate sweeps tau on held-out seeds after stage 3, sets the tau-3.5 evaluation aside and redoes it
+    cal = _run(tmp_path, capsys, "--calibrate", "2,1000", "--calibrate-trials", "1")
+    run = tmp_path / "run"
+    stored = json.loads((run / "calibration.json").read_text())
+    assert stored["seeds"] == [20_000] and [r["tau"] for r in stored["sweep"]] == [2.0, 1000.0]
+    assert cal["tau"] == stored["tau"] == cal["calibration"]["tau"] and cal["tau"] in (2.0, 1000.0)
+    assert (run / "eval-tau3.5" / "trials").is_dir() and "calibrate" in cal["stage_wall_s"]
+    assert cal["stage_wall_s"]["eval"] != res["stage_wall_s"]["eval"]  # evaluated again, with the new tau
+    # the same sweep again is reused, and the evaluation that matches it is kept
+    again = _run(tmp_path, capsys, "--calibrate", "2,1000", "--calibrate-trials", "1")
+    assert again["stage_wall_s"] == cal["stage_wall_s"] and again["success_all"] == cal["success_all"]
+
+
+def test_calibrate_rejects_taus_that_are_not_thresholds():
+    for bad in ("x", "", "0.5,3"):
+        with pytest.raises(SystemExit):
+            e2e_button.parse_taus(bad)
+    assert e2e_button.parse_taus("3.5, 8") == [3.5, 8.0]

@@ -11,7 +11,7 @@ DESCRIPTION = """Calibrate FA-RDP's mode threshold tau for one task.
   fardp calibrate --policy runs/button --task dual_button_press --taus 1.5,2.5,3.5,5,8 --trials 10 --write
 
 Each tau runs the same held-out seeds (20000+, disjoint from demos and from `fardp eval`'s default
-seeds). The best success rate wins (ties: the larger share of high-frequency steps in contact).
+seeds). The best success rate wins (ties: the larger share of control steps in the high-frequency mode).
 --write saves {"tau": ...} to RUN/calibration.json, which FARDPPolicy.from_run then uses."""
 
 
@@ -46,6 +46,11 @@ def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency
     return rows
 
 
+def best_row(rows: list[dict]) -> dict:
+    """The best success rate; ties go to the larger share of high-frequency steps (the faster, reactive mode)."""
+    return max(rows, key=lambda r: (r["success_rate"], r["h_share"]))
+
+
 def run(args) -> int:
     try:
         taus = [float(x) for x in args.taus.split(",") if x.strip()]
@@ -54,7 +59,7 @@ def run(args) -> int:
     run_dir = Path(args.policy)
     seeds = [args.seed_start + i for i in range(args.trials)]
     rows = sweep(run_dir, args.task, taus, seeds, args.latency, progress=not args.quiet)
-    best = max(rows, key=lambda r: (r["success_rate"], r["h_share"]))
+    best = best_row(rows)
     print(f"{'tau':>6} {'success':>9} {'h-share':>8}  lanes")
     for r in rows:
         mark = " *" if r is best else ""
