@@ -4,7 +4,9 @@ how far the policy's target kept going after it, the peak load against the ratin
 touched, how far short they stopped. Then the medians per outcome (success, excess_force, timeout, ...).
 
 The contrast to look for: a 30 Hz scripted press pushes ~1.3 mm past the click and succeeds; at 10 Hz it
-pushes ~4 mm and overloads (benchmarks/press_reactivity.py).
+pushes ~4 mm and overloads (benchmarks/press_reactivity.py). "onset s" is when the target first went 1 mm past
+where it was at the event, "tick s" when the next chunk began (policies that report slow ticks): an onset at the
+tick says a freshly drawn chunk restarted the push, an onset before it that the running chunk carried on.
 
     python benchmarks/press_facts.py runs/e2e/eval [more folders ...] [--json-only]
 """
@@ -18,6 +20,7 @@ COLUMNS = (("seed", "seed", "{}"), ("outcome", "failure", "{}"), ("lane", "lane"
            ("contact s", "contact_t", "{:.2f}"), ("mode", "mode_at_contact", "{}"),
            ("mm/s in", "approach_mm_s", "{:.1f}"), ("event s", "event_t", "{:.2f}"),
            ("mode@ev", "mode_at_event", "{}"), ("push mm", "push_after_event_mm", "{:.1f}"),
+           ("onset s", "push_onset_after_event_s", "{:.2f}"), ("tick s", "tick_after_event_s", "{:.2f}"),
            ("peak/limit", "peak_ratio", "{:.2f}"), ("peak-ev s", "peak_after_event_s", "{:.2f}"),
            ("short mm", "short_mm", "{:.1f}"))
 

@@ -21,15 +21,19 @@ SEED = 10000  # a 10 Hz press overshoots here, a 30 Hz one succeeds (tests/test_
 class ModeReporting:
     """The demonstrator, reporting a frequency mode per call as a policy does."""
 
-    def __init__(self, demo, mode):
-        self.demo, self.mode = demo, mode
+    def __init__(self, demo, mode, calls_per_chunk):
+        self.demo, self.mode, self.calls_per_chunk = demo, mode, calls_per_chunk
 
     def reset(self, seed=None):
         self.demo.reset(seed)
+        self.calls = 0
 
     def act(self, obs) -> PolicyStep:
         step = self.demo.act(obs)
-        return PolicyStep(step.target, hold=step.hold, info={**(step.info or {}), "mode": self.mode})
+        tick = float(self.calls % self.calls_per_chunk == 0)  # a new chunk every second, as FA-RDP's slow loop
+        self.calls += 1
+        return PolicyStep(step.target, hold=step.hold,
+                          info={**(step.info or {}), "mode": self.mode, "slow_tick": tick})
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +42,7 @@ def trials(tmp_path_factory):
     folder = tmp_path_factory.mktemp("trials")
     out = {}
     for hz, mode in ((30, "h"), (10, "l")):
-        r = rollout(ModeReporting(ScriptedDemonstrator(env, seed=SEED, hz=hz), mode), env, latency=0.026,
+        r = rollout(ModeReporting(ScriptedDemonstrator(env, seed=SEED, hz=hz), mode, calls_per_chunk=hz), env, latency=0.026,
                     seed=SEED, method=f"scripted-{hz}hz")
         r.save(folder, f"trial_{hz}hz")
         out[hz] = r
@@ -63,6 +67,10 @@ def test_an_overload_pushed_on_after_the_click_and_a_success_did_not(trials):
     assert slow.push_after_event_mm > 2 * fast.push_after_event_mm
     assert slow.peak_ratio >= 1.0 > fast.peak_ratio  # the physics-rate peak, not only the 30 Hz samples
     assert slow.peak_after_event_s > 0
+    # the overload's target went on before its load peaked; the next chunk after the click came within a second
+    assert 0 <= slow.push_onset_after_event_s < slow.peak_after_event_s
+    for f in (fast, slow):
+        assert 0 < f.tick_after_event_s <= 1.0 + 1e-6
     assert fast.short_mm is None and fast.contact_t < fast.event_t
 
 
@@ -71,6 +79,7 @@ def test_a_trial_that_never_touches_reports_how_far_short_it_stopped(trials):
     r = rollout(ScriptedDemonstrator(env, seed=SEED), env, latency=0.0, seed=SEED, method="scripted")
     f = press_facts(r)
     assert f.contact_t is None and f.event_t is None and f.push_after_event_mm is None
+    assert f.push_onset_after_event_s is None and f.tick_after_event_s is None
     assert f.short_mm > 30  # two seconds in, the approach is still far from the button
 
 

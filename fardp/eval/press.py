@@ -16,6 +16,7 @@ from fardp.eval.records import MODES, TrialRecord
 
 MODE_NAMES = {v: k for k, v in MODES.items()}
 APPROACH_WINDOW_S = 0.1  # the tool's speed at contact is its mean speed over this long before touching
+PUSH_ONSET_MM = 1.0  # the target "pushes on" after the event once it is this much further along +x
 
 
 @dataclass
@@ -30,6 +31,8 @@ class PressFacts:
     event_t: float | None  # s, the object gave way (click / toggle / tip)
     mode_at_event: str | None
     push_after_event_mm: float | None  # how much further the policy's target went along +x after the event
+    push_onset_after_event_s: float | None  # when the target first went PUSH_ONSET_MM further (None: it never did)
+    tick_after_event_s: float | None  # the first slow tick (a new chunk) after the event, for policies that report it
     peak_load: float | None  # N, the filtered load the overload rule checks
     peak_ratio: float | None  # peak load / the rating at that moment (> 1 is an overload)
     peak_after_event_s: float | None  # when the peak came, relative to the event (negative: before it)
@@ -70,10 +73,17 @@ def press_facts(record: TrialRecord) -> PressFacts:
         if before.sum() >= 2:
             approach = 1000.0 * float((tcp_x[before][-1] - tcp_x[before][0]) / (t[before][-1] - t[before][0]))
     event_t = _first(t, tr["event"].values) if "event" in tr else None
-    push_after = None
+    push_after = onset = tick_after = None
     if event_t is not None:
         i = int(np.searchsorted(t, event_t))
         push_after = 1000.0 * float(np.max(target_x[i:]) - target_x[i])
+        further = np.flatnonzero(1000.0 * (target_x[i:] - target_x[i]) >= PUSH_ONSET_MM)
+        onset = float(t[i + further[0]] - event_t) if len(further) else None
+        # did the push on start with a new chunk? (a fresh A_K drawn after the give, not the running chunk)
+        if "slow_tick" in tr:
+            st = tr["slow_tick"]
+            later = st.t[(st.t > event_t) & (st.values > 0.5)]
+            tick_after = float(later[0] - event_t) if len(later) else None
     peak_load = peak_ratio = peak_after = None
     if "load" in tr and "load_limit" in tr:
         load, limit = tr["load"].values, tr["load_limit"].values
@@ -92,7 +102,8 @@ def press_facts(record: TrialRecord) -> PressFacts:
                       failure=None if record.outcome == "success" else outcome_key(record),
                       lane=record.lane, contact_t=contact_t, mode_at_contact=_mode_at(record, contact_t),
                       approach_mm_s=approach, event_t=event_t, mode_at_event=_mode_at(record, event_t),
-                      push_after_event_mm=push_after, peak_load=peak_load, peak_ratio=peak_ratio,
+                      push_after_event_mm=push_after, push_onset_after_event_s=onset,
+                      tick_after_event_s=tick_after, peak_load=peak_load, peak_ratio=peak_ratio,
                       peak_after_event_s=peak_after, short_mm=short)
 
 
@@ -104,7 +115,8 @@ def summarize_press(facts: list[PressFacts]) -> dict:
     out = {}
     for name, fs in sorted(groups.items(), key=lambda kv: -len(kv[1])):
         row: dict = {"n": len(fs)}
-        for key in ("approach_mm_s", "push_after_event_mm", "peak_ratio", "peak_after_event_s", "short_mm"):
+        for key in ("approach_mm_s", "push_after_event_mm", "push_onset_after_event_s", "tick_after_event_s",
+                    "peak_ratio", "peak_after_event_s", "short_mm"):
             vals = [getattr(f, key) for f in fs if getattr(f, key) is not None]
             row[f"{key}_median"] = float(np.median(vals)) if vals else None
         modes = [f.mode_at_contact for f in fs if f.mode_at_contact]
