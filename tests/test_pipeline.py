@@ -29,6 +29,7 @@ def test_tiny_pipeline_runs_every_stage(tiny_run):
         assert {"sigma", "mode", "latency_s", "contact"} <= set(tr.traces)
         assert tr.config["model"]["d_model"] == 32  # the resolved config travels with the trial
         assert set(tr.traces["mode"].values) <= {0.0, 1.0}
+        assert tr.info["tau"] == tr.config["stage2"]["tau"]  # the threshold it ran with, for the trial page
     assert progress and progress[-1][0] == pytest.approx(1.0)
 
 

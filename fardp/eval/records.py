@@ -23,6 +23,13 @@ MODES = {"l": 0, "h": 1}  # numeric encoding of the frequency mode in the "mode"
 HARNESS_CHANNELS = ("latency_s",)  # per-call channels the harness records itself
 
 
+def policy_info(policy) -> dict:
+    """What a trial records of the policy itself: FA-RDP's threshold tau as it ran (stage 2's config or a
+    calibration), which the trial page draws against sigma, since the stored config holds only stage 2's."""
+    tau = getattr(policy, "tau", None)
+    return {"tau": float(tau)} if isinstance(tau, (int, float, np.integer, np.floating)) else {}
+
+
 def call_channels(info: dict) -> dict[str, float]:
     """The per-call trace values in a ``PolicyStep.info``: numbers as they are, the string ``mode`` encoded by
     :data:`MODES`. Keys the harness records itself are skipped, so a policy reporting its own ``latency_s``

@@ -12,7 +12,7 @@ from typing import Callable, Union
 
 import numpy as np
 
-from fardp.eval.records import Trace, TrialRecord, call_channels
+from fardp.eval.records import Trace, TrialRecord, call_channels, policy_info
 from fardp.interfaces import Policy
 
 # "measured": wall clock of each act(); a float: that many seconds every call; a callable
@@ -57,10 +57,10 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
         done = terminated or truncated or (env.outcome.done and bool((step.info or {}).get("done")))
     if recorder is not None:
         env.attach_recorder(None)
-    return _record(env, info, method, seed, calls, call_t, config or {})
+    return _record(env, info, method, seed, calls, call_t, config or {}, policy_info(policy))
 
 
-def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, config: dict) -> TrialRecord:
+def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, config: dict, extra: dict) -> TrialRecord:
     tr = env.trace()
     t = tr.pop("t")
     traces = {k: Trace(t, v) for k, v in tr.items()}
@@ -76,5 +76,5 @@ def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, confi
               "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
               "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat),
               # at the physics rate: an overload ends the trial between two 30 Hz trace samples
-              "peak_load": float(env.outcome.peak_filtered_force)},
+              "peak_load": float(env.outcome.peak_filtered_force), **extra},
         config=config, traces=traces)

@@ -18,7 +18,7 @@ import numpy as np
 
 from fardp.control.command_layer import DEFAULT_LAMBDA, CommandLayer
 from fardp.data.recorder import MultiRateRecorder
-from fardp.eval.records import Trace, TrialRecord, call_channels
+from fardp.eval.records import Trace, TrialRecord, call_channels, policy_info
 from fardp.interfaces import COMMAND_HZ, Policy
 from fardp.robot.base import Robot, now
 from fardp.robot.control import CommandThread
@@ -175,5 +175,6 @@ def _record(cfg, hub, pol, cmd, robot, reason, verdict, duration, seed, ended_by
               "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
               "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": int(len(lat)),
               "command_loop": cmd.period_stats(), "recorder_dropped": dict(hub.recorder.dropped) if hub.recorder else {},
-              **({"failure_detail": verdict["failure_detail"]} if verdict.get("failure_detail") else {})},
+              **({"failure_detail": verdict["failure_detail"]} if verdict.get("failure_detail") else {}),
+              **policy_info(pol.policy)},
         config=config, traces=traces)
