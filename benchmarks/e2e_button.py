@@ -47,7 +47,8 @@ def main(argv=None) -> None:
     ap.add_argument("--contrasts", type=int, default=20, help="trials of mode l and of mode h alone (0: none) [20]")
     ap.add_argument("--calibrate", metavar="TAUS", default=None,
                     help="comma-separated taus to sweep after stage 3; evaluate with the best (default: stage 2's tau)")
-    ap.add_argument("--calibrate-trials", type=int, default=20, help="held-out trials per tau [20]")
+    ap.add_argument("--calibrate-trials", type=int, default=60,
+                    help="held-out trials per tau; 20 picked noise on the button (README) [60]")
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     taus = parse_taus(args.calibrate) if args.calibrate else None
@@ -90,13 +91,9 @@ def main(argv=None) -> None:
 
 
 def parse_taus(text: str) -> list[float]:
-    try:
-        taus = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise SystemExit(f"--calibrate: {text!r} is not a comma-separated list of numbers") from None
-    if not taus or min(taus) <= 1.0:
-        raise SystemExit("--calibrate: give at least one tau, each above 1 (sigma = 1 + exp(s) > 1)")
-    return taus
+    from fardp.commands.calibrate import parse_taus as parse
+
+    return parse(text, "--calibrate")
 
 
 def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int, seed_start: int = 20_000) -> dict:

@@ -42,6 +42,7 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     assert cal["stage_wall_s"]["eval"] != res["stage_wall_s"]["eval"]  # evaluated again, with the new tau
     from fardp.eval.records import load_trials
     assert {t.info["tau"] for t in load_trials(run / "eval" / "trials")} == {cal["tau"]}  # not stage 2's 3.5
+    assert all("tau" not in t.info for t in load_trials(run / "eval-h"))  # one mode: no threshold was used
     # the same sweep again is reused, and the evaluation that matches it is kept
     again = _run(tmp_path, capsys, "--calibrate", "2,1000", "--calibrate-trials", "1")
     assert again["stage_wall_s"] == cal["stage_wall_s"] and again["success_all"] == cal["success_all"]

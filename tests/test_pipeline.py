@@ -54,6 +54,26 @@ def test_eval_command_prints_wilson_summary(tiny_run, tmp_path, capsys):
     assert len(load_trials(tmp_path)) == 1  # the summary beside the trials is not read as a trial
 
 
+def test_calibrate_command_stores_the_best_tau_and_the_policy_uses_it(tiny_run, tmp_path, capsys):
+    import shutil
+
+    from fardp.policies.fardp.runtime import FARDPPolicy
+
+    out, _, _ = tiny_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)  # the shared run keeps stage 2's tau for the other tests
+    rc = cli_main(["calibrate", "--policy", str(run), "--task", "dual_button_press", "--taus", "2,1000",
+                   "--trials", "1", "--latency", "0.01", "--write", "--quiet"])
+    assert rc == 0
+    stored = json.loads((run / "calibration.json").read_text())
+    assert [r["tau"] for r in stored["sweep"]] == [2.0, 1000.0] and stored["tau"] in (2.0, 1000.0)
+    assert f"wrote tau = {stored['tau']}" in capsys.readouterr().out
+    assert FARDPPolicy.from_run(run).tau == stored["tau"]  # the calibration wins over stage 2's config
+    assert FARDPPolicy.from_run(out).tau == 3.5
+    with pytest.raises(SystemExit, match="--taus"):
+        cli_main(["calibrate", "--policy", str(run), "--task", "dual_button_press", "--taus", "low,high"])
+
+
 def test_unknown_task_is_rejected(capsys):
     with pytest.raises(SystemExit, match="unknown task"):
         cli_main(["pipeline", "--task", "dual_cup_stack", "--out", "/tmp/never"])

@@ -8,18 +8,22 @@ from pathlib import Path
 HELP = "sweep the indicator threshold tau on held-out sim episodes; --write stores the best for the run"
 DESCRIPTION = """Calibrate FA-RDP's mode threshold tau for one task.
 
-  fardp calibrate --policy runs/button --task dual_button_press --taus 1.5,2.5,3.5,5,8 --trials 10 --write
+  fardp calibrate --policy runs/button --task dual_button_press --taus 2.5,3.5,5,8,12 --write
 
 Each tau runs the same held-out seeds (20000+, disjoint from demos and from `fardp eval`'s default
 seeds). The best success rate wins (ties: the larger share of control steps in the high-frequency mode).
---write saves {"tau": ...} to RUN/calibration.json, which FARDPPolicy.from_run then uses."""
+--write saves {"tau": ...} to RUN/calibration.json, which FARDPPolicy.from_run then uses.
+
+Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 seeds in five evaluations
+(the measured latency alone differs), and 20-trial sweeps picked thresholds that did worse over 100 seeds.
+60 trials per tau take about 45 s each with cpu-small on this project's CPU."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", required=True, help="run folder with stage1/stage2/stage3 checkpoints")
     p.add_argument("--task", required=True)
     p.add_argument("--taus", default="1.5,2.5,3.5,5,8", help="comma-separated thresholds [1.5,2.5,3.5,5,8]")
-    p.add_argument("--trials", type=int, default=10, help="trials per tau [10]")
+    p.add_argument("--trials", type=int, default=60, help="trials per tau [60]")
     p.add_argument("--seed-start", type=int, default=20_000)
     p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured]")
     p.add_argument("--write", action="store_true", help="store the best tau in RUN/calibration.json")
@@ -46,16 +50,24 @@ def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency
     return rows
 
 
+def parse_taus(text: str, what: str = "--taus") -> list[float]:
+    """Comma-separated thresholds, each above 1 (sigma = 1 + exp(s) > 1, so a tau <= 1 always picks h)."""
+    try:
+        taus = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"{what}: {text!r} is not a comma-separated list of numbers") from None
+    if not taus or min(taus) <= 1.0:
+        raise SystemExit(f"{what}: give at least one tau, each above 1 (sigma = 1 + exp(s) > 1)")
+    return taus
+
+
 def best_row(rows: list[dict]) -> dict:
     """The best success rate; ties go to the larger share of high-frequency steps (the faster, reactive mode)."""
     return max(rows, key=lambda r: (r["success_rate"], r["h_share"]))
 
 
 def run(args) -> int:
-    try:
-        taus = [float(x) for x in args.taus.split(",") if x.strip()]
-    except ValueError:
-        raise SystemExit("fardp calibrate: --taus must be numbers separated by commas")
+    taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
     seeds = [args.seed_start + i for i in range(args.trials)]
     rows = sweep(run_dir, args.task, taus, seeds, args.latency, progress=not args.quiet)

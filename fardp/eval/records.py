@@ -25,7 +25,10 @@ HARNESS_CHANNELS = ("latency_s",)  # per-call channels the harness records itsel
 
 def policy_info(policy) -> dict:
     """What a trial records of the policy itself: FA-RDP's threshold tau as it ran (stage 2's config or a
-    calibration), which the trial page draws against sigma, since the stored config holds only stage 2's."""
+    calibration), which the trial page draws against sigma, since the stored config holds only stage 2's.
+    A policy held in one mode (``mode_policy`` "l" or "h") never compares sigma with tau, so it records none."""
+    if getattr(policy, "mode_policy", "adaptive") != "adaptive":
+        return {}
     tau = getattr(policy, "tau", None)
     return {"tau": float(tau)} if isinstance(tau, (int, float, np.integer, np.floating)) else {}
 
