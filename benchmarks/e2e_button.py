@@ -52,6 +52,7 @@ def main(argv=None) -> None:
     ap.add_argument("overrides", nargs="*")
     args = ap.parse_args(argv)
     taus = parse_taus(args.calibrate) if args.calibrate else None
+    calibration = None
 
     from fardp.eval.evaluate import summarize
     from fardp.eval.press import press_facts, summarize_press
@@ -85,7 +86,7 @@ def main(argv=None) -> None:
                       "success_all": {k: all_[k] for k in ("k", "n", "success_rate", "wilson95")},
                       "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
                       "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
-                      "tau": res.get("tau"), "calibration": calibration_summary(out) if taus else None,
+                      "tau": res.get("tau"), "calibration": calibration_summary(calibration) if calibration else None,
                       **sigma_by_contact(records), "press": summarize_press([press_facts(r) for r in records]),
                       "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
 
@@ -96,17 +97,17 @@ def parse_taus(text: str) -> list[float]:
     return parse(text, "--calibrate")
 
 
-def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int, seed_start: int = 20_000) -> dict:
+def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int) -> dict:
     """Sweep tau on held-out seeds (reusing a finished sweep of the same taus and seeds), write
     RUN/calibration.json as `fardp calibrate --write` does, and set aside an evaluation made with another tau."""
     import shutil
 
-    from fardp.commands.calibrate import best_row, sweep
+    from fardp.commands.calibrate import CALIBRATION_FILE, SEED_START, sweep, write_calibration
     from fardp.pipeline import stage_done
     from fardp.training.baseline import load_run_config
 
-    path = run_dir / "calibration.json"
-    seeds = [seed_start + i for i in range(trials)]
+    path = run_dir / CALIBRATION_FILE
+    seeds = [SEED_START + i for i in range(trials)]
     old = json.loads(path.read_text()) if path.exists() else {}
     if old.get("taus") == taus and old.get("seeds") == seeds:
         print(f"[e2e] calibrate: already done (tau = {old['tau']})", flush=True)
@@ -115,15 +116,10 @@ def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int, seed
         t0 = time.perf_counter()
         latency = load_run_config(run_dir).eval.latency_s  # the evaluation's latency model (None: measured)
         rows = sweep(run_dir, task, taus, seeds, latency, progress=False)
-        best = best_row(rows)
-        result = {"task": task, "tau": best["tau"], "taus": taus, "seeds": seeds, "sweep": rows,
-                  "wall_s": time.perf_counter() - t0}
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(result, indent=1))
-        tmp.replace(path)
+        result = write_calibration(run_dir, task, taus, seeds, rows, wall_s=time.perf_counter() - t0)
         for r in rows:
             print(f"[e2e] calibrate tau {r['tau']:g}: {r['k']}/{r['n']}  h-share {r['h_share']:.2f}", flush=True)
-        print(f"[e2e] calibrate: tau = {best['tau']:g}", flush=True)
+        print(f"[e2e] calibrate: tau = {result['tau']:g}", flush=True)
     done = stage_done(run_dir, "eval")
     if done is not None and done.get("tau") != result["tau"]:
         aside = run_dir / f"eval-tau{done.get('tau', 'unrecorded')}"
@@ -134,8 +130,8 @@ def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int, seed
     return result
 
 
-def calibration_summary(run_dir: Path) -> dict:
-    c = json.loads((run_dir / "calibration.json").read_text())
+def calibration_summary(c: dict) -> dict:
+    """The sweep as the JSON line reports it: the chosen tau, the seed range and k/n per tau."""
     return {"tau": c["tau"], "seeds": [c["seeds"][0], c["seeds"][-1]],
             "sweep": [{k: r[k] for k in ("tau", "k", "n", "h_share")} for r in c["sweep"]]}
 

@@ -19,12 +19,16 @@ Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 
 60 trials per tau take about 45 s each with cpu-small on this project's CPU."""
 
 
+SEED_START = 20_000  # held-out seeds: disjoint from the demos' layouts (0+) and from evaluation (10000+)
+CALIBRATION_FILE = "calibration.json"  # read by FARDPPolicy.from_run
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", required=True, help="run folder with stage1/stage2/stage3 checkpoints")
     p.add_argument("--task", required=True)
     p.add_argument("--taus", default="1.5,2.5,3.5,5,8", help="comma-separated thresholds [1.5,2.5,3.5,5,8]")
     p.add_argument("--trials", type=int, default=60, help="trials per tau [60]")
-    p.add_argument("--seed-start", type=int, default=20_000)
+    p.add_argument("--seed-start", type=int, default=SEED_START)
     p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured]")
     p.add_argument("--write", action="store_true", help="store the best tau in RUN/calibration.json")
     p.add_argument("--quiet", action="store_true")
@@ -66,6 +70,17 @@ def best_row(rows: list[dict]) -> dict:
     return max(rows, key=lambda r: (r["success_rate"], r["h_share"]))
 
 
+def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[int], rows: list[dict],
+                      **extra) -> dict:
+    """Store the sweep and its best tau in RUN/calibration.json (atomically: a policy may be loading it)."""
+    result = {"task": task, "tau": best_row(rows)["tau"], "taus": taus, "seeds": seeds, "sweep": rows, **extra}
+    path = Path(run_dir) / CALIBRATION_FILE
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=1))
+    tmp.replace(path)
+    return result
+
+
 def run(args) -> int:
     taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
@@ -77,6 +92,6 @@ def run(args) -> int:
         mark = " *" if r is best else ""
         print(f"{r['tau']:6.2f} {r['k']:4d}/{r['n']:<4d} {r['h_share']:8.2f}  {r['lanes']}{mark}")
     if args.write:
-        (run_dir / "calibration.json").write_text(json.dumps({"task": args.task, "tau": best["tau"], "sweep": rows}, indent=1))
-        print(f"wrote tau = {best['tau']} to {run_dir / 'calibration.json'}")
+        write_calibration(run_dir, args.task, taus, seeds, rows)
+        print(f"wrote tau = {best['tau']} to {run_dir / CALIBRATION_FILE}")
     return 0
