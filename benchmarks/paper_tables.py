@@ -189,9 +189,13 @@ def git_commit() -> str | None:
 
 
 def protocol_overrides(overrides: list[str]) -> list[str]:
-    """The overrides that change what is measured: thread counts only change how fast (one core per run
-    when two share a machine), so rows trained with different ones belong in one table."""
-    return [o for o in overrides if not o.split("=", 1)[0].endswith("threads")]
+    """The overrides that change what is measured: thread and demo-worker counts only change how fast (one
+    core per run when two share a machine), so rows trained with different ones belong in one table."""
+    return [o for o in overrides if not _speed_only(o.split("=", 1)[0])]
+
+
+def _speed_only(key: str) -> bool:
+    return key.endswith("threads") or key == "demos.workers"
 
 
 class ResultsFile:

@@ -37,8 +37,8 @@ def test_rows_of_another_protocol_are_refused(tmp_path):
         _run(tmp_path, _file(tmp_path, trials=20))
 
 
-def test_thread_counts_are_not_part_of_the_protocol(tmp_path, capsys):
-    assert _run(tmp_path, _file(tmp_path), "stage1.threads=1", "stage3.optim.threads=1") == 0
+def test_thread_and_demo_worker_counts_are_not_part_of_the_protocol(tmp_path, capsys):
+    assert _run(tmp_path, _file(tmp_path), "stage1.threads=1", "stage3.optim.threads=1", "demos.workers=1") == 0
     with pytest.raises(SystemExit, match="overrides"):
         _run(tmp_path, _file(tmp_path), "stage1.steps=10")
 
