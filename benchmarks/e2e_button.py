@@ -21,6 +21,13 @@ from pathlib import Path
 import numpy as np
 
 
+def first_contact_time(record) -> float:
+    """Seconds into the trial of the first sample with the contact flag set (inf: never touched)."""
+    c = record.traces["contact"]
+    touching = c.values > 0.5
+    return float(c.t[np.argmax(touching)]) if np.any(touching) else np.inf
+
+
 def sigma_by_contact(records) -> dict:
     """Mean sigma of the policy calls made before the first contact vs those made while in contact."""
     pre, contact = [], []
@@ -29,13 +36,37 @@ def sigma_by_contact(records) -> dict:
             continue
         s, c = r.traces["sigma"], r.traces["contact"]
         touching = c.values[np.clip(np.searchsorted(c.t, s.t, side="right") - 1, 0, len(c.t) - 1)] > 0.5
-        first = np.argmax(c.values > 0.5) if np.any(c.values > 0.5) else None
-        t_first = c.t[first] if first is not None else np.inf
-        pre += list(s.values[s.t < t_first])
+        pre += list(s.values[s.t < first_contact_time(r)])
         contact += list(s.values[touching])
     return {"sigma_pre_contact_mean": float(np.mean(pre)) if pre else None,
             "sigma_in_contact_mean": float(np.mean(contact)) if contact else None,
             "n_calls_pre": len(pre), "n_calls_contact": len(contact)}
+
+
+def modes_before_contact(records) -> dict:
+    """Which sampler chose the lane. Per trial: the mode of the first call, and the share of the calls before
+    the first contact made in mode l; outcomes are grouped by the first call's mode. Alg. 1 wants the
+    ambiguous approach sampled in mode l (paper Fig. 9), and a one-step mode-h chunk drawn there can average
+    lanes into a block."""
+    from fardp.eval.records import MODES
+
+    by_first, shares = {}, []
+    for r in records:
+        if "mode" not in r.traces or "contact" not in r.traces or not len(r.traces["mode"].t):
+            continue
+        m = r.traces["mode"]
+        pre = m.values[m.t < first_contact_time(r)]
+        if len(pre):
+            shares.append(float(np.mean(pre == MODES["l"])))
+        g = by_first.setdefault("l" if m.values[0] == MODES["l"] else "h", {"n": 0, "k": 0, "failures": {}})
+        g["n"] += 1
+        if r.outcome == "success":
+            g["k"] += 1
+        else:
+            cat = r.failure_category or "other"
+            g["failures"][cat] = g["failures"].get(cat, 0) + 1
+    return {"pre_contact_l_share_mean": float(np.mean(shares)) if shares else None,
+            "by_first_mode": dict(sorted(by_first.items()))}
 
 
 def main(argv=None) -> None:
@@ -87,7 +118,8 @@ def main(argv=None) -> None:
                       "lanes_all": all_["lanes"], "lanes_covered": sum(v > 0 for v in all_["lanes"].values()),
                       "failures": all_["failures"], "latency_median_ms": all_["latency_median_ms"],
                       "tau": res.get("tau"), "calibration": calibration_summary(calibration) if calibration else None,
-                      **sigma_by_contact(records), "press": summarize_press([press_facts(r) for r in records]),
+                      **sigma_by_contact(records), "modes_before_contact": modes_before_contact(records),
+                      "press": summarize_press([press_facts(r) for r in records]),
                       "contrasts": contrasts(out, args.task, [r.seed for r in records[:args.contrasts]])}))
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from benchmarks import e2e_button
@@ -26,6 +27,7 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     assert {m: r["n"] for m, r in res["contrasts"].items()} == {"l": 1, "h": 1}
     assert (tmp_path / "run" / "eval-l").is_dir() and (tmp_path / "run" / "eval-h").is_dir()
     assert sum(g["n"] for g in res["press"].values()) == 2  # the press facts of every trial, by outcome
+    assert sum(g["n"] for g in res["modes_before_contact"]["by_first_mode"].values()) == 2
     # a rerun resumes: nothing is redone, and the stage wall times are the first run's, not the skip's
     again = _run(tmp_path, capsys)
     assert again["stage_wall_s"] == res["stage_wall_s"] and again["success_all"] == res["success_all"]
@@ -46,6 +48,27 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     # the same sweep again is reused, and the evaluation that matches it is kept
     again = _run(tmp_path, capsys, "--calibrate", "2,1000", "--calibrate-trials", "1")
     assert again["stage_wall_s"] == cal["stage_wall_s"] and again["success_all"] == cal["success_all"]
+
+
+def _trial(outcome, modes, contact_at, failure=None):
+    from fardp.eval.records import MODES, Trace, TrialRecord
+
+    t = np.arange(len(modes)) / 30.0
+    contact = (t >= contact_at).astype(float)
+    return TrialRecord(task="dual_button_press", method="fardp", outcome=outcome, failure_category=failure,
+                       traces={"mode": Trace(t, [MODES[m] for m in modes]), "contact": Trace(t, contact),
+                               "sigma": Trace(t, np.ones(len(t)))})
+
+
+def test_modes_before_contact_groups_outcomes_by_the_sampler_that_chose_the_lane():
+    recs = [_trial("success", "llllhhhh", contact_at=4 / 30),  # the approach in l, contact handled in h
+            _trial("failure", "hhhhhhhh", contact_at=2 / 30, failure="knocked_front_block"),
+            _trial("failure", "hhllllll", contact_at=99.0, failure="timeout")]  # never touched: all calls count
+    res = e2e_button.modes_before_contact(recs)
+    assert res["by_first_mode"] == {"h": {"n": 2, "k": 0, "failures": {"knocked_front_block": 1, "timeout": 1}},
+                                    "l": {"n": 1, "k": 1, "failures": {}}}
+    assert res["pre_contact_l_share_mean"] == pytest.approx((1.0 + 0.0 + 0.75) / 3)
+    assert e2e_button.sigma_by_contact(recs)["n_calls_pre"] == 4 + 2 + 8
 
 
 def test_calibrate_rejects_taus_that_are_not_thresholds():
