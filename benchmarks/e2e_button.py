@@ -23,9 +23,11 @@ import numpy as np
 
 def first_contact_time(record) -> float:
     """Seconds into the trial of the first sample with the contact flag set (inf: never touched)."""
+    from fardp.eval.press import first_time
+
     c = record.traces["contact"]
-    touching = c.values > 0.5
-    return float(c.t[np.argmax(touching)]) if np.any(touching) else np.inf
+    t = first_time(c.t, c.values)
+    return np.inf if t is None else t
 
 
 def sigma_by_contact(records) -> dict:
@@ -48,6 +50,7 @@ def modes_before_contact(records) -> dict:
     the first contact made in mode l; outcomes are grouped by the first call's mode. Alg. 1 wants the
     ambiguous approach sampled in mode l (paper Fig. 9), and a one-step mode-h chunk drawn there can average
     lanes into a block."""
+    from fardp.eval.evaluate import summarize
     from fardp.eval.records import MODES
 
     by_first, shares = {}, []
@@ -58,15 +61,12 @@ def modes_before_contact(records) -> dict:
         pre = m.values[m.t < first_contact_time(r)]
         if len(pre):
             shares.append(float(np.mean(pre == MODES["l"])))
-        g = by_first.setdefault("l" if m.values[0] == MODES["l"] else "h", {"n": 0, "k": 0, "failures": {}})
-        g["n"] += 1
-        if r.outcome == "success":
-            g["k"] += 1
-        else:
-            cat = r.failure_category or "other"
-            g["failures"][cat] = g["failures"].get(cat, 0) + 1
-    return {"pre_contact_l_share_mean": float(np.mean(shares)) if shares else None,
-            "by_first_mode": dict(sorted(by_first.items()))}
+        by_first.setdefault("l" if m.values[0] == MODES["l"] else "h", []).append(r)
+    outcomes = {}
+    for mode, group in sorted(by_first.items()):
+        s = summarize(group)
+        outcomes[mode] = {key: s[key] for key in ("n", "k", "failures")}
+    return {"pre_contact_l_share_mean": float(np.mean(shares)) if shares else None, "by_first_mode": outcomes}
 
 
 def main(argv=None) -> None:

@@ -85,8 +85,9 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
         hooks.on_trial(p)
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
-    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed), spec.task, seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s,
-                       method=spec.method, config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
+    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed), spec.task, seeds,
+                       sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s, method=spec.method,
+                       config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
                        check_cancel=hooks.check_cancel, progress=False)
     # the threshold FA-RDP ran with (stage 2's config or RUN/calibration.json), as each trial records it: a later
     # calibration can tell whether this evaluation still holds

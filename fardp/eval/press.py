@@ -49,7 +49,8 @@ def outcome_key(record: TrialRecord) -> str:
     return (record.info or {}).get("failure_detail") or record.failure_category or "other"
 
 
-def _first(t: np.ndarray, flag: np.ndarray) -> float | None:
+def first_time(t: np.ndarray, flag: np.ndarray) -> float | None:
+    """The time of the first sample of a 0/1 trace channel that is set (None: never)."""
     on = np.flatnonzero(flag > 0.5)
     return float(t[on[0]]) if len(on) else None
 
@@ -66,13 +67,13 @@ def press_facts(record: TrialRecord) -> PressFacts:
     tr = record.traces
     t = tr["tcp_x"].t
     tcp_x, target_x = tr["tcp_x"].values, tr["target_x"].values
-    contact_t = _first(t, tr["contact"].values) if "contact" in tr else None
+    contact_t = first_time(t, tr["contact"].values) if "contact" in tr else None
     approach = None
     if contact_t is not None:
         before = (t >= contact_t - APPROACH_WINDOW_S) & (t <= contact_t)
         if before.sum() >= 2:
             approach = 1000.0 * float((tcp_x[before][-1] - tcp_x[before][0]) / (t[before][-1] - t[before][0]))
-    event_t = _first(t, tr["event"].values) if "event" in tr else None
+    event_t = first_time(t, tr["event"].values) if "event" in tr else None
     push_after = onset = tick_after = None
     if event_t is not None:
         i = int(np.searchsorted(t, event_t))
