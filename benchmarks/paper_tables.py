@@ -73,7 +73,16 @@ class TimedPolicy:
         return step
 
 
-def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str]) -> Path:
+def fardp_stages_needed(todo: list[str]) -> list[str]:
+    """The FA-RDP stages a task's wanted rows need: all three for FA-RDP and its hf_* ablations, only Stage 1
+    when Consistency (which distils that network) is the one row left, none otherwise."""
+    if any(m in todo for m in ("fardp", *SHARED_RUN)):
+        return TRAIN_STAGES
+    return ["stage1"] if "consistency" in todo else []
+
+
+def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str],
+                 stages: list[str] = TRAIN_STAGES) -> Path:
     """The run folder of a method on a task, trained through the pipeline (finished stages are skipped)."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
     from fardp.policies.registry import FARDP_STAGE1, stage_module
@@ -87,7 +96,7 @@ def train_method(method: str, task: str, root: Path, demos: Path, preset: str, o
     t0 = time.perf_counter()
     last = {}
     hooks = StageHooks(on_metrics=lambda m: last.update(m))
-    run_pipeline(JobSpec(task=task, method=method, preset=preset, overrides=overrides, stages=TRAIN_STAGES), run, hooks)
+    run_pipeline(JobSpec(task=task, method=method, preset=preset, overrides=overrides, stages=stages), run, hooks)
     log(f"{task} {method}: trained in {time.perf_counter() - t0:.0f} s (last loss {last.get('loss', float('nan')):.4f})")
     return run
 
@@ -158,9 +167,10 @@ def main(argv=None) -> int:
         root = out / task
         demos = task_demos(task, root, cfg, args.demos or cfg.demos.episodes)
         for method in order:
-            if method not in todo and not (method == "fardp" and any(m in todo for m in ("hf_alone", "hf_distilled", "consistency"))):
+            stages = fardp_stages_needed(todo) if method == "fardp" else TRAIN_STAGES
+            if method not in todo and not (method == "fardp" and stages):
                 continue
-            run = train_method(method, task, root, demos, args.preset, args.overrides)
+            run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
             if method not in todo:
                 continue
             t0 = time.perf_counter()
@@ -255,7 +265,7 @@ def format_tables(results: dict, tasks: list[str]) -> str:
                 lo, hi = wilson(s["k"], s["n"])
                 cells.append(f"{s['k']:>3}/{s['n']:<3} [{100 * lo:3.0f}-{100 * hi:3.0f}%]".rjust(22))
                 k_all, n_all = k_all + s["k"], n_all + s["n"]
-                if s["latency_median_ms"] is not None:
+                if s.get("latency_median_ms") is not None:  # rows written by hand may lack it
                     lat.append(s["latency_median_ms"])
             avg = f"{100 * k_all / n_all:.1f}%" if n_all else "-"
             lat_s = f"{sum(lat) / len(lat):.1f} ms" if lat else "-"

@@ -77,3 +77,13 @@ def test_the_demos_follow_the_runs_demos_settings(tmp_path):
     assert a.attrs["seed"] == b.attrs["seed"] and a.attrs["lane"] != b.attrs["lane"]
     assert not (tmp_path / "demos.zarr.partial").exists()
     assert paper_tables.task_demos("dual_button_press", tmp_path, cfg, episodes=2) == path  # reused, not redone
+
+
+def test_consistency_alone_needs_only_fardps_stage1():
+    """A task whose FA-RDP rows are done but whose Consistency row is not retrains FA-RDP's Stage 1 only (the
+    network Consistency distils); FA-RDP or either hf_* row needs all three stages; other methods need none."""
+    assert paper_tables.fardp_stages_needed(["consistency"]) == ["stage1"]
+    assert paper_tables.fardp_stages_needed(["meanflow", "consistency"]) == ["stage1"]
+    assert paper_tables.fardp_stages_needed(["hf_alone", "consistency"]) == ["stage1", "stage2", "stage3"]
+    assert paper_tables.fardp_stages_needed(["fardp"]) == ["stage1", "stage2", "stage3"]
+    assert paper_tables.fardp_stages_needed(["regression", "implicit_rdp"]) == []
