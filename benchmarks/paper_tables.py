@@ -73,25 +73,32 @@ class TimedPolicy:
         return step
 
 
+def starts_from_fardp_stage1(method: str) -> bool:
+    """A method with a run of its own whose Stage 1 is FA-RDP's network (Consistency distils it), per the
+    registry: its run links FA-RDP's Stage 1 instead of training one."""
+    from fardp.policies.registry import FARDP_STAGE1, stage_module
+
+    return method != "fardp" and method not in SHARED_RUN and stage_module(method, "stage1") == FARDP_STAGE1
+
+
 def fardp_stages_needed(todo: list[str]) -> list[str]:
-    """The FA-RDP stages a task's wanted rows need: all three for FA-RDP and its hf_* ablations, only Stage 1
-    when Consistency (which distils that network) is the one row left, none otherwise."""
+    """The FA-RDP stages a task's wanted rows need: all three for FA-RDP and its hf_* ablations (evaluated from
+    its run), only Stage 1 when the rows left merely start from that network, none otherwise."""
     if any(m in todo for m in ("fardp", *SHARED_RUN)):
         return TRAIN_STAGES
-    return ["stage1"] if "consistency" in todo else []
+    return ["stage1"] if any(starts_from_fardp_stage1(m) for m in todo) else []
 
 
 def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str],
                  stages: list[str] = TRAIN_STAGES) -> Path:
     """The run folder of a method on a task, trained through the pipeline (finished stages are skipped)."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
-    from fardp.policies.registry import FARDP_STAGE1, stage_module
 
     if method in SHARED_RUN:
         return root / SHARED_RUN[method]
     run = root / method
     link(demos, run / "demos" / "demos.zarr")
-    if method != "fardp" and stage_module(method, "stage1") == FARDP_STAGE1:
+    if starts_from_fardp_stage1(method):
         link(root / "fardp" / "stage1", run / "stage1")  # the same Stage 1 network FA-RDP starts from
     t0 = time.perf_counter()
     last = {}
