@@ -274,11 +274,13 @@ def format_tables(results: dict, tasks: list[str]) -> str:
                 k_all, n_all = k_all + s["k"], n_all + s["n"]
                 if s.get("latency_median_ms") is not None:  # rows written by hand may lack it
                     lat.append(s["latency_median_ms"])
-            avg = f"{100 * k_all / n_all:.1f}%" if n_all else "-"
+            # a row missing a task pools fewer tasks than its neighbours: mark it rather than compare it silently
+            partial = "*" if any(t not in results[m] for t in tasks) else ""
+            avg = f"{100 * k_all / n_all:.1f}%{partial}" if n_all else "-"
             lat_s = f"{sum(lat) / len(lat):.1f} ms" if lat else "-"
             lines.append(f"{LABELS[m]:<40}" + "".join(cells) + f"{avg:>8}{lat_s:>14}")
-    lines.append("\ncells: successes/trials [Wilson 95% interval]; Avg.: pooled over tasks; median step: median "
-                 "control-step (act) latency, averaged over tasks")
+    lines.append("\ncells: successes/trials [Wilson 95% interval]; Avg.: pooled over tasks (* over only the tasks "
+                 "the row has, not comparable); median step: median control-step (act) latency, averaged over tasks")
     return "\n".join(lines)
 
 

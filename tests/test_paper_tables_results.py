@@ -87,3 +87,13 @@ def test_consistency_alone_needs_only_fardps_stage1():
     assert paper_tables.fardp_stages_needed(["hf_alone", "consistency"]) == ["stage1", "stage2", "stage3"]
     assert paper_tables.fardp_stages_needed(["fardp"]) == ["stage1", "stage2", "stage3"]
     assert paper_tables.fardp_stages_needed(["regression", "implicit_rdp"]) == []
+
+
+def test_an_average_over_fewer_tasks_than_the_table_is_marked():
+    full = {t: {"k": 1, "n": 4} for t in ("dual_box_flip", "dual_button_press")}
+    text = paper_tables.format_tables({"dp": full, "rdp": {"dual_button_press": {"k": 4, "n": 4}}},
+                                      ["dual_box_flip", "dual_button_press"])
+    dp_row = next(line for line in text.splitlines() if line.startswith("DP "))
+    rdp_row = next(line for line in text.splitlines() if line.startswith("RDP "))
+    assert "25.0%" in dp_row and "25.0%*" not in dp_row  # both tasks: a plain pooled average
+    assert "100.0%*" in rdp_row  # the box is missing: the average of one task is marked
