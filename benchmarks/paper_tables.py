@@ -263,19 +263,18 @@ def format_tables(results: dict, tasks: list[str]) -> str:
         head = f"{'Method':<40}" + "".join(f"{TASK_COLUMNS[t]:>22}" for t in tasks) + f"{'Avg.':>8}{'median step':>14}"
         lines += ["", title, head, "-" * len(head)]
         for m in rows:
-            cells, k_all, n_all, lat = [], 0, 0, []
+            cells, k_all, n_all, lat, partial = [], 0, 0, [], ""
             for t in tasks:
                 s = results[m].get(t)
-                if s is None:
+                if s is None:  # the row pools fewer tasks than its neighbours: its Avg. is marked, not compared
                     cells.append(f"{'-':>22}")
+                    partial = "*"
                     continue
                 lo, hi = wilson(s["k"], s["n"])
                 cells.append(f"{s['k']:>3}/{s['n']:<3} [{100 * lo:3.0f}-{100 * hi:3.0f}%]".rjust(22))
                 k_all, n_all = k_all + s["k"], n_all + s["n"]
                 if s.get("latency_median_ms") is not None:  # rows written by hand may lack it
                     lat.append(s["latency_median_ms"])
-            # a row missing a task pools fewer tasks than its neighbours: mark it rather than compare it silently
-            partial = "*" if any(t not in results[m] for t in tasks) else ""
             avg = f"{100 * k_all / n_all:.1f}%{partial}" if n_all else "-"
             lat_s = f"{sum(lat) / len(lat):.1f} ms" if lat else "-"
             lines.append(f"{LABELS[m]:<40}" + "".join(cells) + f"{avg:>8}{lat_s:>14}")
