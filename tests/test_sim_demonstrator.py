@@ -78,20 +78,42 @@ def test_lanes_per_layout_gives_one_layout_several_lanes():
     from fardp.sim.config import DemosConfig
     from fardp.sim.demos import demo_jobs
 
-    assert demo_jobs(0, 3) == [(demo_jobs(0, 3)[i][0], None) for i in range(3)]  # the default: a layout per demo
-    assert len({s for s, _ in demo_jobs(0, 8)}) == 8
+    one = demo_jobs(0, 3)  # the default: a layout per demo, whose one seed also draws its physics
+    assert all(lane is None and ps == s for s, lane, ps in one)
+    assert len({s for s, _, _ in demo_jobs(0, 8)}) == 8
     jobs = demo_jobs(0, 10, lanes_per_layout=4)
-    assert len(jobs) == 10 and len({s for s, _ in jobs}) == 3
+    assert len(jobs) == 10 and len({s for s, _, _ in jobs}) == 3
     for g in range(2):  # each whole layout: four different lanes on one seed
         group = jobs[4 * g:4 * g + 4]
-        assert len({s for s, _ in group}) == 1 and {lane for _, lane in group} == {"right", "middle_right", "middle_left", "left"}
+        assert len({s for s, _, _ in group}) == 1
+        assert {lane for _, lane, _ in group} == {"right", "middle_right", "middle_left", "left"}
     assert jobs[0][0] == demo_jobs(0, 1)[0][0]  # layout i uses the seed demo i would have used
     two = demo_jobs(0, 6, lanes_per_layout=2)
-    assert [len({lane for s2, lane in two if s2 == s}) for s in {s for s, _ in two}] == [2, 2, 2]
+    assert [len({lane for s2, lane, _ in two if s2 == s}) for s in {s for s, _, _ in two}] == [2, 2, 2]
     with pytest.raises(ValueError, match="exclude"):
         demo_jobs(0, 4, lane="left", lanes_per_layout=2)
     with pytest.raises(ValueError, match="lanes_per_layout"):
         DemosConfig(lanes_per_layout=5)
+
+
+@pytest.mark.parametrize("task", ["dual_button_press", "dual_switch_toggle", "dual_box_flip"])
+def test_sixty_four_lane_demos_hold_sixty_distinct_physics_draws(task):
+    """Demos that share a layout must not share their hidden physics (it once gave 60 demos 15 draws)."""
+    from fardp.sim.demos import demo_jobs
+    from fardp.sim.env import make_env
+    from fardp.sim.config import SimConfig
+
+    jobs = demo_jobs(0, 60, lanes_per_layout=4)
+    assert len({s for s, _, _ in jobs}) == 15 and len({ps for _, _, ps in jobs}) == 60
+    env = make_env(task, SimConfig(cameras=False))
+    try:
+        draws = set()
+        for s, _, ps in jobs:
+            env.reset(seed=s, options={"params_seed": ps})
+            draws.add(tuple(sorted(env.params.items())))
+    finally:
+        env.close()
+    assert len(draws) == 60
 
 
 def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_path):
@@ -105,7 +127,10 @@ def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_pat
     ds = EpisodeDataset(tmp_path / "d.zarr")
     a, b = (ds.load(n) for n in ds.names)
     assert a.attrs["seed"] == b.attrs["seed"] and a.attrs["lane"] != b.attrs["lane"]
-    assert np.array_equal(a.streams["lowdim"].data[0], b.streams["lowdim"].data[0])  # the same scene at t = 0
+    # ... but each demo has physics of its own, recorded with the seed that drew them
+    assert a.attrs["params_seed"] != b.attrs["params_seed"] and a.attrs["params"] != b.attrs["params"]
+    assert a.attrs["layout"] == b.attrs["layout"]  # the same scene at t = 0 (the button's preload may move its cap)
+    np.testing.assert_allclose(a.streams["lowdim"].data[0], b.streams["lowdim"].data[0], atol=1e-3)
     for ep in (a, b):  # each demo records when it succeeded; it runs on after that (the rest of its retract)
         assert 4.0 < ep.attrs["success_t"] < ep.attrs["duration_s"]
 

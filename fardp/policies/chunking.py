@@ -1,6 +1,7 @@
 """What the chunked baselines (DP, RDP) share with FA-RDP's runtime: the clock-based indexing of the action
 due now (chunk index of 'now' since the chunk's first observation step, plus the latency steps), and the
-slow-tick / control-step skeleton of ``act``."""
+slow-tick / control-step skeleton of ``act``. The slow tick comes by the clock: a chunk ends once its execution
+window (h_e steps, 1 s) has passed in sim/robot time, whatever the number of calls it took."""
 from __future__ import annotations
 
 import time
@@ -22,8 +23,8 @@ def due_index(tm: TimingConfig, mode: str, t_start: float, t_now: float) -> int:
 
 
 class ChunkedPolicy:
-    """A policy that samples something once per chunk at a slow tick and executes the chunk's h_e control
-    steps by the clock. Subclasses set ``MODE`` (the grid they run on) and implement ``start_chunk`` and
+    """A policy that samples something once per chunk at a slow tick and executes the chunk by the clock
+    until its execution window has passed. Subclasses set ``MODE`` (the grid they run on) and implement ``start_chunk`` and
     ``action_now``."""
 
     MODE = "l"
@@ -52,12 +53,13 @@ class ChunkedPolicy:
     def act(self, obs: dict) -> PolicyStep:
         torch.set_num_threads(self.threads)
         t_call = time.perf_counter()
-        slow_tick = not self.in_chunk or self.step >= self.tm.exec_steps(self.MODE)
+        t_now = float(obs["t"])
+        slow_tick = not self.in_chunk or self.tm.chunk_expired(self.MODE, self.t_first, t_now)  # by the clock
         if slow_tick:
             batch, t0, self.ref = self.adapter.slow_batch(obs)
             self.start_chunk(batch)
-            self.t_start, self.step, self.in_chunk = self.adapter.chunk_start(t0), 0, True
-        i = due_index(self.tm, self.MODE, self.t_start, float(obs["t"]))
+            self.t_start, self.t_first, self.step, self.in_chunk = self.adapter.chunk_start(t0), t_now, 0, True
+        i = due_index(self.tm, self.MODE, self.t_start, t_now)
         action = self.action_now(obs, i)
         self.step += 1
         info = {"mode": self.MODE, "slow_tick": float(slow_tick), "chunk_index": float(i),

@@ -2,7 +2,9 @@
 episodes, and write them to an episode dataset (also the ``demos`` stage of the pipeline).
 
 Each episode has its own seed (``base_seed * 1_000_003 + index``), so a dataset is reproducible whatever
-the number of workers. Workers simulate and send finished episodes back; only the parent process writes
+the number of workers. Demos that share a layout (``lanes_per_layout`` > 1) still draw their own hidden physics
+(button stiffness, switch torque, box mass and friction) from a seed of their own, ``params_seed``: the contact
+phase then learns from as many springs, detents and boxes as there are demos. Workers simulate and send finished episodes back; only the parent process writes
 the dataset (one zarr writer).
 """
 from __future__ import annotations
@@ -19,6 +21,7 @@ from fardp.sim.config import DemosConfig, SimConfig, check_lanes_per_layout
 from fardp.sim.tasks import get_task
 
 SEED_STRIDE = 1_000_003
+PARAMS_STREAM = 500_000  # params seeds of shared-layout demos: episode_seed(base, PARAMS_STREAM + attempt)
 
 
 def episode_seed(base_seed: int, index: int) -> int:
@@ -36,16 +39,19 @@ def _init_worker(task: str, cfg: SimConfig) -> None:
     _worker_env = make_env(task, cfg)
 
 
-def run_demo_episode(env, seed: int, lane: str | None = None) -> tuple[dict, dict]:
-    """One scripted episode on ``env``: (streams for the writer, episode attrs)."""
+def run_demo_episode(env, seed: int, lane: str | None = None, params_seed: int | None = None) -> tuple[dict, dict]:
+    """One scripted episode on ``env``: (streams for the writer, episode attrs). ``seed`` draws the layout (and
+    the sensor noise); ``params_seed`` the hidden physics (default: ``seed`` too)."""
     from fardp.eval.rollout import rollout
     from fardp.sim.demonstrator import ScriptedDemonstrator
 
     rec = MultiRateRecorder()
     demo = ScriptedDemonstrator(env, lane=lane, seed=seed)
-    trial = rollout(demo, env, latency=0.0, seed=seed, recorder=rec, method="scripted")
+    params_seed = seed if params_seed is None else int(params_seed)
+    trial = rollout(demo, env, latency=0.0, seed=seed, recorder=rec, method="scripted",
+                    options={"params_seed": params_seed})
     attrs = {
-        "seed": seed, "lane": trial.lane, "scripted_lane": demo.lane, "success": trial.outcome == "success",
+        "seed": seed, "params_seed": params_seed, "lane": trial.lane, "scripted_lane": demo.lane, "success": trial.outcome == "success",
         "failure_category": trial.failure_category, "params": trial.info["params"], "layout": trial.info["layout"],
         "duration_s": trial.duration_s, "source": "sim", "task": env.task.name,
         # when the task was done: demos run on through their retract, training may stop at this time
@@ -54,18 +60,19 @@ def run_demo_episode(env, seed: int, lane: str | None = None) -> tuple[dict, dic
     return rec.streams(), attrs
 
 
-def _work(args: tuple[int, str | None]):
-    seed, lane = args
-    return run_demo_episode(_worker_env, seed, lane)
+def _work(args: tuple[int, str | None, int]):
+    seed, lane, params_seed = args
+    return run_demo_episode(_worker_env, seed, lane, params_seed)
 
 
-def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layout: int = 1) -> list[tuple[int, str | None]]:
-    """(episode seed, lane or None) per attempt. With ``lanes_per_layout`` k > 1, k consecutive attempts share
-    one layout seed and take k different lanes (a random choice per layout), so whole layouts stay together
-    in the episode-ordered train/calibration split."""
+def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layout: int = 1
+              ) -> list[tuple[int, str | None, int]]:
+    """(episode seed, lane or None, params seed) per attempt. With ``lanes_per_layout`` k > 1, k consecutive
+    attempts share one layout seed and take k different lanes (a random choice per layout), so whole layouts
+    stay together in the episode-ordered train/calibration split; each attempt draws its own hidden physics."""
     check_lanes_per_layout(lanes_per_layout, lane)
-    if lanes_per_layout == 1:
-        return [(episode_seed(seed, i), lane) for i in range(attempts)]
+    if lanes_per_layout == 1:  # a demo's one seed draws its layout and its physics, as always
+        return [(episode_seed(seed, i), lane, episode_seed(seed, i)) for i in range(attempts)]
     import numpy as np
 
     from fardp.eval.records import LANES
@@ -75,7 +82,7 @@ def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layou
         s = episode_seed(seed, layout)
         lanes = np.random.default_rng(s).permutation(LANES)[:lanes_per_layout]
         jobs += [(s, str(name)) for name in lanes]
-    return jobs[:attempts]
+    return [(s, name, episode_seed(seed, PARAMS_STREAM + j)) for j, (s, name) in enumerate(jobs[:attempts])]
 
 
 def collect_demos(task: str, out: str | Path, episodes: int, *, workers: int = 1, seed: int = 0,

@@ -4,6 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from fardp.interfaces import GRID_HZ
+
 
 @dataclass
 class TimingConfig:
@@ -28,6 +30,11 @@ class TimingConfig:
     def __post_init__(self):
         if self.horizon_h != self.horizon_l * self.stride_l:
             raise ValueError(f"horizon_h ({self.horizon_h}) must equal horizon_l * stride_l ({self.horizon_l * self.stride_l})")
+        for mode in ("h", "l"):  # the clock-driven slow loop never needs an index past the horizon
+            last = self.now_index(mode) + self.exec_steps(mode) + self.latency(mode)
+            if last >= self.horizon(mode):
+                raise ValueError(f"mode {mode}: now index + h_e + latency steps ({last}) must stay below the horizon "
+                                 f"({self.horizon(mode)})")
 
     def now_index(self, mode: str) -> int:
         """Chunk index of the current observation time t0 in a mode."""
@@ -41,6 +48,17 @@ class TimingConfig:
 
     def exec_steps(self, mode: str) -> int:
         return self.exec_h if mode == "h" else self.exec_l
+
+    def exec_window_s(self, mode: str) -> float:
+        """How long a chunk runs, in sim/robot time: h_e steps of the mode (1.0 s at the nominal rates)."""
+        return self.exec_steps(mode) * self.stride(mode) / GRID_HZ
+
+    def chunk_expired(self, mode: str, t_first: float, t_now: float) -> bool:
+        """The slow loop's clock: a chunk whose first control step ran at ``t_first`` ends once its execution
+        window has passed at ``t_now`` (half a step early, so that a loop at its nominal rate refreshes exactly
+        every h_e calls). Never a count of calls: a slow sampler must not run a chunk past its horizon."""
+        dt = self.stride(mode) / GRID_HZ
+        return t_now - t_first >= self.exec_window_s(mode) - 0.5 * dt
 
     def stride(self, mode: str) -> int:
         return 1 if mode == "h" else self.stride_l

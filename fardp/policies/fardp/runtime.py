@@ -1,7 +1,7 @@
 """FA-RDP's consistent frequency-adaptive inference (paper Alg. 1), one ``reset()``/``act(obs)``
 interface for the simulator and the real robot.
 
-Slow tick (every h_e control steps): encode the slow observation once, compute sigma, select the mode
+Slow tick (when the chunk's execution window, h_e steps = 1 s, has passed in sim/robot time): encode the slow observation once, compute sigma, select the mode
 (h if sigma > tau), draw the initial noise A_K once; cache all of it. Control step i: refresh the force
 tokens from the newest wrench samples, take the prefix of A_K up to the action to execute (index
 now + l), run one distilled call (h) or DDIM with eta = 0 (l) on the cached slow context, and return
@@ -38,7 +38,8 @@ class Chunk:
     ref_pose: np.ndarray  # (7,) actions are relative to this TCP pose
     ctx: SlowContext  # slow tokens + per-layer K/V of the network that samples this chunk
     a_K: torch.Tensor  # (1, H, Da) initial noise, drawn once
-    step: int = 0  # control steps done in this chunk
+    t_first: float = 0.0  # time of the chunk's first control step: the slow loop's clock starts here
+    step: int = 0  # control steps done in this chunk (reported only: the clock, not this count, ends a chunk)
     fctx: ForceContext | None = None  # force tokens so far; causal, so each control step only appends new ones
 
 
@@ -98,11 +99,13 @@ class FARDPPolicy:
     def act(self, obs: dict) -> PolicyStep:
         torch.set_num_threads(self.threads)
         t_call = time.perf_counter()
-        slow_tick = self.chunk is None or self.chunk.step >= self.tm.exec_steps(self.chunk.mode)
+        t_now = float(obs["t"])
+        slow_tick = self.chunk is None or self.tm.chunk_expired(self.chunk.mode, self.chunk.t_first, t_now)
         if slow_tick:
             self.chunk = self.start_chunk(obs)
+            self.chunk.t_first = t_now
         c = self.chunk
-        n = self.prefix_length(c, float(obs["t"]))
+        n = self.prefix_length(c, t_now)
         action = self.control_step(c, obs, n)
         c.step += 1
         target = absolute_pose(c.ref_pose, action)
