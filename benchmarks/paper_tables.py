@@ -17,6 +17,15 @@ kept in the repository:
 
     python benchmarks/paper_tables.py --tasks dual_button_press --methods regression \
         --results benchmarks/results/paper_tables_cpu-small.json
+
+Protocol v2 (docs/protocol.md), the protocol of every table that is compared: ``--protocol v2`` charges each
+call from the committed latency profile (``eval.latency=profile``), takes its seeds from the final block
+30000-30099 (and refuses any other), records the demos' hash and refuses rows trained on other demos, and writes
+one JSONL per cell (one line per trial) beside the results file, under ``<results stem>/<task>/<row>.jsonl``.
+
+    python benchmarks/paper_tables.py --protocol v2 --trials 100 --tasks dual_switch_toggle \
+        --methods fardp implicit_rdp --results benchmarks/results/protocol_v2_switch.json
+    python benchmarks/paper_tables.py --results benchmarks/results/protocol_v2_switch.json --print-only --verdicts
 """
 from __future__ import annotations
 
@@ -27,20 +36,24 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from fardp.eval.seeds import BLOCKS, FINAL  # noqa: E402
 from fardp.interfaces import TASK_NAMES  # noqa: E402
 
 TABLES = {
     "Table I. Main success rates": ["dp", "rdp", "implicit_rdp", "regression", "fardp"],
     "Table II. Indicator-guided switching": ["hf_distilled", "fardp"],
     "Table III. High-frequency distillation": ["hf_alone", "meanflow", "consistency", "hf_distilled"],
+    "Ablations (force input; the paper's Eq. 3 loss)": ["implicit_rdp", "wrench_blind", "fardp", "fardp_eq3"],
 }
+# rows that are a registered method under extra settings: (method, overrides). Each trains its own run.
+VARIANTS = {"fardp_eq3": ("fardp", ["model.diffusion.loss_weighting=eps"])}  # Eq. 3 as written (no Min-SNR)
 LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression Policy w/ Force",
           "fardp": "FA-RDP (Ours)", "hf_alone": "High-frequency alone policy", "meanflow": "MeanFlow Policy",
-          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy"}
+          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy",
+          "wrench_blind": "ImplicitRDP, wrench-blind", "fardp_eq3": "FA-RDP, Eq. 3 loss (no Min-SNR)"}
 TASK_COLUMNS = {"dual_box_flip": "Box", "dual_button_press": "Button", "dual_switch_toggle": "Switch"}
 # methods evaluated from another method's run folder (no training of their own)
 SHARED_RUN = {"hf_alone": "fardp", "hf_distilled": "fardp"}
@@ -57,20 +70,9 @@ def link(src: Path, dst: Path) -> None:
         dst.symlink_to(src.resolve(), target_is_directory=src.is_dir())
 
 
-class TimedPolicy:
-    """Keeps the wall time of every act() call (the control-step latency the harness also charges)."""
-
-    def __init__(self, policy):
-        self.policy, self.latencies = policy, []
-
-    def reset(self, seed: int | None = None) -> None:
-        self.policy.reset(seed=seed)
-
-    def act(self, obs: dict):
-        t0 = time.perf_counter()
-        step = self.policy.act(obs)
-        self.latencies.append(time.perf_counter() - t0)
-        return step
+def base_method(row: str) -> str:
+    """The registered method a table row runs (a variant row names its method in VARIANTS)."""
+    return VARIANTS[row][0] if row in VARIANTS else row
 
 
 def starts_from_fardp_stage1(method: str) -> bool:
@@ -91,20 +93,22 @@ def fardp_stages_needed(todo: list[str]) -> list[str]:
 
 def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str],
                  stages: list[str] = TRAIN_STAGES) -> Path:
-    """The run folder of a method on a task, trained through the pipeline (finished stages are skipped)."""
+    """The run folder of a row on a task, trained through the pipeline (finished stages are skipped)."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
 
     if method in SHARED_RUN:
         return root / SHARED_RUN[method]
     run = root / method
+    row, method = method, base_method(method)
+    overrides = list(overrides) + VARIANTS.get(row, (None, []))[1]
     link(demos, run / "demos" / "demos.zarr")
-    if starts_from_fardp_stage1(method):
+    if row == method and starts_from_fardp_stage1(method):
         link(root / "fardp" / "stage1", run / "stage1")  # the same Stage 1 network FA-RDP starts from
     t0 = time.perf_counter()
     last = {}
     hooks = StageHooks(on_metrics=lambda m: last.update(m))
     run_pipeline(JobSpec(task=task, method=method, preset=preset, overrides=overrides, stages=stages), run, hooks)
-    log(f"{task} {method}: trained in {time.perf_counter() - t0:.0f} s (last loss {last.get('loss', float('nan')):.4f})")
+    log(f"{task} {row}: trained in {time.perf_counter() - t0:.0f} s (last loss {last.get('loss', float('nan')):.4f})")
     return run
 
 
@@ -131,16 +135,25 @@ def task_demos(task: str, root: Path, cfg, episodes: int) -> Path:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--preset", default="cpu-small", help="config preset for every method [cpu-small]")
+    p.add_argument("--protocol", choices=["v1", "v2"], default="v1",
+                   help="v2: latency profile, final seed block, demos hash, per-trial JSONL (docs/protocol.md); "
+                        "v1: the older k/n files [v1]")
     p.add_argument("--trials", type=int, default=20, help="trials per method and task [20]")
     p.add_argument("--tasks", nargs="+", default=list(TASK_NAMES), choices=TASK_NAMES)
-    p.add_argument("--methods", nargs="+", default=None, help="subset of methods [all in the tables]")
+    p.add_argument("--methods", nargs="+", default=None, metavar="ROW",
+                   help=f"subset of rows [all of the tables]: {', '.join(all_rows())}")
     p.add_argument("--demos", type=int, default=None, help="demo episodes per task [the preset's demos.episodes]")
-    p.add_argument("--seed-start", type=int, default=10_000, help="first evaluation seed [10000]")
-    p.add_argument("--latency", default="preset", help="'measured', seconds, or 'preset' (eval.latency_s) [preset]")
+    p.add_argument("--block", choices=sorted(BLOCKS), default=None,
+                   help="seed block of the evaluation [v2: final, v1: development]")
+    p.add_argument("--seed-start", type=int, default=None, help="first evaluation seed [the block's first]")
+    p.add_argument("--latency", default=None,
+                   help="'measured', 'profile', seconds, or 'preset' (the preset's eval.latency) [v2: profile, v1: preset]")
     p.add_argument("--out", default="runs/paper_tables", help="benchmark folder [runs/paper_tables]")
     p.add_argument("--results", default=None, help="results file to merge into [OUT/results.json]")
     p.add_argument("--redo", action="store_true", help="train and evaluate rows the results file already has")
     p.add_argument("--print-only", action="store_true", help="print the tables of the results file and stop")
+    p.add_argument("--verdicts", action="store_true",
+                   help="with --print-only: a verdict (supported / contradicted / undecided) per claim of the paper")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides for every method")
     args = p.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -150,21 +163,45 @@ def main(argv=None) -> int:
         if not results_path.exists():
             raise SystemExit(f"{results_path}: no such results file")
         store = ResultsFile.read(results_path)
-        print(f"{results_path}: preset {store.data.get('preset')}, {store.data.get('trials')} trials, "
-              f"overrides {' '.join(store.data.get('overrides') or []) or '(none)'}")
+        d = store.data
+        print(f"{results_path}: protocol {d.get('protocol', 'v1')}, preset {d.get('preset')}, {d.get('trials')} trials, "
+              f"overrides {' '.join(d.get('overrides') or []) or '(none)'}"
+              + (f", seeds {d['block']} block, latency {d.get('latency')}" if d.get("block") else ""))
         print(format_tables(store.results, args.tasks))
+        if args.verdicts:
+            print(format_verdicts(store, args.tasks))
         return 0
-    store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides)
+    if args.verdicts:
+        raise SystemExit("--verdicts goes with --print-only (verdicts are read off a results file)")
+    unknown = sorted(set(args.methods or []) - set(all_rows()))
+    if unknown:
+        raise SystemExit(f"unknown row(s) {', '.join(unknown)}; rows: {', '.join(all_rows())}")
+    v2 = args.protocol == "v2"
+    block = BLOCKS[args.block or ("final" if v2 else "development")]
+    if v2 and block.name != "final":  # a final table is made on the final block and on nothing else
+        raise SystemExit(f"protocol v2 tables take their seeds from the final block ({FINAL.start}.."
+                         f"{FINAL.stop - 1}), not the {block.name} block: choose settings there, report here")
+    try:
+        seeds = block.seeds(args.trials, args.seed_start)
+    except ValueError as e:
+        raise SystemExit(f"--trials/--seed-start: {e}") from None
+    latency_arg = args.latency or ("profile" if v2 else "preset")
+    head_extra = {"protocol": "v2", "block": block.name, "latency": latency_arg} if v2 else {}
+    store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides, **head_extra)
 
+    from fardp.config import to_dict
+    from fardp.data.episodes import dataset_hash
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
+    from fardp.eval.latency import LatencyProfile, parse_latency
+    from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_experiment
     from fardp.policies.registry import build_policy
 
     cfg = load_experiment(args.preset, args.overrides)
-    latency = cfg.eval.latency_s if args.latency == "preset" else (None if args.latency == "measured" else float(args.latency))
-    wanted = args.methods or list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
+    latency = cfg.eval.latency_spec() if latency_arg == "preset" else parse_latency(latency_arg)
+    profile = LatencyProfile.load(cfg.eval.latency_profile or None) if latency == "profile" else None
+    wanted = args.methods or all_rows()
     order = ["fardp"] + [m for m in wanted if m != "fardp"]  # hf_*/consistency build on FA-RDP's run
-    seeds = [args.seed_start + i for i in range(args.trials)]
     t_all = time.perf_counter()
     for task in args.tasks:
         todo = [m for m in wanted if args.redo or not store.has(m, task)]
@@ -173,26 +210,50 @@ def main(argv=None) -> int:
             continue
         root = out / task
         demos = task_demos(task, root, cfg, args.demos or cfg.demos.episodes)
+        demos_hash = dataset_hash(demos)
+        if v2:
+            store.check_demos(task, demos_hash)  # every row of a task's table trains on the same demos
         for method in order:
             stages = fardp_stages_needed(todo) if method == "fardp" else TRAIN_STAGES
             if method not in todo and not (method == "fardp" and stages):
                 continue
+            t_train = time.perf_counter()
             run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
+            train_s = time.perf_counter() - t_train
             if method not in todo:
                 continue
             t0 = time.perf_counter()
-            timed = TimedPolicy(build_policy(method, run, cfg))
-            recs = evaluate(lambda: timed, task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
-                            latency, method=method, out_dir=root / "trials" / method, progress=False)
+            row_cfg = load_experiment(args.preset, list(args.overrides) + VARIANTS.get(method, (None, []))[1])
+            recs = evaluate(lambda: build_policy(base_method(method), run, row_cfg), task, seeds,  # noqa: B023
+                            sim_config_for(cfg.sim, cfg.model.obs), latency, method=method,
+                            out_dir=root / "trials" / method, progress=False, profile_method=base_method(method),
+                            latency_profile=cfg.eval.latency_profile or None)
             s = summarize(recs)
-            s["latency_median_ms"] = 1e3 * float(np.median(timed.latencies))
-            s.update(latency_model=latency, seeds=[seeds[0], seeds[-1]], commit=git_commit(), finished=time.strftime("%Y-%m-%d %H:%M"))
+            s["latency_charged_median_ms"] = s["latency_median_ms"]
+            if not v2:  # v1 files kept the wall clock of act() as their median step
+                s["latency_median_ms"] = s["latency_measured_median_ms"]
+            s.update(latency_model=None if latency == "measured" else latency, seeds=[seeds[0], seeds[-1]],
+                     block=block.name, commit=git_commit(), finished=time.strftime("%Y-%m-%d %H:%M"),
+                     demos_hash=demos_hash, tau=recs[0].info.get("tau") if recs else None,
+                     train_s=round(train_s, 1), eval_s=round(time.perf_counter() - t0, 1))
+            if v2:
+                header = {"task": task, "method": method, "registered_method": base_method(method),
+                          "protocol": "v2", "block": block.name, "seeds": [seeds[0], seeds[-1]],
+                          "latency": latency_arg, "latency_profile_sha256": profile.sha256() if profile else None,
+                          "demos_hash": demos_hash, "commit": git_commit(), "preset": args.preset,
+                          "overrides": list(args.overrides) + VARIANTS.get(method, (None, []))[1],
+                          "config": to_dict(row_cfg)}
+                s["trials_file"] = store.write_trials(task, method, header, [trial_row(r, method) for r in recs])
             store.put(method, task, s)  # written now: an interrupted run keeps every finished row
-            log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, "
-                f"median step {s['latency_median_ms']:.1f} ms")
+            log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, median step "
+                f"{s['latency_charged_median_ms']:.1f} ms charged, {s['latency_measured_median_ms']:.1f} ms measured")
     print(format_tables(store.results, args.tasks))
     log(f"total {time.perf_counter() - t_all:.0f} s; results in {results_path}")
     return 0
+
+
+def all_rows() -> list[str]:
+    return list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
 
 
 def git_commit() -> str | None:
@@ -226,8 +287,9 @@ class ResultsFile:
         return self.data["results"]
 
     @classmethod
-    def open(cls, path: Path, preset: str, trials: int, overrides: list[str]) -> "ResultsFile":
-        head = {"preset": preset, "trials": trials, "overrides": protocol_overrides(overrides)}
+    def open(cls, path: Path, preset: str, trials: int, overrides: list[str], **protocol) -> "ResultsFile":
+        """``protocol``: v2's extra header fields (protocol, block, latency); a v1 file has none."""
+        head = {"preset": preset, "trials": trials, "overrides": protocol_overrides(overrides), **protocol}
         if not path.exists():
             return cls(path, {**head, "results": {}})
         store = cls.read(path)
@@ -240,6 +302,41 @@ class ResultsFile:
     def read(cls, path: Path) -> "ResultsFile":
         """An existing results file as it is, whatever its protocol."""
         return cls(path, json.loads(path.read_text()))
+
+    def check_demos(self, task: str, demos_hash: str) -> None:
+        """The first row of a task records its demos' hash; a later row trained on other demos is refused."""
+        known = self.data.setdefault("demos", {}).get(task)
+        if known is not None and known != demos_hash:
+            raise SystemExit(f"{self.path}: the {task} rows were made on demos {known[:12]}, these are "
+                             f"{demos_hash[:12]}: one table, one demo set (use the same --out, or another --results)")
+        self.data["demos"][task] = demos_hash
+
+    @property
+    def trials_dir(self) -> Path:
+        return self.path.with_suffix("")  # results.json -> results/<task>/<row>.jsonl
+
+    def write_trials(self, task: str, method: str, header: dict, rows: list[dict]) -> str:
+        """Write a cell's per-trial JSONL beside the results file; returns its path relative to the file."""
+        from fardp.eval.trial_rows import write_cell
+
+        path = write_cell(self.trials_dir / task / f"{method}.jsonl", header, rows)
+        return str(path.relative_to(self.path.parent))
+
+    def cells(self, tasks: list[str]) -> dict:
+        """(row, task) -> fardp.eval.verdicts.Cell, with the per-trial rows where the file has them."""
+        from fardp.eval.trial_rows import read_cell
+        from fardp.eval.verdicts import Cell
+
+        out = {}
+        for method, by_task in self.results.items():
+            for task, s in by_task.items():
+                if task not in tasks:
+                    continue
+                rows = None
+                if s.get("trials_file") and (self.path.parent / s["trials_file"]).exists():
+                    rows = read_cell(self.path.parent / s["trials_file"])[1]
+                out[(method, task)] = Cell(k=s["k"], n=s["n"], lanes=s.get("lanes") or {}, rows=rows)
+        return out
 
     def has(self, method: str, task: str) -> bool:
         return task in self.results.get(method, {})
@@ -273,13 +370,27 @@ def format_tables(results: dict, tasks: list[str]) -> str:
                 lo, hi = wilson(s["k"], s["n"])
                 cells.append(f"{s['k']:>3}/{s['n']:<3} [{100 * lo:3.0f}-{100 * hi:3.0f}%]".rjust(22))
                 k_all, n_all = k_all + s["k"], n_all + s["n"]
-                if s.get("latency_median_ms") is not None:  # rows written by hand may lack it
-                    lat.append(s["latency_median_ms"])
+                med = s.get("latency_charged_median_ms", s.get("latency_median_ms"))
+                if med is not None:  # rows written by hand may lack it
+                    lat.append(med)
             avg = f"{100 * k_all / n_all:.1f}%{partial}" if n_all else "-"
             lat_s = f"{sum(lat) / len(lat):.1f} ms" if lat else "-"
             lines.append(f"{LABELS[m]:<40}" + "".join(cells) + f"{avg:>8}{lat_s:>14}")
     lines.append("\ncells: successes/trials [Wilson 95% interval]; Avg.: pooled over tasks (* over only the tasks "
-                 "the row has, not comparable); median step: median control-step (act) latency, averaged over tasks")
+                 "the row has, not comparable); median step: median control-step latency as charged (v1 files: the "
+                 "measured wall clock of act), averaged over tasks")
+    return "\n".join(lines)
+
+
+def format_verdicts(store: "ResultsFile", tasks: list[str]) -> str:
+    """One line per claim of the paper (and the two ablations), from the file's cells."""
+    from fardp.eval.verdicts import verdicts
+
+    cells = store.cells(tasks)
+    paired = any(c.rows is not None for c in cells.values())
+    lines = ["", "Verdicts (alpha 0.05; success pooled over tasks by Cochran-Mantel-Haenszel, McNemar per task on "
+             "shared seeds" + ("" if paired else "; paired tests unavailable: this file keeps k/n only") + ")"]
+    lines += [v.line() for v in verdicts(cells)]
     return "\n".join(lines)
 
 

@@ -75,6 +75,42 @@ def test_rdp_fast_decoder_reacts_to_the_wrench_causally():
     assert (x[:, p + 1:] - x2[:, p + 1:]).abs().max() > 1e-4
 
 
+@pytest.mark.parametrize("method,reacts", [("implicit_rdp", True), ("wrench_blind", False)])
+def test_the_wrench_blind_ablation_ignores_the_wrench_where_implicit_rdp_reacts(method, reacts):
+    """The ablation differs from ImplicitRDP in one thing only: no force information reaches the network,
+    neither in the training loss nor at run time (same weights: only the wrench input path differs)."""
+    from fardp.policies.backbone import fixed_mode_policy
+    from fardp.policies.implicit_rdp.model import ImplicitRDPModel
+    from fardp.policies.wrench_blind.model import WrenchBlindModel
+
+    cfg = load_experiment("tiny", [])
+    torch.manual_seed(0)
+    net = (WrenchBlindModel if method == "wrench_blind" else ImplicitRDPModel).build(cfg, lowdim_dim=3, n_cameras=2)
+
+    def run(stream):
+        return targets(fixed_mode_policy(net, identity_normalizer(), cfg, "h", seed=3, steps=2), stream, steps=20)
+
+    moved = np.abs(run(SyntheticObsStream(0)) - run(WrenchOverride(SyntheticObsStream(0)))).max()
+    assert (moved > 1e-5) == reacts, moved
+    batch = to_torch(_toy_batch(cfg, net))
+    loud = dict(batch, **{WRENCH_H: batch[WRENCH_H] + 50.0})
+    g = lambda: torch.Generator().manual_seed(1)  # noqa: E731
+    same_loss = torch.isclose(net.compute_loss(batch, g())[0], net.compute_loss(loud, g())[0]).item()
+    assert same_loss != reacts  # the training loss sees the wrench only when the method does
+
+
+def _toy_batch(cfg, net, B=4):
+    """A normalised training batch of the tiny config's shapes (random values: only the wrench matters)."""
+    from fardp.data.windows import ACTION_H, ACTION_L, LOWDIM, PROPRIO, WRENCH_L
+
+    tm, rng = cfg.model.timing, np.random.default_rng(0)
+    warm = {m: net.force_encoders[m].warmup for m in ("h", "l")}
+    shapes = {ACTION_H: (B, tm.horizon_h, 9), ACTION_L: (B, tm.horizon_l, 9), PROPRIO: (B, tm.obs_steps, 9),
+              WRENCH_H: (B, warm["h"] + tm.horizon_h, 6), WRENCH_L: (B, warm["l"] + tm.horizon_l, 6),
+              LOWDIM: (B, tm.obs_steps, 3)}
+    return {k: rng.normal(size=shape).astype(np.float32) for k, shape in shapes.items()}
+
+
 # ----- two modes: the regression policy averages them, the diffusion policies keep them ----------------------
 # one thread: on a shared 2-core machine two threads per process oversubscribe the cores (50x slower steps)
 MODE_OVERRIDES = ["stage1.threads=1", "stage1.lr=3e-3", "stage1.batch_size=32", "stage1.warmup_steps=20",

@@ -19,7 +19,9 @@ Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 
 60 trials per tau take about 45 s each with cpu-small on this project's CPU."""
 
 
-SEED_START = 20_000  # held-out seeds: disjoint from the demos' layouts (0+) and from evaluation (10000+)
+from fardp.eval.seeds import CALIBRATION
+
+SEED_START = CALIBRATION.start  # the calibration block: disjoint from the demos (0+), development and final blocks
 CALIBRATION_FILE = "calibration.json"  # read by FARDPPolicy.from_run
 
 
@@ -29,7 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--taus", default="1.5,2.5,3.5,5,8", help="comma-separated thresholds [1.5,2.5,3.5,5,8]")
     p.add_argument("--trials", type=int, default=60, help="trials per tau [60]")
     p.add_argument("--seed-start", type=int, default=SEED_START)
-    p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured]")
+    p.add_argument("--latency", default=None,
+                   help="'measured', 'profile' (the committed latency profile, protocol v2) or seconds [measured]")
     p.add_argument("--write", action="store_true", help="store the best tau in RUN/calibration.json")
     p.add_argument("--quiet", action="store_true")
 
@@ -46,7 +49,7 @@ def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency
     rows = []
     for tau in taus:
         recs = evaluate(lambda: FARDPPolicy.from_run(run_dir, tau=tau), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
-                        latency, method=f"fardp-tau{tau}", progress=progress)
+                        latency, method=f"fardp-tau{tau}", progress=progress, profile_method="fardp")
         s = summarize(recs)
         h_share = [float(np.mean(r.traces["mode"].values)) for r in recs if "mode" in r.traces]
         rows.append({"tau": tau, "k": s["k"], "n": s["n"], "success_rate": s["success_rate"],
@@ -73,6 +76,9 @@ def best_row(rows: list[dict]) -> dict:
 def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[int], rows: list[dict],
                       **extra) -> dict:
     """Store the sweep and its best tau in RUN/calibration.json (atomically: a policy may be loading it)."""
+    from fardp.eval.seeds import refuse_final
+
+    refuse_final(seeds, "a calibration")
     result = {"task": task, "tau": best_row(rows)["tau"], "taus": taus, "seeds": seeds, "sweep": rows, **extra}
     path = Path(run_dir) / CALIBRATION_FILE
     tmp = path.with_suffix(".json.tmp")
@@ -84,8 +90,16 @@ def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[i
 def run(args) -> int:
     taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
+    from fardp.eval.latency import parse_latency
+    from fardp.eval.seeds import refuse_final
+
     seeds = [args.seed_start + i for i in range(args.trials)]
-    rows = sweep(run_dir, args.task, taus, seeds, args.latency, progress=not args.quiet)
+    try:
+        refuse_final(seeds, "fardp calibrate")  # tau is a setting: never chosen on the final tables' seeds
+        latency = parse_latency(args.latency)
+    except ValueError as e:
+        raise SystemExit(str(e)) from None
+    rows = sweep(run_dir, args.task, taus, seeds, latency, progress=not args.quiet)
     best = best_row(rows)
     print(f"{'tau':>6} {'success':>9} {'h-share':>8}  lanes")
     for r in rows:

@@ -15,7 +15,10 @@ or, with --method NAME, a baseline's run folder (e.g. stage1/dp.pt): every metho
 same harness, the same 100 Hz command layer and the same seeds.
 Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
 lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
-the lab service ingests. Seeds default to the held-out range 10000+."""
+the lab service ingests. Seeds default to the development block 10000+ (fardp/eval/seeds.py: calibration
+20000+, final tables 30000-30099).
+
+  fardp eval --policy runs/switch --task dual_switch_toggle --trials 100 --seed-start 30000 --latency profile"""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -24,7 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=20, help="number of trials [20]")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials/--seed-start)")
     p.add_argument("--seed-start", type=int, default=10_000, help="first seed [10000]")
-    p.add_argument("--latency", type=float, default=None, help="fixed latency model in seconds [measured wall clock]")
+    p.add_argument("--latency", default=None,
+                   help="what each policy call costs in sim time: 'measured' (wall clock), 'profile' (drawn per "
+                        "call from the method's committed latency profile, seeded per trial: protocol v2), or "
+                        "seconds [the run's eval.latency, else measured]")
+    p.add_argument("--latency-profile", default=None, help="profile file [benchmarks/results/latency_profile.json]")
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
                    help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
     p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
@@ -70,9 +77,20 @@ def run(args) -> int:
         default_label = args.method
     method = args.label or default_label
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
-    records = evaluate(make_policy, args.task, parse_seeds(args),
-                       sim_config_for(cfg.sim, cfg.model.obs), args.latency, method=method, config=to_dict(cfg),
-                       out_dir=out, progress=not args.quiet)
+    from fardp.eval.latency import describe, parse_latency
+
+    try:
+        latency = parse_latency(args.latency) if args.latency is not None else cfg.eval.latency_spec()
+    except ValueError as e:
+        raise SystemExit(f"fardp eval: --latency: {e}") from None
+    try:
+        records = evaluate(make_policy, args.task, parse_seeds(args),
+                           sim_config_for(cfg.sim, cfg.model.obs), latency, method=method, config=to_dict(cfg),
+                           out_dir=out, progress=not args.quiet, profile_method=args.method,
+                           latency_profile=args.latency_profile or cfg.eval.latency_profile or None)
+    except (FileNotFoundError, KeyError) as e:  # no profile, or none for this method: say so, run nothing
+        raise SystemExit(f"fardp eval: {e.args[0] if e.args else e}") from None
+    print(f"latency model: {describe(latency)}")
     s = summarize(records)
     print(format_summary(s, f"{method} on {args.task}: "))
     (out / SUMMARY_FILE).write_text(json.dumps(s, indent=1))

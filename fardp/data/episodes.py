@@ -189,3 +189,17 @@ class EpisodeDataset:
             validate_stream(name, s, t, data)
             ep.streams[s] = Stream(t=t, data=data, rate_hz=float(sg.attrs.get("rate_hz", 0.0)))
         return ep
+
+
+def dataset_hash(path: str | Path) -> str:
+    """sha256 of a dataset's files (relative names and bytes, in sorted order): two tables share demos exactly
+    when their hashes match, whichever folder the dataset was read from."""
+    import hashlib
+
+    root = Path(path)
+    h = hashlib.sha256()
+    for f in sorted(p for p in root.rglob("*") if p.is_file()):
+        h.update(str(f.relative_to(root)).encode())
+        h.update(b"\0")
+        h.update(f.read_bytes())
+    return h.hexdigest()

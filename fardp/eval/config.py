@@ -7,6 +7,26 @@ from dataclasses import dataclass
 @dataclass
 class EvalConfig:
     trials: int = 20
-    seed_start: int = 10_000  # evaluation seeds are disjoint from the demonstration seeds (0, 1, ...)
-    latency_s: float | None = None  # None: pay the measured wall-clock latency; a number: a fixed latency model
+    seed_start: int = 10_000  # the development block (fardp.eval.seeds); demos use seeds below 10000
+    # What a policy call is charged in sim time: "measured" (wall clock), "profile" (a draw per call from the
+    # method's committed latency profile, seeded per trial: protocol v2, see docs/protocol.md), or seconds.
+    latency: str | float = "measured"
+    latency_s: float | None = None  # older configs' fixed latency in seconds; when set it wins over `latency`
+    latency_profile: str = ""  # the profile file under eval.latency=profile ("": benchmarks/results/latency_profile.json)
     mode_policy: str = "adaptive"  # adaptive | l | h (h with a Stage 3 student = "high-frequency distilled alone")
+
+    def __post_init__(self):
+        from fardp.eval.latency import parse_latency
+
+        try:
+            parse_latency(self.latency)
+        except ValueError as e:
+            raise ValueError(f"eval.latency: {e}") from None
+        if self.trials < 0:
+            raise ValueError(f"eval.trials must be >= 0, got {self.trials}")
+
+    def latency_spec(self):
+        """The setting that ``fardp.eval.latency.latency_model`` turns into the rollout's latency model."""
+        from fardp.eval.latency import parse_latency
+
+        return float(self.latency_s) if self.latency_s is not None else parse_latency(self.latency)

@@ -20,21 +20,27 @@ def sim_config_for(sim_cfg, obs: str):
     return dataclasses.replace(sim_cfg, cameras=(obs == "images"), lowdim=True)
 
 
-def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim_cfg, latency_s: float | None = None,
+def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim_cfg, latency=None,
              method: str = "fardp", config: dict | None = None, out_dir: str | Path | None = None,
              on_trial: Callable[[Path], None] = lambda p: None, check_cancel: Callable[[], None] = lambda: None,
-             progress: bool = True) -> list[TrialRecord]:
+             progress: bool = True, latency_s: float | None = None, profile_method: str | None = None,
+             latency_profile: str | Path | None = None) -> list[TrialRecord]:
+    """Trials of one policy on ``seeds``. ``latency``: None or "measured" (wall clock), "profile" (drawn from
+    the latency profile of ``profile_method``, default ``method``), seconds, or a callable (obs, step) -> s."""
+    from fardp.eval.latency import latency_model
     from fardp.eval.rollout import rollout
     from fardp.sim.env import make_env
 
+    if latency_s is not None:  # the older keyword
+        latency = latency_s
+    lat_model = latency_model(latency, profile_method or method, latency_profile)  # fails before any trial runs
     env = make_env(task, sim_cfg)
     policy = make_policy()
     records = []
     try:
         for seed in tqdm(seeds, desc=f"eval {method} on {task}", disable=not progress, leave=False):
             check_cancel()
-            rec = rollout(policy, env, latency="measured" if latency_s is None else latency_s, seed=seed,
-                          method=method, config=config)
+            rec = rollout(policy, env, latency=lat_model, seed=seed, method=method, config=config)
             records.append(rec)
             if out_dir is not None:
                 on_trial(rec.save(out_dir, name=f"trial_{method}_{task}_{seed:06d}"))
@@ -48,12 +54,18 @@ def summarize(records: list[TrialRecord]) -> dict:
     k = sum(r.outcome == "success" for r in records)
     lo, hi = wilson(k, n)
     lanes = Counter(r.lane for r in records if r.lane)
-    lat = np.concatenate([r.traces["latency_s"].values for r in records if "latency_s" in r.traces] or [np.zeros(0)])
+    lat = _pooled(records, "latency_s")
+    wall = _pooled(records, "measured_latency_s")
     out = {"n": n, "k": k, "success_rate": k / n if n else 0.0, "wilson95": [lo, hi],
            "lanes": {lane: lanes.get(lane, 0) for lane in LANES},
            "failures": dict(Counter(r.failure_category for r in records if r.outcome != "success")),
-           "latency_median_ms": float(np.median(lat) * 1e3) if len(lat) else None}
+           "latency_median_ms": float(np.median(lat) * 1e3) if len(lat) else None,  # as charged
+           "latency_measured_median_ms": float(np.median(wall) * 1e3) if len(wall) else None}
     return out
+
+
+def _pooled(records: list[TrialRecord], channel: str) -> np.ndarray:
+    return np.concatenate([r.traces[channel].values for r in records if channel in r.traces] or [np.zeros(0)])
 
 
 def format_summary(s: dict, title: str = "") -> str:
@@ -86,9 +98,9 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
     records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed), spec.task, seeds,
-                       sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_s, method=spec.method,
+                       sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
                        config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
-                       check_cancel=hooks.check_cancel, progress=False)
+                       check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None)
     # the threshold FA-RDP ran with (stage 2's config or RUN/calibration.json), as each trial records it: a later
     # calibration can tell whether this evaluation still holds
     tau = records[0].info.get("tau") if records else None

@@ -20,7 +20,7 @@ SOURCES = ("sim", "real")
 MODES = {"l": 0, "h": 1}  # numeric encoding of the frequency mode in the "mode" trace channel
 
 
-HARNESS_CHANNELS = ("latency_s",)  # per-call channels the harness records itself
+HARNESS_CHANNELS = ("latency_s", "measured_latency_s")  # per-call channels the harness records itself
 
 
 def policy_info(policy) -> dict:

@@ -16,7 +16,8 @@ from fardp.eval.records import Trace, TrialRecord, call_channels, policy_info
 from fardp.interfaces import Policy
 
 # "measured": wall clock of each act(); a float: that many seconds every call; a callable
-# (obs, step) -> seconds: a latency model (e.g. by mode), for reproducible runs.
+# (obs, step) -> seconds: a latency model (e.g. fardp.eval.latency.ProfileLatency, drawn per trial from a
+# committed profile), for reproducible runs. A model with ``reset(seed)`` is reseeded by each trial's seed.
 LatencyModel = Union[str, float, Callable]
 
 
@@ -39,15 +40,20 @@ def rollout(policy: Policy, env, latency: LatencyModel = "measured", *, seed: in
         recorder.reset()
         env.attach_recorder(recorder)  # starts with the t = 0 samples the reset took
     policy.reset(seed=seed)
-    calls: dict[str, list] = {"latency_s": []}
+    if hasattr(latency, "reset"):
+        latency.reset(seed)  # a profile's draws depend on the trial's seed, never on the machine's load
+    # latency_s: what the sim charged; measured_latency_s: the wall clock of the same call, kept beside it
+    calls: dict[str, list] = {"latency_s": [], "measured_latency_s": []}
     call_t: list[float] = []
     done = False
     while not done:
         t0 = time.perf_counter()
         step = policy.act(obs)
-        lat = max(_latency(latency, time.perf_counter() - t0, obs, step), 0.0)
+        measured = time.perf_counter() - t0
+        lat = max(_latency(latency, measured, obs, step), 0.0)
         call_t.append(float(obs["t"]))
         calls["latency_s"].append(lat)
+        calls["measured_latency_s"].append(measured)
         for k, v in call_channels(step.info).items():
             calls.setdefault(k, []).append(v)
         if lat > 0:
@@ -67,7 +73,7 @@ def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, confi
     for k, vals in calls.items():
         if len(vals) == len(call_t):  # channels a policy reports on every call
             traces[k] = Trace(np.asarray(call_t), np.asarray(vals))
-    lat = np.asarray(calls["latency_s"])
+    lat, wall = np.asarray(calls["latency_s"]), np.asarray(calls["measured_latency_s"])
     return TrialRecord(
         task=env.task.name, method=method, outcome="success" if info["success"] else "failure", source="sim",
         seed=env.seed, failure_category=None if info["success"] else info["failure_category"],
@@ -75,6 +81,8 @@ def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, confi
         info={"params": info["params"], "layout": info["layout"], "failure_detail": info["failure_detail"],
               "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
               "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat),
+              "latency_charged_median_ms": float(np.median(lat) * 1e3) if len(lat) else 0.0,
+              "latency_measured_median_ms": float(np.median(wall) * 1e3) if len(wall) else 0.0,
               # at the physics rate: an overload ends the trial between two 30 Hz trace samples
               "peak_load": float(env.outcome.peak_filtered_force), **extra},
         config=config, traces=traces)

@@ -12,6 +12,7 @@ from fardp.policies.implicit_rdp.config import ImplicitRDPConfig
 from fardp.policies.meanflow.config import MeanFlowConfig
 from fardp.policies.rdp.config import RDPConfig
 from fardp.policies.regression.config import RegressionConfig
+from fardp.policies.wrench_blind.config import WrenchBlindConfig
 
 
 @dataclass
@@ -24,3 +25,4 @@ class BaselinesConfig:
     hf_distilled: HFDistilledConfig = field(default_factory=HFDistilledConfig)
     meanflow: MeanFlowConfig = field(default_factory=MeanFlowConfig)
     consistency: ConsistencyConfig = field(default_factory=ConsistencyConfig)
+    wrench_blind: WrenchBlindConfig = field(default_factory=WrenchBlindConfig)

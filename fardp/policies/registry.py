@@ -65,6 +65,10 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.consistency.model:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
         "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step"),
+    "wrench_blind": MethodSpec(
+        "fardp.policies.wrench_blind.config:WrenchBlindConfig", "fardp.policies.wrench_blind.model:WrenchBlindModel",
+        "fardp.policies.wrench_blind.model:policy_from_run", {"stage1": BASELINE_STAGE},
+        "Ablation: ImplicitRDP with the wrench input zeroed in training and at run time"),
 }
 
 

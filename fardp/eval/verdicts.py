@@ -1,0 +1,216 @@
+"""A verdict on each claim of the paper from a table's cells: supported, contradicted or undecided, with the
+effect, its 95% interval and the p-value, and for an undecided claim the n per cell that would give 80% power
+at the observed rates (docs/protocol.md, "What counts as decided").
+
+A cell is one method on one task: k/n, its lanes, and (protocol v2) its per-trial rows. Comparisons of success
+pool the tasks with Cochran-Mantel-Haenszel and add McNemar's exact test per task where the two cells ran the
+same seeds. A file without per-trial rows (protocol v1) still gets the pooled tests; its paired tests and the
+sigma claim are marked unavailable.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from fardp.eval import stats
+
+ALPHA = 0.05
+EQUIVALENCE_MARGIN = 0.10  # "MeanFlow ~ Consistency": the pooled difference is within +-10 points
+LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression", "fardp": "FA-RDP",
+          "hf_alone": "HF alone", "hf_distilled": "HF-distilled alone", "meanflow": "MeanFlow",
+          "consistency": "Consistency", "wrench_blind": "wrench-blind", "fardp_eq3": "FA-RDP (Eq. 3 loss)"}
+
+
+@dataclass
+class Cell:
+    k: int
+    n: int
+    lanes: dict[str, int] = field(default_factory=dict)
+    rows: list[dict] | None = None  # per-trial rows (protocol v2), None when only k/n was kept
+
+    def outcomes(self) -> dict[int, bool] | None:
+        return None if self.rows is None else {int(r["seed"]): bool(r["success"]) for r in self.rows}
+
+
+@dataclass(frozen=True)
+class Claim:
+    name: str
+    kind: str  # "greater" (a > b), "equivalent" (a ~ b), "fewer_lanes" (a covers fewer than b), "sigma"
+    a: str
+    b: str | None = None
+
+
+CLAIMS = (
+    Claim("Table I: FA-RDP > ImplicitRDP", "greater", "fardp", "implicit_rdp"),
+    Claim("Table I: ImplicitRDP > RDP", "greater", "implicit_rdp", "rdp"),
+    Claim("Table I: RDP > Regression", "greater", "rdp", "regression"),
+    Claim("Table I: Regression > DP", "greater", "regression", "dp"),
+    Claim("Table II: FA-RDP > HF-distilled alone", "greater", "fardp", "hf_distilled"),
+    Claim("Table III: HF-distilled alone > HF alone", "greater", "hf_distilled", "hf_alone"),
+    Claim("Table III: HF alone > MeanFlow", "greater", "hf_alone", "meanflow"),
+    Claim("Table III: MeanFlow ~ Consistency", "equivalent", "meanflow", "consistency"),
+    Claim("Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP", "fewer_lanes", "hf_distilled", "fardp"),
+    Claim("Fig. 9: FA-RDP's sigma is lower before contact than in contact", "sigma", "fardp"),
+)
+ABLATIONS = (  # not the paper's claims, but what its argument needs (issue 20): printed after them
+    Claim("Ablation: ImplicitRDP > wrench-blind (force input matters)", "greater", "implicit_rdp", "wrench_blind"),
+    Claim("Ablation: FA-RDP (Min-SNR) vs FA-RDP (Eq. 3 loss)", "greater", "fardp", "fardp_eq3"),
+)
+
+
+@dataclass
+class Verdict:
+    claim: Claim
+    verdict: str  # supported | contradicted | undecided | no data
+    effect: str = ""
+    detail: str = ""
+    n_needed: int | None = None
+
+    def line(self) -> str:
+        head = f"{self.verdict.upper():<12} {self.claim.name}"
+        parts = [p for p in (self.effect, self.detail) if p]
+        if self.verdict == "undecided":
+            parts.append(f"80% power needs ~{self.n_needed} trials per cell" if self.n_needed
+                         else "no n decides it at the observed rates (equal)")
+        return head + ("\n             " + "; ".join(parts) if parts else "")
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:+.1f}" if x else "+0.0"
+
+
+def _tasks(cells: dict, a: str, b: str | None) -> list[str]:
+    ta = {t for (m, t) in cells if m == a}
+    return sorted(ta if b is None else ta & {t for (m, t) in cells if m == b})
+
+
+def judge(claim: Claim, cells: dict[tuple[str, str], Cell]) -> Verdict:
+    tasks = _tasks(cells, claim.a, claim.b)
+    if not tasks:
+        missing = [m for m in (claim.a, claim.b) if m and not any(k[0] == m for k in cells)]
+        return Verdict(claim, "no data", detail=f"no cells of {', '.join(missing) or 'both on a shared task'}")
+    if claim.kind in ("greater", "equivalent"):
+        return _success(claim, cells, tasks)
+    if claim.kind == "fewer_lanes":
+        return _lanes(claim, cells, tasks)
+    return _sigma(claim, cells, tasks)
+
+
+def _paired_detail(claim: Claim, cells, tasks) -> str:
+    out = []
+    for t in tasks:
+        oa, ob = cells[(claim.a, t)].outcomes(), cells[(claim.b, t)].outcomes()
+        if oa is None or ob is None:
+            return "McNemar: unavailable (no per-trial results in this file)"
+        pr = stats.mcnemar_paired(oa, ob)
+        out.append(f"{t.split('_')[1]} {pr.b}:{pr.c} p={pr.pvalue:.3g}" if pr else f"{t} no shared seeds")
+    return "McNemar (only A : only B) " + ", ".join(out)
+
+
+def _success(claim: Claim, cells, tasks) -> Verdict:
+    pooled = stats.pooled_difference([(cells[(claim.a, t)].k, cells[(claim.a, t)].n,
+                                       cells[(claim.b, t)].k, cells[(claim.b, t)].n) for t in tasks])
+    lo, hi = pooled.ci
+    test = "CMH" if pooled.strata > 1 else "Fisher"
+    effect = (f"{LABELS.get(claim.a, claim.a)} {100 * pooled.rate_a:.1f}% vs {LABELS.get(claim.b, claim.b)} "
+              f"{100 * pooled.rate_b:.1f}% (n {pooled.n_a}/{pooled.n_b}, {pooled.strata} task(s)); difference "
+              f"{_pct(pooled.difference)} points [{100 * lo:+.1f}, {100 * hi:+.1f}], {test} p={pooled.pvalue:.3g}")
+    detail = _paired_detail(claim, cells, tasks)
+    per_cell = lambda n: None if n is None else int(math.ceil(n / pooled.strata))  # noqa: E731
+    if claim.kind == "greater":
+        if pooled.pvalue < ALPHA:
+            return Verdict(claim, "supported" if pooled.difference > 0 else "contradicted", effect, detail)
+        return Verdict(claim, "undecided", effect, detail, per_cell(stats.n_for_power(pooled.rate_a, pooled.rate_b)))
+    # equivalence: decided either way only when the interval says so
+    if -EQUIVALENCE_MARGIN < lo and hi < EQUIVALENCE_MARGIN:
+        return Verdict(claim, "supported", effect, detail + f"; interval within +-{100 * EQUIVALENCE_MARGIN:.0f} points")
+    if pooled.pvalue < ALPHA:
+        return Verdict(claim, "contradicted", effect, detail)
+    room = EQUIVALENCE_MARGIN - abs(pooled.difference)
+    var = pooled.rate_a * (1 - pooled.rate_a) + pooled.rate_b * (1 - pooled.rate_b)
+    n = None if room <= 0 else int(math.ceil((1.959963984540054 ** 2) * max(var, 0.01) / room ** 2))
+    return Verdict(claim, "undecided", effect, detail, per_cell(n))
+
+
+def _lane_counts(cells, method: str, tasks) -> dict[str, int]:
+    total: dict[str, int] = {}
+    for t in tasks:
+        for lane, c in cells[(method, t)].lanes.items():
+            total[lane] = total.get(lane, 0) + int(c)
+    return total
+
+
+def _lanes(claim: Claim, cells, tasks) -> Verdict:
+    from scipy.stats import chi2_contingency
+
+    ca, cb = _lane_counts(cells, claim.a, tasks), _lane_counts(cells, claim.b, tasks)
+    lanes = sorted(set(ca) | set(cb))
+    table = np.array([[ca.get(x, 0) for x in lanes], [cb.get(x, 0) for x in lanes]], dtype=float)
+    table = table[:, table.sum(0) > 0]
+    cover = {m: np.mean([sum(v > 0 for v in cells[(m, t)].lanes.values()) for t in tasks]) for m in (claim.a, claim.b)}
+    ha, hb = stats.lane_entropy(ca), stats.lane_entropy(cb)
+    rng = np.random.default_rng(0)  # a seeded bootstrap of the entropy difference: reproducible intervals
+    boot = [stats.lane_entropy(dict(enumerate(rng.multinomial(int(table[1].sum()), table[1] / table[1].sum()))))
+            - stats.lane_entropy(dict(enumerate(rng.multinomial(int(table[0].sum()), table[0] / table[0].sum()))))
+            for _ in range(2000)] if table.sum(1).min() > 0 else [0.0]
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    p = 1.0 if table.shape[1] < 2 or table.sum(1).min() == 0 else float(chi2_contingency(table).pvalue)
+    effect = (f"lane entropy {LABELS.get(claim.a)} {ha:.2f} bits vs {LABELS.get(claim.b)} {hb:.2f} bits "
+              f"(difference {hb - ha:+.2f} [{lo:+.2f}, {hi:+.2f}]); lanes covered per task {cover[claim.a]:.1f} vs "
+              f"{cover[claim.b]:.1f}; chi-square p={p:.3g}")
+    if p < ALPHA:
+        return Verdict(claim, "supported" if ha < hb else "contradicted", effect)
+    n = _n_for_lane_test(table)
+    return Verdict(claim, "undecided", effect, n_needed=None if n is None else int(math.ceil(n / 2 / len(tasks))))
+
+
+def _n_for_lane_test(table: np.ndarray) -> int | None:
+    """Total trials with a lane that a chi-square homogeneity test needs for 80% power (Cohen's w)."""
+    from statsmodels.stats.power import GofChisquarePower
+
+    n = table.sum()
+    if n == 0 or table.shape[1] < 2:
+        return None
+    expected = table.sum(1, keepdims=True) * table.sum(0, keepdims=True) / n
+    w = math.sqrt(float((((table - expected) ** 2) / np.maximum(expected, 1e-12)).sum() / n))
+    if w < 1e-6:
+        return None
+    return int(math.ceil(GofChisquarePower().solve_power(effect_size=w, nobs=None, alpha=ALPHA, power=0.8,
+                                                          n_bins=table.shape[1])))
+
+
+def _sigma(claim: Claim, cells, tasks) -> Verdict:
+    from scipy.stats import wilcoxon
+
+    if any(cells[(claim.a, t)].rows is None for t in tasks):
+        return Verdict(claim, "no data", detail="no per-trial sigma in this file (protocol v1 keeps k/n only)")
+    diffs, per_task = [], []
+    for t in tasks:
+        d = [r["sigma_in_contact_mean"] - r["sigma_pre_contact_mean"] for r in cells[(claim.a, t)].rows
+             if r.get("sigma_in_contact_mean") is not None and r.get("sigma_pre_contact_mean") is not None]
+        diffs += d
+        if d:
+            per_task.append(f"{t.split('_')[1]} median {np.median(d):+.2f} (n {len(d)})")
+    if len(diffs) < 2:
+        return Verdict(claim, "no data", detail="fewer than two trials with sigma both before and in contact")
+    d = np.asarray(diffs)
+    rng = np.random.default_rng(0)
+    boot = np.median(rng.choice(d, size=(2000, len(d))), axis=1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    p = float(wilcoxon(d).pvalue) if np.any(d != 0) else 1.0
+    effect = (f"sigma in contact minus before contact: median {np.median(d):+.2f} [{lo:+.2f}, {hi:+.2f}] over "
+              f"{len(d)} trials; Wilcoxon signed-rank p={p:.3g}")
+    if p < ALPHA:
+        return Verdict(claim, "supported" if np.median(d) > 0 else "contradicted", effect, "; ".join(per_task))
+    from statsmodels.stats.power import TTestPower
+
+    es = abs(d.mean()) / d.std(ddof=1) if d.std(ddof=1) > 0 else 0.0
+    n = int(math.ceil(TTestPower().solve_power(effect_size=es, power=0.8, alpha=ALPHA))) if es > 1e-6 else None
+    return Verdict(claim, "undecided", effect, "; ".join(per_task),
+                   None if n is None else int(math.ceil(n / len(tasks))))
+
+
+def verdicts(cells: dict[tuple[str, str], Cell], claims=CLAIMS + ABLATIONS) -> list[Verdict]:
+    return [judge(c, cells) for c in claims]

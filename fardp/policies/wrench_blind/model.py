@@ -1,0 +1,32 @@
+"""The wrench-blind network: every path by which the wrench reaches the Transformer (the force tokens of the
+training loss, the appended tokens of a control step) sees zeros instead. The force tokens stay, so the
+network, its token count and its latency are ImplicitRDP's; they only carry no force information."""
+from __future__ import annotations
+
+import torch
+
+from fardp.policies.backbone import fixed_mode_policy, load_run_model
+from fardp.policies.implicit_rdp.model import ImplicitRDPModel
+
+
+class WrenchBlindModel(ImplicitRDPModel):
+    @classmethod
+    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "WrenchBlindModel":
+        model = cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
+        model.frequency = cfg.baselines.wrench_blind.frequency
+        return model
+
+    def extend_force(self, ctx, fctx, wrench_new: torch.Tensor, mode: str):
+        return super().extend_force(ctx, fctx, torch.zeros_like(wrench_new), mode)
+
+    def denoise_extending(self, ctx, fctx, wrench_new: torch.Tensor, a_k, k, mode: str):
+        return super().denoise_extending(ctx, fctx, torch.zeros_like(wrench_new), a_k, k, mode)
+
+    def diffusion_loss(self, ctx, action, wrench: torch.Tensor, mode: str, generator=None):
+        return super().diffusion_loss(ctx, action, torch.zeros_like(wrench), mode, generator)
+
+
+def policy_from_run(run_dir, cfg=None, seed: int = 0):
+    model, nz, cfg = load_run_model(run_dir, "wrench_blind")
+    bcfg = cfg.baselines.wrench_blind
+    return fixed_mode_policy(model, nz, cfg, bcfg.frequency, seed=seed, steps=bcfg.ddim_steps)
