@@ -342,21 +342,35 @@ class ResultsFile:
         return task in self.results.get(method, {})
 
     def put(self, method: str, task: str, summary: dict) -> None:
-        self.results.setdefault(method, {})[task] = summary
+        """Add a row and write the file at once. Under a lock, the rows and demo hashes that another process
+        wrote to the file since it was opened are merged in first: two runs (one per core) can share a file."""
+        import fcntl
+
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = self.path.with_suffix(".tmp")
-        tmp.write_text(json.dumps(self.data, indent=1))
-        tmp.replace(self.path)
+        with open(self.path.with_suffix(".lock"), "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            if self.path.exists():
+                disk = json.loads(self.path.read_text())
+                for m, by_task in disk.get("results", {}).items():
+                    for t, row in by_task.items():
+                        self.results.setdefault(m, {}).setdefault(t, row)
+                for t, h in disk.get("demos", {}).items():
+                    self.data.setdefault("demos", {}).setdefault(t, h)
+            self.results.setdefault(method, {})[task] = summary
+            tmp = self.path.with_suffix(f".tmp-{os.getpid()}")
+            tmp.write_text(json.dumps(self.data, indent=1))
+            tmp.replace(self.path)
 
 
 def format_tables(results: dict, tasks: list[str]) -> str:
     from fardp.eval.stats import wilson
 
-    lines = []
+    lines, shown = [], set()
     for title, methods in TABLES.items():
         rows = [m for m in methods if m in results]
-        if not rows:
+        if not rows or set(rows) <= shown:  # a table of rows already printed adds nothing (e.g. no ablations yet)
             continue
+        shown |= set(rows)
         head = f"{'Method':<40}" + "".join(f"{TASK_COLUMNS[t]:>22}" for t in tasks) + f"{'Avg.':>8}{'median step':>14}"
         lines += ["", title, head, "-" * len(head)]
         for m in rows:

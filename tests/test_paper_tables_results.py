@@ -64,6 +64,17 @@ def test_put_writes_each_row_at_once(tmp_path):
     assert again.has("dp", "dual_switch_toggle") and not again.has("dp", "dual_button_press")
 
 
+def test_two_runs_sharing_a_results_file_keep_each_others_rows(tmp_path):
+    """One run per core, one file: a row written by the other run since this one opened the file is kept."""
+    path = tmp_path / "r" / "results.json"
+    a = paper_tables.ResultsFile.open(path, "tiny", 4, [])
+    b = paper_tables.ResultsFile.open(path, "tiny", 4, [])
+    a.put("dp", "dual_switch_toggle", ROW)
+    b.put("rdp", "dual_switch_toggle", ROW)
+    again = paper_tables.ResultsFile.read(path)
+    assert again.has("dp", "dual_switch_toggle") and again.has("rdp", "dual_switch_toggle")
+
+
 def test_the_demos_follow_the_runs_demos_settings(tmp_path):
     """A results file recorded under demos.lanes_per_layout=4 must hold rows trained on four lanes per layout:
     the benchmark's demos take the run's demos.* settings, as the pipeline's demos stage does."""
