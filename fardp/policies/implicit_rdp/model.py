@@ -9,10 +9,12 @@ from fardp.policies.fardp.model import FARDPModel
 
 
 class ImplicitRDPModel(FARDPModel):
+    SECTION = "implicit_rdp"  # its sub-config under ``baselines`` (a subclass names its own)
+
     @classmethod
     def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "ImplicitRDPModel":
         model = cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
-        model.frequency = cfg.baselines.implicit_rdp.frequency
+        model.frequency = getattr(cfg.baselines, cls.SECTION).frequency
         return model
 
     frequency = "h"
@@ -24,7 +26,7 @@ class ImplicitRDPModel(FARDPModel):
         return loss, {"loss": loss.item()}
 
 
-def policy_from_run(run_dir, cfg=None, seed: int = 0):
-    model, nz, cfg = load_run_model(run_dir, "implicit_rdp")
-    bcfg = cfg.baselines.implicit_rdp
+def policy_from_run(run_dir, cfg=None, seed: int = 0, method: str = "implicit_rdp"):
+    model, nz, cfg = load_run_model(run_dir, method)
+    bcfg = getattr(cfg.baselines, method)
     return fixed_mode_policy(model, nz, cfg, bcfg.frequency, seed=seed, steps=bcfg.ddim_steps)

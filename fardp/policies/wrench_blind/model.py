@@ -5,16 +5,12 @@ from __future__ import annotations
 
 import torch
 
-from fardp.policies.backbone import fixed_mode_policy, load_run_model
+from fardp.policies.implicit_rdp import model as implicit_rdp
 from fardp.policies.implicit_rdp.model import ImplicitRDPModel
 
 
 class WrenchBlindModel(ImplicitRDPModel):
-    @classmethod
-    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "WrenchBlindModel":
-        model = cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
-        model.frequency = cfg.baselines.wrench_blind.frequency
-        return model
+    SECTION = "wrench_blind"
 
     def extend_force(self, ctx, fctx, wrench_new: torch.Tensor, mode: str):
         return super().extend_force(ctx, fctx, torch.zeros_like(wrench_new), mode)
@@ -27,6 +23,4 @@ class WrenchBlindModel(ImplicitRDPModel):
 
 
 def policy_from_run(run_dir, cfg=None, seed: int = 0):
-    model, nz, cfg = load_run_model(run_dir, "wrench_blind")
-    bcfg = cfg.baselines.wrench_blind
-    return fixed_mode_policy(model, nz, cfg, bcfg.frequency, seed=seed, steps=bcfg.ddim_steps)
+    return implicit_rdp.policy_from_run(run_dir, cfg, seed=seed, method="wrench_blind")
