@@ -1,0 +1,207 @@
+"""Import: a local LeRobot v3.0 dataset into the fardp episode format (zarr).
+
+Which feature is which fardp stream comes from the dataset's own ``meta/fardp.json`` when fardp wrote
+it, else from :data:`DEFAULT_KEYS` for the keys present, and ``mapping`` (``{key: field}``) overrides
+both. Streams are read at their own rates where the dataset records them (fardp's held 10 Hz streams
+keep their own sample times), otherwise at the dataset's frame rate.
+"""
+from __future__ import annotations
+
+import io
+import json
+import shutil
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from fardp.data.episodes import CAMERA_STREAMS, REQUIRED_STREAMS, STREAM_SHAPES, EpisodeDatasetWriter
+from fardp.data.lerobot.layout import (CODEBASE_VERSION, DATA_DIR, DEFAULT_KEYS, EPISODE_ATTRS_COLUMN,
+                                       EPISODE_NAME_COLUMN, EPISODE_T0_COLUMN, EPISODES_DIR, FARDP_META_PATH,
+                                       INFO_PATH, SAMPLE_T_PREFIX, TASKS_PATH, LeRobotFormatError, require_extra)
+from fardp.data.lerobot.video import decode_video
+
+# What each fardp stream must look like in the LeRobot dataset, for the message when it does not.
+EXPECTED = {
+    "wrench": "a 6-axis force/torque reading (fx fy fz tx ty tz), shape [6]",
+    "tcp_pose": "the TCP pose (x y z qw qx qy qz), shape [7]",
+    "tcp_target": "the commanded TCP target (x y z qw qx qy qz), shape [7]",
+    "lowdim": "a low-dim observation vector, shape [D]",
+    "rgb_wrist": "a wrist camera (video or image feature)",
+    "rgb_third": "a third-person camera (video or image feature)",
+}
+
+
+def import_lerobot(src: str | Path, out: str | Path, mapping: dict[str, str] | None = None, task: str | None = None,
+                   on_episode: Callable[[int, int], None] | None = None) -> dict:
+    """Write every episode of the LeRobot dataset in folder ``src`` to the new fardp dataset ``out``."""
+    require_extra()
+    src, out = Path(src), Path(out)
+    info = load_info(src)
+    fardp_meta = json.loads((src / FARDP_META_PATH).read_text()) if (src / FARDP_META_PATH).exists() else {}
+    fields = resolve_fields(info["features"], fardp_meta.get("fields"), mapping or {}, src)
+    if out.exists():
+        raise LeRobotFormatError(f"{out} exists; import writes a new dataset (choose another --out or remove it)")
+    episodes = sorted(_read_rows(src / EPISODES_DIR), key=lambda r: r["episode_index"])
+    tasks = _read_tasks(src)
+    data = _read_frames(src, list(fields))
+    attrs = {k: v for k, v in fardp_meta.get("dataset_attrs", {}).items() if k not in ("fardp_format", "task")}
+    if not fardp_meta:
+        attrs.update(source="lerobot", lerobot_robot_type=info.get("robot_type"))
+    task = task or fardp_meta.get("dataset_attrs", {}).get("task") or (tasks[0] if tasks else "lerobot")
+    tmp = out.with_name(out.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    writer = EpisodeDatasetWriter(tmp, task=task, **attrs)
+    rates = fardp_meta.get("rates_hz", {})
+    for i, row in enumerate(episodes):
+        frames = data[row["episode_index"]]
+        streams = _episode_streams(src, info, row, frames, fields, rates)
+        writer.write_episode(streams, _episode_attrs(row, tasks), name=row.get(EPISODE_NAME_COLUMN))
+        if on_episode:
+            on_episode(i + 1, len(episodes))
+    tmp.rename(out)
+    return {"episodes": len(episodes), "task": task, "path": str(out), "fields": fields}
+
+
+def load_info(src: Path) -> dict:
+    path = src / INFO_PATH
+    if not path.exists():
+        raise LeRobotFormatError(f"{src} is not a local LeRobot dataset (no {INFO_PATH}); import reads local "
+                                 "folders only, so download a hub dataset first")
+    info = json.loads(path.read_text())
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise LeRobotFormatError(f"{src} is a LeRobot dataset of format {version}; this reads {CODEBASE_VERSION} "
+                                 "(convert older ones with LeRobot's convert_dataset_v21_to_v30)")
+    return info
+
+
+def resolve_fields(features: dict, recorded: dict | None, mapping: dict[str, str], src: Path) -> dict[str, str]:
+    """{feature key: fardp stream}: the recorded or default names, then the user's mapping over them."""
+    fields = dict(recorded) if recorded else {k: f for f, k in DEFAULT_KEYS.items() if k in features}
+    for key, field in mapping.items():
+        if field not in STREAM_SHAPES:
+            raise LeRobotFormatError(f"--map {key}={field}: {field!r} is not a fardp stream "
+                                     f"(streams: {', '.join(STREAM_SHAPES)})")
+        if key not in features:
+            raise LeRobotFormatError(f"--map {key}={field}: {src} has no feature {key!r} "
+                                     f"(features: {', '.join(features)})")
+        fields = {k: f for k, f in fields.items() if f != field and k != key}
+        fields[key] = field
+    for field in REQUIRED_STREAMS:
+        if field not in fields.values():
+            why = " FA-RDP needs a wrench, and this dataset has none." if field == "wrench" else ""
+            raise LeRobotFormatError(f"{src}: no feature is the {field} ({EXPECTED[field]}).{why} If one of its "
+                                     f"features is, name it with --map KEY={field} (features: {', '.join(features)})")
+    for key, field in fields.items():
+        _check_feature(key, field, features[key])
+    return fields
+
+
+def _check_feature(key: str, field: str, ft: dict) -> None:
+    shape = list(ft.get("shape", []))
+    if field in CAMERA_STREAMS:
+        ok = ft.get("dtype") in ("video", "image") and len(shape) == 3
+    elif field == "lowdim":
+        ok = len(shape) == 1 and ft.get("dtype", "").startswith("float")
+    else:
+        ok = shape == list(STREAM_SHAPES[field]) and ft.get("dtype", "").startswith("float")
+    if not ok:
+        raise LeRobotFormatError(f"feature {key!r} ({ft.get('dtype')}, shape {shape}) cannot be the {field}: "
+                                 f"that is {EXPECTED[field]}")
+
+
+def _read_rows(folder: Path) -> list[dict]:
+    import pyarrow.parquet as pq
+
+    paths = sorted(folder.glob("*/*.parquet"))
+    if not paths:
+        raise LeRobotFormatError(f"{folder} holds no parquet files")
+    rows = []
+    for p in paths:
+        table = pq.read_table(p)
+        table = table.select([c for c in table.column_names if not c.startswith("stats/")])
+        rows.extend(table.to_pylist())
+    return rows
+
+
+def _read_tasks(src: Path) -> dict[int, str]:
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(src / TASKS_PATH)
+    # LeRobot writes the task strings as the pandas index (named or not); a plain "task" column also works.
+    name = next((c for c in ("task", "__index_level_0__") if c in table.column_names), None)
+    if name is None:
+        raise LeRobotFormatError(f"{src / TASKS_PATH} has no task strings (columns {table.column_names})")
+    return dict(zip(table.column("task_index").to_pylist(), table.column(name).to_pylist()))
+
+
+def _read_frames(src: Path, keys: list[str]) -> dict[int, dict[str, np.ndarray]]:
+    """episode_index -> {column: (K, ...) values in frame order} of the non-video columns."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    paths = sorted((src / DATA_DIR).glob("*/*.parquet"))
+    if not paths:
+        raise LeRobotFormatError(f"{src / DATA_DIR} holds no parquet files")
+    tables = []
+    for p in paths:
+        t = pq.read_table(p)
+        tables.append(t.select([c for c in ["episode_index", "frame_index", "timestamp", *keys] if c in t.column_names]))
+    table = pa.concat_tables(tables)
+    cols = {c: _column(table.column(c)) for c in table.column_names}
+    order = np.lexsort((cols["frame_index"], cols["episode_index"]))
+    cols = {c: v[order] for c, v in cols.items()}
+    starts = np.flatnonzero(np.r_[True, np.diff(cols["episode_index"]) != 0])
+    ends = np.r_[starts[1:], len(order)]
+    return {int(cols["episode_index"][a]): {c: v[a:b] for c, v in cols.items()} for a, b in zip(starts, ends)}
+
+
+def _column(col) -> np.ndarray:
+    import pyarrow as pa
+
+    col = col.combine_chunks()
+    if pa.types.is_struct(col.type):  # an image feature: PNG bytes per frame
+        from PIL import Image
+
+        return np.array([np.asarray(Image.open(io.BytesIO(v["bytes"])).convert("RGB")) for v in col.to_pylist()])
+    if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
+        return col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)
+    return col.to_numpy(zero_copy_only=False)
+
+
+def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dict[str, str], rates: dict) -> dict:
+    fps = float(info["fps"])
+    t0 = row.get(EPISODE_T0_COLUMN)
+    # fardp's own export puts frame k at exactly t0 + k / fps; elsewhere the timestamps are the truth.
+    frame_t = t0 + frames["frame_index"] / fps if t0 is not None else frames["timestamp"].astype(np.float64)
+    streams = {}
+    for key, field in fields.items():
+        ft = info["features"][key]
+        if ft["dtype"] == "video":
+            video = src / info["video_path"].format(video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
+                                                     file_index=row[f"videos/{key}/file_index"])
+            values = decode_video(video, float(row[f"videos/{key}/from_timestamp"]), len(frame_t), fps)
+        else:
+            values = frames[key]
+            values = values.astype(np.float32) if values.dtype.kind == "f" else values
+        t, rate = frame_t, fps
+        sample_t = row.get(SAMPLE_T_PREFIX + key)
+        if sample_t is not None:  # a held stream: one sample at the first frame that shows it
+            sample_t = np.asarray(sample_t, dtype=np.float64)
+            first = np.searchsorted(frame_t, sample_t - 1e-4, side="left")
+            values, t, rate = values[np.clip(first, 0, len(frame_t) - 1)], sample_t, rates.get(key, fps)
+        streams[field] = (t, values, float(rates.get(key, rate)))
+    return streams
+
+
+def _episode_attrs(row: dict, tasks: dict[int, str]) -> dict:
+    if row.get(EPISODE_ATTRS_COLUMN):
+        return json.loads(row[EPISODE_ATTRS_COLUMN])
+    attrs = {"source": "lerobot", "lerobot_episode_index": int(row["episode_index"])}
+    if row.get("tasks"):
+        attrs["task"] = row["tasks"][0]
+    for k in ("lane", "success", "seed"):
+        if row.get(k) is not None:
+            attrs[k] = row[k]
+    return attrs
