@@ -16,6 +16,8 @@ COMMANDS = {
     "pipeline": "fardp.commands.pipeline",
     "collect": "fardp.commands.collect",
     "deploy": "fardp.commands.deploy",
+    "export": "fardp.commands.export",
+    "import": "fardp.commands.import_dataset",
 }
 
 

@@ -84,7 +84,7 @@ def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks 
     if done is not None:
         hooks.on_log(f"{stage}: already done, skipping")
         return done
-    ref = stage_ref(stage, spec.method)
+    ref = demos_ref(spec) if stage == "demos" else stage_ref(stage, spec.method)
     if ref is None:  # e.g. stage2 of a baseline: nothing to train, recorded as done so a job shows why
         result = {"skipped": True, "reason": f"method {spec.method!r} has no {stage}"}
         hooks.on_log(f"{stage}: skipped ({result['reason']})")
@@ -104,6 +104,13 @@ def stage_ref(stage: str, method: str) -> str | None:
 
     mod = stage_module(method, stage)
     return None if mod is None else f"{mod}:run_stage"
+
+
+def demos_ref(spec: JobSpec) -> str:
+    """The demos stage: the simulator's scripted demonstrator, or a given dataset (config ``demos.dataset``)."""
+    from fardp.experiment import load_for_spec
+
+    return "fardp.data.given_demos:run_stage" if load_for_spec(spec).demos.dataset else STAGES["demos"]
 
 
 def run_pipeline(spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:

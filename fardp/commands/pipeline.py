@@ -11,6 +11,12 @@ DESCRIPTION = """Run the whole FA-RDP pipeline on one simulated task.
 
   fardp pipeline --task dual_button_press --config cpu-small --out runs/button
 
+With --demos, the demos stage takes an existing episode dataset instead of simulating one (an imported
+LeRobot dataset, a real-robot recording); it is checked and copied into OUT/demos/:
+
+  fardp import lerobot data/arm-lerobot --out data/arm.zarr
+  fardp pipeline --task dual_button_press --demos data/arm.zarr --out runs/arm --stages demos,stage1,stage2,stage3
+
 Each stage writes into OUT/<stage>/ and marks itself done (OUT/<stage>/DONE.json); rerunning the same
 command skips finished stages and resumes an interrupted one from its last checkpoint."""
 
@@ -25,6 +31,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...); training stages a "
                    "method does not have are skipped [fardp]")
+    p.add_argument("--demos", default=None, metavar="DATASET",
+                   help="episode dataset to train on instead of simulated demos (sets demos.dataset)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
 
 
@@ -45,6 +53,9 @@ def run(args) -> int:
 
     if args.method not in method_names():
         raise SystemExit(f"fardp pipeline: unknown method {args.method!r} (methods: {', '.join(method_names())})")
+    if args.demos:
+        # absolute, so that the spec stored in OUT/spec.json still names it from another directory
+        args.overrides = list(args.overrides) + [f"demos.dataset={Path(args.demos).resolve()}"]
     load_experiment(args.config, args.overrides)  # validate before any work starts
     spec = JobSpec(task=args.task, method=args.method, preset=args.config, overrides=list(args.overrides),
                    stages=stages, seed=args.seed)

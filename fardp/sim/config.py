@@ -29,6 +29,9 @@ class DemosConfig:
     # demo per layout a network can learn "layout -> lane" instead of a four-mode distribution; 4 makes the
     # lane truly random given the observation (e.g. 60 demos = 15 layouts x 4 lanes).
     lanes_per_layout: int = 1
+    # An episode dataset to use as the demos instead of simulating them (e.g. one from `fardp import lerobot`
+    # or `fardp collect`); a path on the machine that runs the stage. Empty: the scripted demonstrator.
+    dataset: str = ""
 
     def __post_init__(self):
         check_lanes_per_layout(self.lanes_per_layout)

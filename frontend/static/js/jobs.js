@@ -61,7 +61,11 @@ function formBody() {
     method: form.method.value,
     preset: form.preset.value,
     stages: [...form.querySelectorAll('input[name="stages"]:checked')].map((i) => i.value),
-    overrides: form.overrides.value.split("\n").map((s) => s.trim()).filter(Boolean),
+    overrides: [
+      ...form.overrides.value.split("\n").map((s) => s.trim()).filter(Boolean),
+      // an existing episode dataset (e.g. from `fardp import lerobot`) replaces the simulated demos
+      ...(form.demos_dataset.value.trim() ? [`demos.dataset=${form.demos_dataset.value.trim()}`] : []),
+    ],
     seed: form.seed.value === "" ? 0 : Number(form.seed.value),
     experiment_id: form.experiment_id.value ? Number(form.experiment_id.value) : null,
   };
