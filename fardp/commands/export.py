@@ -28,7 +28,14 @@ def run(args) -> int:
     from fardp.data.lerobot import export_lerobot
 
     result = export_lerobot(args.data, args.out, robot_type=args.robot_type,
-                            on_episode=lambda i, n: print(f"\repisode {i}/{n}", end="", flush=True))
-    print(f"\rwrote {result['episodes']} episodes ({result['frames']} frames at {result['fps']} Hz) as a LeRobot "
+                            on_episode=_progress)
+    print(f"wrote {result['episodes']} episodes ({result['frames']} frames at {result['fps']} Hz) as a LeRobot "
           f"{result['codebase_version']} dataset to {result['path']}")
     return 0
+
+
+def _progress(i: int, n: int) -> None:
+    import sys
+
+    if sys.stdout.isatty():  # a count that overwrites itself; logs get only the summary line
+        print(f"\repisode {i}/{n}", end="\n" if i == n else "", flush=True)

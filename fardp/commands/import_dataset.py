@@ -42,7 +42,14 @@ def run(args) -> int:
     from fardp.data.lerobot import import_lerobot
 
     result = import_lerobot(args.src, args.out, mapping=parse_mapping(args.mapping), task=args.task,
-                            on_episode=lambda i, n: print(f"\repisode {i}/{n}", end="", flush=True))
+                            on_episode=_progress)
     fields = ", ".join(f"{k} -> {f}" for k, f in result["fields"].items())
-    print(f"\rwrote {result['episodes']} episodes of {result['task']} to {result['path']} ({fields})")
+    print(f"wrote {result['episodes']} episodes of {result['task']} to {result['path']} ({fields})")
     return 0
+
+
+def _progress(i: int, n: int) -> None:
+    import sys
+
+    if sys.stdout.isatty():  # a count that overwrites itself; logs get only the summary line
+        print(f"\repisode {i}/{n}", end="\n" if i == n else "", flush=True)

@@ -21,6 +21,7 @@ from fardp.data.lerobot.layout import (CODEBASE_VERSION, DATA_DIR, DEFAULT_KEYS,
                                        INFO_PATH, SAMPLE_T_PREFIX, TASKS_PATH, LeRobotFormatError, require_extra)
 from fardp.data.lerobot.video import decode_video
 
+LEROBOT_INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 # What each fardp stream must look like in the LeRobot dataset, for the message when it does not.
 EXPECTED = {
     "wrench": "a 6-axis force/torque reading (fx fy fz tx ty tz), shape [6]",
@@ -83,18 +84,19 @@ def resolve_fields(features: dict, recorded: dict | None, mapping: dict[str, str
         if field not in STREAM_SHAPES:
             raise LeRobotFormatError(f"--map {key}={field}: {field!r} is not a fardp stream "
                                      f"(streams: {', '.join(STREAM_SHAPES)})")
-        if key not in features:
-            raise LeRobotFormatError(f"--map {key}={field}: {src} has no feature {key!r} "
-                                     f"(features: {', '.join(features)})")
+        if key not in features or key in LEROBOT_INDEX_FEATURES:
+            own = [k for k in features if k not in LEROBOT_INDEX_FEATURES]
+            raise LeRobotFormatError(f"--map {key}={field}: {src} has no feature {key!r} (features: {', '.join(own)})")
         fields = {k: f for k, f in fields.items() if f != field and k != key}
         fields[key] = field
+    for key, field in fields.items():
+        _check_feature(key, field, features[key])
     for field in REQUIRED_STREAMS:
         if field not in fields.values():
             why = " FA-RDP needs a wrench, and this dataset has none." if field == "wrench" else ""
+            own = [k for k in features if k not in LEROBOT_INDEX_FEATURES]
             raise LeRobotFormatError(f"{src}: no feature is the {field} ({EXPECTED[field]}).{why} If one of its "
-                                     f"features is, name it with --map KEY={field} (features: {', '.join(features)})")
-    for key, field in fields.items():
-        _check_feature(key, field, features[key])
+                                     f"features is, name it with --map KEY={field} (features: {', '.join(own)})")
     return fields
 
 
