@@ -22,20 +22,23 @@ import pytest
 
 
 def _import_reader():
+    """LeRobot's ``lerobot_dataset`` module; torchvision stubbed where it is missing or cannot load."""
     try:
         return importlib.import_module("ledataset.datasets.lerobot_dataset")
     except ModuleNotFoundError as e:
         if e.name and e.name.split(".")[0] == "ledataset":
-            pytest.skip("lerobot-dataset is not installed here (it pins numpy < 2.3, so it lives in its own "
-                        "environment: `.ci/run` makes one and runs this test there; see docs/lerobot.md)")
-        raise
-    except (RuntimeError, OSError):  # torchvision's CUDA-linked ops fail to register beside CPU torch
-        for name in [m for m in sys.modules if m == "torchvision" or m.startswith(("torchvision.", "ledataset"))]:
-            del sys.modules[name]
-        stub = types.ModuleType("torchvision")
-        stub.transforms = types.SimpleNamespace(ToTensor=None)
-        sys.modules["torchvision"] = stub
-        return importlib.import_module("ledataset.datasets.lerobot_dataset")
+            pytest.skip("lerobot-dataset is not installed here (it pins numpy < 2.3, so it lives in an environment "
+                        "of its own: run `./lab test-lerobot-reader`, as .ci/run does; see docs/lerobot.md)")
+        if e.name != "torchvision":  # lerobot-dataset imports torchvision without declaring it
+            raise
+    except (RuntimeError, OSError):  # a PyPI torchvision: its CUDA-linked ops fail to register beside CPU torch
+        pass
+    for name in [m for m in sys.modules if m == "torchvision" or m.startswith(("torchvision.", "ledataset"))]:
+        del sys.modules[name]
+    stub = types.ModuleType("torchvision")
+    stub.transforms = types.SimpleNamespace(ToTensor=None)  # imported at module level, used for PIL images only
+    sys.modules["torchvision"] = stub
+    return importlib.import_module("ledataset.datasets.lerobot_dataset")
 
 
 def _decode_with_pyav(video_path, timestamps, tolerance_s, backend=None):
