@@ -1,0 +1,21 @@
+"""The job form takes an existing episode dataset (e.g. from `fardp import lerobot`) as the demos: the
+field becomes the job's ``demos.dataset`` override, beside the overrides typed in the text box."""
+from __future__ import annotations
+
+import pytest
+
+pytestmark = pytest.mark.browser
+
+
+def test_the_demos_dataset_field_becomes_the_jobs_demos_override(dash, page):
+    dash.sign_in(page, "annotator")
+    page.goto(f"{dash.url}/jobs")
+    page.wait_for_selector("body[data-ready=true]")
+    page.wait_for_function("() => document.getElementById('config-preview').textContent.length > 0")
+    page.fill('input[name="demos_dataset"]', "  /data/arm.zarr ")
+    page.fill('textarea[name="overrides"]', "stage1.steps=5")
+    page.click("#job-form button[type=submit]")
+    page.wait_for_url(f"{dash.url}/jobs/*")
+    job = dash.lab.get(f"/jobs/{int(page.url.rsplit('/', 1)[1])}").json()
+    assert job["overrides"] == ["stage1.steps=5", "demos.dataset=/data/arm.zarr"]
+    assert job["config"]["demos"]["dataset"] == "/data/arm.zarr"  # resolved by the API like any override
