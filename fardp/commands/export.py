@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("format", choices=["lerobot"], help="the format to write (lerobot)")
     p.add_argument("--data", required=True, help="episode dataset to read (e.g. data/button.zarr)")
     p.add_argument("--out", required=True, help="new folder for the LeRobot dataset (must not exist or be empty)")
-    p.add_argument("--robot-type", default=None, help="info.json robot_type [the dataset's source: sim or real]")
+    p.add_argument("--robot-type", default=None, help="info.json robot_type [fardp_sim or fardp_real, from the dataset's source]")
 
 
 def run(args) -> int:

@@ -12,18 +12,7 @@ torchcodec wheels are CUDA builds); see docs/lerobot.md. Local folders only: not
 from __future__ import annotations
 
 from fardp.data.lerobot.layout import DEFAULT_KEYS, FRAME_HZ, LeRobotFormatError
-
-
-def export_lerobot(*args, **kwargs):
-    from fardp.data.lerobot.writer import export_lerobot as _export
-
-    return _export(*args, **kwargs)
-
-
-def import_lerobot(*args, **kwargs):
-    from fardp.data.lerobot.reader import import_lerobot as _import
-
-    return _import(*args, **kwargs)
-
+from fardp.data.lerobot.reader import import_lerobot
+from fardp.data.lerobot.writer import export_lerobot
 
 __all__ = ["export_lerobot", "import_lerobot", "DEFAULT_KEYS", "FRAME_HZ", "LeRobotFormatError"]

@@ -25,9 +25,9 @@ def interpolate(t_src: np.ndarray, data: np.ndarray, t: np.ndarray, quaternion_a
     """Linear interpolation of (N, D) samples at times ``t``. With ``quaternion_at=i``, columns i..i+3 are a
     unit quaternion: interpolated on the hemisphere of the earlier sample and renormalised."""
     data = np.asarray(data, dtype=np.float64)
-    j = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 2) if len(t_src) > 1 else np.zeros(len(t), int)
     if len(t_src) == 1:
         return np.repeat(data[:1], len(t), axis=0)
+    j = np.clip(np.searchsorted(t_src, t, side="right") - 1, 0, len(t_src) - 2)  # left neighbour
     w = np.clip((t - t_src[j]) / (t_src[j + 1] - t_src[j]), 0.0, 1.0)[:, None]
     a, b = data[j], data[j + 1].copy()
     if quaternion_at is not None:

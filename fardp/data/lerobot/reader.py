@@ -18,7 +18,8 @@ import numpy as np
 from fardp.data.episodes import CAMERA_STREAMS, REQUIRED_STREAMS, STREAM_SHAPES, EpisodeDatasetWriter
 from fardp.data.lerobot.layout import (CODEBASE_VERSION, DATA_DIR, DEFAULT_KEYS, EPISODE_ATTRS_COLUMN,
                                        EPISODE_NAME_COLUMN, EPISODE_T0_COLUMN, EPISODES_DIR, FARDP_META_PATH,
-                                       INFO_PATH, SAMPLE_T_PREFIX, TASKS_PATH, LeRobotFormatError, require_extra)
+                                       INFO_PATH, SAMPLE_T_PREFIX, TASKS_PATH, TIME_TOLERANCE_S, LeRobotFormatError,
+                                       require_extra)
 from fardp.data.lerobot.video import decode_video
 
 LEROBOT_INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
@@ -52,15 +53,20 @@ def import_lerobot(src: str | Path, out: str | Path, mapping: dict[str, str] | N
     task = task or fardp_meta.get("dataset_attrs", {}).get("task") or (tasks[0] if tasks else "lerobot")
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
-    writer = EpisodeDatasetWriter(tmp, task=task, **attrs)
     rates = fardp_meta.get("rates_hz", {})
-    for i, row in enumerate(episodes):
-        frames = data[row["episode_index"]]
-        streams = _episode_streams(src, info, row, frames, fields, rates)
-        writer.write_episode(streams, _episode_attrs(row, tasks), name=row.get(EPISODE_NAME_COLUMN))
-        if on_episode:
-            on_episode(i + 1, len(episodes))
-    tmp.rename(out)
+    try:
+        writer = EpisodeDatasetWriter(tmp, task=task, **attrs)
+        for i, row in enumerate(episodes):
+            if row["episode_index"] not in data:
+                raise LeRobotFormatError(f"{src}: episode {row['episode_index']} has no frames in {DATA_DIR}/")
+            streams = _episode_streams(src, info, row, data[row["episode_index"]], fields, rates)
+            writer.write_episode(streams, _episode_attrs(row, tasks), name=row.get(EPISODE_NAME_COLUMN))
+            if on_episode:
+                on_episode(i + 1, len(episodes))
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # no half dataset left behind
+        raise
+    tmp.rename(out)  # the dataset appears whole or not at all
     return {"episodes": len(episodes), "task": task, "path": str(out), "fields": fields}
 
 
@@ -187,13 +193,13 @@ def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dic
         else:
             values = frames[key]
             values = values.astype(np.float32) if values.dtype.kind == "f" else values
-        t, rate = frame_t, fps
+        t = frame_t
         sample_t = row.get(SAMPLE_T_PREFIX + key)
-        if sample_t is not None:  # a held stream: one sample at the first frame that shows it
-            sample_t = np.asarray(sample_t, dtype=np.float64)
-            first = np.searchsorted(frame_t, sample_t - 1e-4, side="left")
-            values, t, rate = values[np.clip(first, 0, len(frame_t) - 1)], sample_t, rates.get(key, fps)
-        streams[field] = (t, values, float(rates.get(key, rate)))
+        if sample_t is not None:  # a held stream: each sample from the first frame that shows it, at its own time
+            t = np.asarray(sample_t, dtype=np.float64)
+            first = np.searchsorted(frame_t, t - TIME_TOLERANCE_S, side="left")
+            values = values[np.clip(first, 0, len(frame_t) - 1)]
+        streams[field] = (t, values, float(rates.get(key, fps)))
     return streams
 
 

@@ -39,11 +39,15 @@ def export_lerobot(data: str | Path, out: str | Path, fps: int = FRAME_HZ, robot
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     builder = _Builder(tmp, fps, {**DEFAULT_KEYS, **(keys or {})}, source.task)
-    for i, name in enumerate(source.names):
-        builder.add_episode(source.load(name))
-        if on_episode:
-            on_episode(i + 1, len(source))
-    summary = builder.finish(dict(source.attrs), robot_type)
+    try:
+        for i, name in enumerate(source.names):
+            builder.add_episode(source.load(name))
+            if on_episode:
+                on_episode(i + 1, len(source))
+        summary = builder.finish(dict(source.attrs), robot_type)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)  # no half dataset left behind
+        raise
     if out.exists():
         out.rmdir()
     tmp.rename(out)  # the dataset appears whole or not at all
@@ -160,7 +164,7 @@ class _Builder:
         pq.write_table(episodes, path)
         _write_tasks(self.root / TASKS_PATH, self.tasks)
         info = {
-            "codebase_version": CODEBASE_VERSION, "robot_type": robot_type or dataset_attrs.get("source"),
+            "codebase_version": CODEBASE_VERSION, "robot_type": robot_type or f"fardp_{dataset_attrs.get('source', 'sim')}",
             "total_episodes": len(self.rows), "total_frames": self.frames, "total_tasks": len(self.tasks),
             "chunks_size": CHUNKS_SIZE, "data_files_size_in_mb": DATA_FILES_SIZE_IN_MB,
             "video_files_size_in_mb": VIDEO_FILES_SIZE_IN_MB, "fps": self.fps,
