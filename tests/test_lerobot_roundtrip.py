@@ -118,9 +118,13 @@ def test_a_robot_recording_from_collect_exports_the_same_way(tmp_path):
 def foreign(sim, tmp_path):
     """A LeRobot dataset written elsewhere: its own feature names, no fardp metadata."""
     keys = {"wrench": "observation.force", "tcp_pose": "observation.ee_pose", "tcp_target": "action.ee_pose"}
-    export_lerobot(sim / "demos.zarr", tmp_path / "foreign", keys=keys)
-    (tmp_path / "foreign/meta/fardp.json").unlink()
-    return tmp_path / "foreign"
+    root = tmp_path / "foreign"
+    export_lerobot(sim / "demos.zarr", root, keys=keys)
+    (root / "meta/fardp.json").unlink()
+    path = root / "meta/episodes/chunk-000/file-000.parquet"
+    table = pq.read_table(path)
+    pq.write_table(table.select([c for c in table.column_names if not c.startswith("fardp/")]), path)
+    return root
 
 
 def test_map_names_the_wrench_pose_and_action_of_a_foreign_dataset(foreign, tmp_path):
@@ -131,7 +135,10 @@ def test_map_names_the_wrench_pose_and_action_of_a_foreign_dataset(foreign, tmp_
     assert arm.task == "dual_button_press" and arm.attrs["source"] == "lerobot"
     ep = arm.load(arm.names[0])
     assert {"wrench", "tcp_pose", "tcp_target", "lowdim", "rgb_wrist", "rgb_third"} <= set(ep.streams)
-    assert ep["rgb_wrist"].rate_hz == 30.0  # without fardp's metadata every stream comes at the dataset's fps
+    # Without fardp's metadata the 30 Hz streams come at the dataset's fps, and the cameras at fardp's 10 Hz
+    # observation rate (its observation steps are camera frames): every third frame.
+    assert ep["wrench"].rate_hz == 30.0 and np.allclose(np.diff(ep["wrench"].t), 1 / 30)
+    assert ep["rgb_wrist"].rate_hz == 10.0 and np.allclose(np.diff(ep["rgb_wrist"].t), 0.1)
     assert np.all(np.abs(np.linalg.norm(ep["tcp_pose"].data[:, 3:], axis=1) - 1) < 1e-5)
 
 

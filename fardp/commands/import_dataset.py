@@ -15,7 +15,8 @@ tcp_target (7: x y z qw qx qy qz), lowdim (any vector), rgb_wrist and rgb_third 
 Without it, a dataset that fardp exported maps itself, and others use observation.state = tcp_pose,
 observation.wrench = wrench, action = tcp_target, observation.images.wrist/third = cameras where present.
 A dataset without a wrench is refused: FA-RDP needs one. Streams keep their own rates where the dataset
-records them (a fardp export's 10 Hz cameras come back at 10 Hz); the others come at the dataset's fps.
+records them (a fardp export's 10 Hz cameras come back at their own times). In other datasets wrench, pose
+and action come at the dataset's fps, and cameras and lowdim at fardp's 10 Hz observation rate.
 Reads local folders only: download a hub dataset first with LeRobot's or the hub's own tools."""
 
 
@@ -43,6 +44,8 @@ def run(args) -> int:
 
     result = import_lerobot(args.src, args.out, mapping=parse_mapping(args.mapping), task=args.task,
                             on_episode=_progress)
+    for w in result["warnings"]:
+        print(f"fardp import: warning: {w}")
     fields = ", ".join(f"{k} -> {f}" for k, f in result["fields"].items())
     print(f"wrote {result['episodes']} episodes of {result['task']} to {result['path']} ({fields})")
     return 0

@@ -3,7 +3,8 @@
 Which feature is which fardp stream comes from the dataset's own ``meta/fardp.json`` when fardp wrote
 it, else from :data:`DEFAULT_KEYS` for the keys present, and ``mapping`` (``{key: field}``) overrides
 both. Streams are read at their own rates where the dataset records them (fardp's held 10 Hz streams
-keep their own sample times), otherwise at the dataset's frame rate.
+keep their own sample times). Otherwise wrench, pose and action come at the dataset's frame rate, and
+cameras and low-dim observations at fardp's 10 Hz observation rate (every third frame at 30 fps).
 """
 from __future__ import annotations
 
@@ -18,9 +19,12 @@ import numpy as np
 from fardp.data.episodes import CAMERA_STREAMS, REQUIRED_STREAMS, STREAM_SHAPES, EpisodeDatasetWriter
 from fardp.data.lerobot.layout import (CODEBASE_VERSION, DATA_DIR, DEFAULT_KEYS, EPISODE_ATTRS_COLUMN,
                                        EPISODE_NAME_COLUMN, EPISODE_T0_COLUMN, EPISODES_DIR, FARDP_META_PATH,
-                                       INFO_PATH, SAMPLE_T_PREFIX, TASKS_PATH, TIME_TOLERANCE_S, LeRobotFormatError,
+                                       INFO_PATH, RESAMPLING, SAMPLE_T_PREFIX, TASKS_PATH, TIME_TOLERANCE_S,
+                                       LeRobotFormatError,
                                        require_extra)
+from fardp.data.lerobot.frame_clock import hold_indices
 from fardp.data.lerobot.video import decode_video
+from fardp.interfaces import CAMERA_HZ, WRENCH_HZ
 
 LEROBOT_INDEX_FEATURES = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 # What each fardp stream must look like in the LeRobot dataset, for the message when it does not.
@@ -50,7 +54,11 @@ def import_lerobot(src: str | Path, out: str | Path, mapping: dict[str, str] | N
     attrs = {k: v for k, v in fardp_meta.get("dataset_attrs", {}).items() if k not in ("fardp_format", "task")}
     if not fardp_meta:
         attrs.update(source="lerobot", lerobot_robot_type=info.get("robot_type"))
-    task = task or fardp_meta.get("dataset_attrs", {}).get("task") or (tasks[0] if tasks else "lerobot")
+    task = task or fardp_meta.get("dataset_attrs", {}).get("task") or next(iter(tasks.values()), "lerobot")
+    warnings = []
+    if float(info["fps"]) < WRENCH_HZ:
+        warnings.append(f"the dataset runs at {info['fps']} fps, below the {WRENCH_HZ:g} Hz of FA-RDP's force and action "
+                        "tokens: training windows will repeat its wrench and pose samples")
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     rates = fardp_meta.get("rates_hz", {})
@@ -67,7 +75,7 @@ def import_lerobot(src: str | Path, out: str | Path, mapping: dict[str, str] | N
         shutil.rmtree(tmp, ignore_errors=True)  # no half dataset left behind
         raise
     tmp.rename(out)  # the dataset appears whole or not at all
-    return {"episodes": len(episodes), "task": task, "path": str(out), "fields": fields}
+    return {"episodes": len(episodes), "task": task, "path": str(out), "fields": fields, "warnings": warnings}
 
 
 def load_info(src: Path) -> dict:
@@ -180,9 +188,12 @@ def _column(col) -> np.ndarray:
 
 def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dict[str, str], rates: dict) -> dict:
     fps = float(info["fps"])
-    t0 = row.get(EPISODE_T0_COLUMN)
-    # fardp's own export puts frame k at exactly t0 + k / fps; elsewhere the timestamps are the truth.
-    frame_t = t0 + frames["frame_index"] / fps if t0 is not None else frames["timestamp"].astype(np.float64)
+    # LeRobot's timestamps are float32 (~1e-6 s off at a few seconds); on the frame grid, as LeRobot's reader
+    # requires them to be within its tolerance, frame k is exactly k / fps (plus fardp's t0 when it wrote them).
+    on_grid = frames["frame_index"] / fps
+    stamped = frames["timestamp"].astype(np.float64)
+    frame_t = on_grid if np.all(np.abs(stamped - on_grid) < TIME_TOLERANCE_S) else stamped
+    frame_t = frame_t + float(row.get(EPISODE_T0_COLUMN) or 0.0)
     streams = {}
     for key, field in fields.items():
         ft = info["features"][key]
@@ -193,13 +204,19 @@ def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dic
         else:
             values = frames[key]
             values = values.astype(np.float32) if values.dtype.kind == "f" else values
-        t = frame_t
+        t, rate = frame_t, float(rates.get(key, fps))
         sample_t = row.get(SAMPLE_T_PREFIX + key)
         if sample_t is not None:  # a held stream: each sample from the first frame that shows it, at its own time
             t = np.asarray(sample_t, dtype=np.float64)
             first = np.searchsorted(frame_t, t - TIME_TOLERANCE_S, side="left")
-            values = values[np.clip(first, 0, len(frame_t) - 1)]
-        streams[field] = (t, values, float(rates.get(key, fps)))
+            values, rate = values[np.clip(first, 0, len(frame_t) - 1)], float(rates.get(key, CAMERA_HZ))
+        elif RESAMPLING[field] == "hold" and fps > CAMERA_HZ:
+            # fardp's observation steps are frames of the camera (or low-dim) stream at 10 Hz (fardp.data.windows):
+            # at the dataset's fps they would be 1/fps apart. Take the frame at or before every 1/10 s.
+            grid = frame_t[0] + np.arange(int(np.floor((frame_t[-1] - frame_t[0]) * CAMERA_HZ + 1e-6)) + 1) / CAMERA_HZ
+            idx = np.unique(hold_indices(frame_t, grid))
+            t, values, rate = frame_t[idx], values[idx], CAMERA_HZ
+        streams[field] = (t, values, rate)
     return streams
 
 
