@@ -167,3 +167,36 @@ def test_bad_maps_and_folders_are_refused_with_what_to_change(foreign, sim, tmp_
     (old / "meta/info.json").write_text(json.dumps({**info, "codebase_version": "v2.1"}))
     assert cli_main(["import", "lerobot", str(old), "--out", str(tmp_path / "a.zarr")]) == 2
     assert "v2.1" in capsys.readouterr().err
+
+
+def test_cameras_stored_as_images_are_read_too(foreign, tmp_path):
+    """LeRobot datasets recorded with use_videos=False keep each frame as a PNG in the parquet."""
+    import io
+
+    import pyarrow as pa
+    from PIL import Image
+
+    from fardp.data.lerobot.video import decode_video
+
+    key = "observation.images.wrist"
+    info = json.loads((foreign / "meta/info.json").read_text())
+    episodes = pq.read_table(foreign / "meta/episodes/chunk-000/file-000.parquet").to_pylist()
+    data_path = foreign / "data/chunk-000/file-000.parquet"
+    frames = pq.read_table(data_path)
+    pngs = []
+    for row in episodes:
+        video = foreign / info["video_path"].format(video_key=key, chunk_index=0, file_index=row["episode_index"])
+        for img in decode_video(video, 0.0, row["length"], 30):
+            buf = io.BytesIO()
+            Image.fromarray(img).save(buf, format="PNG")
+            pngs.append({"bytes": buf.getvalue(), "path": None})
+    frames = frames.append_column(key, pa.array(pngs, pa.struct([("bytes", pa.binary()), ("path", pa.string())])))
+    pq.write_table(frames, data_path)
+    info["features"][key] = {"dtype": "image", "shape": info["features"][key]["shape"], "names": ["height", "width", "channels"]}
+    (foreign / "meta/info.json").write_text(json.dumps(info))
+    shutil.rmtree(foreign / "videos" / key)
+    assert cli_main(["import", "lerobot", str(foreign), "--out", str(tmp_path / "img.zarr"),
+                     "--map", "observation.force=wrench", "observation.ee_pose=tcp_pose", "action.ee_pose=tcp_target"]) == 0
+    ep = EpisodeDataset(tmp_path / "img.zarr").load("ep_000000")
+    assert ep["rgb_wrist"].data.shape[1:] == tuple(info["features"][key]["shape"]) and ep["rgb_wrist"].rate_hz == 10
+    np.testing.assert_array_equal(ep["rgb_wrist"].data[0], np.asarray(Image.open(io.BytesIO(pngs[0]["bytes"]))))

@@ -68,6 +68,36 @@ class _Builder:
 
     # ---- one episode --------------------------------------------------------------------------
     def add_episode(self, ep: Episode) -> None:
+        fields = self._fields_of(ep)
+        t0, frame_t = frame_clock.frame_times(
+            [ep[f].t for f in fields if RESAMPLING[f] == "interpolate"],
+            [(ep[f].t, ep[f].rate_hz or self.fps) for f in fields if RESAMPLING[f] == "hold"], self.fps)
+        values = {self.keys[f]: self._resample(ep, f, frame_t) for f in fields}  # key -> (K, ...) on the clock
+        self._check_shapes(ep, values)
+        e, k = len(self.rows), len(frame_t)
+        task = str(ep.attrs.get("task") or self.task)
+        values.update(timestamp=(np.arange(k) / self.fps).astype(np.float32), frame_index=np.arange(k),
+                      episode_index=np.full(k, e), index=self.frames + np.arange(k),
+                      task_index=np.full(k, self.tasks.setdefault(task, len(self.tasks))))
+        row = {"episode_index": e, "tasks": [task], "length": k,
+               "dataset_from_index": self.frames, "dataset_to_index": self.frames + k}
+        ep_stats = {}
+        for key in [self.keys[f] for f in fields if f in CAMERA_FIELDS]:  # videos leave the frame table
+            frames = values.pop(key)
+            row.update(self._write_video(key, e, frames, k))
+            ep_stats[key] = stats.feature_stats(frames, is_image=True)
+        ep_stats.update({key: stats.feature_stats(v) for key, v in values.items()})
+        for f in (f for f in fields if RESAMPLING[f] == "hold"):
+            row[SAMPLE_T_PREFIX + self.keys[f]] = ep[f].t[frame_clock.held_samples(ep[f].t, frame_t)[0]].tolist()
+        row.update(_episode_metadata(ep, t0))
+        row.update({f"stats/{key}/{name}": np.asarray(v).tolist() for key, s in ep_stats.items() for name, v in s.items()})
+        self.tables.append(self._frame_table(values))
+        self.rows.append(row)
+        self.episode_stats.append(ep_stats)
+        self.frames += k
+
+    def _fields_of(self, ep: Episode) -> list[str]:
+        """The episode's streams; the first episode fixes the dataset's features, the others must match."""
         fields = [f for f in self.keys if f in ep.streams]
         if self.features is None:
             self.fields = fields
@@ -76,39 +106,13 @@ class _Builder:
         elif fields != self.fields:
             raise LeRobotFormatError(f"episode {ep.name} has streams {fields}, the first episode {self.fields}: "
                                      "a LeRobot dataset has one set of features")
-        t0, frame_t = frame_clock.frame_times(
-            [ep[f].t for f in fields if RESAMPLING[f] == "interpolate"],
-            [(ep[f].t, ep[f].rate_hz or self.fps) for f in fields if RESAMPLING[f] == "hold"], self.fps)
-        values = {self.keys[f]: self._resample(ep, f, frame_t) for f in fields}
-        for f in fields:
-            shape = list(values[self.keys[f]].shape[1:])
-            if shape != list(self.features[self.keys[f]]["shape"]):
-                raise LeRobotFormatError(f"episode {ep.name}: stream {f} has shape {shape}, "
-                                         f"the first episode {self.features[self.keys[f]]['shape']}")
-        e, k = len(self.rows), len(frame_t)
-        task = str(ep.attrs.get("task") or self.task)
-        task_index = self.tasks.setdefault(task, len(self.tasks))
-        values.update(timestamp=(np.arange(k) / self.fps).astype(np.float32), frame_index=np.arange(k),
-                      episode_index=np.full(k, e), index=self.frames + np.arange(k), task_index=np.full(k, task_index))
-        row = {"episode_index": e, "tasks": [task], "length": k,
-               "dataset_from_index": self.frames, "dataset_to_index": self.frames + k}
-        video_stats = {}
-        for f in fields:
-            if f in CAMERA_FIELDS:
-                key = self.keys[f]
-                frames = values.pop(key)
-                row.update(self._write_video(key, e, frames, k))
-                video_stats[key] = stats.feature_stats(frames, is_image=True)
-        ep_stats = {**{key: stats.feature_stats(v) for key, v in values.items()}, **video_stats}
-        for f in fields:
-            if RESAMPLING[f] == "hold":
-                row[SAMPLE_T_PREFIX + self.keys[f]] = ep[f].t[frame_clock.held_samples(ep[f].t, frame_t)[0]].tolist()
-        row.update(_episode_metadata(ep, t0))
-        row.update({f"stats/{key}/{name}": np.asarray(v).tolist() for key, s in ep_stats.items() for name, v in s.items()})
-        self.tables.append(self._frame_table(values))
-        self.rows.append(row)
-        self.episode_stats.append(ep_stats)
-        self.frames += k
+        return fields
+
+    def _check_shapes(self, ep: Episode, values: dict[str, np.ndarray]) -> None:
+        for key, v in values.items():
+            if list(v.shape[1:]) != list(self.features[key]["shape"]):
+                raise LeRobotFormatError(f"episode {ep.name}: {key} has shape {list(v.shape[1:])}, "
+                                         f"the first episode {self.features[key]['shape']}")
 
     def _resample(self, ep: Episode, field: str, frame_t: np.ndarray) -> np.ndarray:
         s = ep[field]
