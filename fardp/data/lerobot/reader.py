@@ -177,47 +177,62 @@ def _column(col) -> np.ndarray:
     import pyarrow as pa
 
     col = col.combine_chunks()
-    if pa.types.is_struct(col.type):  # an image feature: PNG bytes per frame
-        from PIL import Image
-
-        return np.array([np.asarray(Image.open(io.BytesIO(v["bytes"])).convert("RGB")) for v in col.to_pylist()])
+    if pa.types.is_struct(col.type):  # an image feature: encoded bytes per frame, decoded per episode
+        return np.array([v["bytes"] for v in col.to_pylist()], dtype=object)
     if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
         return col.flatten().to_numpy(zero_copy_only=False).reshape(len(col), -1)
     return col.to_numpy(zero_copy_only=False)
 
 
 def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dict[str, str], rates: dict) -> dict:
+    """fardp stream -> (t, data, rate_hz) of one episode."""
     fps = float(info["fps"])
-    # LeRobot's timestamps are float32 (~1e-6 s off at a few seconds); on the frame grid, as LeRobot's reader
-    # requires them to be within its tolerance, frame k is exactly k / fps (plus fardp's t0 when it wrote them).
-    on_grid = frames["frame_index"] / fps
-    stamped = frames["timestamp"].astype(np.float64)
-    frame_t = on_grid if np.all(np.abs(stamped - on_grid) < TIME_TOLERANCE_S) else stamped
-    frame_t = frame_t + float(row.get(EPISODE_T0_COLUMN) or 0.0)
+    frame_t = _frame_times(row, frames, fps)
     streams = {}
     for key, field in fields.items():
-        ft = info["features"][key]
-        if ft["dtype"] == "video":
+        if info["features"][key]["dtype"] == "video":
             video = src / info["video_path"].format(video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
                                                      file_index=row[f"videos/{key}/file_index"])
             values = decode_video(video, float(row[f"videos/{key}/from_timestamp"]), len(frame_t), fps)
         else:
             values = frames[key]
-            values = values.astype(np.float32) if values.dtype.kind == "f" else values
-        t, rate = frame_t, float(rates.get(key, fps))
-        sample_t = row.get(SAMPLE_T_PREFIX + key)
-        if sample_t is not None:  # a held stream: each sample from the first frame that shows it, at its own time
-            t = np.asarray(sample_t, dtype=np.float64)
-            first = np.searchsorted(frame_t, t - TIME_TOLERANCE_S, side="left")
-            values, rate = values[np.clip(first, 0, len(frame_t) - 1)], float(rates.get(key, CAMERA_HZ))
-        elif RESAMPLING[field] == "hold" and fps > CAMERA_HZ:
-            # fardp's observation steps are frames of the camera (or low-dim) stream at 10 Hz (fardp.data.windows):
-            # at the dataset's fps they would be 1/fps apart. Take the frame at or before every 1/10 s.
-            grid = frame_t[0] + np.arange(int(np.floor((frame_t[-1] - frame_t[0]) * CAMERA_HZ + 1e-6)) + 1) / CAMERA_HZ
-            idx = np.unique(hold_indices(frame_t, grid))
-            t, values, rate = frame_t[idx], values[idx], CAMERA_HZ
-        streams[field] = (t, values, rate)
+        t, idx, rate = _own_rate(key, field, row, frame_t, fps, rates)
+        values = values[idx]
+        if info["features"][key]["dtype"] == "image":
+            values = np.stack([_decode_image(b) for b in values])
+        streams[field] = (t, values.astype(np.float32) if values.dtype.kind == "f" else values, rate)
     return streams
+
+
+def _frame_times(row: dict, frames: dict, fps: float) -> np.ndarray:
+    # LeRobot's timestamps are float32 (~1e-6 s off at a few seconds); on the frame grid, as LeRobot's reader
+    # requires them to be within its tolerance, frame k is exactly k / fps (plus fardp's t0 when it wrote them).
+    on_grid = frames["frame_index"] / fps
+    stamped = frames["timestamp"].astype(np.float64)
+    frame_t = on_grid if np.all(np.abs(stamped - on_grid) < TIME_TOLERANCE_S) else stamped
+    return frame_t + float(row.get(EPISODE_T0_COLUMN) or 0.0)
+
+
+def _own_rate(key: str, field: str, row: dict, frame_t: np.ndarray, fps: float, rates: dict):
+    """(times, frame indices, rate_hz) of a stream at its own rate."""
+    sample_t = row.get(SAMPLE_T_PREFIX + key)
+    if sample_t is not None:  # held by fardp's export: each sample from the first frame showing it, at its own time
+        t = np.asarray(sample_t, dtype=np.float64)
+        first = np.searchsorted(frame_t, t - TIME_TOLERANCE_S, side="left")
+        return t, np.clip(first, 0, len(frame_t) - 1), float(rates.get(key, CAMERA_HZ))
+    if RESAMPLING[field] == "hold" and fps > CAMERA_HZ:
+        # fardp's observation steps are frames of the camera (or low-dim) stream at 10 Hz (fardp.data.windows):
+        # at the dataset's fps they would be 1/fps apart. Take the frame at or before every 1/10 s.
+        n = int(np.floor((frame_t[-1] - frame_t[0]) * CAMERA_HZ + 1e-6)) + 1
+        idx = np.unique(hold_indices(frame_t, frame_t[0] + np.arange(n) / CAMERA_HZ))
+        return frame_t[idx], idx, CAMERA_HZ
+    return frame_t, np.arange(len(frame_t)), float(rates.get(key, fps))
+
+
+def _decode_image(data: bytes) -> np.ndarray:
+    from PIL import Image
+
+    return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
 
 
 def _episode_attrs(row: dict, tasks: dict[int, str]) -> dict:
