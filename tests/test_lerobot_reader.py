@@ -70,7 +70,14 @@ def exported(tmp_path_factory):
 
 
 def test_lerobots_reader_loads_the_export_and_iterates_every_feature(exported, monkeypatch):
+    import socket
+
+    def refuse(*args, **kwargs):  # a local folder: LeRobot must not reach for the hub
+        raise AssertionError(f"a network connection was attempted: {args}")
+
     module = _import_reader()
+    monkeypatch.setattr(socket.socket, "connect", refuse)
+    monkeypatch.setattr(socket, "create_connection", refuse)
     monkeypatch.setattr(module, "decode_video_frames", _decode_with_pyav)
     ds = module.LeRobotDataset("local/fardp-export", root=exported / "lerobot", video_backend="pyav")
     assert ds.meta.info["codebase_version"] == "v3.0" and ds.fps == 30

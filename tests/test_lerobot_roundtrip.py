@@ -200,3 +200,16 @@ def test_cameras_stored_as_images_are_read_too(foreign, tmp_path):
     ep = EpisodeDataset(tmp_path / "img.zarr").load("ep_000000")
     assert ep["rgb_wrist"].data.shape[1:] == tuple(info["features"][key]["shape"]) and ep["rgb_wrist"].rate_hz == 10
     np.testing.assert_array_equal(ep["rgb_wrist"].data[0], np.asarray(Image.open(io.BytesIO(pngs[0]["bytes"]))))
+
+
+def test_export_and_import_never_open_a_connection(sim, tmp_path, monkeypatch):
+    """Local folders only: no hub, no network, at run time."""
+    import socket
+
+    def refuse(*args, **kwargs):
+        raise AssertionError(f"a network connection was attempted: {args}")
+
+    monkeypatch.setattr(socket.socket, "connect", refuse)
+    monkeypatch.setattr(socket, "create_connection", refuse)
+    assert cli_main(["export", "lerobot", "--data", str(sim / "demos.zarr"), "--out", str(tmp_path / "lr")]) == 0
+    assert cli_main(["import", "lerobot", str(tmp_path / "lr"), "--out", str(tmp_path / "back.zarr")]) == 0

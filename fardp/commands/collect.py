@@ -16,7 +16,8 @@ dataset format that `fardp train` reads (`fardp demos` writes the same format in
 are prompted to reset the scene, start, stop (Enter) and keep or discard the recording.
 --source scripted (sim): the simulator's scripted demonstrator stands in for the operator, episodes
 that the simulator judges failed are discarded; with --yes no prompts (rehearsal, tests).
-The safety limits of `fardp deploy` apply (a violation discards the episode and stops the robot)."""
+The safety limits of `fardp deploy` apply (a violation discards the episode and stops the robot).
+`fardp export lerobot --data OUT --out DIR` writes the recordings as a LeRobot dataset, like sim demos."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
