@@ -14,6 +14,7 @@ into an environment of its own (it pins numpy < 2.3) and runs this test there.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import types
 
@@ -27,6 +28,8 @@ def _import_reader():
         return importlib.import_module("ledataset.datasets.lerobot_dataset")
     except ModuleNotFoundError as e:
         if e.name and e.name.split(".")[0] == "ledataset":
+            if os.environ.get("FARDP_REQUIRE_LEROBOT_READER"):  # `./lab test-lerobot-reader` installed it: must be there
+                raise
             pytest.skip("lerobot-dataset is not installed here (it pins numpy < 2.3, so it lives in an environment "
                         "of its own: run `./lab test-lerobot-reader`, as .ci/run does; see docs/lerobot.md)")
         if e.name != "torchvision":  # lerobot-dataset imports torchvision without declaring it
