@@ -102,6 +102,10 @@ def test_the_export_is_lerobots_layout_with_the_episode_metadata(sim):
     stats = json.loads((root / "meta/stats.json").read_text())
     assert stats["observation.wrench"]["count"] == [info["total_frames"]]
     assert np.array(stats["observation.images.wrist"]["mean"]).shape == (3, 1, 1)
+    assert set(stats["action"]) == {"min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"}
+    wrench = np.array(frames.column("observation.wrench").to_pylist())
+    np.testing.assert_allclose(stats["observation.wrench"]["mean"], wrench.mean(0), atol=1e-5)
+    np.testing.assert_allclose(stats["observation.wrench"]["std"], wrench.std(0), atol=1e-5)
 
 
 def test_a_robot_recording_from_collect_exports_the_same_way(tmp_path):

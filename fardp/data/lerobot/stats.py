@@ -1,8 +1,11 @@
 """Feature statistics as LeRobot stores them: per episode (episodes table) and over the dataset
-(meta/stats.json), each {min, max, mean, std, count}; images per channel in [0, 1], shaped (3, 1, 1)."""
+(meta/stats.json), each {min, max, mean, std, count, q01, q10, q50, q90, q99}; images per channel in
+[0, 1], shaped (3, 1, 1). Quantile normalisation of LeRobot's policies reads the q-values."""
 from __future__ import annotations
 
 import numpy as np
+
+QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)  # LeRobot's DEFAULT_QUANTILES
 
 
 def feature_stats(values: np.ndarray, is_image: bool = False) -> dict[str, np.ndarray]:
@@ -13,8 +16,11 @@ def feature_stats(values: np.ndarray, is_image: bool = False) -> dict[str, np.nd
     else:
         x = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
         shape = (x.shape[1],)
-    return {"min": x.min(0).reshape(shape), "max": x.max(0).reshape(shape), "mean": x.mean(0).reshape(shape),
-            "std": x.std(0).reshape(shape), "count": np.array([len(values)])}
+    out = {"min": x.min(0).reshape(shape), "max": x.max(0).reshape(shape), "mean": x.mean(0).reshape(shape),
+           "std": x.std(0).reshape(shape), "count": np.array([len(values)])}
+    for q, v in zip(QUANTILES, np.quantile(x, QUANTILES, axis=0)):
+        out[f"q{round(q * 100):02d}"] = v.reshape(shape)
+    return out
 
 
 def aggregate(stats: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
@@ -24,8 +30,11 @@ def aggregate(stats: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
     means = np.stack([s["mean"] for s in stats])
     mean = (w * means).sum(0)
     var = (w * (np.stack([s["std"] for s in stats]) ** 2 + (means - mean) ** 2)).sum(0)
-    return {"min": np.min([s["min"] for s in stats], axis=0), "max": np.max([s["max"] for s in stats], axis=0),
-            "mean": mean, "std": np.sqrt(var), "count": np.array([int(counts.sum())])}
+    out = {"min": np.min([s["min"] for s in stats], axis=0), "max": np.max([s["max"] for s in stats], axis=0),
+           "mean": mean, "std": np.sqrt(var), "count": np.array([int(counts.sum())])}
+    for key in (k for k in stats[0] if k.startswith("q")):  # LeRobot's approximation: count-weighted mean
+        out[key] = (w * np.stack([s[key] for s in stats])).sum(0)
+    return out
 
 
 def to_json(stats: dict[str, dict[str, np.ndarray]]) -> dict:
