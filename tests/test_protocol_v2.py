@@ -149,3 +149,17 @@ def test_a_v2_row_keeps_every_trial_its_demos_hash_and_prints_verdicts(tmp_path,
     store = paper_tables.ResultsFile.read(tmp_path / "v2.json")
     with pytest.raises(SystemExit, match="one demo set"):
         store.check_demos("dual_button_press", "0" * 64)
+
+
+def test_verdicts_read_the_committed_four_lane_file_and_mark_its_paired_tests_unavailable(capsys):
+    from benchmarks import paper_tables
+
+    assert paper_tables.main(["--results", "benchmarks/results/paper_tables_cpu-small_4lanes.json", "--print-only",
+                              "--verdicts"]) == 0
+    out = capsys.readouterr().out
+    verdict_lines = [line for line in out.splitlines() if line.split(" ")[0] in
+                     ("SUPPORTED", "CONTRADICTED", "UNDECIDED", "NO")]
+    assert len(verdict_lines) == 12  # ten claims of the paper, two ablations
+    assert "paired tests unavailable" in out and "McNemar: unavailable" in out
+    assert "UNDECIDED    Table I: FA-RDP > ImplicitRDP" in out  # 43.3% vs 41.7% at n = 20 per cell
+    assert "NO DATA      Fig. 9" in out
