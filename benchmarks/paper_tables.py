@@ -39,7 +39,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from fardp.eval.seeds import BLOCKS, FINAL  # noqa: E402
+from fardp.seeds import BLOCKS, FINAL  # noqa: E402
 from fardp.interfaces import TASK_NAMES  # noqa: E402
 
 TABLES = {

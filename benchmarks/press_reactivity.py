@@ -32,10 +32,13 @@ def run(task: str, hz: float, latency: float, seeds: list[int], env=None) -> Cou
 
 
 def main(argv=None) -> None:
+    from fardp.seeds import DEVELOPMENT
+
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--task", default="dual_button_press")
     ap.add_argument("--trials", type=int, default=20, help="trials per setting [20]")
-    ap.add_argument("--seed-start", type=int, default=10_000, help="first trial seed (the eval seeds) [10000]")
+    ap.add_argument("--seed-start", type=int, default=DEVELOPMENT.start,
+                    help=f"first trial seed [{DEVELOPMENT.start}, the development block]")
     ap.add_argument("--rates", default="30,10", help="demonstrator control rates in Hz, comma-separated [30,10]")
     ap.add_argument("--latencies", default="0,0.026", help="fixed inference latencies in s [0,0.026]")
     args = ap.parse_args(argv)

@@ -13,7 +13,7 @@ import torch
 from fardp.data.windows import Normalizer
 from fardp.eval.evaluate import evaluate, sim_config_for
 from fardp.eval.latency import DEFAULT_PROFILE, LatencyProfile, ProfileLatency, call_kind, parse_latency
-from fardp.eval.seeds import CALIBRATION, DEVELOPMENT, FINAL, block_of, refuse_final
+from fardp.seeds import CALIBRATION, DEVELOPMENT, FINAL, block_of, refuse_final
 from fardp.experiment import load_experiment
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.policies.fardp.model import FARDPModel

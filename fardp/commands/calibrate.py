@@ -19,7 +19,7 @@ Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 
 60 trials per tau take about 45 s each with cpu-small on this project's CPU."""
 
 
-from fardp.eval.seeds import CALIBRATION
+from fardp.seeds import CALIBRATION
 
 SEED_START = CALIBRATION.start  # the calibration block: disjoint from the demos (0+), development and final blocks
 CALIBRATION_FILE = "calibration.json"  # read by FARDPPolicy.from_run
@@ -76,7 +76,7 @@ def best_row(rows: list[dict]) -> dict:
 def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[int], rows: list[dict],
                       **extra) -> dict:
     """Store the sweep and its best tau in RUN/calibration.json (atomically: a policy may be loading it)."""
-    from fardp.eval.seeds import refuse_final
+    from fardp.seeds import refuse_final
 
     refuse_final(seeds, "a calibration")
     result = {"task": task, "tau": best_row(rows)["tau"], "taus": taus, "seeds": seeds, "sweep": rows, **extra}
@@ -91,7 +91,7 @@ def run(args) -> int:
     taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
     from fardp.eval.latency import parse_latency
-    from fardp.eval.seeds import refuse_final
+    from fardp.seeds import refuse_final
 
     seeds = [args.seed_start + i for i in range(args.trials)]
     try:

@@ -5,6 +5,8 @@ import argparse
 import json
 from pathlib import Path
 
+from fardp.seeds import DEVELOPMENT, FINAL
+
 HELP = "evaluate a trained run closed-loop in simulation (success, lanes, traces)"
 DESCRIPTION = """Run closed-loop trials of a trained FA-RDP run through the latency-faithful harness.
 
@@ -15,7 +17,7 @@ or, with --method NAME, a baseline's run folder (e.g. stage1/dp.pt): every metho
 same harness, the same 100 Hz command layer and the same seeds.
 Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
 lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
-the lab service ingests. Seeds default to the development block 10000+ (fardp/eval/seeds.py: calibration
+the lab service ingests. Seeds default to the development block 10000+ (fardp/seeds.py: calibration
 20000+, final tables 30000-30099).
 
   fardp eval --policy runs/switch --task dual_switch_toggle --trials 100 --seed-start 30000 --latency profile"""
@@ -26,7 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--task", required=True, help="dual_box_flip | dual_switch_toggle | dual_button_press")
     p.add_argument("--trials", type=int, default=20, help="number of trials [20]")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials/--seed-start)")
-    p.add_argument("--seed-start", type=int, default=10_000, help="first seed [10000]")
+    p.add_argument("--seed-start", type=int, default=DEVELOPMENT.start,
+                   help=f"first seed [{DEVELOPMENT.start}: the development block; final tables: {FINAL.start}]")
     p.add_argument("--latency", default=None,
                    help="what each policy call costs in sim time: 'measured' (wall clock), 'profile' (drawn per "
                         "call from the method's committed latency profile, seeded per trial: protocol v2), or "

@@ -3,11 +3,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from fardp.seeds import DEVELOPMENT
+
 
 @dataclass
 class EvalConfig:
     trials: int = 20
-    seed_start: int = 10_000  # the development block (fardp.eval.seeds); demos use seeds below 10000
+    seed_start: int = DEVELOPMENT.start  # the development block (fardp.seeds); demos use seeds below 10000
     # What a policy call is charged in sim time: "measured" (wall clock), "profile" (a draw per call from the
     # method's committed latency profile, seeded per trial: protocol v2, see docs/protocol.md), or seconds.
     latency: str | float = "measured"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from fardp.robot.safety import SafetyConfig
+from fardp.seeds import CALIBRATION
 
 # The simulated robot runs physics in a Python thread beside the policy; on a loaded host it can fall a
 # few hundred ms behind real time, which is no hazard in simulation, so its watchdog is looser.
@@ -20,7 +21,8 @@ def add_robot_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--camera-wrist", default=None, help="OpenCV device (index or URL) of the wrist camera (flexiv)")
     g.add_argument("--camera-third", default=None, help="OpenCV device of the fixed third-view camera (flexiv)")
     g.add_argument("--image-size", type=int, default=96, help="camera frames are resized to this square size [96]")
-    g.add_argument("--seed-start", type=int, default=20_000, help="sim robot: scene seed of the first trial [20000]")
+    g.add_argument("--seed-start", type=int, default=CALIBRATION.start,
+                   help=f"sim robot: scene seed of the first trial [{CALIBRATION.start}, the calibration block]")
     s = p.add_argument_group("safety (each violation stops the robot and aborts the trial)")
     d = SafetyConfig()
     s.add_argument("--workspace", default=None, metavar="X0,Y0,Z0,X1,Y1,Z1",
