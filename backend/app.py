@@ -84,5 +84,6 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
 
     app.include_router(api)
     install_pages(app)
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes,
+                       session_factory=app.state.session_factory, prefix=API_PREFIX)
     return app

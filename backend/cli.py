@@ -2,7 +2,7 @@
 
     fardp-lab up [--data-dir DIR]   migrations, admin token on first start, then API + worker + viewer
     fardp-lab migrate               apply Alembic revisions to FARDP_DATABASE_URL
-    fardp-lab token NAME [--role R] create a user (if new) and print a fresh token
+    fardp-lab token NAME [--role R [--set-role]]  create a user (if new) and print a fresh token
     fardp-lab api | worker | viewer one process (what docker-compose runs)
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
 """
@@ -129,9 +129,23 @@ def token(args) -> int:
     settings = _settings(args)
     engine = make_engine(settings.resolved_database_url)
     with make_session_factory(engine)() as s:
-        user = s.scalar(select(User).where(User.name == args.name)) or service.create_user(s, args.name, args.role)
+        user = s.scalar(select(User).where(User.name == args.name))
+        if user is None:
+            user = service.create_user(s, args.name, args.role or "viewer")
+            said = f"created user {user.name!r} with role {user.role}"
+        elif args.role and args.role != user.role:
+            if not args.set_role:
+                print(f"fardp-lab token: user {user.name!r} exists with role {user.role}, not {args.role}; no token "
+                      f"issued. Add --set-role to change its role to {args.role} (its existing tokens change with "
+                      f"it), or leave out --role.", file=sys.stderr)
+                return 2
+            said = f"changed the role of user {user.name!r} from {user.role} to {args.role}"
+            user.role = args.role
+        else:
+            said = f"existing user {user.name!r}, role {user.role}"
         _, tok = service.issue_token(s, user, "fardp-lab token")
         s.commit()
+    print(f"fardp-lab token: {said}; new token follows", file=sys.stderr)
     print(tok)
     return 0
 
@@ -151,7 +165,9 @@ def main(argv: list[str] | None = None) -> int:
         q.add_argument("--data-dir")
     p = sub.add_parser("token", help="print a new API token for a user (created if new)")
     p.add_argument("name")
-    p.add_argument("--role", default="viewer", choices=["viewer", "annotator", "admin"])
+    p.add_argument("--role", choices=["viewer", "annotator", "admin"],
+                   help="a new user's role (default viewer); for an existing user it must match, unless --set-role")
+    p.add_argument("--set-role", action="store_true", help="change an existing user's role to --role")
     p.add_argument("--data-dir")
     args = parser.parse_args(argv)
     if args.cmd == "up":

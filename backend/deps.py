@@ -62,7 +62,7 @@ def get_settings_dep(request: Request) -> Settings:
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
 
 
-def _token_from(request: Request) -> str | None:
+def token_from(request: Request) -> str | None:
     header = request.headers.get("authorization", "")
     if header.lower().startswith("bearer "):
         return header[7:].strip()
@@ -71,7 +71,7 @@ def _token_from(request: Request) -> str | None:
 
 
 def _authenticate(request: Request, session: Session) -> User:
-    token = _token_from(request)
+    token = token_from(request)
     if not token:
         raise AppError("missing API token (Authorization: Bearer <token>)", 401)
     user = auth_service.user_for_token(session, token)

@@ -1,19 +1,48 @@
-"""Request size limit as plain ASGI middleware: bodies above the limit get 413 before any
-endpoint runs, whether or not the client sent Content-Length."""
+"""The gate in front of every request, as plain ASGI middleware (it runs before FastAPI reads a byte of
+the body):
+
+- a NUL byte in the path or query string is a 422 (PostgreSQL text cannot hold one);
+- a request that carries a body must carry a valid token first: without one it is a 401 and its body is
+  never read, so an anonymous client cannot make the API buffer and parse megabytes;
+- bodies above the limit get 413, whether or not the client sent Content-Length.
+"""
 from __future__ import annotations
 
 import json
+from urllib.parse import unquote_to_bytes
+
+from starlette.concurrency import run_in_threadpool
+
+BODY_METHODS = ("POST", "PUT", "PATCH")
 
 
 class BodySizeLimit:
-    def __init__(self, app, max_bytes: int):
+    def __init__(self, app, max_bytes: int, session_factory=None, prefix: str = "/api/v1"):
         self.app = app
         self.max_bytes = max_bytes
+        self.session_factory = session_factory
+        self.prefix = prefix
+
+    def _token_ok(self, token: str) -> bool:
+        from backend.auth.service import user_for_token
+
+        with self.session_factory() as s:
+            return user_for_token(s, token) is not None
 
     async def __call__(self, scope, receive, send):
-        if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS", "DELETE"):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        if "\x00" in scope.get("path", "") or b"\x00" in unquote_to_bytes(scope.get("query_string", b"")):
+            return await self._error(send, 422, "a NUL byte (\\x00) in the URL is not allowed", "query")
+        if scope["method"] not in BODY_METHODS:
             return await self.app(scope, receive, send)
         headers = dict(scope.get("headers") or [])
+        if self.session_factory is not None and scope.get("path", "").startswith(self.prefix + "/"):
+            token = _token(headers, scope.get("query_string", b""))
+            if not token:
+                return await self._error(send, 401, "missing API token (Authorization: Bearer <token>)")
+            if not await run_in_threadpool(self._token_ok, token):
+                return await self._error(send, 401, "invalid or revoked API token")
         length = headers.get(b"content-length")
         if length is not None and length.isdigit():
             if int(length) > self.max_bytes:
@@ -45,9 +74,34 @@ class BodySizeLimit:
         await self.app(scope, replay, send)
 
     async def _reject(self, send, size: int):
-        body = json.dumps({"detail": f"body: request body of {size} bytes or more exceeds the limit of "
-                                     f"{self.max_bytes} bytes", "field": "body"}).encode()
-        await send({"type": "http.response.start", "status": 413,
+        await self._error(send, 413, f"body: request body of {size} bytes or more exceeds the limit of "
+                                     f"{self.max_bytes} bytes", "body")
+
+    async def _error(self, send, status: int, detail: str, field: str | None = None):
+        payload = {"detail": detail}
+        if field:
+            payload["field"] = field
+        body = json.dumps(payload).encode()
+        await send({"type": "http.response.start", "status": status,
                     "headers": [(b"content-type", b"application/json"),
                                 (b"content-length", str(len(body)).encode())]})
         await send({"type": "http.response.body", "body": body})
+
+
+def _token(headers: dict, query_string: bytes) -> str | None:
+    """The same places as ``deps.token_from``: the Authorization header, ``?token=``, the session cookie."""
+    from http.cookies import SimpleCookie
+    from urllib.parse import parse_qs
+
+    auth = headers.get(b"authorization", b"").decode("latin-1")
+    if auth.lower().startswith("bearer "):
+        return auth[7:].strip() or None
+    q = parse_qs(query_string.decode("latin-1")).get("token")
+    if q and q[0]:
+        return q[0]
+    cookie = SimpleCookie()
+    try:
+        cookie.load(headers.get(b"cookie", b"").decode("latin-1"))
+    except Exception:  # noqa: BLE001 - a malformed cookie header is no token
+        return None
+    return cookie["fardp_token"].value if "fardp_token" in cookie else None

@@ -28,6 +28,9 @@ class Settings(BaseSettings):
     page_size_max: int = 500
     sqlite_busy_timeout_ms: int = 30_000
 
+    # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
+    preset_dirs: str = ""
+
     queue: str = "fardp"  # the Celery queue jobs go to (one lab per queue on a shared broker)
 
     # Job machinery. A stage may run for hours on a GPU: Redis must not redeliver a task that
@@ -41,6 +44,8 @@ class Settings(BaseSettings):
     progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
     log_tail_lines: int = 200
     events_poll_s: float = 0.5
+    events_auth_recheck_s: float = 2.0  # an open /events stream re-checks its token this often
+    events_max_s: float = 3600.0  # a stream closes after this long; EventSource resumes it (Last-Event-ID)
 
     @property
     def resolved_data_dir(self) -> Path:

@@ -17,7 +17,9 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette.sse import EventSourceResponse
 from starlette.concurrency import run_in_threadpool
 
-from backend.deps import Viewer
+from backend.auth.models import ROLES
+from backend.auth.service import user_for_token
+from backend.deps import Viewer, token_from
 from backend.events.feed import ChangeFeed
 
 router = APIRouter(tags=["events"])
@@ -31,7 +33,16 @@ async def events(request: Request, _: Viewer, job_id: int | None = None,
     """``event: job`` (a job row changed) and ``event: trial`` (a trial was stored).
     Pass the token as ``?token=`` from a browser EventSource."""
     factory = request.app.state.session_factory
-    poll = request.app.state.settings.events_poll_s
+    settings = request.app.state.settings
+    poll = settings.events_poll_s
+    token = token_from(request)
+
+    def still_allowed() -> bool:
+        # a stream lives for hours; its token is checked again every events_auth_recheck_s, so a revoked
+        # token (or a user demoted below viewer) stops receiving within seconds
+        with factory() as s:
+            user = user_for_token(s, token)
+            return user is not None and ROLES.index(user.role) >= ROLES.index("viewer")
     # The starting point is taken now, before the response starts: a change made right after the
     # request was answered is never missed.
     if last_event_id:
@@ -41,14 +52,23 @@ async def events(request: Request, _: Viewer, job_id: int | None = None,
 
     async def stream():
         sent, start = 0, time.monotonic()
+        checked = start
         while True:
             if await request.is_disconnected():
                 return
+            now = time.monotonic()
+            if now - checked >= settings.events_auth_recheck_s:
+                checked = now
+                if not await run_in_threadpool(still_allowed):
+                    yield {"event": "error", "data": json.dumps({"detail": "invalid or revoked API token", "status": 401})}
+                    return
+            if now - start > settings.events_max_s:
+                return  # EventSource reconnects by itself, with Last-Event-ID; nothing is lost
             trials_before = feed.since_trial
             jobs, trials = await run_in_threadpool(feed.poll)
             # each event's id resumes right after it (job rows inside the feed's window are re-read anyway)
             for ev in jobs:
-                yield {"event": "job", "data": json.dumps(ev), "id": feed.cursor(trials_before)}
+                yield {"event": "job", "data": json.dumps(ev, allow_nan=False), "id": feed.cursor(trials_before)}
                 sent += 1
             for ev in trials:
                 yield {"event": "trial", "data": json.dumps(ev), "id": feed.cursor(ev["id"])}

@@ -17,7 +17,7 @@ Status = Literal["queued", "running", "succeeded", "failed", "cancelled", "lost"
 
 @router.post("", response_model=JobDetail, status_code=201)
 def create(body: JobCreate, request: Request, session: SessionDep, user: Annotator):
-    return service.create(session, body, user.id, request.app.state.dispatcher)
+    return service.create(session, body, user.id, request.app.state.dispatcher, request.app.state.settings)
 
 
 @router.get("", response_model=Page[JobOut])

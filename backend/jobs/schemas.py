@@ -10,7 +10,8 @@ from fardp.pipeline import STAGE_ORDER
 class JobCreate(BaseModel):
     task: str
     method: str = "fardp"
-    preset: str = "tiny"
+    preset: str = Field("tiny", max_length=200, description="a name from configs/ (GET /meta: presets), or a .yaml "
+                        "path under a folder an admin allows (FARDP_PRESET_DIRS)")
     overrides: list[str] = Field(default_factory=list, max_length=200,
                                  description="dotted key=value overrides, e.g. demos.episodes=8")
     stages: list[str] = Field(default_factory=lambda: list(STAGE_ORDER), min_length=1)

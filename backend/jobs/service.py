@@ -12,25 +12,24 @@ from backend.experiments import service as experiments
 from backend.jobs.models import FINAL_STATES, Job, JobStage
 from backend.jobs.schemas import JobCreate
 from fardp import pipeline
-from fardp.config import ConfigError, preset_path, to_dict
+from backend.presets import check_preset
+from fardp.config import ConfigError, to_dict
 from fardp.experiment import load_experiment
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
 
 
-def resolve_config(body: JobCreate) -> dict:
-    """The resolved experiment config; a bad preset or override is a 422 naming it."""
+def resolve_config(body: JobCreate, settings) -> tuple[str, dict]:
+    """The preset as stored and the resolved experiment config; a bad preset or override is a 422 naming it.
+    The preset is checked before anything is read (``backend.presets``)."""
+    preset = check_preset(body.preset, settings)
     try:
-        preset_path(body.preset)
-    except ConfigError as e:
-        raise AppError(f"preset: {e}", 422, "preset") from None
-    try:
-        return to_dict(load_experiment(body.preset, body.overrides))
+        return preset, to_dict(load_experiment(preset, body.overrides))
     except ConfigError as e:
         raise AppError(f"overrides: {e}", 422, "overrides") from None
 
 
-def validate(session: Session, body: JobCreate) -> dict:
+def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
     if body.task not in TASK_NAMES:
         raise AppError(f"task: {body.task!r} is not one of {list(TASK_NAMES)}", 422, "task")
     if body.method not in method_names():
@@ -45,12 +44,12 @@ def validate(session: Session, body: JobCreate) -> dict:
     if known != sorted(known, key=pipeline.STAGE_ORDER.index):
         raise AppError(f"stages: must follow the pipeline order {' -> '.join(pipeline.STAGE_ORDER)}", 422, "stages")
     experiments.check_exists(session, body.experiment_id)
-    return resolve_config(body)
+    return resolve_config(body, settings)
 
 
-def create(session: Session, body: JobCreate, user_id: int | None, dispatcher) -> Job:
-    config = validate(session, body)
-    job = Job(task=body.task, method=body.method, preset=body.preset, overrides=body.overrides, seed=body.seed,
+def create(session: Session, body: JobCreate, user_id: int | None, dispatcher, settings) -> Job:
+    preset, config = validate(session, body, settings)
+    job = Job(task=body.task, method=body.method, preset=preset, overrides=body.overrides, seed=body.seed,
               experiment_id=body.experiment_id, config=config, status="queued", attempt=1, created_by=user_id,
               metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(),
               stages=[JobStage(position=i, name=s, status="pending") for i, s in enumerate(body.stages)])

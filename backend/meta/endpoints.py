@@ -1,13 +1,13 @@
 """What a client needs to build its forms: the valid tasks, methods, presets, stages and labels."""
 from __future__ import annotations
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 from pydantic import BaseModel
 
 from backend.auth.models import ROLES
-from backend.deps import Viewer
+from backend.deps import SettingsDep, Viewer
+from backend.presets import check_preset, preset_names
 from fardp import pipeline
-from fardp.config import PRESET_DIR
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
@@ -30,7 +30,7 @@ class Vocabulary(BaseModel):
 @router.get("/meta", response_model=Vocabulary)
 def vocabulary(_: Viewer):
     return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(),
-                      presets=sorted(p.stem for p in PRESET_DIR.glob("*.yaml")), stages=list(pipeline.STAGE_ORDER),
+                      presets=preset_names(), stages=list(pipeline.STAGE_ORDER),
                       outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
                       sources=list(SOURCES), roles=list(ROLES))
 
@@ -46,12 +46,13 @@ def _flatten(tree: dict, prefix: str = "") -> dict:
 
 
 @router.get("/meta/config")
-def config_keys(_: Viewer, preset: str = "tiny"):
+def config_keys(_: Viewer, settings: SettingsDep, preset: str = Query("tiny", max_length=200)):
     """Every overridable config key with its value in ``preset`` (what a launch form suggests)."""
     from backend.errors import AppError
     from fardp.config import ConfigError, to_dict
     from fardp.experiment import load_experiment
 
+    preset = check_preset(preset, settings)
     try:
         resolved = to_dict(load_experiment(preset))
     except ConfigError as e:
