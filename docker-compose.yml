@@ -78,9 +78,13 @@ services:
     command: ["fardp-lab", "viewer"]
     environment:
       <<: *lab-env
-      FARDP_API_HOST: 0.0.0.0
+      FARDP_VIEWER_HOST: 0.0.0.0  # inside the container; what the host exposes is the port line below
+    # The viewer answers only clients with a ticket from the API (same tokens and roles), but it is
+    # published on the host's loopback unless FARDP_VIEWER_PUBLISH names another address (e.g. 0.0.0.0).
     ports:
-      - "8766:8766"
+      - "${FARDP_VIEWER_PUBLISH:-127.0.0.1}:8766:8766"
+    volumes:
+      - artifacts:/data/artifacts  # holds .viewer-secret, which signs the tickets the API issues
     depends_on:
       - api
     restart: unless-stopped

@@ -65,7 +65,7 @@ def _children(settings: Settings, with_worker: bool, with_viewer: bool) -> dict[
                           "-c", "1", "-Q", settings.queue, "--loglevel=INFO", "--without-gossip",
                           "--without-mingle"]
     if with_viewer:
-        cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.api_host,
+        cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.viewer_host,
                           "--port", str(settings.viewer_port)]
     return cmds
 
@@ -81,7 +81,7 @@ def up(args) -> int:
     for name, cmd in _children(settings, not args.no_worker, not args.no_viewer).items():
         procs[name] = subprocess.Popen(cmd, start_new_session=True)  # own group: we stop them, not the tty
     url = f"http://{settings.api_host}:{settings.api_port}"
-    print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.api_host}:"
+    print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.viewer_host}:"
           f"{settings.viewer_port}, data {settings.resolved_data_dir}", flush=True)
     if token:
         print(f"fardp lab: admin token (shown once; also in {settings.resolved_data_dir / 'admin-token.txt'} "

@@ -23,6 +23,9 @@ class Settings(BaseSettings):
     api_host: str = "127.0.0.1"
     api_port: int = 8765
     viewer_port: int = 8766
+    viewer_host: str = "127.0.0.1"  # the viewer's bind address (docker-compose sets 0.0.0.0 inside its container)
+    viewer_secret: str | None = None  # signs viewer tickets; default: <artifact root>/.viewer-secret
+    viewer_ticket_ttl_s: float = 120.0  # a ticket is good for connecting this long after it was issued
 
     max_request_bytes: int = 64 * 1024 * 1024  # larger bodies get 413
     page_size_max: int = 500

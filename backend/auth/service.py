@@ -23,6 +23,11 @@ def user_for_token(session: Session, token: str) -> User | None:
                           .where(ApiToken.token_hash == hash_token(token), ApiToken.revoked_at.is_(None)))
 
 
+def token_row(session: Session, token: str) -> ApiToken | None:
+    return session.scalar(select(ApiToken).where(ApiToken.token_hash == hash_token(token),
+                                                 ApiToken.revoked_at.is_(None)))
+
+
 def create_user(session: Session, name: str, role: str) -> User:
     if role not in ROLES:
         raise AppError(f"role: {role!r} is not one of {list(ROLES)}", 422, "role")

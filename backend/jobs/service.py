@@ -11,6 +11,7 @@ from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
 from backend.jobs.models import FINAL_STATES, Job, JobStage
 from backend.jobs.schemas import JobCreate
+from backend.jsonsafe import first_non_finite
 from fardp import pipeline
 from backend.presets import check_preset
 from fardp.config import ConfigError, to_dict
@@ -24,9 +25,19 @@ def resolve_config(body: JobCreate, settings) -> tuple[str, dict]:
     The preset is checked before anything is read (``backend.presets``)."""
     preset = check_preset(body.preset, settings)
     try:
-        return preset, to_dict(load_experiment(preset, body.overrides))
+        config = to_dict(load_experiment(preset, body.overrides))
     except ConfigError as e:
         raise AppError(f"overrides: {e}", 422, "overrides") from None
+    bad = first_non_finite(config)
+    if bad:
+        raise AppError(f"overrides: {bad} = {_lookup(config, bad)} is not a finite number", 422, "overrides")
+    return preset, config
+
+
+def _lookup(tree: dict, dotted: str):
+    for part in dotted.split("[")[0].split("."):
+        tree = tree[part]
+    return tree
 
 
 def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:

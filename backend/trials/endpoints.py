@@ -1,16 +1,20 @@
 from __future__ import annotations
 
-from datetime import datetime
+from datetime import datetime, timezone
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, Query, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 
-from backend.deps import Annotator, SessionDep, Viewer
+from backend.auth import service as auth_service
+from backend.deps import Annotator, SessionDep, SettingsDep, Viewer, token_from
 from backend.pagination import Page, PageParams, page_params, paginate
 from backend.trials import service
 from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
-                                    TrialDetail, TrialIn, TrialOut)
+                                    TrialDetail, TrialIn, TrialOut, ViewerTicket)
+from backend.viewer import tickets
+
+TrialId = int
 
 router = APIRouter(prefix="/trials", tags=["trials"])
 
@@ -57,6 +61,18 @@ def get(trial_id: int, session: SessionDep, _: Viewer):
     out = TrialOut.model_validate(trial).model_dump()
     return TrialDetail(**out, config=trial.config,
                        channels=[ChannelInfo(**c) for c in service.channels(session, trial_id)])
+
+
+@router.post("/{trial_id}/viewer-ticket", response_model=ViewerTicket, status_code=201)
+def viewer_ticket(trial_id: TrialId, request: Request, session: SessionDep, settings: SettingsDep, _: Viewer):
+    """A short-lived ticket for the 3D viewer (its own port): the dashboard puts ``websocket_path`` in the
+    viewer's ``?websocket=`` URL. The viewer checks it, and that this token is still live, before it sends
+    anything of the trial."""
+    service.get(session, trial_id)
+    row = auth_service.token_row(session, token_from(request))
+    ticket, expires = tickets.issue(settings, row.id, trial_id)
+    return ViewerTicket(ticket=ticket, expires_at=datetime.fromtimestamp(expires, timezone.utc),
+                        websocket_path=f"/trial/{trial_id}?ticket={ticket}")
 
 
 @router.get("/{trial_id}/traces", response_model=dict[str, TraceOut])

@@ -97,3 +97,9 @@ class TraceOut(BaseModel):
     t: list[float] | str
     values: list[float] | str
     encoding: Literal["json", "base64-f8"]
+
+
+class ViewerTicket(BaseModel):
+    ticket: str
+    expires_at: datetime
+    websocket_path: str = Field(description="append to ws://<viewer host>:<viewer port>")

@@ -1,9 +1,10 @@
 """The viser viewer process (its own port; the dashboard embeds it in an iframe).
 
 Each browser client gets its own :class:`ClientSession`. The dashboard's iframe connects with
-``?websocket=ws://HOST:PORT/trial/<id>``: viser's client opens its websocket on that path, and the
-server reads the trial id from it, so the trial page shows its own trial without any extra round
-trip. A client that opens the viewer plainly picks a trial in the viewer's own controls.
+``?websocket=ws://HOST:PORT/trial/<id>?ticket=<ticket>``: viser's client opens its websocket on that
+path, and the server reads the trial id and the ticket from it (``backend.viewer.tickets``). A client
+without a valid ticket gets a message and no trial data; one with a ticket replays its trial and may load
+others (its role reads every trial) while the token behind the ticket stays live.
 """
 from __future__ import annotations
 
@@ -11,30 +12,37 @@ import argparse
 import re
 import signal
 import threading
+from urllib.parse import parse_qs, urlsplit
 
 TRIAL_PATH = re.compile(r"/trial/(\d+)")
 
 
-def trial_id_of(server, client) -> int | None:
-    """The trial named in the client's websocket path, if any."""
-    # viser keeps the websocket connections in its (private) infra server; without them we fall back
-    # to the per-client trial chooser, so a viser upgrade that moves them degrades, not breaks.
+def request_path(server, client) -> str:
+    # viser keeps the websocket connections in its (private) infra server; if a viser upgrade moves them,
+    # no client has a ticket and the viewer refuses everyone: it fails closed.
     conns = getattr(getattr(server, "_websock_server", None), "_live_connections", {})
     conn = conns.get(client.client_id)
-    path = getattr(getattr(conn, "request", None), "path", "") or ""
-    m = TRIAL_PATH.search(path)
-    return int(m.group(1)) if m else None
+    return getattr(getattr(conn, "request", None), "path", "") or ""
+
+
+def trial_and_ticket(path: str) -> tuple[int | None, str | None]:
+    """The trial and the ticket named in a websocket path ``/trial/<id>?ticket=...``."""
+    parts = urlsplit(path)
+    m = TRIAL_PATH.search(parts.path)
+    ticket = (parse_qs(parts.query).get("ticket") or [None])[0]
+    return (int(m.group(1)) if m else None), ticket
 
 
 class Viewer:
     """A running viser server with one replay session per connected client."""
 
-    def __init__(self, host: str, port: int, source):
+    def __init__(self, host: str, port: int, source, tickets):
         import viser
 
         from backend.viewer.session import ClientSession
 
         self.source = source
+        self.tickets = tickets
         self.sessions: dict[int, ClientSession] = {}
         self.server = viser.ViserServer(host=host, port=port, verbose=False)
         self.server.scene.set_up_direction("+z")
@@ -45,7 +53,12 @@ class Viewer:
         def _(client):
             client.camera.position = (-0.32, -0.34, 0.5)
             client.camera.look_at = (-0.06, 0.0, 0.03)
-            self.sessions[client.client_id] = ClientSession(client, source, trial_id_of(self.server, client))
+            trial_id, ticket = trial_and_ticket(request_path(self.server, client))
+            grant, why = tickets.check(ticket)
+            if grant is not None and trial_id is not None and grant.trial_id != trial_id:
+                grant, why = None, "this ticket is for another trial"
+            self.sessions[client.client_id] = ClientSession(client, source, grant.trial_id if grant else None,
+                                                            grant=grant, tickets=tickets, denied=why)
 
         @self.server.on_client_disconnect
         def _(client):
@@ -66,8 +79,11 @@ class Viewer:
 def serve(host: str, port: int, stop: threading.Event, settings=None) -> None:
     from backend.settings import get_settings
     from backend.viewer.source import TrialSource
+    from backend.viewer.tickets import TicketChecker
 
-    viewer = Viewer(host, port, TrialSource.from_settings(settings or get_settings()))
+    settings = settings or get_settings()
+    source = TrialSource.from_settings(settings)
+    viewer = Viewer(host, port, source, TicketChecker(settings, source.session_factory))
     print(f"[viewer] viser on http://{host}:{viewer.port}", flush=True)
     stop.wait()
     viewer.stop()
@@ -78,7 +94,7 @@ def main(argv: list[str] | None = None) -> int:
 
     s = get_settings()
     parser = argparse.ArgumentParser(description="fardp lab 3D viewer (viser)")
-    parser.add_argument("--host", default=s.api_host)
+    parser.add_argument("--host", default=s.viewer_host)
     parser.add_argument("--port", type=int, default=s.viewer_port)
     args = parser.parse_args(argv)
     stop = threading.Event()

@@ -25,9 +25,11 @@ PANEL_PERIOD_S = 0.25
 
 
 class ClientSession:
-    def __init__(self, client, source, trial_id: int | None = None):
+    def __init__(self, client, source, trial_id: int | None = None, grant=None, tickets=None, denied: str = ""):
         self.client = client
         self.source = source
+        self.grant = grant  # None: no valid ticket, so this client gets no trial data at all
+        self.tickets = tickets
         self.replay: Replay | None = None
         self.handles: dict[str, object] = {}
         self._playing = threading.Event()
@@ -35,6 +37,10 @@ class ClientSession:
         self._panel_sent = 0.0  # monotonic time of the last cursor update on the panel
         self._closed = threading.Event()
         self._lock = threading.Lock()
+        if grant is None:
+            self.status = client.gui.add_markdown(f"**Not signed in.** {denied or 'no valid ticket'}")
+            self.panel = None
+            return
         self._build_gui()
         self._player = threading.Thread(target=self._play_loop, name=f"viewer-play-{client.client_id}", daemon=True)
         self._player.start()
@@ -99,6 +105,9 @@ class ClientSession:
 
     # -- scene ----------------------------------------------------------------------------------
     def load(self, trial_id: int) -> None:
+        if self.grant is None or (self.tickets is not None and not self.tickets.still_valid(self.grant)):
+            self.status.content = "**Not signed in:** the API token behind this viewer was revoked; reload the page"
+            return
         try:
             replay = self.source.load(trial_id)
         except (LookupError, ValueError) as e:

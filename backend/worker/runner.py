@@ -24,6 +24,7 @@ import backend.models  # noqa: F401  (every table, so that foreign keys resolve)
 from backend.artifacts import service as artifacts
 from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import Job, JobStage
+from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
 from fardp import pipeline
@@ -39,6 +40,12 @@ def _jsonable(value):
         return float(value)
     except (TypeError, ValueError):
         return str(value)
+
+
+def clean_json(value):
+    """``value`` as strict JSON data: scalars as floats (or strings), non-finite numbers as null
+    (``backend.jsonsafe``): a diverged stage's NaN loss must not break PostgreSQL or a browser."""
+    return finite(json.loads(json.dumps(value, default=_jsonable)))
 
 
 def worker_name() -> str:
@@ -135,7 +142,7 @@ class JobRunner:
         self._maybe_flush()
 
     def on_metrics(self, metrics: dict) -> None:
-        clean = json.loads(json.dumps(metrics, default=_jsonable))
+        clean = clean_json(metrics)
         with self.lock:
             self._history.append({"stage": self._stages[self._stage_pos], **clean})
             del self._history[:-METRICS_HISTORY_MAX]
@@ -245,7 +252,7 @@ class JobRunner:
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
                 self._maybe_flush(force=True)
                 self._update_stage(pos, status="succeeded", progress=1.0, finished_at=utcnow(),
-                                   result=json.loads(json.dumps(result or {}, default=_jsonable)))
+                                   result=clean_json(result or {}))
             self._maybe_flush(force=True)
             self._update_job(status="succeeded", progress=1.0, finished_at=utcnow(), current_stage=None,
                              message="succeeded")

@@ -90,6 +90,10 @@ def make_state(model: nn.Module, cfg: OptimConfig, params: list | None = None) -
     return LoopState(model, EMA(model, cfg.ema_decay), opt, sched, np.random.default_rng(cfg.seed), gen)
 
 
+class NonFiniteLoss(RuntimeError):
+    """The loss was NaN or infinite (a diverged run, e.g. a far too large learning rate)."""
+
+
 def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], tuple[torch.Tensor, dict]],
              save_fn: Callable[[LoopState], None], on_metrics: Callable[[dict], None] = lambda m: None,
              check_cancel: Callable[[], None] = lambda: None, batch_size: int | None = None,
@@ -105,6 +109,8 @@ def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], 
     while state.step < end:
         check_cancel()
         loss, info = loss_fn(state)
+        if not bool(torch.isfinite(loss)):  # a diverged stage fails here, before a NaN step reaches the weights
+            raise NonFiniteLoss(f"loss became non-finite at step {state.step + 1} ({float(loss)})")
         state.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         gn = torch.nn.utils.clip_grad_norm_(state.model.parameters(), cfg.grad_clip)

@@ -57,3 +57,32 @@ def run_train(spec, workdir: Path, hooks) -> dict:
         if step == fail_at:
             raise RuntimeError(f"boom at step {step}")
     return {"steps": steps}
+
+
+DIVERGE_STAGE = "diverge_test"
+DIVERGE_REF = "lab_stages:run_diverge"
+
+
+def run_diverge(spec, workdir: Path, hooks) -> dict:
+    """The real training loop (``fardp.training.loop.run_loop``) on a toy regression with a learning rate
+    that diverges (``LAB_TEST_LR``, default 1e30). It first reports a NaN metric, as a diverging stage's
+    logger would."""
+    import torch
+
+    from fardp.training.config import OptimConfig
+    from fardp.training.loop import make_state, run_loop
+
+    torch.manual_seed(0)
+    model = torch.nn.Linear(4, 1)
+    cfg = OptimConfig(steps=50, batch_size=8, lr=float(os.environ.get("LAB_TEST_LR", "1e30")), warmup_steps=0,
+                      log_every=1, ckpt_every=1000, threads=1)
+    state = make_state(model, cfg, params=[{"params": list(model.parameters())}])
+    hooks.on_metrics({"step": 0, "loss": float("nan"), "grad_norm": float("inf")})
+
+    def loss_fn(st):
+        x = torch.randn(8, 4, generator=st.torch_gen)
+        loss = ((st.model(x) - 1.0) ** 2).mean()
+        return loss, {"loss": float(loss)}
+
+    last = run_loop(state, cfg, loss_fn, lambda st: None, hooks.on_metrics, hooks.check_cancel, show_progress=False)
+    return {"loss": last.get("loss")}

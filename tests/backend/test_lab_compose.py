@@ -28,6 +28,10 @@ def test_compose_structure():
     assert {"pgdata", "artifacts"} <= set(c["volumes"])
     assert "artifacts:/data/artifacts" in worker["volumes"] and "artifacts:/data/artifacts" in api["volumes"]
     assert (ROOT / "Dockerfile").exists()
+    # the viewer is published on the host's loopback by default and shares the ticket secret with the API
+    viewer = c["services"]["viewer"]
+    assert viewer["ports"] == ["${FARDP_VIEWER_PUBLISH:-127.0.0.1}:8766:8766"]
+    assert "artifacts:/data/artifacts" in viewer["volumes"]
 
 
 def _compose_command() -> list[str] | None:

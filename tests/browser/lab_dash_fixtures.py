@@ -50,10 +50,12 @@ def dash(sqlite_url, tmp_path):
 
     from backend.viewer.server import Viewer
     from backend.viewer.source import TrialSource
+    from backend.viewer.tickets import TicketChecker
 
     viewer_port = free_port()
     lab = Lab(sqlite_url, tmp_path, viewer_port=viewer_port, events_poll_s=0.1)
-    viewer = Viewer("127.0.0.1", viewer_port, TrialSource(lab.app.state.session_factory))
+    viewer = Viewer("127.0.0.1", viewer_port, TrialSource(lab.app.state.session_factory),
+                    TicketChecker(lab.settings, lab.app.state.session_factory))
     try:
         with LiveServer(lab.app) as server:
             yield Dash(lab, server, viewer)

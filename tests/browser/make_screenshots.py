@@ -81,6 +81,7 @@ def main(out: Path, run_dir: Path | None = None) -> None:
     from backend.migrate import upgrade
     from backend.viewer.server import Viewer
     from backend.viewer.source import TrialSource
+    from backend.viewer.tickets import TicketChecker
 
     out.mkdir(parents=True, exist_ok=True)
     register_paper_methods()
@@ -91,7 +92,8 @@ def main(out: Path, run_dir: Path | None = None) -> None:
     lab = Lab(url, tmp, viewer_port=port)
     seed_lab(lab)
     trial_id = lab.get("/trials", params={"method": "fardp", "outcome": "success", "limit": 1}).json()["items"][0]["id"]
-    viewer = Viewer("127.0.0.1", port, TrialSource(lab.app.state.session_factory))
+    viewer = Viewer("127.0.0.1", port, TrialSource(lab.app.state.session_factory),
+                    TicketChecker(lab.settings, lab.app.state.session_factory))
     with LiveServer(lab.app) as server, sync_playwright() as p:
         browser = p.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_ARGS)
         page = browser.new_page(viewport={"width": 1400, "height": 1000})
@@ -110,7 +112,10 @@ def main(out: Path, run_dir: Path | None = None) -> None:
         close_viser_toasts(page.frame_locator("#viewer-frame").locator("body"))
         time.sleep(0.5)
         page.screenshot(path=str(out / "dashboard-trial.png"), full_page=True)
-        page.goto(f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/trial/{trial_id}")
+        from urllib.parse import quote
+
+        ws_path = lab.post(f"/trials/{trial_id}/viewer-ticket", role="viewer").json()["websocket_path"]
+        page.goto(f"http://127.0.0.1:{port}/?websocket={quote(f'ws://127.0.0.1:{port}{ws_path}', safe='')}")
         time.sleep(6)
         close_viser_toasts(page.locator("body"))
         time.sleep(0.5)

@@ -53,8 +53,12 @@ def _wait_for_sessions(viewer, n, timeout=20.0):
 
 
 def _viewer_url(dash, trial_id):
+    """What the trial page builds: the viewer's page, its websocket path with a ticket from the API."""
+    from urllib.parse import quote
+
     port = dash.viewer.port
-    return f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/trial/{trial_id}"
+    ws_path = dash.lab.post(f"/trials/{trial_id}/viewer-ticket", role="viewer").json()["websocket_path"]
+    return f"http://127.0.0.1:{port}/?websocket={quote(f'ws://127.0.0.1:{port}{ws_path}', safe='')}"
 
 
 @pytest.mark.browser

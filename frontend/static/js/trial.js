@@ -173,11 +173,14 @@ function onKey(ev) {
   ev.preventDefault();
 }
 
-function embedViewer() {
+async function embedViewer() {
   const host = location.hostname;
   const port = root.dataset.viewerPort;
-  // viser's client connects to the ?websocket= address; the path names the trial this client replays.
-  const src = `http://${host}:${port}/?websocket=ws://${host}:${port}/trial/${trialId}`;
+  // viser's client connects to the ?websocket= address; its path names the trial this client replays, and a
+  // short-lived ticket from the API (never our token) tells the viewer who is asking.
+  const t = await api(`/trials/${trialId}/viewer-ticket`, { method: "POST" });
+  const ws = `ws://${host}:${port}${t.websocket_path}`;
+  const src = `http://${host}:${port}/?websocket=${encodeURIComponent(ws)}`;
   document.getElementById("viewer-frame").src = src;
   document.getElementById("viewer-link").href = src;
 }
@@ -188,7 +191,7 @@ async function main() {
   const [t, meta] = await Promise.all([api(`/trials/${trialId}`), api("/meta")]);
   trial = t;
   facts(t);
-  embedViewer();
+  embedViewer().catch(showPageError);
   radios(document.getElementById("failure-choices"), "failure_category", meta.failure_categories, (_, i) => i + 1);
   const laneKeyOf = Object.fromEntries(Object.entries(LANE_KEYS).map(([k, v]) => [v, k]));
   radios(document.getElementById("lane-choices"), "lane", [...meta.lanes, ""], (v) => laneKeyOf[v]);
