@@ -154,21 +154,18 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
 
 def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
                   experiment_id: int | None) -> tuple[Trial, bool]:
-    """A :class:`TrialRecord` from an eval stage. Channels with non-finite samples are dropped
-    (and named in ``info``) rather than failing a whole evaluation job."""
-    traces, dropped = [], []
-    for name, tr in record.traces.items():
-        if np.isfinite(tr.values).all() and np.isfinite(tr.t).all():
-            traces.append(TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t)))
-        else:
-            dropped.append(name)
-    info = dict(record.info)
-    if dropped:
-        info["dropped_channels"] = dropped
+    """A :class:`TrialRecord` from an eval stage. The NaN policy is the robot upload queue's
+    (``fardp.robot.upload.finite_channels``): a channel with a non-finite sample is left out whole and
+    named in ``info.dropped_channels``, rather than failing a whole evaluation job."""
+    from fardp.robot.upload import finite_channels
+
+    record, _ = finite_channels(record)
+    traces = [TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t))
+              for name, tr in record.traces.items()]
     trial = TrialIn(uid=record.uid, task=record.task, method=record.method, outcome=record.outcome,
                     source=record.source, seed=record.seed, failure_category=record.failure_category,
                     lane=record.lane, duration_s=record.duration_s, abort_reason=record.abort_reason,
-                    info=info, config=record.config, experiment_id=experiment_id, job_id=job_id,
+                    info=dict(record.info), config=record.config, experiment_id=experiment_id, job_id=job_id,
                     traces=traces)
     return ingest(session, [trial], None, field="trial")[0]
 

@@ -63,6 +63,9 @@ def _flush(queue, client, experiment_id, say) -> None:
     r = queue.flush(client, experiment_id)
     if r.uploaded or r.repeats:
         say(f"lab: uploaded {len(r.uploaded)} trial(s)" + (f", {len(r.repeats)} already there" if r.repeats else ""))
+    if r.rejected:
+        say(f"lab: {len(r.rejected)} trial(s) refused for good, moved to {queue.rejected_dir} (reasons beside them): "
+            + "; ".join(f"{uid}: {why}" for uid, why in r.rejected[:3]) + (" ..." if len(r.rejected) > 3 else ""))
     if r.pending:
         say(f"lab: {len(r.pending)} trial(s) stay queued in {queue.pending_dir} ({r.error})")
 

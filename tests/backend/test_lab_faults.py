@@ -82,3 +82,83 @@ def test_run_loop_stops_at_the_first_non_finite_loss():
                  lambda st: saved.append(st.step), show_progress=False)
     assert saved == [1, 2] and state.step == 2  # the NaN step never reached the weights or a checkpoint
     assert all(torch.isfinite(p).all() for p in model.parameters())
+
+
+# -- 11. a poison trial in the robot's upload queue ---------------------------------------------------------
+def _record(uid_tag: str, method: str = "fardp", nan_channel: bool = False, **kw):
+    import numpy as np
+
+    from fardp.eval.records import Trace, TrialRecord
+
+    t = np.arange(30) / 30.0
+    traces = {"fz": Trace(t, np.sin(t))}
+    if nan_channel:
+        traces["sigma"] = Trace(t, np.where(t > 0.5, np.nan, 0.1))
+    return TrialRecord(task="dual_button_press", method=method, outcome="success", source="real",
+                       uid=f"{uid_tag}{'0' * (12 - len(uid_tag))}", traces=traces, **kw)
+
+
+def test_a_poison_trial_does_not_block_the_upload_queue(sqlite_url, tmp_path):
+    from lab_server import LiveServer
+
+    from fardp.commands.deploy import _flush
+    from fardp.robot.upload import TrialQueue
+    from fardp.tracking import Client
+
+    lab = Lab(sqlite_url, tmp_path / "lab")
+    queue = TrialQueue(tmp_path / "trials")
+    recs = [_record("good1"), _record("poison", method="no_such_method"), _record("nans", nan_channel=True),
+            _record("nonjson", info={"calib": float("nan")}), _record("good2")]
+    for i, rec in enumerate(recs):
+        rec.save(queue.pending_dir, name=f"trial_{i}_{rec.uid}")
+    (queue.pending_dir / "trial_9_damaged.json").write_text("{not json")
+    said = []
+    with LiveServer(lab.app) as srv:
+        client = Client(srv.url, lab.tokens["annotator"], retries=0)
+        _flush(queue, client, None, said.append)
+        stored = {t["uid"]: t for t in client.trials(source="real", limit=50)["items"]}
+    assert set(stored) == {recs[0].uid, recs[2].uid, recs[4].uid}  # the trials after the poison went up
+    # one NaN policy with the worker's ingest: the channel with NaN samples is left out, and named
+    assert stored[recs[2].uid]["info"]["dropped_channels"] == ["sigma"]
+    assert not queue.pending()
+    rejected = {p.stem for p in queue.rejected()}
+    assert rejected == {f"trial_1_{recs[1].uid}", f"trial_3_{recs[3].uid}", "trial_9_damaged"}
+    why = json.loads((queue.rejected_dir / f"trial_1_{recs[1].uid}.rejected.json").read_text())
+    assert why["status"] == 422 and "method" in why["reason"]
+    assert any("3 trial(s) refused for good" in line for line in said), said
+    assert any("uploaded 3 trial(s)" in line for line in said), said
+
+
+class FlakyLab:
+    """A client whose lab answers 503 (or drops the connection) a few times before it stores a trial."""
+
+    def __init__(self, failures: list[Exception]):
+        self.failures = list(failures)
+        self.calls = 0
+
+    def upload_trial(self, record, experiment_id=None):
+        self.calls += 1
+        if self.failures:
+            raise self.failures.pop(0)
+        return {"created": True}
+
+
+def test_transient_failures_are_retried_with_backoff_and_credentials_stop_the_flush(tmp_path):
+    from fardp.robot.upload import TrialQueue
+    from fardp.tracking.client import ClientError
+
+    queue = TrialQueue(tmp_path / "trials")
+    for tag in ("aaaa", "bbbb"):
+        _record(tag).save(queue.pending_dir)
+    sleeps = []
+    flaky = FlakyLab([ClientError(503, "busy"), ConnectionResetError("reset")])
+    res = queue.flush(flaky, retries=3, backoff_s=0.5, sleep=sleeps.append)
+    assert len(res.uploaded) == 2 and not res.rejected and sleeps == [0.5, 1.0]
+    # a lab that stays away: nothing moves, nothing is rejected
+    for tag in ("cccc", "dddd"):
+        _record(tag).save(queue.pending_dir)
+    res = queue.flush(FlakyLab([ClientError(503, "down")] * 10), retries=2, backoff_s=0.1, sleep=sleeps.append)
+    assert len(res.pending) == 2 and len(queue.pending()) == 2 and not queue.rejected()
+    # a token the lab does not accept is not the trials' fault: they stay pending
+    res = queue.flush(FlakyLab([ClientError(401, "invalid token")]), sleep=sleeps.append)
+    assert len(queue.pending()) == 2 and not queue.rejected() and "401" in res.error

@@ -116,7 +116,10 @@ def test_embedded_viewer_renders(dash, page, tmp_path):
     dash.sign_in(page, "viewer")
     page.goto(f"{dash.url}/trials/{trial_id}")
     page.wait_for_selector("#trial-root[data-ready=true]", timeout=20_000)
-    assert f"/trial/{trial_id}" in page.get_attribute("#viewer-frame", "src")
+    from urllib.parse import unquote
+
+    page.wait_for_function("document.getElementById('viewer-frame').src.includes('ticket')", timeout=20_000)
+    assert f"/trial/{trial_id}?ticket=v1." in unquote(page.get_attribute("#viewer-frame", "src"))
     session = _wait_for_sessions(dash.viewer, 1)[0]
     assert session.replay.trial_id == trial_id
     frame = page.frame_locator("#viewer-frame")
