@@ -6,11 +6,12 @@ from fastapi.responses import JSONResponse
 
 
 class AppError(Exception):
-    def __init__(self, message: str, status: int = 400, field: str | None = None):
+    def __init__(self, message: str, status: int = 400, field: str | None = None, extra: dict | None = None):
         super().__init__(message)
         self.message = message
         self.status = status
         self.field = field
+        self.extra = extra or {}
 
 
 class NotFound(AppError):
@@ -32,4 +33,5 @@ def install_error_handler(app: FastAPI) -> None:
         body = {"detail": exc.message}
         if exc.field:
             body["field"] = exc.field
+        body.update(exc.extra)
         return JSONResponse(body, status_code=exc.status)

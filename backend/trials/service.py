@@ -124,6 +124,10 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         if trial.job_id is not None and session.get(Job, trial.job_id) is None:
             raise AppError(f"{f}.job_id: job {trial.job_id} does not exist", 422, f"{f}.job_id")
     existing = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
+    for i, (trial, channels) in enumerate(zip(trials, decoded)):
+        if trial.uid in existing:
+            f = f"{field}[{i}]" if len(trials) > 1 or field == "trials" else field
+            _same_or_409(session, existing[trial.uid], trial, channels, f)
     out: list[tuple[Trial, bool]] = []
     trace_rows: list[dict] = []
     new_rows = []
@@ -144,12 +148,41 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         stored = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
         if len(stored) != len(uids):
             raise AppError(f"{field}: a concurrent upload conflicted; retry", 409) from None
+        for trial, channels in zip(trials, decoded):
+            _same_or_409(session, stored[trial.uid], trial, channels, field)
         return [(stored[u], False) for u in uids]
     for row, channels in new_rows:
         trace_rows.extend(_trace_rows(row.id, channels))
     if trace_rows:
         session.execute(insert(TraceChannel), trace_rows)
     return out
+
+
+META_FIELDS = ("task", "method", "outcome", "source", "seed", "failure_category", "lane", "duration_s",
+               "abort_reason", "info", "config", "experiment_id", "job_id")
+
+
+def differences(session: Session, stored: Trial, trial: TrialIn, channels: list[_Channel]) -> list[str]:
+    """What differs between a stored trial and an upload with its uid: metadata fields by name, traces as
+    ``traces.<channel>`` (missing, extra, or other samples, times, dtype or rate)."""
+    diffs = [f for f in META_FIELDS if getattr(stored, f) != getattr(trial, f)]
+    cols = (TraceChannel.channel, TraceChannel.dtype, TraceChannel.values, TraceChannel.t, TraceChannel.t0,
+            TraceChannel.rate_hz)
+    have = {r[0]: tuple(r) for r in session.execute(select(*cols).where(TraceChannel.trial_id == stored.id))}
+    new = {r["channel"]: (r["channel"], r["dtype"], r["values"], r["t"], r["t0"], r["rate_hz"])
+           for r in _trace_rows(stored.id, channels)}
+    diffs += [f"traces.{c}" for c in sorted(set(have) | set(new)) if have.get(c) != new.get(c)]
+    return diffs
+
+
+def _same_or_409(session: Session, stored: Trial, trial: TrialIn, channels: list[_Channel], field: str) -> None:
+    """Uploads are idempotent for the same content only: a retried upload is a no-op, but a uid that comes
+    back with other content is a conflict, never silently dropped."""
+    diffs = differences(session, stored, trial, channels)
+    if diffs:
+        raise AppError(f"{field}.uid: trial {trial.uid!r} is already stored (id {stored.id}) with other content; "
+                       f"differs in: {', '.join(diffs[:20])}", 409, f"{field}.uid",
+                       extra={"differs": diffs, "trial_id": stored.id})
 
 
 def ingest_record(session: Session, record: TrialRecord, job_id: int | None,

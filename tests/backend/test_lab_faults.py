@@ -162,3 +162,32 @@ def test_transient_failures_are_retried_with_backoff_and_credentials_stop_the_fl
     # a token the lab does not accept is not the trials' fault: they stay pending
     res = queue.flush(FlakyLab([ClientError(401, "invalid token")]), sleep=sleeps.append)
     assert len(queue.pending()) == 2 and not queue.rejected() and "401" in res.error
+
+
+# -- 18. same uid, other content ----------------------------------------------------------------------------
+def test_a_uid_comes_back_only_with_the_same_content(lab):
+    import copy
+
+    from lab_helpers import trace
+
+    body = trial(info={"robot": "rizon4", "gain": 0.5})
+    first = lab.post("/trials", body)
+    assert first.status_code == 201
+    tid = first.json()["trial"]["id"]
+    again = lab.post("/trials", copy.deepcopy(body))  # a retried upload: the same content, a no-op
+    assert again.status_code == 200 and again.json()["created"] is False and again.json()["trial"]["id"] == tid
+    changed = copy.deepcopy(body)
+    changed["outcome"], changed["failure_category"] = "failure", "timeout"
+    changed["info"]["gain"] = 0.6
+    changed["traces"][1] = trace("ch1", 90, seed=99)
+    r = lab.post("/trials", changed)
+    assert r.status_code == 409, r.text
+    assert r.json()["differs"] == ["outcome", "failure_category", "info", "traces.ch1"]
+    assert r.json()["field"] == "trial.uid" and r.json()["trial_id"] == tid
+    # in bulk: all or nothing, so a new trial beside the conflicting one is not stored either
+    fresh = trial()
+    r = lab.post("/trials/bulk", {"trials": [fresh, changed]})
+    assert r.status_code == 409 and r.json()["field"] == "trials[1].uid"
+    assert lab.get("/trials").json()["total"] == 1
+    stored = lab.get(f"/trials/{tid}").json()
+    assert stored["outcome"] == "success" and stored["info"]["gain"] == 0.5  # nothing was overwritten
