@@ -29,6 +29,7 @@ class Settings(BaseSettings):
 
     max_request_bytes: int = 64 * 1024 * 1024  # larger bodies get 413
     page_size_max: int = 500
+    max_raw_points: int = 1_000_000  # samples one raw trace read returns at most (page beyond: offset, limit)
     sqlite_busy_timeout_ms: int = 30_000
 
     # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.

@@ -3,9 +3,11 @@ from __future__ import annotations
 from datetime import datetime, timezone
 from typing import Annotated, Literal
 
+import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
 
 from backend.auth import service as auth_service
+from backend.errors import AppError
 from backend.deps import Annotator, SessionDep, SettingsDep, Viewer, token_from
 from backend.pagination import Page, PageParams, page_params, paginate
 from backend.trials import service
@@ -15,6 +17,7 @@ from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult,
 from backend.viewer import tickets
 
 TrialId = int
+MAX_INDEX = 2**31 - 1
 
 router = APIRouter(prefix="/trials", tags=["trials"])
 
@@ -76,26 +79,66 @@ def viewer_ticket(trial_id: TrialId, request: Request, session: SessionDep, sett
 
 
 @router.get("/{trial_id}/traces", response_model=dict[str, TraceOut])
-def read_traces(trial_id: int, session: SessionDep, _: Viewer,
-                channels: str = Query(..., description="comma-separated channel names"),
+def read_traces(trial_id: TrialId, session: SessionDep, settings: SettingsDep, _: Viewer,
+                channels: str = Query(..., max_length=10_000, description="comma-separated channel names (at most "
+                                      "100; a name given twice is read once)"),
                 points: int = Query(1000, ge=2, le=200_000), raw: bool = False):
-    """Several channels of one trial in one call (a dashboard plot), each downsampled alike."""
+    """Several channels of one trial in one call (a dashboard plot), each downsampled alike. A raw read
+    returns at most ``FARDP_MAX_RAW_POINTS`` samples over all its channels; page single channels beyond that."""
+    names = list(dict.fromkeys(c for c in channels.split(",") if c))[:100]
+    if raw:
+        total = sum(service.channel_length(session, trial_id, c) or 0 for c in names)
+        if total > settings.max_raw_points:
+            raise AppError(f"raw: these channels hold {total} samples, more than the {settings.max_raw_points} a raw "
+                           f"read returns at once; read them one by one with offset= and limit=, or use points=",
+                           422, "raw")
     out = {}
-    for channel in [c for c in channels.split(",") if c][:100]:
+    for channel in names:
         t, v, n = service.read_channel(session, trial_id, channel, None if raw else points)
-        out[channel] = dict(channel=channel, n=n, downsampled=len(v) < n, t=t, values=v, encoding="json")
+        out[channel] = dict(channel=channel, n=n, downsampled=len(v) < n, t=t, values=v, encoding="json",
+                            offset=0, next_offset=None)
     return ArrayJSONResponse(out)
 
 
-@router.get("/{trial_id}/traces/{channel:path}", response_model=TraceOut)
-def read_trace(trial_id: int, channel: str, session: SessionDep, _: Viewer,
+BINARY = {"application/octet-stream": {"schema": {"type": "string", "format": "binary"}}}
+
+
+@router.get("/{trial_id}/traces/{channel:path}", response_model=TraceOut,
+            responses={200: {"content": BINARY, "description": "encoding=binary: the page's k times then its k "
+                             "values, little-endian float64 (headers X-Trace-Samples, X-Trace-Total, "
+                             "X-Trace-Offset, X-Trace-Next-Offset)"}})
+def read_trace(trial_id: TrialId, channel: str, session: SessionDep, settings: SettingsDep, _: Viewer,
                points: int = Query(1000, ge=2, le=200_000, description="at most this many points (min/max kept)"),
-               raw: bool = Query(False, description="every stored sample, no downsampling"),
-               encoding: Literal["json", "base64"] = "json"):
-    t, v, n = service.read_channel(session, trial_id, channel, None if raw else points)
-    if encoding == "base64":
-        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=encode_array(t), values=encode_array(v),
-                    encoding="base64-f8")
+               raw: bool = Query(False, description="stored samples, no downsampling (paged: offset, limit)"),
+               offset: int = Query(0, ge=0, le=MAX_INDEX, description="raw reads: the first sample"),
+               limit: int | None = Query(None, ge=1, le=MAX_INDEX, description="raw reads: at most this many "
+                                         "samples (≤ FARDP_MAX_RAW_POINTS); without it the whole channel must fit"),
+               encoding: Literal["json", "base64", "binary"] = "json"):
+    cap = settings.max_raw_points
+    if raw:
+        if limit is None:
+            n = service.channel_length(session, trial_id, channel)
+            if n is not None and n - min(offset, n) > cap:
+                raise AppError(f"raw: channel {channel!r} holds {n} samples, more than the {cap} a raw read returns "
+                               f"at once; page it with offset= and limit= (limit ≤ {cap}), use encoding=binary for "
+                               f"the most compact pages, or ask for points=", 422, "raw")
+            limit = cap
+        elif limit > cap:
+            raise AppError(f"limit: at most {cap} samples per raw read", 422, "limit")
+        t, v, n = service.read_raw(session, trial_id, channel, offset, limit)
+        start = min(offset, n)
     else:
-        body = dict(channel=channel, n=n, downsampled=len(v) < n, t=t, values=v, encoding="json")
+        t, v, n = service.read_channel(session, trial_id, channel, points)
+        start = 0
+    next_offset = start + len(v) if raw and start + len(v) < n else None
+    if encoding == "binary":
+        headers = {"X-Trace-Samples": str(len(v)), "X-Trace-Total": str(n), "X-Trace-Offset": str(start),
+                   "X-Trace-Next-Offset": "" if next_offset is None else str(next_offset)}
+        return Response(np.ascontiguousarray(t, "<f8").tobytes() + np.ascontiguousarray(v, "<f8").tobytes(),
+                        media_type="application/octet-stream", headers=headers)
+    common = dict(channel=channel, n=n, downsampled=len(v) < n and not raw, offset=start, next_offset=next_offset)
+    if encoding == "base64":
+        body = dict(**common, t=encode_array(t), values=encode_array(v), encoding="base64-f8")
+    else:
+        body = dict(**common, t=t, values=v, encoding="json")
     return ArrayJSONResponse(body)  # already plain data: skip a second validation pass over the arrays

@@ -97,6 +97,8 @@ class TraceOut(BaseModel):
     t: list[float] | str
     values: list[float] | str
     encoding: Literal["json", "base64-f8"]
+    offset: int = Field(0, description="raw reads: the index of the first sample returned")
+    next_offset: int | None = Field(None, description="raw reads: where the next page starts; null at the end")
 
 
 class ViewerTicket(BaseModel):

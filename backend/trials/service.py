@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import insert, select
+from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -243,6 +243,35 @@ def read_channel(session: Session, trial_id: int, channel: str, points: int | No
         keep = minmax_indices(values, points)
         t, values = t[keep], values[keep]
     return t, values, n
+
+
+def read_raw(session: Session, trial_id: int, channel: str, offset: int, limit: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Samples ``offset`` .. ``offset + limit`` of a channel, stored values as they are (t, values, stored
+    length). Only those bytes are read from the database (``substr`` of the packed blobs), so a page of
+    a 10M-sample channel costs a page, not the channel."""
+    head = session.execute(select(TraceChannel.id, TraceChannel.n, TraceChannel.dtype, TraceChannel.t0,
+                                  TraceChannel.rate_hz, TraceChannel.t.is_(None))
+                           .where(TraceChannel.trial_id == trial_id, TraceChannel.channel == channel)).first()
+    if head is None:
+        if session.get(Trial, trial_id) is None:
+            raise NotFound("trial", trial_id)
+        raise NotFound(f"channel of trial {trial_id}:", repr(channel))
+    row_id, n, dtype, t0, rate_hz, uniform = head
+    start, stop = min(offset, n), min(offset + limit, n)
+    itemsize = np.dtype(dtype).itemsize
+    cols = [func.substr(TraceChannel.values, start * itemsize + 1, (stop - start) * itemsize)]
+    if not uniform:
+        cols.append(func.substr(TraceChannel.t, start * 8 + 1, (stop - start) * 8))
+    parts = session.execute(select(*cols).where(TraceChannel.id == row_id)).first()
+    values = np.frombuffer(bytes(parts[0] or b""), dtype=dtype).astype(np.float64)
+    t = (np.frombuffer(bytes(parts[1] or b""), dtype="<f8") if not uniform
+         else t0 + np.arange(start, stop) / rate_hz)
+    return t, values, n
+
+
+def channel_length(session: Session, trial_id: int, channel: str) -> int | None:
+    return session.scalar(select(TraceChannel.n).where(TraceChannel.trial_id == trial_id,
+                                                      TraceChannel.channel == channel))
 
 
 SORTS = {"id": Trial.id, "created_at": Trial.created_at, "duration_s": Trial.duration_s, "task": Trial.task,

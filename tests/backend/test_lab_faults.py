@@ -191,3 +191,47 @@ def test_a_uid_comes_back_only_with_the_same_content(lab):
     assert lab.get("/trials").json()["total"] == 1
     stored = lab.get(f"/trials/{tid}").json()
     assert stored["outcome"] == "success" and stored["info"]["gain"] == 0.5  # nothing was overwritten
+
+
+# -- 19. raw trace reads are bounded -------------------------------------------------------------------------
+@pytest.mark.parametrize("uniform", [True, False])
+def test_an_oversized_raw_read_is_refused_and_paged(db_url, tmp_path, uniform):
+    import numpy as np
+
+    from lab_helpers import b64
+
+    lab = Lab(db_url, tmp_path, max_raw_points=1000)
+    values = np.random.default_rng(0).normal(size=2500).astype("<f4")
+    t = np.cumsum(np.full(2500, 0.01))
+    big = {"channel": "force_z", "dtype": "f4", "values": b64(values, "<f4"),
+           **({"rate_hz": 100.0, "t0": 0.01} if uniform else {"t": b64(t)})}
+    small = {"channel": "sigma", "dtype": "f8", "values": b64(np.ones(10)), "rate_hz": 10.0}
+    tid = lab.post("/trials", trial(traces=[big, small])).json()["trial"]["id"]
+    r = lab.get(f"/trials/{tid}/traces/force_z?raw=true")
+    assert r.status_code == 422 and r.json()["field"] == "raw" and "offset=" in r.json()["detail"]
+    assert lab.get(f"/trials/{tid}/traces/force_z?raw=true&limit=1001").status_code == 422
+    # pages of JSON, then of binary: together exactly the stored samples
+    got_t, got_v, offset = [], [], 0
+    while offset is not None:
+        page = lab.get(f"/trials/{tid}/traces/force_z", params={"raw": "true", "offset": offset, "limit": 1000}).json()
+        assert len(page["values"]) <= 1000 and page["offset"] == offset and page["n"] == 2500
+        got_t += page["t"]
+        got_v += page["values"]
+        offset = page["next_offset"]
+    np.testing.assert_array_equal(np.asarray(got_v, "<f4"), values)
+    np.testing.assert_allclose(got_t, t, rtol=1e-12)
+    r = lab.get(f"/trials/{tid}/traces/force_z", params={"raw": "true", "offset": 2000, "limit": 1000,
+                                                         "encoding": "binary"})
+    assert r.headers["content-type"] == "application/octet-stream"
+    assert r.headers["x-trace-samples"] == "500" and r.headers["x-trace-next-offset"] == ""
+    k = int(r.headers["x-trace-samples"])
+    arr = np.frombuffer(r.content, "<f8")
+    np.testing.assert_allclose(arr[:k], t[2000:], rtol=1e-12)
+    np.testing.assert_array_equal(arr[k:].astype("<f4"), values[2000:])
+    # the downsampled read is unaffected; several channels at once count together, and a repeat is read once
+    assert len(lab.get(f"/trials/{tid}/traces/force_z?points=100").json()["values"]) <= 100
+    multi = lab.get(f"/trials/{tid}/traces", params={"channels": "force_z,sigma,sigma", "raw": "true"})
+    assert multi.status_code == 422 and multi.json()["field"] == "raw"
+    both = lab.get(f"/trials/{tid}/traces", params={"channels": "sigma,sigma,force_z", "points": 50}).json()
+    assert list(both) == ["sigma", "force_z"]
+    assert list(lab.get(f"/trials/{tid}/traces", params={"channels": "sigma,sigma", "raw": "true"}).json()) == ["sigma"]
