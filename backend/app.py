@@ -32,6 +32,42 @@ def _routers() -> list[APIRouter]:
     return [meta, auth, experiments, jobs, checkpoints, trials, annotations, results, events]
 
 
+def _openapi(app: FastAPI) -> dict:
+    """FastAPI's schema, plus what it cannot know: every operation's error answers are ``ErrorOut`` (also
+    the 422, which FastAPI would document as its own shape), and /events is a text/event-stream."""
+    if app.openapi_schema:
+        return app.openapi_schema
+    from fastapi.openapi.utils import get_openapi
+
+    from backend.errors import ERROR_STATUSES, ErrorOut
+
+    schema = get_openapi(title=app.title, version=app.version, routes=app.routes, description=app.description)
+    components = schema.setdefault("components", {}).setdefault("schemas", {})
+    components["ErrorOut"] = ErrorOut.model_json_schema(ref_template="#/components/schemas/{model}")
+    error = {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}}
+    for path, ops in schema["paths"].items():
+        for method, op in ops.items():
+            if path == f"{API_PREFIX}/health":
+                continue
+            responses = op.setdefault("responses", {})
+            for code, what in ERROR_STATUSES.items():
+                if code == "413" and method not in ("post", "put", "patch"):
+                    continue
+                responses[code] = {"description": what, **error}
+            if path.endswith("/checkpoints/{checkpoint_id}/file"):
+                responses["410"] = {"description": "the file is missing from the artifact store", **error}
+                responses["200"] = {"description": "the checkpoint file",
+                                    "content": {"application/octet-stream": {"schema": {"type": "string",
+                                                                                        "format": "binary"}}}}
+            if path == f"{API_PREFIX}/events":
+                responses["200"] = {"description": "server-sent events (event: job | trial | error)",
+                                    "content": {"text/event-stream": {"schema": {"type": "string"}}}}
+    for name in ("HTTPValidationError", "ValidationError"):
+        components.pop(name, None)
+    app.openapi_schema = schema
+    return schema
+
+
 def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bool | None = None) -> FastAPI:
     settings = settings or get_settings()
     engine = make_engine(settings.resolved_database_url, settings.sqlite_busy_timeout_ms)
@@ -84,6 +120,7 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
 
     app.include_router(api)
     install_pages(app)
+    app.openapi = lambda: _openapi(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes,
                        session_factory=app.state.session_factory, prefix=API_PREFIX)
     return app

@@ -3,6 +3,23 @@ from __future__ import annotations
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, ConfigDict
+
+
+class ErrorOut(BaseModel):
+    """Every 4xx body: ``detail`` says what is wrong and names the field (``body.trials[2].uid: ...``)."""
+
+    model_config = ConfigDict(extra="allow")  # e.g. a 409 on a re-upload adds "differs" and "trial_id"
+    detail: str
+    field: str | None = None
+    errors: list[dict] | None = None  # 422 from request validation: each error's location and message
+
+
+ERROR_STATUSES = {
+    "400": "bad request", "401": "missing, invalid or revoked token", "403": "the token's role may not do this",
+    "404": "not found", "409": "conflicts with the stored state", "413": "request body too large",
+    "422": "invalid input (the message names the field)",
+}
 
 
 class AppError(Exception):

@@ -24,7 +24,7 @@ class PageParams(BaseModel):
     limit: int = 50
 
 
-def page_params(offset: int = Query(0, ge=0), limit: int = Query(50, ge=1, le=MAX_LIMIT)) -> PageParams:
+def page_params(offset: int = Query(0, ge=0, le=2**31 - 1), limit: int = Query(50, ge=1, le=MAX_LIMIT)) -> PageParams:
     return PageParams(offset=offset, limit=limit)
 
 

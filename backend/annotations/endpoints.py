@@ -4,6 +4,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends
 
+from backend.bounds import PathId, QueryId
 from backend.annotations import service
 from backend.annotations.schemas import AnnotationIn, AnnotationOut
 from backend.deps import Annotator, SessionDep, Viewer
@@ -14,13 +15,13 @@ router = APIRouter(tags=["annotations"])
 
 
 @router.post("/trials/{trial_id}/annotations", response_model=AnnotationOut, status_code=201)
-def annotate(trial_id: int, body: AnnotationIn, session: SessionDep, user: Annotator):
+def annotate(trial_id: PathId, body: AnnotationIn, session: SessionDep, user: Annotator):
     row = service.add(session, trial_id, body, user)
     return AnnotationOut.model_validate(row).model_copy(update={"user_name": user.name})
 
 
 @router.get("/trials/{trial_id}/annotations", response_model=list[AnnotationOut])
-def history(trial_id: int, session: SessionDep, _: Viewer):
+def history(trial_id: PathId, session: SessionDep, _: Viewer):
     """Newest first; the first entry is the one that counts."""
     return [AnnotationOut.model_validate(a).model_copy(update={"user_name": name})
             for a, name in service.history(session, trial_id)]
@@ -28,5 +29,5 @@ def history(trial_id: int, session: SessionDep, _: Viewer):
 
 @router.get("/annotations/queue", response_model=Page[TrialOut])
 def queue(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
-          task: str | None = None, method: str | None = None, experiment_id: int | None = None):
+          task: str | None = None, method: str | None = None, experiment_id: QueryId = None):
     return paginate(session, service.queue_stmt(task, method, experiment_id), page)

@@ -4,12 +4,15 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.bounds import Text
+from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES
+
 
 class AnnotationIn(BaseModel):
-    outcome: str
-    failure_category: str | None = None
-    lane: str | None = None
-    note: str = Field("", max_length=10_000)
+    outcome: Text = Field(json_schema_extra={"enum": list(OUTCOMES)})
+    failure_category: Text | None = Field(None, json_schema_extra={"enum": [*FAILURE_CATEGORIES, None]})
+    lane: Text | None = Field(None, json_schema_extra={"enum": [*LANES, None]})
+    note: Text = Field("", max_length=10_000)
 
 
 class AnnotationOut(BaseModel):

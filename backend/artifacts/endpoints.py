@@ -5,6 +5,7 @@ from typing import Annotated
 from fastapi import APIRouter, Depends
 from fastapi.responses import FileResponse
 
+from backend.bounds import PathId, QueryId
 from backend.artifacts import service
 from backend.artifacts.schemas import CheckpointOut
 from backend.deps import SessionDep, SettingsDep, Viewer
@@ -16,17 +17,17 @@ router = APIRouter(prefix="/checkpoints", tags=["checkpoints"])
 
 @router.get("", response_model=Page[CheckpointOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
-          job_id: int | None = None, stage: str | None = None, sha256: str | None = None):
+          job_id: QueryId = None, stage: str | None = None, sha256: str | None = None):
     return paginate(session, service.list_stmt(job_id, stage, sha256), page)
 
 
 @router.get("/{checkpoint_id}", response_model=CheckpointOut)
-def get(checkpoint_id: int, session: SessionDep, _: Viewer):
+def get(checkpoint_id: PathId, session: SessionDep, _: Viewer):
     return service.get(session, checkpoint_id)
 
 
 @router.get("/{checkpoint_id}/file", response_class=FileResponse)
-def download(checkpoint_id: int, session: SessionDep, settings: SettingsDep, _: Viewer):
+def download(checkpoint_id: PathId, session: SessionDep, settings: SettingsDep, _: Viewer):
     row = service.get(session, checkpoint_id)
     path = settings.resolved_artifact_root / row.path
     if not path.exists():

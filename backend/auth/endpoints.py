@@ -2,6 +2,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
+from backend.bounds import PathId
 from backend.auth import service
 from backend.auth.schemas import IssuedToken, TokenCreate, TokenOut, UserCreate, UserOut
 from backend.deps import Admin, SessionDep, Viewer
@@ -27,12 +28,12 @@ def create_user(body: UserCreate, session: SessionDep, _: Admin):
 
 
 @router.post("/users/{user_id}/tokens", response_model=IssuedToken, status_code=201)
-def issue_token(user_id: int, body: TokenCreate, session: SessionDep, _: Admin):
+def issue_token(user_id: PathId, body: TokenCreate, session: SessionDep, _: Admin):
     user = service.get_user(session, user_id)
     row, token = service.issue_token(session, user, body.label)
     return IssuedToken(user=UserOut.model_validate(user), token_id=row.id, token=token)
 
 
 @router.delete("/tokens/{token_id}", response_model=TokenOut)
-def revoke_token(token_id: int, session: SessionDep, user: Viewer):
+def revoke_token(token_id: PathId, session: SessionDep, user: Viewer):
     return service.revoke_token(session, token_id, user)

@@ -5,9 +5,11 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.bounds import Text
+
 
 class UserCreate(BaseModel):
-    name: str = Field(min_length=1, max_length=100)
+    name: Text = Field(min_length=1, max_length=100)
     role: Literal["viewer", "annotator", "admin"] = "viewer"
 
 
@@ -20,7 +22,7 @@ class UserOut(BaseModel):
 
 
 class TokenCreate(BaseModel):
-    label: str = Field("", max_length=100)
+    label: Text = Field("", max_length=100)
 
 
 class TokenOut(BaseModel):

@@ -17,6 +17,7 @@ from fastapi import APIRouter, Header, Query, Request
 from sse_starlette.sse import EventSourceResponse
 from starlette.concurrency import run_in_threadpool
 
+from backend.bounds import QueryId
 from backend.auth.models import ROLES
 from backend.auth.service import user_for_token
 from backend.deps import Viewer, token_from
@@ -26,10 +27,12 @@ router = APIRouter(tags=["events"])
 
 
 @router.get("/events", response_class=EventSourceResponse)
-async def events(request: Request, _: Viewer, job_id: int | None = None,
-                 max_events: int | None = Query(None, ge=1, description="close after this many events"),
-                 timeout_s: float | None = Query(None, gt=0, description="close after this many seconds"),
-                 last_event_id: str | None = Header(None, description="resume after this event (sent on reconnect)")):
+async def events(request: Request, _: Viewer, job_id: QueryId = None,
+                 max_events: int | None = Query(None, ge=1, le=1_000_000, description="close after this many events"),
+                 timeout_s: float | None = Query(None, gt=0, le=86_400, allow_inf_nan=False,
+                                                 description="close after this many seconds"),
+                 last_event_id: str | None = Header(None, max_length=200,
+                                                    description="resume after this event (sent on reconnect)")):
     """``event: job`` (a job row changed) and ``event: trial`` (a trial was stored).
     Pass the token as ``?token=`` from a browser EventSource."""
     factory = request.app.state.session_factory

@@ -9,7 +9,7 @@ before its cursor and sends a row again only if its ``updated_at`` differs from 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from datetime import datetime, timedelta
+from datetime import datetime, timedelta, timezone
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
@@ -60,7 +60,11 @@ class ChangeFeed:
         try:
             since_job = datetime.fromisoformat(job_part) if job_part else None
             since_trial = int(trial_part or 0)
-        except ValueError:
+            if since_job is not None:  # ours are UTC and far from the ends of the calendar
+                since_job = (since_job - GRACE).astimezone(timezone.utc) + GRACE
+            if not 0 <= since_trial <= 2**31 - 1 or (since_job is not None and since_job.utcoffset() is None):
+                raise ValueError(cursor)
+        except (ValueError, OverflowError, TypeError):
             return cls.starting_now(session_factory, job_id)  # not one of ours: start afresh
         return cls(session_factory, job_id, since_job, since_trial)
 

@@ -4,6 +4,7 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends
 
+from backend.bounds import PathId
 from backend.deps import Annotator, SessionDep, Viewer
 from backend.experiments import service
 from backend.experiments.schemas import ExperimentCreate, ExperimentOut
@@ -23,5 +24,5 @@ def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(pa
 
 
 @router.get("/{experiment_id}", response_model=ExperimentOut)
-def get(experiment_id: int, session: SessionDep, _: Viewer):
+def get(experiment_id: PathId, session: SessionDep, _: Viewer):
     return service.get(session, experiment_id)

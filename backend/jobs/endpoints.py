@@ -4,6 +4,7 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Depends, Request
 
+from backend.bounds import PathId, QueryId
 from backend.artifacts import service as artifacts
 from backend.artifacts.schemas import CheckpointOut
 from backend.deps import Annotator, SessionDep, Viewer
@@ -23,26 +24,26 @@ def create(body: JobCreate, request: Request, session: SessionDep, user: Annotat
 @router.get("", response_model=Page[JobOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           status: Status | None = None, task: str | None = None, method: str | None = None,
-          experiment_id: int | None = None):
+          experiment_id: QueryId = None):
     return paginate(session, service.list_stmt(status, task, method, experiment_id), page)
 
 
 @router.get("/{job_id}", response_model=JobDetail)
-def get(job_id: int, session: SessionDep, _: Viewer):
+def get(job_id: PathId, session: SessionDep, _: Viewer):
     return service.get(session, job_id)
 
 
 @router.post("/{job_id}/cancel", response_model=JobDetail)
-def cancel(job_id: int, session: SessionDep, _: Annotator):
+def cancel(job_id: PathId, session: SessionDep, _: Annotator):
     return service.cancel(session, job_id)
 
 
 @router.post("/{job_id}/retry", response_model=JobDetail)
-def retry(job_id: int, request: Request, session: SessionDep, _: Annotator):
+def retry(job_id: PathId, request: Request, session: SessionDep, _: Annotator):
     return service.retry(session, job_id, request.app.state.dispatcher)
 
 
 @router.get("/{job_id}/checkpoints", response_model=list[CheckpointOut])
-def checkpoints(job_id: int, session: SessionDep, _: Viewer):
+def checkpoints(job_id: PathId, session: SessionDep, _: Viewer):
     service.get(session, job_id)
     return artifacts.for_job(session, job_id)

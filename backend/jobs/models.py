@@ -5,7 +5,7 @@ from datetime import datetime
 from sqlalchemy import JSON, Boolean, Float, ForeignKey, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
-from backend.db import Base, UTCDateTime, utcnow
+from backend.db import SEED, Base, UTCDateTime, utcnow
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled", "lost")
 FINAL_STATES = ("succeeded", "failed", "cancelled", "lost")
@@ -23,7 +23,7 @@ class Job(Base):
     method: Mapped[str] = mapped_column(String(100), index=True)
     preset: Mapped[str] = mapped_column(String(200))
     overrides: Mapped[list] = mapped_column(JSON, default=list)
-    seed: Mapped[int] = mapped_column(Integer, default=0)
+    seed: Mapped[int] = mapped_column(SEED, default=0)
     config: Mapped[dict] = mapped_column(JSON, default=dict)  # resolved config, stored verbatim
     status: Mapped[str] = mapped_column(String(20), default="queued", index=True)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)

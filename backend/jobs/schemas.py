@@ -4,19 +4,22 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.bounds import INT64_MAX, Id, Text
+from fardp.interfaces import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
+from fardp.policies.registry import method_names
 
 
 class JobCreate(BaseModel):
-    task: str
-    method: str = "fardp"
-    preset: str = Field("tiny", max_length=200, description="a name from configs/ (GET /meta: presets), or a .yaml "
+    task: Text = Field(json_schema_extra={"enum": list(TASK_NAMES)})
+    method: Text = Field("fardp", json_schema_extra={"enum": method_names()})
+    preset: Text = Field("tiny", max_length=200, description="a name from configs/ (GET /meta: presets), or a .yaml "
                         "path under a folder an admin allows (FARDP_PRESET_DIRS)")
-    overrides: list[str] = Field(default_factory=list, max_length=200,
+    overrides: list[Text] = Field(default_factory=list, max_length=200,
                                  description="dotted key=value overrides, e.g. demos.episodes=8")
-    stages: list[str] = Field(default_factory=lambda: list(STAGE_ORDER), min_length=1)
-    seed: int = 0
-    experiment_id: int | None = None
+    stages: list[Text] = Field(default_factory=lambda: list(STAGE_ORDER), min_length=1, max_length=20)
+    seed: int = Field(0, ge=0, le=INT64_MAX, description="non-negative (numpy and torch generators take it)")
+    experiment_id: Id | None = None
 
 
 class JobStageOut(BaseModel):

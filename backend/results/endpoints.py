@@ -5,6 +5,7 @@ from typing import Literal
 
 from fastapi import APIRouter
 
+from backend.bounds import QueryId, QueryInstant
 from backend.deps import SessionDep, Viewer
 from backend.results import service
 from backend.results.schemas import ResultsSummary
@@ -14,10 +15,10 @@ router = APIRouter(prefix="/results", tags=["results"])
 
 
 @router.get("/summary", response_model=ResultsSummary)
-def summary(session: SessionDep, _: Viewer, experiment_id: int | None = None,
-            source: Literal["sim", "real"] | None = None, since: datetime | None = None,
-            until: datetime | None = None, annotated_only: bool = False, task: str | None = None,
-            method: str | None = None, job_id: int | None = None):
+def summary(session: SessionDep, _: Viewer, experiment_id: QueryId = None,
+            source: Literal["sim", "real"] | None = None, since: QueryInstant = None,
+            until: QueryInstant = None, annotated_only: bool = False, task: str | None = None,
+            method: str | None = None, job_id: QueryId = None):
     """``annotated_only``: only trials with at least one annotation (whose newest one counts)."""
     return service.summary(session, experiment_id=experiment_id, source=source, since=since, until=until,
                            annotated_only=annotated_only, task=task, method=method, job_id=job_id)
@@ -25,7 +26,7 @@ def summary(session: SessionDep, _: Viewer, experiment_id: int | None = None,
 
 @router.get("/tables")
 def tables(session: SessionDep, _: Viewer, source: Literal["sim", "real"] = "sim",
-           experiment_id: int | None = None, annotated_only: bool = False, job_id: int | None = None):
+           experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None):
     """The paper's Tables I-III and the pre-contact lane counts (Fig. 8) for one source: sim and
     real trials are never pooled, so ``source`` always has a value (default ``sim``)."""
     s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,

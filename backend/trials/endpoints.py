@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
 
+from backend.bounds import PathId, QueryId, QueryInstant
 from backend.auth import service as auth_service
 from backend.errors import AppError
 from backend.deps import Annotator, SessionDep, SettingsDep, Viewer, token_from
@@ -16,7 +17,7 @@ from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult,
                                     TrialDetail, TrialIn, TrialOut, ViewerTicket)
 from backend.viewer import tickets
 
-TrialId = int
+TrialId = PathId
 MAX_INDEX = 2**31 - 1
 
 router = APIRouter(prefix="/trials", tags=["trials"])
@@ -43,9 +44,9 @@ def upload_bulk(body: TrialBulkIn, session: SessionDep, user: Annotator):
 @router.get("", response_model=Page[TrialOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           task: str | None = None, method: str | None = None,
-          source: Literal["sim", "real"] | None = None, experiment_id: int | None = None,
-          job_id: int | None = None, outcome: str | None = None, since: datetime | None = None,
-          until: datetime | None = None, annotated: bool | None = None,
+          source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None,
+          job_id: QueryId = None, outcome: str | None = None, since: QueryInstant = None,
+          until: QueryInstant = None, annotated: bool | None = None,
           lane: str | None = Query(None, description="pre-contact lane; 'none' = no contact reached"),
           sort: str = Query("-id", description="id, created_at, duration_s, task, method or outcome; - descends")):
     stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated,
@@ -59,7 +60,7 @@ def get_by_uid(uid: str, session: SessionDep, _: Viewer):
 
 
 @router.get("/{trial_id}", response_model=TrialDetail)
-def get(trial_id: int, session: SessionDep, _: Viewer):
+def get(trial_id: PathId, session: SessionDep, _: Viewer):
     trial = service.get(session, trial_id)
     out = TrialOut.model_validate(trial).model_dump()
     return TrialDetail(**out, config=trial.config,

@@ -5,7 +5,7 @@ from datetime import datetime
 from sqlalchemy import JSON, Float, ForeignKey, Index, Integer, LargeBinary, String, Text, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column
 
-from backend.db import Base, UTCDateTime, utcnow
+from backend.db import SEED, Base, UTCDateTime, utcnow
 
 
 class Trial(Base):
@@ -23,7 +23,7 @@ class Trial(Base):
     task: Mapped[str] = mapped_column(String(100))
     method: Mapped[str] = mapped_column(String(100))
     source: Mapped[str] = mapped_column(String(10))
-    seed: Mapped[int | None] = mapped_column(Integer, nullable=True)
+    seed: Mapped[int | None] = mapped_column(SEED, nullable=True)
     outcome: Mapped[str] = mapped_column(String(20))
     failure_category: Mapped[str | None] = mapped_column(String(50), nullable=True)
     lane: Mapped[str | None] = mapped_column(String(20), nullable=True)

@@ -3,7 +3,18 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
+
+from backend.bounds import Id, Seed, Text
+from backend.jsonsafe import first_non_finite
+from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
+from fardp.interfaces import TASK_NAMES
+from fardp.policies.registry import method_names
+
+
+def _enum(values) -> dict:
+    """Documents the choices in the OpenAPI schema; the service checks them with a message naming the field."""
+    return {"enum": list(values)}
 
 CHANNEL_PATTERN = r"^[A-Za-z0-9_.:/\-\[\]]{1,100}$"
 
@@ -16,26 +27,34 @@ class TraceIn(BaseModel):
     dtype: Literal["f4", "f8"] = "f8"
     values: str | list[float]
     t: str | list[float] | None = None
-    t0: float = 0.0
-    rate_hz: float | None = Field(None, gt=0)
+    t0: float = Field(0.0, ge=-1e12, le=1e12, allow_inf_nan=False)
+    rate_hz: float | None = Field(None, ge=1e-6, le=1e9, allow_inf_nan=False)
 
 
 class TrialIn(BaseModel):
     uid: str = Field(min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_\-]+$")
-    task: str
-    method: str
-    outcome: str
-    source: str = "sim"
-    seed: int | None = None
-    failure_category: str | None = None
-    lane: str | None = None
-    duration_s: float = Field(0.0, ge=0, allow_inf_nan=False)
-    abort_reason: str | None = None
+    task: Text = Field(json_schema_extra=_enum(TASK_NAMES))
+    method: Text = Field(json_schema_extra=_enum(method_names()))
+    outcome: Text = Field(json_schema_extra=_enum(OUTCOMES))
+    source: Text = Field("sim", json_schema_extra=_enum(SOURCES))
+    seed: Seed | None = None
+    failure_category: Text | None = Field(None, json_schema_extra=_enum([*FAILURE_CATEGORIES, None]))
+    lane: Text | None = Field(None, json_schema_extra=_enum([*LANES, None]))
+    duration_s: float = Field(0.0, ge=0, le=1e9, allow_inf_nan=False)
+    abort_reason: Text | None = Field(None, max_length=10_000)
     info: dict = Field(default_factory=dict)
     config: dict = Field(default_factory=dict)
-    experiment_id: int | None = None
-    job_id: int | None = None
+    experiment_id: Id | None = None
+    job_id: Id | None = None
     traces: list[TraceIn] = Field(default_factory=list, max_length=500)
+
+    @field_validator("info", "config")
+    @classmethod
+    def _finite(cls, value: dict) -> dict:
+        bad = first_non_finite(value)
+        if bad is not None:
+            raise ValueError(f"{bad} is NaN or infinite (JSON has no such numbers)")
+        return value
 
 
 class TrialBulkIn(BaseModel):
