@@ -12,7 +12,6 @@ import argparse
 import os
 import signal
 import sqlite3
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -77,9 +76,10 @@ def up(args) -> int:
         os.environ["FARDP_API_PORT"] = str(args.port)
     settings = _settings(args)
     token = prepare(settings)
-    procs: dict[str, subprocess.Popen] = {}
-    for name, cmd in _children(settings, not args.no_worker, not args.no_viewer).items():
-        procs[name] = subprocess.Popen(cmd, start_new_session=True)  # own group: we stop them, not the tty
+    from backend.supervisor import Supervisor
+
+    sup = Supervisor(_children(settings, not args.no_worker, not args.no_viewer))
+    sup.start()
     url = f"http://{settings.api_host}:{settings.api_port}"
     print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.viewer_host}:"
           f"{settings.viewer_port}, data {settings.resolved_data_dir}", flush=True)
@@ -96,27 +96,12 @@ def up(args) -> int:
     signal.signal(signal.SIGTERM, _stop)
     code = 0
     while not stopping:
-        for name, p in procs.items():
-            if p.poll() is not None:
-                print(f"fardp lab: {name} exited with {p.returncode}; stopping", file=sys.stderr, flush=True)
-                stopping, code = True, 1
+        if not sup.poll():  # a child that keeps dying: stop everything
+            code = 1
+            break
         time.sleep(0.2)
-    _terminate(procs)
+    sup.stop(grace_s=settings.stop_grace_s)
     return code
-
-
-def _terminate(procs: dict[str, subprocess.Popen], grace_s: float = 15.0) -> None:
-    for p in procs.values():
-        if p.poll() is None:
-            # the main process only: Celery's main process shuts its pool children down itself
-            p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    for p in procs.values():
-        try:
-            p.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)  # the whole group, pool children included
-            p.wait()
 
 
 def token(args) -> int:

@@ -47,6 +47,7 @@ class Settings(BaseSettings):
     worker_max_tasks_per_child: int = 1  # a fresh process per job frees GPU memory
     progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
     log_tail_lines: int = 200
+    stop_grace_s: float = 15.0  # fardp-lab up: how long children get after SIGTERM before SIGKILL
     events_poll_s: float = 0.5
     events_auth_recheck_s: float = 2.0  # an open /events stream re-checks its token this often
     events_max_s: float = 3600.0  # a stream closes after this long; EventSource resumes it (Last-Event-ID)
