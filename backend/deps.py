@@ -29,8 +29,8 @@ async def _session(request: Request) -> AsyncIterator[Session]:
         await run_in_threadpool(_rollback_and_close, session)
         raise
     callbacks = await run_in_threadpool(_commit_and_close, session)
-    for fn in callbacks:
-        fn()
+    for fn in callbacks:  # e.g. a broker send: it may block for seconds when the broker is down
+        await run_in_threadpool(fn)
 
 
 def _commit_and_close(session: Session) -> list[Callable[[], None]]:

@@ -30,6 +30,8 @@ class Job(Base):
     attempt: Mapped[int] = mapped_column(Integer, default=1)  # a delivery for another attempt is stale
     worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
     heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    # the outbox: null until the broker has taken this attempt's message (backend.jobs.dispatch)
+    dispatched_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     current_stage: Mapped[str | None] = mapped_column(String(50), nullable=True)
     progress: Mapped[float] = mapped_column(Float, default=0.0)  # over all stages, 0..1
     message: Mapped[str] = mapped_column(Text, default="")

@@ -9,6 +9,7 @@ from backend.db import utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
+from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, Job, JobStage
 from backend.jobs.schemas import JobCreate
 from backend.jsonsafe import first_non_finite
@@ -67,7 +68,8 @@ def create(session: Session, body: JobCreate, user_id: int | None, dispatcher, s
     session.add(job)
     session.flush()
     job_id, attempt = job.id, job.attempt
-    after_commit(session, lambda: dispatcher.send(job_id, attempt))  # never enqueue an uncommitted row
+    bind = session.get_bind()
+    after_commit(session, lambda: send_and_record(bind, dispatcher, job_id, attempt))  # never an uncommitted row
     return job
 
 
@@ -103,13 +105,15 @@ def retry(session: Session, job_id: int, dispatcher) -> Job:
     job.error = None
     job.worker = None
     job.finished_at = None
+    job.dispatched_at = None
     job.message = f"retry (attempt {job.attempt})"
     job.updated_at = utcnow()
     for st in job.stages:
         if st.status != "succeeded":
             st.status, st.progress = "pending", 0.0
     job_id, attempt = job.id, job.attempt
-    after_commit(session, lambda: dispatcher.send(job_id, attempt))
+    bind = session.get_bind()
+    after_commit(session, lambda: send_and_record(bind, dispatcher, job_id, attempt))
     return job
 
 

@@ -29,6 +29,10 @@ def make_celery(settings: Settings) -> Celery:
         task_default_queue=settings.queue,
         broker_transport_options=transport_options(settings),
         broker_connection_retry_on_startup=True,
+        # a send to a broker that is down fails within about a second (the job row is the outbox: the
+        # reaper sends it again), instead of retrying inside the request
+        broker_connection_timeout=1.0,
+        task_publish_retry_policy={"max_retries": 1, "interval_start": 0, "interval_step": 0.2, "interval_max": 0.2},
         worker_hijack_root_logger=False,
         worker_send_task_events=False,
         task_serializer="json",

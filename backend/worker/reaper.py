@@ -12,6 +12,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db import utcnow
+from backend.jobs.dispatch import resend, send_and_record
 from backend.jobs.models import Job, JobStage
 from backend.settings import Settings
 
@@ -35,6 +36,7 @@ def reap(session_factory: sessionmaker[Session], settings: Settings, dispatcher)
                               "it had been asked to cancel" if cancel else "no attempts left"))
             if requeue:
                 values["attempt"] = attempt + 1
+                values["dispatched_at"] = None
             else:
                 values["finished_at"] = utcnow()
             # the WHERE makes two reapers (two API replicas) race safely: one wins, one updates 0 rows
@@ -49,7 +51,7 @@ def reap(session_factory: sessionmaker[Session], settings: Settings, dispatcher)
                 to_send.append((job_id, attempt + 1))
         session.commit()
     for job_id, attempt in to_send:  # only after the commit
-        dispatcher.send(job_id, attempt)
+        send_and_record(session.get_bind(), dispatcher, job_id, attempt)
     for job_id, status in touched:
         log.warning("reaper: job %s -> %s", job_id, status)
     return touched
@@ -61,3 +63,7 @@ def reaper_loop(session_factory, settings: Settings, dispatcher, stop: threading
             reap(session_factory, settings, dispatcher)
         except Exception:  # a locked database must not kill the loop
             log.exception("reaper pass failed")
+        try:
+            resend(session_factory, settings, dispatcher)
+        except Exception:
+            log.exception("outbox pass failed")

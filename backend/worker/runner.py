@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import re
 import socket
 import threading
 import time
@@ -46,6 +47,31 @@ def clean_json(value):
     """``value`` as strict JSON data: scalars as floats (or strings), non-finite numbers as null
     (``backend.jsonsafe``): a diverged stage's NaN loss must not break PostgreSQL or a browser."""
     return finite(json.loads(json.dumps(value, default=_jsonable)))
+
+
+ORPHAN = re.compile(r"^\..+\.tmp(-\d+)?$")  # fardp's atomic writes: .stage1.pt.tmp-<pid>, .ckpt_5.json.tmp
+STORE_TMP_MAX_AGE_S = 6 * 3600  # the artifact store's own temp copies (shared by all jobs): only old ones
+
+
+def clean_orphans(workdir: Path, store_tmp: Path | None = None, now: float | None = None) -> list[Path]:
+    """Temporary files a killed attempt left behind. The claim makes this attempt the only one running
+    in ``workdir``, so every atomic-write temp file there is an orphan; in the store's shared temp folder
+    only files older than any copy can take are."""
+    removed = []
+    for path in workdir.rglob(".*"):
+        if path.is_file() and ORPHAN.match(path.name):
+            path.unlink(missing_ok=True)
+            removed.append(path)
+    if store_tmp is not None and store_tmp.is_dir():
+        now = time.time() if now is None else now
+        for path in store_tmp.glob("*.part"):
+            try:
+                if now - path.stat().st_mtime > STORE_TMP_MAX_AGE_S:
+                    path.unlink(missing_ok=True)
+                    removed.append(path)
+            except FileNotFoundError:
+                pass
+    return removed
 
 
 def worker_name() -> str:
@@ -129,6 +155,10 @@ class JobRunner:
             self._log.extend((job.log_tail or "").splitlines())
             s.commit()
         self.workdir.mkdir(parents=True, exist_ok=True)
+        removed = clean_orphans(self.workdir, self.settings.resolved_artifact_root / "tmp")
+        if removed:
+            self.on_log(f"removed {len(removed)} temporary file(s) left by an earlier attempt: "
+                        + ", ".join(p.name for p in removed[:5]))
         return True
 
     # ---- hooks --------------------------------------------------------------------------------

@@ -235,3 +235,109 @@ def test_an_oversized_raw_read_is_refused_and_paged(db_url, tmp_path, uniform):
     both = lab.get(f"/trials/{tid}/traces", params={"channels": "sigma,sigma,force_z", "points": 50}).json()
     assert list(both) == ["sigma", "force_z"]
     assert list(lab.get(f"/trials/{tid}/traces", params={"channels": "sigma,sigma", "raw": "true"}).json()) == ["sigma"]
+
+
+# -- 13. broker down at submit ---------------------------------------------------------------------------------
+class DownBroker:
+    """A broker that is down: each send takes ``delay`` seconds, then fails."""
+
+    def __init__(self, delay: float = 0.0):
+        self.delay = delay
+        self.tries = 0
+
+    def send(self, job_id, attempt):
+        import time
+
+        self.tries += 1
+        time.sleep(self.delay)
+        raise ConnectionRefusedError("[Errno 111] Connection refused")
+
+
+def _dispatched_at(lab, job_id):
+    from backend.jobs.models import Job
+
+    with lab.app.state.session_factory() as s:
+        return s.get(Job, job_id).dispatched_at
+
+
+def test_a_job_submitted_while_the_broker_is_down_is_sent_again(db_url, tmp_path):
+    from backend.jobs.dispatch import NullDispatcher, resend
+
+    lab = Lab(db_url, tmp_path, dispatch_retry_s=0.0, resend_unclaimed_s=3600)
+    lab.app.state.dispatcher = down = DownBroker()
+    r = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]})
+    assert r.status_code == 201  # the row is the source of truth: the job exists, queued
+    job_id = r.json()["id"]
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "queued" and job["message"].startswith("waiting for broker") and down.tries == 1
+    assert _dispatched_at(lab, job_id) is None
+    # still down at the outbox pass: tried again, still waiting
+    assert resend(lab.app.state.session_factory, lab.settings, down) == [] and down.tries == 2
+    # the broker is back: the next pass sends it, once
+    broker = NullDispatcher()
+    assert resend(lab.app.state.session_factory, lab.settings, broker) == [job_id]
+    assert broker.sent == [(job_id, 1)] and _dispatched_at(lab, job_id) is not None
+    assert "sent to the broker again" in lab.get(f"/jobs/{job_id}").json()["message"]
+    assert resend(lab.app.state.session_factory, lab.settings, broker) == []
+    # a message the broker took but no worker ever claimed (lost with a SIGKILLed worker) goes again too
+    lab.settings.resend_unclaimed_s = 0.0
+    assert resend(lab.app.state.session_factory, lab.settings, broker) == [job_id]
+    # a cancelled job is not sent
+    lab.post(f"/jobs/{job_id}/cancel")
+    assert resend(lab.app.state.session_factory, lab.settings, broker) == []
+
+
+def test_a_slow_broker_does_not_block_the_event_loop(sqlite_url, tmp_path):
+    import threading
+    import time
+
+    import httpx
+    from lab_server import LiveServer
+
+    lab = Lab(sqlite_url, tmp_path)
+    lab.app.state.dispatcher = DownBroker(delay=2.0)
+    with LiveServer(lab.app) as srv:
+        results = {}
+
+        def submit():
+            results["job"] = httpx.post(f"{srv.url}/api/v1/jobs", json={"task": "dual_button_press", "stages": ["demos"]},
+                                        headers=lab.h("annotator"), timeout=30)
+
+        t = threading.Thread(target=submit)
+        t.start()
+        time.sleep(0.3)  # the submit is inside its send now
+        worst = 0.0
+        while t.is_alive():
+            t0 = time.monotonic()
+            assert httpx.get(f"{srv.url}/api/v1/health", timeout=10).status_code == 200
+            worst = max(worst, time.monotonic() - t0)
+            time.sleep(0.05)
+        t.join()
+    assert results["job"].status_code == 201
+    assert worst < 0.5, f"a request waited {worst:.2f} s behind a broker send"
+
+
+# -- 17. orphan checkpoint temp files ---------------------------------------------------------------------
+def test_a_resumed_attempt_removes_the_temp_files_a_killed_one_left(lab, tmp_path):
+    import os
+    import time
+
+    from backend.worker.runner import JobRunner
+
+    job_id = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"]
+    runner = JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1)
+    work = runner.workdir / "stage1"
+    work.mkdir(parents=True)
+    keep = [work / "stage1.pt", work / "DONE.json", work / "notes.tmp-1"]
+    orphans = [work / ".stage1.pt.tmp-4242", runner.workdir / ".ckpt_5.json.tmp"]
+    store_tmp = lab.settings.resolved_artifact_root / "tmp"
+    store_tmp.mkdir(parents=True)
+    old_part, fresh_part = store_tmp / "old.part", store_tmp / "fresh.part"
+    for p in keep + orphans + [old_part, fresh_part]:
+        p.write_bytes(b"x" * 10)
+    os.utime(old_part, (time.time() - 7 * 3600,) * 2)
+    assert runner.claim()
+    assert all(p.exists() for p in keep) and not any(p.exists() for p in orphans)
+    assert not old_part.exists() and fresh_part.exists()  # another worker may be copying the fresh one
+    runner._maybe_flush(force=True)
+    assert "removed 3 temporary file(s)" in lab.get(f"/jobs/{job_id}").json()["log_tail"]
