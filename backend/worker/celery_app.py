@@ -4,7 +4,7 @@ rejected back to the queue, Redis does not redeliver a job that is still running
 worker child runs one job and exits (freeing GPU memory)."""
 from __future__ import annotations
 
-from celery import Celery
+from celery import Celery, signals
 
 from backend.settings import Settings, get_settings
 
@@ -42,3 +42,18 @@ def make_celery(settings: Settings) -> Celery:
 
 
 app = make_celery(get_settings())
+
+
+@signals.worker_init.connect
+def _fresh_start(**_):
+    from backend.worker import stopflag
+
+    stopflag.clear(get_settings())  # a flag left by an earlier process with our pid
+
+
+@signals.worker_shutting_down.connect
+def _stop_running_stage(**_):
+    """Warm shutdown: tell the running job (``backend.worker.stopflag``) to stop its stage and requeue."""
+    from backend.worker import stopflag
+
+    stopflag.request_stop(get_settings())

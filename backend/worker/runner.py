@@ -28,6 +28,7 @@ from backend.jobs.models import Job, JobStage
 from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
+from backend.worker import stopflag
 from fardp import pipeline
 from fardp.eval.records import TrialRecord
 
@@ -74,6 +75,20 @@ def clean_orphans(workdir: Path, store_tmp: Path | None = None, now: float | Non
     return removed
 
 
+def worker_is_gone(name: str | None) -> bool:
+    """True only when ``name`` (``host:pid``, see ``worker_name``) is a process of this host that has exited."""
+    host, _, pid = (name or "").rpartition(":")
+    if host != socket.gethostname() or not pid.isdigit():
+        return False  # another machine's worker: only the heartbeat timeout can tell
+    try:
+        os.kill(int(pid), 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        return False  # alive, someone else's
+    return False
+
+
 def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
@@ -101,6 +116,8 @@ class JobRunner:
         self.lock = threading.Lock()  # hooks (stage thread) vs. heartbeat thread
         self.lost = False  # the row no longer belongs to this attempt
         self.cancel = False
+        self.stopping = False  # the worker is shutting down: stop the stage, requeue the job
+        self.dispatcher = None  # what requeues after a stop (default: the lab's Celery app)
         self._last_cancel_check = 0.0
         self._last_flush = 0.0
         self._dirty: dict = {}
@@ -140,7 +157,7 @@ class JobRunner:
                                               Job.attempt == self.attempt, Job.cancel_requested.is_(False))
                             .values(status="running", worker=self.worker, heartbeat_at=now, updated_at=now,
                                     workdir=str(self.workdir), message=f"running on {self.worker}"))
-            if res.rowcount != 1:
+            if res.rowcount != 1 and not self._take_over(s, now):
                 s.rollback()
                 return False
             s.execute(update(Job).where(Job.id == self.job_id, Job.started_at.is_(None)).values(started_at=now))
@@ -159,6 +176,26 @@ class JobRunner:
         if removed:
             self.on_log(f"removed {len(removed)} temporary file(s) left by an earlier attempt: "
                         + ", ".join(p.name for p in removed[:5]))
+        return True
+
+    def _take_over(self, s: Session, now) -> bool:
+        """A redelivery of the running attempt (Celery requeues a task whose pool process died) takes the job
+        over at once, without waiting for the heartbeat timeout, when its worker is provably gone: a process
+        of this host whose pid no longer exists. It runs as the next attempt (the count the reaper keeps)."""
+        row = s.execute(select(Job.status, Job.attempt, Job.worker, Job.cancel_requested)
+                        .where(Job.id == self.job_id)).first()
+        if (row is None or row.status != "running" or row.attempt != self.attempt or row.cancel_requested
+                or row.attempt >= self.settings.max_attempts or not worker_is_gone(row.worker)):
+            return False
+        res = s.execute(update(Job).where(Job.id == self.job_id, Job.status == "running",
+                                          Job.attempt == row.attempt, Job.worker == row.worker)
+                        .values(worker=self.worker, attempt=row.attempt + 1, heartbeat_at=now, updated_at=now,
+                                workdir=str(self.workdir),
+                                message=f"running on {self.worker} (took over from {row.worker}, which is gone)"))
+        if res.rowcount != 1:
+            return False
+        self.attempt = row.attempt + 1
+        log.warning("job %s: took over from %s (gone) as attempt %s", self.job_id, row.worker, self.attempt)
         return True
 
     # ---- hooks --------------------------------------------------------------------------------
@@ -214,9 +251,11 @@ class JobRunner:
         if now - self._last_cancel_check > 1.0:
             self._last_cancel_check = now
             self._check_row()
-        return self.cancel or self.lost
+        return self.cancel or self.lost or self.stopping
 
     def _check_row(self) -> None:
+        if not self.stopping and stopflag.stop_requested(self.settings):
+            self.stopping = True
         with self.sf() as s:
             row = s.execute(select(Job.cancel_requested, Job.status, Job.attempt, Job.worker)
                             .where(Job.id == self.job_id)).first()
@@ -242,6 +281,29 @@ class JobRunner:
         return pipeline.StageHooks(on_progress=self.on_progress, on_metrics=self.on_metrics, on_log=self.on_log,
                                    on_checkpoint=self.on_checkpoint, on_trial=self.on_trial,
                                    should_cancel=self.should_cancel)
+
+    def _requeue_for_stop(self) -> str:
+        """The worker is stopping: hand the job back as the next attempt, which resumes from the stage's
+        last checkpoint (on this or another worker), and send it at once (the outbox pass would otherwise)."""
+        self._maybe_flush(force=True)
+        nxt = self.attempt + 1
+        with self.sf() as s:
+            res = s.execute(self._guard(update(Job)).values(
+                status="queued", attempt=nxt, worker=None, dispatched_at=None, updated_at=utcnow(),
+                message=f"worker {self.worker} stopped; requeued as attempt {nxt}, resumes from its last checkpoint"))
+            if res.rowcount == 1:
+                s.execute(update(JobStage).where(JobStage.job_id == self.job_id, JobStage.status == "running")
+                          .values(status="pending"))
+            s.commit()
+        if res.rowcount != 1:
+            return "lost"
+        from backend.jobs.dispatch import Dispatcher, send_and_record
+
+        with self.sf() as s:
+            bind = s.get_bind()
+        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, nxt)
+        log.info("job %s: requeued as attempt %s (worker stopping)", self.job_id, nxt)
+        return "requeued"
 
     # ---- heartbeat ----------------------------------------------------------------------------
     def _heartbeat(self, stop: threading.Event) -> None:
@@ -290,6 +352,8 @@ class JobRunner:
         except pipeline.Cancelled:
             if self.lost:
                 return "lost"
+            if self.stopping and not self.cancel:
+                return self._requeue_for_stop()
             self._maybe_flush(force=True)
             self._update_stage(self._stage_pos, status="cancelled", finished_at=utcnow())
             self._update_job(status="cancelled", finished_at=utcnow(), message="cancelled")

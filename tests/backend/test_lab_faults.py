@@ -341,3 +341,87 @@ def test_a_resumed_attempt_removes_the_temp_files_a_killed_one_left(lab, tmp_pat
     assert not old_part.exists() and fresh_part.exists()  # another worker may be copying the fresh one
     runner._maybe_flush(force=True)
     assert "removed 3 temporary file(s)" in lab.get(f"/jobs/{job_id}").json()["log_tail"]
+
+
+# -- 15. a redelivered task takes over from a worker that is provably gone -------------------------------------
+def _dead_pid() -> int:
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", "pass"])
+    p.wait()
+    return p.pid
+
+
+def test_a_redelivery_takes_over_from_a_dead_worker_at_once(lab):
+    import socket
+
+    from backend.worker.runner import JobRunner
+
+    job_id = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"]
+    first = JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1)
+    first.worker = f"{socket.gethostname()}:{_dead_pid()}"  # the pool process that was SIGKILLed
+    assert first.claim()
+    # Celery redelivers (job 1, attempt 1) at once; the heartbeat is fresh, so the reaper would wait 60 s
+    again = JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1)
+    assert again.claim() and again.attempt == 2
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "running" and job["attempt"] == 2 and "took over from" in job["message"]
+    assert first._update_job(message="zombie write") is False  # the old attempt can write nothing more
+
+
+@pytest.mark.parametrize("who", ["alive", "other host"])
+def test_no_take_over_while_the_worker_may_be_alive(lab, who):
+    import os
+    import socket
+
+    from backend.worker.runner import JobRunner
+
+    job_id = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"]
+    first = JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1)
+    first.worker = f"{socket.gethostname()}:{os.getpid()}" if who == "alive" else f"gpu-host-7:{_dead_pid()}"
+    assert first.claim()
+    assert not JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1).claim()
+    assert lab.get(f"/jobs/{job_id}").json()["attempt"] == 1
+
+
+# -- 16. a graceful stop requeues the job, which resumes from its checkpoint ------------------------------------
+def test_a_graceful_stop_requeues_and_the_next_attempt_resumes_from_a_checkpoint(lab, monkeypatch):
+    import threading
+    import time
+
+    from backend.jobs.dispatch import NullDispatcher
+    from backend.trials.models import Trial
+    from backend.worker import stopflag
+    from backend.worker.runner import JobRunner, run_job_attempt
+    from lab_stages import REF, STAGE
+
+    monkeypatch.setitem(pipeline.STAGES, STAGE, REF)
+    monkeypatch.setenv("LAB_TEST_STEPS", "400")
+    monkeypatch.setenv("LAB_TEST_SLEEP", "0.01")
+    monkeypatch.setenv("LAB_TEST_CKPT_EVERY", "10")
+    job_id = lab.post("/jobs", {"task": "dual_button_press", "stages": [STAGE]}).json()["id"]
+    runner = JobRunner(lab.app.state.session_factory, lab.settings, job_id, 1)
+    runner.dispatcher = sent = NullDispatcher()
+    assert runner.claim()
+    out = {}
+    thread = threading.Thread(target=lambda: out.setdefault("result", runner.run()))
+    thread.start()
+    time.sleep(1.0)  # a few checkpoints in
+    t0 = time.monotonic()
+    flag = stopflag.request_stop(lab.settings)  # what Celery's warm shutdown does in the worker
+    try:
+        thread.join(30)
+        stop_s = time.monotonic() - t0
+    finally:
+        flag.unlink()
+    assert out["result"] == "requeued" and stop_s < 5, (out, stop_s)  # well inside a 15 s grace period
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "queued" and job["attempt"] == 2 and "resumes from its last checkpoint" in job["message"]
+    assert job["stages"][0]["status"] == "pending" and sent.sent == [(job_id, 2)]
+    assert run_job_attempt(lab.settings, job_id, 2) == "succeeded"
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "succeeded" and "resumed from step" in job["log_tail"]
+    with lab.app.state.session_factory() as s:
+        uids = [t.uid for t in s.query(Trial).filter(Trial.job_id == job_id)]
+    assert len(uids) == len(set(uids)) == 40  # one trial per 10 steps, none lost, none twice
