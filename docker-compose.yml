@@ -70,7 +70,11 @@ services:
             - driver: nvidia
               count: 1
               capabilities: [gpu]
-    stop_grace_period: 2m  # a stage checks its cancel flag; give it time to stop cleanly
+    # docker stop sends SIGTERM: Celery's warm shutdown raises the worker's stop flag, the running stage stops
+    # at its next cancel check (a training step: seconds), and the job is requeued as its next attempt, which
+    # resumes from the stage's last checkpoint. 2m covers a slow step; only after it does docker SIGKILL, and
+    # then the redelivery / reaper recovers the job the same way.
+    stop_grace_period: 2m
     restart: unless-stopped
 
   viewer:
