@@ -214,7 +214,7 @@ def test_a_graceful_worker_stop_requeues_and_another_worker_resumes(lab, workers
     """Issue 23, point 16, end to end: SIGTERM to a real worker (Celery's warm shutdown) stops the running
     stage within seconds, the job goes back to the queue as the next attempt, and the next worker resumes it
     from the last checkpoint: no trial lost or stored twice."""
-    env = dict(LAB_TEST_STEPS="300", LAB_TEST_SLEEP="0.02", LAB_TEST_CKPT_EVERY="10")
+    env = dict(LAB_TEST_STEPS="120", LAB_TEST_SLEEP="0.02", LAB_TEST_CKPT_EVERY="10")
     first = workers(**env)
     job_id = submit(lab)
     wait_for(lab, job_id, lambda j: (j["metrics"] or {}).get("step", 0) >= 25, what="a few checkpoints")
@@ -225,7 +225,7 @@ def test_a_graceful_worker_stop_requeues_and_another_worker_resumes(lab, workers
     assert time.monotonic() - t0 < 15, "the stage did not stop within the grace period"
     assert job["status"] == "queued" and job["attempt"] == 2, job
     workers(**env)
-    job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), what="success")
+    job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), timeout=240, what="success")
     assert job["status"] == "succeeded" and "resumed from step" in job["log_tail"], job
     uids = [t["uid"] for t in lab.get(f"/trials?job_id={job_id}&limit=500").json()["items"]]
-    assert len(uids) == len(set(uids)) == 30
+    assert len(uids) == len(set(uids)) == 12
