@@ -36,6 +36,8 @@ def check_preset(preset: str, settings, field: str = "preset") -> str:
             path = None
         if (path is not None and dirs and path.suffix in (".yaml", ".yml")
                 and any(path.is_relative_to(d) for d in dirs) and path.is_file()):
+            if len(str(path)) > 200:  # what jobs.preset holds
+                raise AppError(f"{field}: the preset's path is longer than 200 characters", 422, field)
             return str(path)
     where = (f" or a .yaml file under {', '.join(map(str, allowed_dirs(settings)))}"
              if allowed_dirs(settings) else " (an admin can allow preset folders with FARDP_PRESET_DIRS)")
