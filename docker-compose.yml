@@ -70,7 +70,11 @@ services:
             - driver: nvidia
               count: 1
               capabilities: [gpu]
-    stop_grace_period: 2m  # a stage checks its cancel flag; give it time to stop cleanly
+    # docker stop sends SIGTERM: Celery's warm shutdown raises the worker's stop flag, the running stage stops
+    # at its next cancel check (a training step: seconds), and the job is requeued as its next attempt, which
+    # resumes from the stage's last checkpoint. 2m covers a slow step; only after it does docker SIGKILL, and
+    # then the redelivery / reaper recovers the job the same way.
+    stop_grace_period: 2m
     restart: unless-stopped
 
   viewer:
@@ -78,9 +82,13 @@ services:
     command: ["fardp-lab", "viewer"]
     environment:
       <<: *lab-env
-      FARDP_API_HOST: 0.0.0.0
+      FARDP_VIEWER_HOST: 0.0.0.0  # inside the container; what the host exposes is the port line below
+    # The viewer answers only clients with a ticket from the API (same tokens and roles), but it is
+    # published on the host's loopback unless FARDP_VIEWER_PUBLISH names another address (e.g. 0.0.0.0).
     ports:
-      - "8766:8766"
+      - "${FARDP_VIEWER_PUBLISH:-127.0.0.1}:8766:8766"
+    volumes:
+      - artifacts:/data/artifacts  # holds .viewer-secret, which signs the tickets the API issues
     depends_on:
       - api
     restart: unless-stopped

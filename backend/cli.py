@@ -2,7 +2,7 @@
 
     fardp-lab up [--data-dir DIR]   migrations, admin token on first start, then API + worker + viewer
     fardp-lab migrate               apply Alembic revisions to FARDP_DATABASE_URL
-    fardp-lab token NAME [--role R] create a user (if new) and print a fresh token
+    fardp-lab token NAME [--role R [--set-role]]  create a user (if new) and print a fresh token
     fardp-lab api | worker | viewer one process (what docker-compose runs)
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
 """
@@ -12,7 +12,6 @@ import argparse
 import os
 import signal
 import sqlite3
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -65,7 +64,7 @@ def _children(settings: Settings, with_worker: bool, with_viewer: bool) -> dict[
                           "-c", "1", "-Q", settings.queue, "--loglevel=INFO", "--without-gossip",
                           "--without-mingle"]
     if with_viewer:
-        cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.api_host,
+        cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.viewer_host,
                           "--port", str(settings.viewer_port)]
     return cmds
 
@@ -77,11 +76,12 @@ def up(args) -> int:
         os.environ["FARDP_API_PORT"] = str(args.port)
     settings = _settings(args)
     token = prepare(settings)
-    procs: dict[str, subprocess.Popen] = {}
-    for name, cmd in _children(settings, not args.no_worker, not args.no_viewer).items():
-        procs[name] = subprocess.Popen(cmd, start_new_session=True)  # own group: we stop them, not the tty
+    from backend.supervisor import Supervisor
+
+    sup = Supervisor(_children(settings, not args.no_worker, not args.no_viewer))
+    sup.start()
     url = f"http://{settings.api_host}:{settings.api_port}"
-    print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.api_host}:"
+    print(f"fardp lab: API {url}/api/v1 (docs {url}/api/v1/docs), viewer http://{settings.viewer_host}:"
           f"{settings.viewer_port}, data {settings.resolved_data_dir}", flush=True)
     if token:
         print(f"fardp lab: admin token (shown once; also in {settings.resolved_data_dir / 'admin-token.txt'} "
@@ -96,27 +96,12 @@ def up(args) -> int:
     signal.signal(signal.SIGTERM, _stop)
     code = 0
     while not stopping:
-        for name, p in procs.items():
-            if p.poll() is not None:
-                print(f"fardp lab: {name} exited with {p.returncode}; stopping", file=sys.stderr, flush=True)
-                stopping, code = True, 1
+        if not sup.poll():  # a child that keeps dying: stop everything
+            code = 1
+            break
         time.sleep(0.2)
-    _terminate(procs)
+    sup.stop(grace_s=settings.stop_grace_s)
     return code
-
-
-def _terminate(procs: dict[str, subprocess.Popen], grace_s: float = 15.0) -> None:
-    for p in procs.values():
-        if p.poll() is None:
-            # the main process only: Celery's main process shuts its pool children down itself
-            p.send_signal(signal.SIGTERM)
-    deadline = time.monotonic() + grace_s
-    for p in procs.values():
-        try:
-            p.wait(max(0.1, deadline - time.monotonic()))
-        except subprocess.TimeoutExpired:
-            os.killpg(p.pid, signal.SIGKILL)  # the whole group, pool children included
-            p.wait()
 
 
 def token(args) -> int:
@@ -129,9 +114,23 @@ def token(args) -> int:
     settings = _settings(args)
     engine = make_engine(settings.resolved_database_url)
     with make_session_factory(engine)() as s:
-        user = s.scalar(select(User).where(User.name == args.name)) or service.create_user(s, args.name, args.role)
+        user = s.scalar(select(User).where(User.name == args.name))
+        if user is None:
+            user = service.create_user(s, args.name, args.role or "viewer")
+            said = f"created user {user.name!r} with role {user.role}"
+        elif args.role and args.role != user.role:
+            if not args.set_role:
+                print(f"fardp-lab token: user {user.name!r} exists with role {user.role}, not {args.role}; no token "
+                      f"issued. Add --set-role to change its role to {args.role} (its existing tokens change with "
+                      f"it), or leave out --role.", file=sys.stderr)
+                return 2
+            said = f"changed the role of user {user.name!r} from {user.role} to {args.role}"
+            user.role = args.role
+        else:
+            said = f"existing user {user.name!r}, role {user.role}"
         _, tok = service.issue_token(s, user, "fardp-lab token")
         s.commit()
+    print(f"fardp-lab token: {said}; new token follows", file=sys.stderr)
     print(tok)
     return 0
 
@@ -151,7 +150,9 @@ def main(argv: list[str] | None = None) -> int:
         q.add_argument("--data-dir")
     p = sub.add_parser("token", help="print a new API token for a user (created if new)")
     p.add_argument("name")
-    p.add_argument("--role", default="viewer", choices=["viewer", "annotator", "admin"])
+    p.add_argument("--role", choices=["viewer", "annotator", "admin"],
+                   help="a new user's role (default viewer); for an existing user it must match, unless --set-role")
+    p.add_argument("--set-role", action="store_true", help="change an existing user's role to --role")
     p.add_argument("--data-dir")
     args = parser.parse_args(argv)
     if args.cmd == "up":

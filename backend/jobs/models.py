@@ -5,7 +5,7 @@ from datetime import datetime
 from sqlalchemy import JSON, Boolean, Float, ForeignKey, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column, relationship
 
-from backend.db import Base, UTCDateTime, utcnow
+from backend.db import SEED, Base, UTCDateTime, utcnow
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled", "lost")
 FINAL_STATES = ("succeeded", "failed", "cancelled", "lost")
@@ -23,13 +23,15 @@ class Job(Base):
     method: Mapped[str] = mapped_column(String(100), index=True)
     preset: Mapped[str] = mapped_column(String(200))
     overrides: Mapped[list] = mapped_column(JSON, default=list)
-    seed: Mapped[int] = mapped_column(Integer, default=0)
+    seed: Mapped[int] = mapped_column(SEED, default=0)
     config: Mapped[dict] = mapped_column(JSON, default=dict)  # resolved config, stored verbatim
     status: Mapped[str] = mapped_column(String(20), default="queued", index=True)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     attempt: Mapped[int] = mapped_column(Integer, default=1)  # a delivery for another attempt is stale
     worker: Mapped[str | None] = mapped_column(String(200), nullable=True)
     heartbeat_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
+    # the outbox: null until the broker has taken this attempt's message (backend.jobs.dispatch)
+    dispatched_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     current_stage: Mapped[str | None] = mapped_column(String(50), nullable=True)
     progress: Mapped[float] = mapped_column(Float, default=0.0)  # over all stages, 0..1
     message: Mapped[str] = mapped_column(Text, default="")

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from sqlalchemy import insert, select
+from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -124,6 +124,10 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         if trial.job_id is not None and session.get(Job, trial.job_id) is None:
             raise AppError(f"{f}.job_id: job {trial.job_id} does not exist", 422, f"{f}.job_id")
     existing = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
+    for i, (trial, channels) in enumerate(zip(trials, decoded)):
+        if trial.uid in existing:
+            f = f"{field}[{i}]" if len(trials) > 1 or field == "trials" else field
+            _same_or_409(session, existing[trial.uid], trial, channels, f)
     out: list[tuple[Trial, bool]] = []
     trace_rows: list[dict] = []
     new_rows = []
@@ -144,6 +148,8 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         stored = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
         if len(stored) != len(uids):
             raise AppError(f"{field}: a concurrent upload conflicted; retry", 409) from None
+        for trial, channels in zip(trials, decoded):
+            _same_or_409(session, stored[trial.uid], trial, channels, field)
         return [(stored[u], False) for u in uids]
     for row, channels in new_rows:
         trace_rows.extend(_trace_rows(row.id, channels))
@@ -152,23 +158,47 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
     return out
 
 
+META_FIELDS = ("task", "method", "outcome", "source", "seed", "failure_category", "lane", "duration_s",
+               "abort_reason", "info", "config", "experiment_id", "job_id")
+
+
+def differences(session: Session, stored: Trial, trial: TrialIn, channels: list[_Channel]) -> list[str]:
+    """What differs between a stored trial and an upload with its uid: metadata fields by name, traces as
+    ``traces.<channel>`` (missing, extra, or other samples, times, dtype or rate)."""
+    diffs = [f for f in META_FIELDS if getattr(stored, f) != getattr(trial, f)]
+    cols = (TraceChannel.channel, TraceChannel.dtype, TraceChannel.values, TraceChannel.t, TraceChannel.t0,
+            TraceChannel.rate_hz)
+    have = {r[0]: tuple(r) for r in session.execute(select(*cols).where(TraceChannel.trial_id == stored.id))}
+    new = {r["channel"]: (r["channel"], r["dtype"], r["values"], r["t"], r["t0"], r["rate_hz"])
+           for r in _trace_rows(stored.id, channels)}
+    diffs += [f"traces.{c}" for c in sorted(set(have) | set(new)) if have.get(c) != new.get(c)]
+    return diffs
+
+
+def _same_or_409(session: Session, stored: Trial, trial: TrialIn, channels: list[_Channel], field: str) -> None:
+    """Uploads are idempotent for the same content only: a retried upload is a no-op, but a uid that comes
+    back with other content is a conflict, never silently dropped."""
+    diffs = differences(session, stored, trial, channels)
+    if diffs:
+        raise AppError(f"{field}.uid: trial {trial.uid!r} is already stored (id {stored.id}) with other content; "
+                       f"differs in: {', '.join(diffs[:20])}", 409, f"{field}.uid",
+                       extra={"differs": diffs, "trial_id": stored.id})
+
+
 def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
                   experiment_id: int | None) -> tuple[Trial, bool]:
-    """A :class:`TrialRecord` from an eval stage. Channels with non-finite samples are dropped
-    (and named in ``info``) rather than failing a whole evaluation job."""
-    traces, dropped = [], []
-    for name, tr in record.traces.items():
-        if np.isfinite(tr.values).all() and np.isfinite(tr.t).all():
-            traces.append(TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t)))
-        else:
-            dropped.append(name)
-    info = dict(record.info)
-    if dropped:
-        info["dropped_channels"] = dropped
+    """A :class:`TrialRecord` from an eval stage. The NaN policy is the robot upload queue's
+    (``fardp.robot.upload.finite_channels``): a channel with a non-finite sample is left out whole and
+    named in ``info.dropped_channels``, rather than failing a whole evaluation job."""
+    from fardp.robot.upload import finite_channels
+
+    record, _ = finite_channels(record)
+    traces = [TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t))
+              for name, tr in record.traces.items()]
     trial = TrialIn(uid=record.uid, task=record.task, method=record.method, outcome=record.outcome,
                     source=record.source, seed=record.seed, failure_category=record.failure_category,
                     lane=record.lane, duration_s=record.duration_s, abort_reason=record.abort_reason,
-                    info=info, config=record.config, experiment_id=experiment_id, job_id=job_id,
+                    info=dict(record.info), config=record.config, experiment_id=experiment_id, job_id=job_id,
                     traces=traces)
     return ingest(session, [trial], None, field="trial")[0]
 
@@ -213,6 +243,35 @@ def read_channel(session: Session, trial_id: int, channel: str, points: int | No
         keep = minmax_indices(values, points)
         t, values = t[keep], values[keep]
     return t, values, n
+
+
+def read_raw(session: Session, trial_id: int, channel: str, offset: int, limit: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """Samples ``offset`` .. ``offset + limit`` of a channel, stored values as they are (t, values, stored
+    length). Only those bytes are read from the database (``substr`` of the packed blobs), so a page of
+    a 10M-sample channel costs a page, not the channel."""
+    head = session.execute(select(TraceChannel.id, TraceChannel.n, TraceChannel.dtype, TraceChannel.t0,
+                                  TraceChannel.rate_hz, TraceChannel.t.is_(None))
+                           .where(TraceChannel.trial_id == trial_id, TraceChannel.channel == channel)).first()
+    if head is None:
+        if session.get(Trial, trial_id) is None:
+            raise NotFound("trial", trial_id)
+        raise NotFound(f"channel of trial {trial_id}:", repr(channel))
+    row_id, n, dtype, t0, rate_hz, uniform = head
+    start, stop = min(offset, n), min(offset + limit, n)
+    itemsize = np.dtype(dtype).itemsize
+    cols = [func.substr(TraceChannel.values, start * itemsize + 1, (stop - start) * itemsize)]
+    if not uniform:
+        cols.append(func.substr(TraceChannel.t, start * 8 + 1, (stop - start) * 8))
+    parts = session.execute(select(*cols).where(TraceChannel.id == row_id)).first()
+    values = np.frombuffer(bytes(parts[0] or b""), dtype=dtype).astype(np.float64)
+    t = (np.frombuffer(bytes(parts[1] or b""), dtype="<f8") if not uniform
+         else t0 + np.arange(start, stop) / rate_hz)
+    return t, values, n
+
+
+def channel_length(session: Session, trial_id: int, channel: str) -> int | None:
+    return session.scalar(select(TraceChannel.n).where(TraceChannel.trial_id == trial_id,
+                                                      TraceChannel.channel == channel))
 
 
 SORTS = {"id": Trial.id, "created_at": Trial.created_at, "duration_s": Trial.duration_s, "task": Trial.task,

@@ -4,7 +4,7 @@ rejected back to the queue, Redis does not redeliver a job that is still running
 worker child runs one job and exits (freeing GPU memory)."""
 from __future__ import annotations
 
-from celery import Celery
+from celery import Celery, signals
 
 from backend.settings import Settings, get_settings
 
@@ -29,6 +29,10 @@ def make_celery(settings: Settings) -> Celery:
         task_default_queue=settings.queue,
         broker_transport_options=transport_options(settings),
         broker_connection_retry_on_startup=True,
+        # a send to a broker that is down fails within about a second (the job row is the outbox: the
+        # reaper sends it again), instead of retrying inside the request
+        broker_connection_timeout=1.0,
+        task_publish_retry_policy={"max_retries": 1, "interval_start": 0, "interval_step": 0.2, "interval_max": 0.2},
         worker_hijack_root_logger=False,
         worker_send_task_events=False,
         task_serializer="json",
@@ -38,3 +42,18 @@ def make_celery(settings: Settings) -> Celery:
 
 
 app = make_celery(get_settings())
+
+
+@signals.worker_init.connect
+def _fresh_start(**_):
+    from backend.worker import stopflag
+
+    stopflag.clear(get_settings())  # a flag left by an earlier process with our pid
+
+
+@signals.worker_shutting_down.connect
+def _stop_running_stage(**_):
+    """Warm shutdown: tell the running job (``backend.worker.stopflag``) to stop its stage and requeue."""
+    from backend.worker import stopflag
+
+    stopflag.request_stop(get_settings())

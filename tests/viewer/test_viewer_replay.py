@@ -53,8 +53,12 @@ def _wait_for_sessions(viewer, n, timeout=20.0):
 
 
 def _viewer_url(dash, trial_id):
+    """What the trial page builds: the viewer's page, its websocket path with a ticket from the API."""
+    from urllib.parse import quote
+
     port = dash.viewer.port
-    return f"http://127.0.0.1:{port}/?websocket=ws://127.0.0.1:{port}/trial/{trial_id}"
+    ws_path = dash.lab.post(f"/trials/{trial_id}/viewer-ticket", role="viewer").json()["websocket_path"]
+    return f"http://127.0.0.1:{port}/?websocket={quote(f'ws://127.0.0.1:{port}{ws_path}', safe='')}"
 
 
 @pytest.mark.browser
@@ -112,7 +116,10 @@ def test_embedded_viewer_renders(dash, page, tmp_path):
     dash.sign_in(page, "viewer")
     page.goto(f"{dash.url}/trials/{trial_id}")
     page.wait_for_selector("#trial-root[data-ready=true]", timeout=20_000)
-    assert f"/trial/{trial_id}" in page.get_attribute("#viewer-frame", "src")
+    from urllib.parse import unquote
+
+    page.wait_for_function("document.getElementById('viewer-frame').src.includes('ticket')", timeout=20_000)
+    assert f"/trial/{trial_id}?ticket=v1." in unquote(page.get_attribute("#viewer-frame", "src"))
     session = _wait_for_sessions(dash.viewer, 1)[0]
     assert session.replay.trial_id == trial_id
     frame = page.frame_locator("#viewer-frame")
