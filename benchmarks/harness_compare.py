@@ -72,7 +72,7 @@ def main(argv=None) -> int:
         pr = mcnemar_paired(cells[first], cells[label])
         if pr is not None:
             print(json.dumps({"paired": f"{first} vs {label}", "seeds": pr.n, f"only_{first}": pr.b,
-                              f"only_{label}": pr.c, "mcnemar_p": round(pr.pvalue, 4)}))
+                              f"only_{label}": pr.c, "mcnemar_p": float(f"{pr.pvalue:.3g}")}))
     return 0
 
 
