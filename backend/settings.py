@@ -23,10 +23,17 @@ class Settings(BaseSettings):
     api_host: str = "127.0.0.1"
     api_port: int = 8765
     viewer_port: int = 8766
+    viewer_host: str = "127.0.0.1"  # the viewer's bind address (docker-compose sets 0.0.0.0 inside its container)
+    viewer_secret: str | None = None  # signs viewer tickets; default: <artifact root>/.viewer-secret
+    viewer_ticket_ttl_s: float = 120.0  # a ticket is good for connecting this long after it was issued
 
     max_request_bytes: int = 64 * 1024 * 1024  # larger bodies get 413
     page_size_max: int = 500
+    max_raw_points: int = 1_000_000  # samples one raw trace read returns at most (page beyond: offset, limit)
     sqlite_busy_timeout_ms: int = 30_000
+
+    # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
+    preset_dirs: str = ""
 
     queue: str = "fardp"  # the Celery queue jobs go to (one lab per queue on a shared broker)
 
@@ -35,12 +42,17 @@ class Settings(BaseSettings):
     heartbeat_interval_s: float = 5.0
     heartbeat_timeout_s: float = 60.0  # a running job with an older heartbeat belongs to a dead worker
     reaper_interval_s: float = 15.0
-    max_attempts: int = 3  # deliveries of one job before the reaper marks it lost
+    max_attempts: int = 3
+    dispatch_retry_s: float = 10.0  # a queued job the broker did not take is sent again after this
+    resend_unclaimed_s: float = 900.0  # ... and one that no worker claimed for this long, too  # deliveries of one job before the reaper marks it lost
     visibility_timeout_s: int = 48 * 3600
     worker_max_tasks_per_child: int = 1  # a fresh process per job frees GPU memory
     progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
     log_tail_lines: int = 200
+    stop_grace_s: float = 15.0  # fardp-lab up: how long children get after SIGTERM before SIGKILL
     events_poll_s: float = 0.5
+    events_auth_recheck_s: float = 2.0  # an open /events stream re-checks its token this often
+    events_max_s: float = 3600.0  # a stream closes after this long; EventSource resumes it (Last-Event-ID)
 
     @property
     def resolved_data_dir(self) -> Path:
