@@ -108,3 +108,21 @@ def test_an_average_over_fewer_tasks_than_the_table_is_marked():
     rdp_row = next(line for line in text.splitlines() if line.startswith("RDP "))
     assert "25.0%" in dp_row and "25.0%*" not in dp_row  # both tasks: a plain pooled average
     assert "100.0%*" in rdp_row  # the box is missing: the average of one task is marked
+
+
+def test_a_variant_row_trains_its_method_under_its_own_settings_in_its_own_run(tmp_path, monkeypatch):
+    """fardp_eq3 is FA-RDP with the paper's Eq. 3 loss: the registered method, its own run folder and Stage 1
+    (never FA-RDP's Min-SNR one), and the variant's override after the table's, so that it wins."""
+    import fardp.pipeline
+
+    seen = {}
+    monkeypatch.setattr(fardp.pipeline, "run_pipeline", lambda spec, run, hooks: seen.update(spec=spec, run=run))
+    demos = tmp_path / "demos.zarr"
+    demos.mkdir()
+    run = paper_tables.train_method("fardp_eq3", "dual_switch_toggle", tmp_path, demos, "tiny",
+                                    ["model.diffusion.loss_weighting=min_snr"])
+    assert run == tmp_path / "fardp_eq3" and seen["run"] == run
+    assert seen["spec"].method == "fardp"
+    assert seen["spec"].overrides[-1] == "model.diffusion.loss_weighting=eps"
+    assert not (run / "stage1").exists()  # its own Stage 1, not a link to FA-RDP's
+    assert paper_tables.base_method("fardp_eq3") == "fardp" and paper_tables.base_method("dp") == "dp"
