@@ -109,6 +109,16 @@ def test_stateful_links_no_server_error_and_match_the_schema(api_schema, fuzz_la
             case.validate_response(response, checks=CHECKS, transport_kwargs=kwargs or None)
 
     links = api_schema.statistic.transitions.total
-    Workflow.run(settings=settings(max_examples=max(FUZZ_STEPS // 10, 1), stateful_step_count=10, **SETTINGS))
+    from hypothesis.errors import FlakyStrategyDefinition
+
+    run = lambda: Workflow.run(settings=settings(max_examples=max(FUZZ_STEPS // 10, 1), stateful_step_count=10,  # noqa: E731
+                                                 **SETTINGS))
+    try:
+        run()
+    except FlakyStrategyDefinition:
+        # hypothesis could not replay a choice sequence because the database answered differently the second time
+        # (rows from earlier tests feed the links): that is the fuzzer's bookkeeping, not a server error. Once more.
+        calls.clear()
+        run()
     print(f"schemathesis stateful: {links} links, {len(calls)} calls")
     assert links > 0 and len(calls) >= FUZZ_STEPS // 2

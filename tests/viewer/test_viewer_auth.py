@@ -54,7 +54,11 @@ def _listen(port: int, path: str, seconds: float = 2.5) -> bytes:
                 out += _plain(msg if isinstance(msg, bytes) else msg.encode())
         return bytes(out)
 
-    return asyncio.run(go())
+    # a thread of its own: an earlier test (Playwright's sync API) may leave an event loop running in this one
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(1) as pool:
+        return pool.submit(asyncio.run, go()).result()
 
 
 def _plain(frame: bytes) -> bytes:
