@@ -20,14 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-
-def first_contact_time(record) -> float:
-    """Seconds into the trial of the first sample with the contact flag set (inf: never touched)."""
-    from fardp.eval.press import first_time
-
-    c = record.traces["contact"]
-    t = first_time(c.t, c.values)
-    return np.inf if t is None else t
+from fardp.eval.trial_rows import first_contact_time
 
 
 def sigma_by_contact(records) -> dict:

@@ -94,12 +94,12 @@ def test_method_trains_reloads_and_runs_closed_loop(method, demos, fardp_stage1,
     # a policy loaded from the run's checkpoints drives one short closed-loop episode (an untrained policy
     # may fail early, e.g. by touching a block: the outcome is the harness's verdict, not asserted here)
     rec = evaluate(lambda: build_policy(method, tmp_path, cfg), TASK, [10_000], sim_config_for(cfg.sim, cfg.model.obs),
-                   latency_s=0.01, method=method, progress=False)[0]
+                   latency=0.01, method=method, progress=False)[0]
     assert rec.outcome in ("success", "failure") and rec.info["policy_calls"] >= 3 and rec.method == method
     # the shared command layer ran: the commanded pose is traced beside the policy target
     assert {"cmd_x", "target_x", "fx"} <= set(rec.traces)
     assert np.isfinite(rec.traces["cmd_x"].values).all()
     # reloading gives the same actions: a second policy from the same checkpoints on the same observations
     again = evaluate(lambda: build_policy(method, tmp_path, cfg), TASK, [10_000],
-                     sim_config_for(cfg.sim, cfg.model.obs), latency_s=0.01, method=method, progress=False)[0]
+                     sim_config_for(cfg.sim, cfg.model.obs), latency=0.01, method=method, progress=False)[0]
     np.testing.assert_allclose(rec.traces["target_x"].values, again.traces["target_x"].values)

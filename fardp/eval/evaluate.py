@@ -23,16 +23,13 @@ def sim_config_for(sim_cfg, obs: str):
 def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim_cfg, latency=None,
              method: str = "fardp", config: dict | None = None, out_dir: str | Path | None = None,
              on_trial: Callable[[Path], None] = lambda p: None, check_cancel: Callable[[], None] = lambda: None,
-             progress: bool = True, latency_s: float | None = None, profile_method: str | None = None,
-             latency_profile: str | Path | None = None) -> list[TrialRecord]:
+             progress: bool = True, profile_method: str | None = None, latency_profile: str | Path | None = None) -> list[TrialRecord]:
     """Trials of one policy on ``seeds``. ``latency``: None or "measured" (wall clock), "profile" (drawn from
     the latency profile of ``profile_method``, default ``method``), seconds, or a callable (obs, step) -> s."""
     from fardp.eval.latency import latency_model
     from fardp.eval.rollout import rollout
     from fardp.sim.env import make_env
 
-    if latency_s is not None:  # the older keyword
-        latency = latency_s
     lat_model = latency_model(latency, profile_method or method, latency_profile)  # fails before any trial runs
     env = make_env(task, sim_cfg)
     policy = make_policy()

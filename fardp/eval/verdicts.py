@@ -78,7 +78,7 @@ class Verdict:
 
 
 def _pct(x: float) -> str:
-    return f"{100 * x:+.1f}" if x else "+0.0"
+    return f"{100 * x:+.1f}"
 
 
 def _tasks(cells: dict, a: str, b: str | None) -> list[str]:
