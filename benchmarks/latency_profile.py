@@ -48,17 +48,17 @@ def machine() -> str:
 def train_tiny_runs(methods: list[str], work: Path, preset: str) -> dict[str, Path]:
     """One-step runs of every method (through the registry's stages), sharing one demo set and FA-RDP's run."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
-    from fardp.policies.registry import FARDP_STAGE1, get_spec, stage_module
+    from fardp.policies.registry import FARDP_STAGE1, FARDP_STAGE3, get_spec, stage_module
 
     runs = {}
     fardp_run = work / "fardp"
     run_pipeline(JobSpec(task=TASK, method="fardp", preset=preset, overrides=ONE_STEP,
                          stages=["demos", "stage1", "stage2", "stage3"]), fardp_run, StageHooks())
     for m in methods:
-        stages = [s for s in ("stage1", "stage2", "stage3") if s in get_spec(m).stages]
-        if m == "fardp" or set(get_spec(m).stages.values()) <= {FARDP_STAGE1, "fardp.training.stage3"}:
+        if m == "fardp" or set(get_spec(m).stages.values()) <= {FARDP_STAGE1, FARDP_STAGE3}:
             runs[m] = fardp_run  # hf_alone / hf_distilled are FA-RDP's checkpoints run another way
             continue
+        stages = [s for s in ("stage1", "stage2", "stage3") if s in get_spec(m).stages]
         run = work / m
         (run / "demos").mkdir(parents=True, exist_ok=True)
         if not (run / "demos" / "demos.zarr").exists():
