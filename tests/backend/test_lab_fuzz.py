@@ -32,18 +32,66 @@ SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_
                 phases=[Phase.explicit, Phase.generate])
 
 
-@pytest.fixture
-def fuzz_lab(db_url, tmp_path):
-    """A lab with one of everything, so that generated ids sometimes hit a row."""
-    lab = Lab(db_url, tmp_path, events_max_s=0.2, events_poll_s=0.05, max_raw_points=5000)
+SEEDED_TRIAL_UID = "fuzz-seeded-trial"
+
+
+def _seed(lab) -> None:
+    """One of everything, so that generated ids sometimes hit a row. Deterministic (a fixed uid), so that every
+    scenario of the stateful run starts from the same rows with the same ids."""
     exp = lab.post("/experiments", {"name": "fuzz"}).json()["id"]
-    tr = trial(experiment_id=exp, channels=2, n=300)
+    tr = trial(experiment_id=exp, channels=2, n=300, uid=SEEDED_TRIAL_UID)
     tr["traces"].append({"channel": "t_explicit", "values": b64(np.arange(10.0)), "t": b64(np.arange(10.0) / 10)})
     tid = lab.post("/trials", tr).json()["trial"]["id"]
     lab.post(f"/trials/{tid}/annotations", {"outcome": "failure", "failure_category": "timeout", "lane": "left"})
     lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"], "experiment_id": exp})
+
+
+def _reset(lab) -> None:
+    """Back to the seeded lab, ids included. Hypothesis replays and de-duplicates choice sequences, and a stateful
+    rule is only drawable when an earlier response filled its bundle ("POST /experiments -> 201"): if rows from
+    an earlier scenario change a status (a unique name taken, an id that now exists), the same choices draw
+    different rules and hypothesis reports FlakyStrategyDefinition. So every scenario starts from the same rows."""
+    from sqlalchemy import delete, func, select, text
+
+    from backend.auth.models import User
+    from backend.models import Base
+
+    keep_users, keep_tokens = lab.seed_user_ids, lab.admin_token_ids
     with lab.app.state.session_factory() as s:
+        postgres = s.get_bind().dialect.name == "postgresql"
+        auth_tables = {"users", "api_tokens"}
+        data_tables = [t for t in Base.metadata.sorted_tables if t.name not in auth_tables]
+        if postgres:
+            s.execute(text("TRUNCATE " + ", ".join(t.name for t in data_tables) + " RESTART IDENTITY CASCADE"))
+        else:
+            for t in reversed(data_tables):
+                s.execute(t.delete())
+        s.execute(delete(ApiToken).where(ApiToken.id.not_in(keep_tokens)))
+        s.execute(delete(User).where(User.id.not_in(keep_users)))
+        if postgres:  # ids handed out next must not depend on what earlier scenarios created
+            for table, model in (("users", User), ("api_tokens", ApiToken)):
+                top = s.execute(select(func.max(model.id))).scalar_one()
+                s.execute(text(f"SELECT setval(pg_get_serial_sequence('{table}', 'id'), :v)"), {"v": top})
+        else:
+            has_seq = s.execute(text("SELECT name FROM sqlite_master WHERE name = 'sqlite_sequence'")).first()
+            if has_seq:
+                s.execute(text("DELETE FROM sqlite_sequence WHERE name NOT IN ('users', 'api_tokens')"))
+                for table in auth_tables:
+                    s.execute(text(f"UPDATE sqlite_sequence SET seq = (SELECT max(id) FROM {table}) WHERE name = '{table}'"))
+        s.commit()
+    _unrevoke(lab)
+    _seed(lab)
+
+
+@pytest.fixture
+def fuzz_lab(db_url, tmp_path):
+    lab = Lab(db_url, tmp_path, events_max_s=0.2, events_poll_s=0.05, max_raw_points=5000)
+    with lab.app.state.session_factory() as s:
+        from backend.auth.models import User
+
         lab.admin_token_ids = [t.id for t in s.query(ApiToken).all()]
+        lab.seed_user_ids = [u.id for u in s.query(User).all()]
+    _seed(lab)
     return lab
 
 
@@ -108,17 +156,10 @@ def test_stateful_links_no_server_error_and_match_the_schema(api_schema, fuzz_la
             _unrevoke(fuzz_lab)
             case.validate_response(response, checks=CHECKS, transport_kwargs=kwargs or None)
 
-    links = api_schema.statistic.transitions.total
-    from hypothesis.errors import FlakyStrategyDefinition
+        def setup(self):
+            _reset(fuzz_lab)
 
-    run = lambda: Workflow.run(settings=settings(max_examples=max(FUZZ_STEPS // 10, 1), stateful_step_count=10,  # noqa: E731
-                                                 **SETTINGS))
-    try:
-        run()
-    except FlakyStrategyDefinition:
-        # hypothesis could not replay a choice sequence because the database answered differently the second time
-        # (rows from earlier tests feed the links): that is the fuzzer's bookkeeping, not a server error. Once more.
-        calls.clear()
-        run()
+    links = api_schema.statistic.transitions.total
+    Workflow.run(settings=settings(max_examples=max(FUZZ_STEPS // 10, 1), stateful_step_count=10, **SETTINGS))
     print(f"schemathesis stateful: {links} links, {len(calls)} calls")
     assert links > 0 and len(calls) >= FUZZ_STEPS // 2
