@@ -39,11 +39,13 @@ def _openapi(app: FastAPI) -> dict:
         return app.openapi_schema
     from fastapi.openapi.utils import get_openapi
 
+    from backend.bodies import add_components
     from backend.errors import ERROR_STATUSES, ErrorOut
 
     schema = get_openapi(title=app.title, version=app.version, routes=app.routes, description=app.description)
     components = schema.setdefault("components", {}).setdefault("schemas", {})
     components["ErrorOut"] = ErrorOut.model_json_schema(ref_template="#/components/schemas/{model}")
+    add_components(components)  # the bodies parsed off the event loop (backend.bodies)
     error = {"content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorOut"}}}}
     for path, ops in schema["paths"].items():
         for method, op in ops.items():

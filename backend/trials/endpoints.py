@@ -6,6 +6,7 @@ from typing import Annotated, Literal
 import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
 
+from backend.bodies import documented, json_body
 from backend.bounds import PathId, QueryId, QueryInstant
 from backend.auth import service as auth_service
 from backend.errors import AppError
@@ -23,9 +24,9 @@ MAX_INDEX = 2**31 - 1
 router = APIRouter(prefix="/trials", tags=["trials"])
 
 
-@router.post("", response_model=IngestResult, status_code=201,
+@router.post("", response_model=IngestResult, status_code=201, openapi_extra=documented(TrialIn),
              responses={200: {"model": IngestResult, "description": "a trial with this uid already existed"}})
-def upload(body: TrialIn, session: SessionDep, user: Annotator, response: Response):
+def upload(session: SessionDep, user: Annotator, body: Annotated[TrialIn, json_body(TrialIn)], response: Response):
     """Upload one trial with its traces; idempotent on ``uid``."""
     trial, created = service.ingest(session, [body], user.id, field="trial")[0]
     if not created:
@@ -33,8 +34,8 @@ def upload(body: TrialIn, session: SessionDep, user: Annotator, response: Respon
     return IngestResult(trial=TrialOut.model_validate(trial), created=created)
 
 
-@router.post("/bulk", response_model=BulkIngestResult, status_code=201)
-def upload_bulk(body: TrialBulkIn, session: SessionDep, user: Annotator):
+@router.post("/bulk", response_model=BulkIngestResult, status_code=201, openapi_extra=documented(TrialBulkIn))
+def upload_bulk(session: SessionDep, user: Annotator, body: Annotated[TrialBulkIn, json_body(TrialBulkIn)]):
     """Upload many trials in one transaction: all are stored or none."""
     results = service.ingest(session, body.trials, user.id)
     created = sum(1 for _, c in results if c)

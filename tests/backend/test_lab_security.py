@@ -156,28 +156,42 @@ def _post_big(port: int, body: bytes, path: str = "/api/v1/trials/bulk", token: 
     return int(data.split()[1]) if data else 0
 
 
-@pytest.mark.slow
-def test_a_big_unauthenticated_body_does_not_grow_memory(tmp_path):
-    from backend.cli import prepare
-    from backend.settings import Settings
+class _Api:
+    """The API as its own process (uvicorn), so that the test's client threads do not share its GIL."""
 
-    lab_dir = tmp_path / "lab"
-    token = prepare(Settings(data_dir=lab_dir))
-    port = _free_port()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("FARDP_")}
-    env.update(PYTHONPATH=str(ROOT), FARDP_DATA_DIR=str(lab_dir))
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.asgi:app", "--port", str(port),
-                             "--log-level", "warning"], cwd=ROOT, env=env)
-    try:
+    def __init__(self, tmp_path):
+        from backend.cli import prepare
+        from backend.settings import Settings
+
+        lab_dir = tmp_path / "lab"
+        self.token = prepare(Settings(data_dir=lab_dir))
+        self.port = _free_port()
+        self.url = f"http://127.0.0.1:{self.port}/api/v1"
+        env = {k: v for k, v in os.environ.items() if not k.startswith("FARDP_")}
+        env.update(PYTHONPATH=str(ROOT), FARDP_DATA_DIR=str(lab_dir))
+        self.proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.asgi:app", "--port", str(self.port),
+                                      "--log-level", "warning"], cwd=ROOT, env=env)
+
+    def __enter__(self):
         deadline = time.monotonic() + 60
         while True:
             try:
-                if httpx.get(f"http://127.0.0.1:{port}/api/v1/health").status_code == 200:
-                    break
+                if httpx.get(f"{self.url}/health").status_code == 200:
+                    return self
             except httpx.HTTPError:
                 pass
             assert time.monotonic() < deadline, "API did not start"
             time.sleep(0.2)
+
+    def __exit__(self, *exc):
+        self.proc.terminate()
+        self.proc.wait(20)
+
+
+@pytest.mark.slow
+def test_a_big_unauthenticated_body_does_not_grow_memory(tmp_path):
+    with _Api(tmp_path) as api:
+        port, token, proc = api.port, api.token, api.proc
         body = b'{"trials": [' + b'{"uid": "x", "values": [' + b"1.0," * (57 * 1024 * 1024 // 4) + b"1]}]}"
         assert _post_big(port, b"{}", token="wrong") == 401  # warm up: imports, first DB connection
         before = _rss_kb(proc.pid)
@@ -196,6 +210,54 @@ def test_a_big_unauthenticated_body_does_not_grow_memory(tmp_path):
         assert results == [401] * 4
         assert r.status_code == 200 and latency < 1.0, latency
         assert grown_mb < 5, f"the API grew by {grown_mb:.1f} MB for four anonymous 57 MB bodies"
-    finally:
-        proc.terminate()
-        proc.wait(20)
+
+
+def _big_trial(samples: int) -> tuple[bytes, float]:
+    """A valid trial whose one trace is ``samples`` floats as a JSON list (the slow encoding to parse), and
+    how long decoding and validating it takes here: what the API's event loop would be busy with."""
+    import json
+
+    import numpy as np
+
+    from backend.trials.schemas import TrialIn
+
+    values = np.random.default_rng(0).standard_normal(samples).tolist()
+    body = json.dumps({"uid": "bigtrial0001", "task": "dual_button_press", "method": "fardp", "outcome": "success",
+                       "traces": [{"channel": "force_z", "values": values, "rate_hz": 1000.0}]}).encode()
+    t0 = time.perf_counter()
+    TrialIn.model_validate(json.loads(body))
+    return body, time.perf_counter() - t0
+
+
+@pytest.mark.slow
+def test_a_big_authenticated_body_is_parsed_off_the_event_loop(tmp_path):
+    """Point 5, second half: while a 40 MB trial is decoded and validated, other requests are answered."""
+    body, parse_s = _big_trial(2_200_000)
+    assert len(body) > 35e6 and parse_s > 0.3, (len(body), parse_s)  # else the test would show nothing
+    with _Api(tmp_path) as api:
+        auth = {"Authorization": f"Bearer {api.token}"}
+        with httpx.Client(headers=auth, timeout=60) as c:
+            assert c.get(f"{api.url}/me").status_code == 200  # warm up: imports, first DB connection
+        upload: dict = {}
+
+        def send():
+            t0 = time.monotonic()
+            upload["status"] = httpx.post(f"{api.url}/trials", content=body, timeout=120,
+                                          headers={**auth, "Content-Type": "application/json"}).status_code
+            upload["s"] = time.monotonic() - t0
+
+        sender = threading.Thread(target=send)
+        latencies = []
+        with httpx.Client(headers=auth, timeout=60) as c:
+            sender.start()
+            while sender.is_alive():
+                t0 = time.monotonic()
+                assert c.get(f"{api.url}/health").status_code == 200
+                latencies.append(time.monotonic() - t0)
+                time.sleep(0.01)
+        sender.join()
+        assert upload["status"] == 201, upload
+        worst = max(latencies)
+        print(f"parse {parse_s:.2f} s here, upload {upload['s']:.2f} s, {len(latencies)} health checks meanwhile, "
+              f"the slowest {worst:.3f} s")
+        assert worst < parse_s / 3, (worst, parse_s, upload)  # before: the loop waited the whole parse_s
