@@ -30,6 +30,17 @@ STAGES: dict[str, str] = {
 class Cancelled(Exception):
     """Raised inside a stage when ``hooks.should_cancel()`` turns true (cooperative cancel)."""
 
+    keep_progress = False  # see Stopping
+
+
+class Stopping(Cancelled):
+    """Raised instead of :class:`Cancelled` when the stage is stopped to be resumed elsewhere (a worker's
+    graceful shutdown, ``hooks.should_stop()``): the work done so far is wanted, so a training loop that
+    sees ``keep_progress`` saves a checkpoint at its current step before it lets this through
+    (``fardp.training.loop.run_loop``; it reads the attribute, as training sits below the pipeline)."""
+
+    keep_progress = True
+
 
 @dataclass
 class JobSpec:
@@ -55,10 +66,11 @@ class StageHooks:
     on_checkpoint: Callable[[Path, dict], None] = _noop  # (file written atomically, {stage, parent, ...})
     on_trial: Callable[[Path], None] = _noop  # path of a saved TrialRecord json
     should_cancel: Callable[[], bool] = lambda: False
+    should_stop: Callable[[], bool] = lambda: False  # when a cancel is a stop to resume later: see Stopping
 
     def check_cancel(self) -> None:
         if self.should_cancel():
-            raise Cancelled()
+            raise Stopping() if self.should_stop() else Cancelled()
 
 
 def stage_done(workdir: Path, stage: str) -> dict | None:

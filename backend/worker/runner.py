@@ -93,6 +93,20 @@ def worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}"
 
 
+def leave_to_outbox(settings: Settings, job_id: int, attempt: int) -> None:
+    """Mark a queued attempt as not sent, so that the outbox pass (``backend.jobs.dispatch.resend``) sends it
+    again: what a worker that is shutting down does with a message it should not run."""
+    engine = make_engine(settings.resolved_database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        with make_session_factory(engine)() as s:
+            s.execute(update(Job).where(Job.id == job_id, Job.attempt == attempt, Job.status == "queued")
+                      .values(dispatched_at=None, updated_at=utcnow(),
+                              message=f"waiting for a worker (attempt {attempt}; {worker_name()} is stopping)"))
+            s.commit()
+    finally:
+        engine.dispose()
+
+
 def run_job_attempt(settings: Settings, job_id: int, attempt: int) -> str:
     engine = make_engine(settings.resolved_database_url, settings.sqlite_busy_timeout_ms)
     try:
@@ -253,6 +267,10 @@ class JobRunner:
             self._check_row()
         return self.cancel or self.lost or self.stopping
 
+    def should_stop(self) -> bool:
+        """The cancel is this worker's graceful shutdown: the stage saves its current step, the job is requeued."""
+        return self.stopping and not self.cancel and not self.lost
+
     def _check_row(self) -> None:
         if not self.stopping and stopflag.stop_requested(self.settings):
             self.stopping = True
@@ -280,7 +298,7 @@ class JobRunner:
     def hooks(self) -> pipeline.StageHooks:
         return pipeline.StageHooks(on_progress=self.on_progress, on_metrics=self.on_metrics, on_log=self.on_log,
                                    on_checkpoint=self.on_checkpoint, on_trial=self.on_trial,
-                                   should_cancel=self.should_cancel)
+                                   should_cancel=self.should_cancel, should_stop=self.should_stop)
 
     def _requeue_for_stop(self) -> str:
         """The worker is stopping: hand the job back as the next attempt, which resumes from the stage's

@@ -1,8 +1,6 @@
 """Celery tasks take ids, open their own session, and leave the state in the database."""
 from __future__ import annotations
 
-from celery.exceptions import Reject
-
 from backend.jobs.dispatch import RUN_JOB
 from backend.worker.celery_app import app
 
@@ -11,10 +9,14 @@ from backend.worker.celery_app import app
 def run_job(job_id: int, attempt: int) -> str:
     from backend.settings import get_settings
     from backend.worker import stopflag
-    from backend.worker.runner import run_job_attempt
+    from backend.worker.runner import leave_to_outbox, run_job_attempt
 
     settings = get_settings()
     if stopflag.stop_requested(settings):
-        # this worker is shutting down (a solo pool may still take one more message): hand it back untouched
-        raise Reject("worker stopping", requeue=True)
+        # This worker is shutting down, yet its consumer still takes messages while the pool drains: the job it
+        # has just requeued comes straight back. A Reject(requeue=True) would hand it back to this worker in a
+        # loop, a new pool child each time, until Celery SIGKILLs them ~10 s into the shutdown. Instead, ack it
+        # and leave the job to the outbox (the row stays queued, marked unsent), which another worker gets.
+        leave_to_outbox(settings, job_id, attempt)
+        return "left to the outbox"
     return run_job_attempt(settings, job_id, attempt)

@@ -1,5 +1,6 @@
 """The optimisation loop shared by the training stages: AdamW, warm-up + cosine schedule, EMA,
-gradient clipping, periodic atomic checkpoints, exact resume, a progress bar and a metrics callback."""
+gradient clipping, periodic atomic checkpoints (and one at the current step on a graceful stop), exact resume,
+a progress bar and a metrics callback."""
 from __future__ import annotations
 
 import copy
@@ -106,8 +107,16 @@ def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], 
     last: dict = {}
     t_last, n_last = time.perf_counter(), state.step
     bar = tqdm(total=end, initial=state.step, desc=desc, disable=not show_progress, dynamic_ncols=True, leave=False)
+    saved_at = state.step  # a resumed state was loaded from a checkpoint of this step
     while state.step < end:
-        check_cancel()
+        try:
+            check_cancel()
+        except Exception as stop:
+            # A stop to resume later (fardp.pipeline.Stopping: a worker's graceful shutdown) keeps the steps
+            # done since the last periodic checkpoint; a plain cancel, or a job this worker lost, saves nothing.
+            if getattr(stop, "keep_progress", False) and state.step > saved_at:
+                save_fn(state)
+            raise
         loss, info = loss_fn(state)
         if not bool(torch.isfinite(loss)):  # a diverged stage fails here, before a NaN step reaches the weights
             raise NonFiniteLoss(f"loss became non-finite at step {state.step + 1} ({float(loss)})")
@@ -129,5 +138,6 @@ def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], 
             on_metrics(last)
         if state.step % cfg.ckpt_every == 0 or state.step == end:
             save_fn(state)
+            saved_at = state.step
     bar.close()
     return last

@@ -86,3 +86,42 @@ def run_diverge(spec, workdir: Path, hooks) -> dict:
 
     last = run_loop(state, cfg, loss_fn, lambda st: None, hooks.on_metrics, hooks.check_cancel, show_progress=False)
     return {"loss": last.get("loss")}
+
+
+LOOP_STAGE = "loop_test"
+LOOP_REF = "lab_stages:run_loop_stage"
+
+
+def run_loop_stage(spec, workdir: Path, hooks) -> dict:
+    """The real training loop with its checkpoint and resume (``run_loop``, ``checkpoint.save_atomic``) on a toy
+    regression: ``LAB_TEST_STEPS`` steps of ``LAB_TEST_SLEEP`` s each, a periodic checkpoint every
+    ``LAB_TEST_CKPT_EVERY`` steps. Its result says at which step it started (0, or the checkpoint it resumed)."""
+    import torch
+
+    from fardp.training import checkpoint
+    from fardp.training.config import OptimConfig
+    from fardp.training.loop import make_state, run_loop
+
+    sleep = float(os.environ.get("LAB_TEST_SLEEP", "0.02"))
+    cfg = OptimConfig(steps=int(os.environ.get("LAB_TEST_STEPS", "200")), batch_size=8, lr=1e-2, warmup_steps=0,
+                      log_every=1, ckpt_every=int(os.environ.get("LAB_TEST_CKPT_EVERY", "100")), threads=1)
+    torch.manual_seed(0)
+    model = torch.nn.Linear(4, 1)
+    state = make_state(model, cfg, params=[{"params": list(model.parameters())}])
+    path = Path(workdir) / LOOP_STAGE / "loop.pt"
+    if path.exists():
+        state.load_state_dict(checkpoint.load(path)["state"])
+        hooks.on_log(f"resumed from step {state.step}")
+    started_at = state.step
+
+    def loss_fn(st):
+        time.sleep(sleep)
+        x = torch.randn(8, 4, generator=st.torch_gen)
+        loss = ((st.model(x) - 1.0) ** 2).mean()
+        return loss, {"loss": float(loss)}
+
+    def save(st):
+        hooks.on_checkpoint(checkpoint.save_atomic({"state": st.state_dict()}, path), {"step": st.step})
+
+    run_loop(state, cfg, loss_fn, save, hooks.on_metrics, hooks.check_cancel, show_progress=False)
+    return {"started_at": started_at, "steps": state.step}

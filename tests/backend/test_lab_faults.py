@@ -84,6 +84,35 @@ def test_run_loop_stops_at_the_first_non_finite_loss():
     assert all(torch.isfinite(p).all() for p in model.parameters())
 
 
+@pytest.mark.parametrize("stop", ["graceful", "cancel", "resumed"])
+def test_run_loop_saves_its_current_step_on_a_graceful_stop_only(stop):
+    """Point 16 in the loop itself: ``Stopping`` (a worker's warm shutdown) saves the steps done since the last
+    periodic checkpoint, then lets the stop through; a plain cancel saves nothing; nor does a stop right after
+    a resume, when nothing new was done."""
+    import torch
+
+    from fardp.training.config import OptimConfig
+    from fardp.training.loop import make_state, run_loop
+
+    model = torch.nn.Linear(2, 1)
+    cfg = OptimConfig(steps=100, warmup_steps=0, threads=1, ckpt_every=10)
+    state = make_state(model, cfg, params=[{"params": list(model.parameters())}])
+    state.step = 20 if stop == "resumed" else 0
+    stop_at = {"graceful": 13, "cancel": 13, "resumed": 20}[stop]
+    saved = []
+    hooks = pipeline.StageHooks(should_cancel=lambda: state.step >= stop_at, should_stop=lambda: stop != "cancel")
+
+    def loss_fn(st):
+        return (model(torch.ones(1, 2)) ** 2).sum(), {}
+
+    with pytest.raises(pipeline.Stopping if stop != "cancel" else pipeline.Cancelled) as raised:
+        run_loop(state, cfg, loss_fn, lambda st: saved.append(st.step), check_cancel=hooks.check_cancel,
+                 show_progress=False)
+    assert state.step == stop_at
+    assert saved == {"graceful": [10, 13], "cancel": [10], "resumed": []}[stop], saved
+    assert (type(raised.value) is pipeline.Stopping) == (stop != "cancel")
+
+
 # -- 11. a poison trial in the robot's upload queue ---------------------------------------------------------
 def _record(uid_tag: str, method: str = "fardp", nan_channel: bool = False, **kw):
     import numpy as np

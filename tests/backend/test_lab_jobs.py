@@ -210,6 +210,16 @@ def test_reaper_marks_lost_after_last_attempt(lab, workers):
 
 
 
+def _outbox_pass(lab: Lab, job_id: int) -> None:
+    """What the API's reaper does every 15 s: send the queued jobs the broker does not hold. A stopping worker
+    sends its requeued job at once, but its own consumer may take that message back while it drains; it then
+    acks it and marks the job unsent (backend/worker/tasks.py) rather than bounce it until it is killed."""
+    from backend.jobs.dispatch import resend
+
+    lab.settings.dispatch_retry_s = 0.0
+    assert resend(lab.app.state.session_factory, lab.settings, lab.dispatcher_real) in ([], [job_id])
+
+
 def test_a_graceful_worker_stop_requeues_and_another_worker_resumes(lab, workers):
     """Issue 23, point 16, end to end: SIGTERM to a real worker (Celery's warm shutdown) stops the running
     stage within seconds, the job goes back to the queue as the next attempt, and the next worker resumes it
@@ -224,8 +234,43 @@ def test_a_graceful_worker_stop_requeues_and_another_worker_resumes(lab, workers
     first.proc.wait(30)
     assert time.monotonic() - t0 < 15, "the stage did not stop within the grace period"
     assert job["status"] == "queued" and job["attempt"] == 2, job
+    _outbox_pass(lab, job_id)
     workers(**env)
     job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), timeout=240, what="success")
     assert job["status"] == "succeeded" and "resumed from step" in job["log_tail"], job
     uids = [t["uid"] for t in lab.get(f"/trials?job_id={job_id}&limit=500").json()["items"]]
     assert len(uids) == len(set(uids)) == 12
+
+
+def test_a_graceful_stop_checkpoints_the_current_step_and_the_next_attempt_resumes_there(lab, workers, monkeypatch):
+    """Issue 23, point 16, with the real training loop in a prefork worker (as `fardp-lab worker` runs it):
+    SIGTERM mid-stage makes the stage save a checkpoint at its current step (past the last periodic one) and
+    return; the worker exits well inside docker's default 10 s grace period; the next attempt resumes from
+    exactly that step, not from the periodic checkpoint or from 0."""
+    from lab_stages import LOOP_REF, LOOP_STAGE
+
+    monkeypatch.setitem(pipeline.STAGES, LOOP_STAGE, LOOP_REF)
+    env = dict(LAB_TEST_STEPS="1000", LAB_TEST_SLEEP="0.01", LAB_TEST_CKPT_EVERY="500", LAB_TEST_POOL="prefork")
+    first = workers(**env)
+    r = lab.post("/jobs", {"task": "dual_button_press", "stages": [LOOP_STAGE]})
+    assert r.status_code == 201, r.text
+    job_id = r.json()["id"]
+    wait_for(lab, job_id, lambda j: (j["metrics"] or {}).get("step", 0) >= 520, what="the periodic checkpoint")
+    t0 = time.monotonic()
+    first.proc.send_signal(signal.SIGTERM)
+    first.proc.wait(30)
+    exit_s = time.monotonic() - t0
+    job = lab.get(f"/jobs/{job_id}").json()
+    assert job["status"] == "queued" and job["attempt"] == 2, job
+    assert exit_s < 10, f"the worker took {exit_s:.1f} s to exit"
+    steps = sorted(row.meta["step"] for row in _checkpoints_are_whole(lab, job_id, stand_in=False))
+    stopped_at = steps[-1]
+    assert steps == [500, stopped_at] and 520 <= stopped_at < 1000, steps  # one periodic, one at the stop
+    assert job["metrics"]["step"] == stopped_at, job["metrics"]  # saved at the step it had reached
+    _outbox_pass(lab, job_id)
+    workers(**env)
+    job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), timeout=120, what="success")
+    assert job["status"] == "succeeded", job
+    assert f"resumed from step {stopped_at}" in job["log_tail"], job["log_tail"]
+    assert job["stages"][0]["result"] == {"started_at": stopped_at, "steps": 1000}, job["stages"]
+    print(f"SIGTERM at step >= 520: checkpoint at step {stopped_at}, worker exited in {exit_s:.1f} s")
