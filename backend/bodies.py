@@ -7,9 +7,8 @@ a viewer's body is never parsed) and ``openapi_extra=documented(Model)``; ``app.
 to the schema's components. A 422 has the same form as FastAPI's own (``body.<field>: <message>``).
 The size cap stays where it was (``backend.limits.BodySizeLimit``, in front of every request).
 
-A thread alone is not enough: CPython hands the GIL to another thread only between bytecodes, and the C JSON
-decoder turns a 40 MB list of numbers into floats without running one, so the loop would still wait for it
-(measured: 0.9 s). Numbers are therefore converted by Python-level ``parse_float``/``parse_int`` hooks, at
+A thread alone was not enough: CPython hands the GIL to another thread between bytecodes, and the C JSON
+decoder building the floats of a 40 MB number list held it throughout (measured: the loop still waited 0.9 s). Numbers are therefore converted by Python-level ``parse_float``/``parse_int`` hooks, at
 which the interpreter can switch to the loop (measured: the loop waits 0.03 s at most; the decode is about 40%
 slower). Base64 traces, the fast encoding, are one long string each and decode in milliseconds either way.
 """

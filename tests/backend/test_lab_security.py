@@ -261,3 +261,30 @@ def test_a_big_authenticated_body_is_parsed_off_the_event_loop(tmp_path):
         print(f"parse {parse_s:.2f} s here, upload {upload['s']:.2f} s, {len(latencies)} health checks meanwhile, "
               f"the slowest {worst:.3f} s")
         assert worst < parse_s / 3, (worst, parse_s, upload)  # before: the loop waited the whole parse_s
+
+
+def test_a_body_parsed_off_the_loop_keeps_its_schema_and_its_422s(lab):
+    """The trial routes read their bodies themselves (backend/bodies.py): the spec still documents them, and
+    bad bodies are 422s in the documented form, naming the field as FastAPI's own validation does."""
+    from lab_helpers import trial
+
+    spec = lab.client.get("/api/v1/openapi.json").json()
+    for path, model in (("/api/v1/trials", "TrialIn"), ("/api/v1/trials/bulk", "TrialBulkIn")):
+        body = spec["paths"][path]["post"]["requestBody"]
+        assert body["required"] and body["content"]["application/json"]["schema"] == {
+            "$ref": f"#/components/schemas/{model}"}
+    assert spec["components"]["schemas"]["TrialIn"]["properties"]["traces"]["items"] == {
+        "$ref": "#/components/schemas/TraceIn"}
+    bad = trial()
+    bad["traces"][0]["rate_hz"] = -1.0
+    r = lab.post("/trials", bad)
+    assert r.status_code == 422 and r.json()["field"] == "body.traces.0.rate_hz", r.text
+    assert r.json()["detail"].startswith("body.traces[0].rate_hz: "), r.text
+    r = lab.post("/trials/bulk", {"trials": [trial(), {**trial(), "uid": "x"}]})
+    assert r.status_code == 422 and r.json()["field"] == "body.trials.1.uid", r.text
+    headers = {"Authorization": f"Bearer {lab.tokens['admin']}"}
+    for content, ctype, field in ((b'{"uid": ', "application/json", "body.8"), (b"", "application/json", "body"),
+                                  (b"uid=x", "application/x-www-form-urlencoded", "body")):
+        r = lab.client.post("/api/v1/trials", content=content, headers={**headers, "Content-Type": ctype})
+        assert r.status_code == 422 and r.json()["field"] == field, (content, r.text)
+        assert isinstance(r.json()["errors"], list)
