@@ -245,8 +245,8 @@ def test_a_graceful_worker_stop_requeues_and_another_worker_resumes(lab, workers
 def test_a_graceful_stop_checkpoints_the_current_step_and_the_next_attempt_resumes_there(lab, workers, monkeypatch):
     """Issue 23, point 16, with the real training loop in a prefork worker (as `fardp-lab worker` runs it):
     SIGTERM mid-stage makes the stage save a checkpoint at its current step (past the last periodic one) and
-    return; the worker exits well inside docker's default 10 s grace period; the next attempt resumes from
-    exactly that step, not from the periodic checkpoint or from 0."""
+    return; the worker exits inside the grace period; the next attempt resumes from exactly that step, not from
+    the periodic checkpoint or from 0."""
     from lab_stages import LOOP_REF, LOOP_STAGE
 
     monkeypatch.setitem(pipeline.STAGES, LOOP_STAGE, LOOP_REF)
@@ -262,10 +262,10 @@ def test_a_graceful_stop_checkpoints_the_current_step_and_the_next_attempt_resum
     exit_s = time.monotonic() - t0
     job = lab.get(f"/jobs/{job_id}").json()
     assert job["status"] == "queued" and job["attempt"] == 2, job
-    assert exit_s < 10, f"the worker took {exit_s:.1f} s to exit"
     steps = sorted(row.meta["step"] for row in _checkpoints_are_whole(lab, job_id, stand_in=False))
     stopped_at = steps[-1]
     assert steps == [500, stopped_at] and 520 <= stopped_at < 1000, steps  # one periodic, one at the stop
+    assert exit_s < 15, f"the worker took {exit_s:.1f} s to exit"  # `fardp-lab up`'s grace (FARDP_STOP_GRACE_S)
     assert job["metrics"]["step"] == stopped_at, job["metrics"]  # saved at the step it had reached
     _outbox_pass(lab, job_id)
     workers(**env)
