@@ -73,7 +73,7 @@ services:
     # docker stop sends SIGTERM: Celery's warm shutdown raises the worker's stop flag; within about a second the
     # running training stage saves a checkpoint at its current step and returns, and the job is requeued as its
     # next attempt, which resumes from that step (demos/eval stop at their next cancel check and run again).
-    # The worker then exits, 4-12 s after SIGTERM as measured (mostly Celery's own shutdown). 2m covers
+    # The worker then exits, 3-6 s after SIGTERM as measured (mostly Celery's own shutdown). 2m covers
     # a slow step or checkpoint write; only after it does docker SIGKILL, and then the redelivery / reaper
     # recovers the job from its last periodic checkpoint.
     stop_grace_period: 2m
