@@ -2,8 +2,9 @@
 fires ``worker_shutting_down`` in the main process, which drops a flag file named after its host and pid;
 the job runner (in the pool child, or in the main process itself with ``--pool=solo``) looks for the flag
 of its own and its parent's pid each time it checks its cancel flag (about once a second), stops its stage
-at the stage's next cancel check, and requeues the job as a new attempt that resumes from the stage's
-last checkpoint (``JobRunner._requeue_for_stop``)."""
+at the stage's next cancel check with ``fardp.pipeline.Stopping`` (a training loop saves a checkpoint at its
+current step first), and requeues the job as a new attempt that resumes from that checkpoint
+(``JobRunner._requeue_for_stop``)."""
 from __future__ import annotations
 
 import os
