@@ -15,8 +15,9 @@ def run_job(job_id: int, attempt: int) -> str:
     if stopflag.stop_requested(settings):
         # This worker is shutting down, yet its consumer still takes messages while the pool drains: the job it
         # has just requeued comes straight back. A Reject(requeue=True) would hand it back to this worker in a
-        # loop, a new pool child each time, until Celery SIGKILLs them ~10 s into the shutdown. Instead, ack it
-        # and leave the job to the outbox (the row stays queued, marked unsent), which another worker gets.
+        # loop, a new pool child each time, until Celery SIGKILLs one (measured: the worker took 10.7 s to exit,
+        # 3-6 s without). Instead, ack it and leave the job to the outbox: the row stays queued, marked unsent,
+        # and the API's outbox pass sends it again, to another worker or this one's successor.
         leave_to_outbox(settings, job_id, attempt)
         return "left to the outbox"
     return run_job_attempt(settings, job_id, attempt)
