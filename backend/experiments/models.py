@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from sqlalchemy import ForeignKey, Integer, String, Text
+from sqlalchemy import JSON, ForeignKey, Integer, String, Text
 from sqlalchemy.orm import Mapped, mapped_column
 
 from backend.db import Base, UTCDateTime, utcnow
@@ -17,3 +17,6 @@ class Experiment(Base):
     description: Mapped[str] = mapped_column(Text, default="")
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    # the grid launched as one job per cell (backend.experiments.grid); null for a plain named group
+    grid: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    launched_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)

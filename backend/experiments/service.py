@@ -7,10 +7,11 @@ from backend.errors import AppError, get_or_404
 from backend.experiments.models import Experiment
 
 
-def create(session: Session, name: str, description: str, user_id: int | None) -> Experiment:
+def create(session: Session, name: str, description: str, user_id: int | None, grid: dict | None = None) -> Experiment:
+    """``grid``: as checked by ``backend.experiments.grid.validate``."""
     if session.scalar(select(Experiment).where(Experiment.name == name)) is not None:
         raise AppError(f"name: an experiment named {name!r} already exists", 409, "name")
-    exp = Experiment(name=name, description=description, created_by=user_id)
+    exp = Experiment(name=name, description=description, created_by=user_id, grid=grid)
     session.add(exp)
     session.flush()
     return exp

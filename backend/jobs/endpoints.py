@@ -8,6 +8,7 @@ from backend.bounds import PathId, QueryId
 from backend.artifacts import service as artifacts
 from backend.artifacts.schemas import CheckpointOut
 from backend.deps import Annotator, SessionDep, Viewer
+from backend.experiments.schemas import JobMove
 from backend.jobs import service
 from backend.jobs.schemas import JobCreate, JobDetail, JobOut
 from backend.pagination import Page, PageParams, page_params, paginate
@@ -41,6 +42,12 @@ def cancel(job_id: PathId, session: SessionDep, _: Annotator):
 @router.post("/{job_id}/retry", response_model=JobDetail)
 def retry(job_id: PathId, request: Request, session: SessionDep, _: Annotator):
     return service.retry(session, job_id, request.app.state.dispatcher)
+
+
+@router.post("/{job_id}/move", response_model=JobDetail)
+def move(job_id: PathId, body: JobMove, session: SessionDep, _: Annotator):
+    """Move a job, and the trials it stored, into an experiment (or out of any, with null)."""
+    return service.move(session, job_id, body.experiment_id)
 
 
 @router.get("/{job_id}/checkpoints", response_model=list[CheckpointOut])

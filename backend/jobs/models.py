@@ -1,6 +1,7 @@
 from __future__ import annotations
 
 from datetime import datetime
+from typing import Optional
 
 from sqlalchemy import JSON, Boolean, Float, ForeignKey, Integer, String, Text, UniqueConstraint
 from sqlalchemy.orm import Mapped, mapped_column, relationship
@@ -9,7 +10,8 @@ from backend.db import SEED, Base, UTCDateTime, utcnow
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled", "lost")
 FINAL_STATES = ("succeeded", "failed", "cancelled", "lost")
-STAGE_STATES = ("pending", "running", "succeeded", "failed", "cancelled")
+STAGE_STATES = ("pending", "running", "succeeded", "skipped", "failed", "cancelled")
+STAGE_DONE = ("succeeded", "skipped")  # a skipped stage (nothing to train for this method) is done, not run
 
 
 class Job(Base):
@@ -40,6 +42,8 @@ class Job(Base):
     log_tail: Mapped[str] = mapped_column(Text, default="")
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
     workdir: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    # the experiment grid cell this job runs ({"method", "task", "override_set"}), null outside a grid
+    grid_cell: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
@@ -47,6 +51,12 @@ class Job(Base):
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
     stages: Mapped[list["JobStage"]] = relationship(
         back_populates="job", order_by="JobStage.position", cascade="all, delete-orphan")
+    creator: Mapped[Optional["User"]] = relationship("User", lazy="selectin", viewonly=True)  # noqa: F821
+
+    @property
+    def launched_by(self) -> str | None:
+        """The name of the user who launched the job (its token's user), for the job page."""
+        return self.creator.name if self.creator is not None else None
 
 
 class JobStage(Base):

@@ -37,6 +37,8 @@ class JobOut(BaseModel):
     model_config = ConfigDict(from_attributes=True)
     id: int
     experiment_id: int | None
+    grid_cell: dict | None = Field(None, description="the experiment grid cell this job runs, if any")
+    launched_by: str | None = Field(None, description="the name of the user whose token launched the job")
     task: str
     method: str
     preset: str

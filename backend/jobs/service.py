@@ -2,7 +2,7 @@
 states (``backend.worker.runner``); the reaper owns ``lost`` (``backend.worker.reaper``)."""
 from __future__ import annotations
 
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session, selectinload
 
 from backend.db import utcnow
@@ -13,6 +13,7 @@ from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, Job, JobStage
 from backend.jobs.schemas import JobCreate
 from backend.jsonsafe import first_non_finite
+from backend.trials.models import Trial
 from fardp import pipeline
 from backend.presets import check_preset
 from fardp.config import ConfigError, to_dict
@@ -114,6 +115,20 @@ def retry(session: Session, job_id: int, dispatcher) -> Job:
     job_id, attempt = job.id, job.attempt
     bind = session.get_bind()
     after_commit(session, lambda: send_and_record(bind, dispatcher, job_id, attempt))
+    return job
+
+
+def move(session: Session, job_id: int, experiment_id: int | None) -> Job:
+    """Its trials move with it, so that the experiment's results hold them. A job leaves its grid cell when it
+    leaves the experiment of that grid."""
+    job = get(session, job_id)
+    experiments.check_exists(session, experiment_id)
+    if job.experiment_id != experiment_id:
+        job.grid_cell = None
+    job.experiment_id = experiment_id
+    job.updated_at = utcnow()
+    session.execute(update(Trial).where(Trial.job_id == job_id).values(experiment_id=experiment_id))
+    session.flush()
     return job
 
 

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Query
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 from backend.auth.models import ROLES
 from backend.deps import SettingsDep, Viewer
@@ -11,6 +11,7 @@ from fardp import pipeline
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
+from fardp.seeds import BLOCKS
 
 router = APIRouter(tags=["meta"])
 
@@ -25,6 +26,7 @@ class Vocabulary(BaseModel):
     lanes: list[str]
     sources: list[str]
     roles: list[str]
+    seed_blocks: list[str] = Field(default_factory=list, description="the protocol's seed blocks (fardp.seeds)")
 
 
 @router.get("/meta", response_model=Vocabulary)
@@ -32,7 +34,7 @@ def vocabulary(_: Viewer):
     return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(),
                       presets=preset_names(), stages=list(pipeline.STAGE_ORDER),
                       outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
-                      sources=list(SOURCES), roles=list(ROLES))
+                      sources=list(SOURCES), roles=list(ROLES), seed_blocks=list(BLOCKS))
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:

@@ -65,6 +65,16 @@ def job(request: Request, job_id: int):
     return _page(request, "job.html", "job", job_id=job_id)
 
 
+@router.get("/experiments")
+def experiments(request: Request):
+    return _page(request, "experiments.html", "experiments")
+
+
+@router.get("/experiments/{experiment_id}")
+def experiment(request: Request, experiment_id: int):
+    return _page(request, "experiment.html", "experiment", experiment_id=experiment_id)
+
+
 @router.get("/vendor/plotly-{version}.min.js")
 def plotly_js(version: str):
     path, installed = _plotly_js()

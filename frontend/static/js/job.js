@@ -1,6 +1,6 @@
 // One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
-import { API, api, clearFieldErrors, el, events, pct, setJsonTwin, showPageError, startPage, streamOpened, token, when }
-  from "./api.js";
+import { API, api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showPageError, startPage,
+  streamOpened, token, when } from "./api.js";
 
 const root = document.getElementById("job-root");
 const jobId = Number(root.dataset.jobId);
@@ -13,7 +13,8 @@ function renderJob(j) {
   const badge = document.getElementById("job-status");
   badge.textContent = j.status;
   badge.className = `badge status-${j.status}`;
-  const facts = [["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
+  const experiment = j.experiment_id ? el("a", { href: `/experiments/${j.experiment_id}` }, j.experiment_id) : "–";
+  const facts = [["launched by", j.launched_by || "–"], ["experiment", experiment], ["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
     ["seed", j.seed], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
     ["created", when(j.created_at)], ["started", when(j.started_at)], ["finished", when(j.finished_at)]];
   document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
@@ -97,8 +98,28 @@ async function act(action) {
   }
 }
 
+async function move() {
+  const slot = document.querySelector('[data-error-for="move"]');
+  slot.textContent = "";
+  const value = document.getElementById("move-experiment").value;
+  try {
+    renderJob(await api(`/jobs/${jobId}/move`, { method: "POST", body: { experiment_id: value ? Number(value) : null } }));
+  } catch (err) {
+    slot.textContent = err.detail || String(err);
+  }
+}
+
+async function setUpMove(j) {
+  const exps = await api("/experiments", { params: { limit: 500 } });
+  const select = document.getElementById("move-experiment");
+  fillSelect(select, exps.items.map((e) => String(e.id)),
+    { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
+  select.value = j.experiment_id ? String(j.experiment_id) : "";
+  document.getElementById("move").addEventListener("click", move);
+}
+
 async function main() {
-  await startPage();
+  const user = await startPage();
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
@@ -109,6 +130,7 @@ async function main() {
   source.addEventListener("trial", scheduleRefresh);
   await streamOpened(source); // before the first fetch, so that no change falls between the two
   await scheduleRefresh();
+  if (roleAtLeast(user, "annotator")) await setUpMove(await api(`/jobs/${jobId}`));
   root.dataset.ready = "true";
 }
 
