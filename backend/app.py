@@ -22,6 +22,7 @@ def _routers() -> list[APIRouter]:
     from backend.annotations.endpoints import router as annotations
     from backend.artifacts.endpoints import router as checkpoints
     from backend.auth.endpoints import router as auth
+    from backend.compare.endpoints import router as compare
     from backend.events.endpoints import router as events
     from backend.experiments.endpoints import router as experiments
     from backend.jobs.endpoints import router as jobs
@@ -29,7 +30,7 @@ def _routers() -> list[APIRouter]:
     from backend.results.endpoints import router as results
     from backend.trials.endpoints import router as trials
 
-    return [meta, auth, experiments, jobs, checkpoints, trials, annotations, results, events]
+    return [meta, auth, experiments, jobs, checkpoints, trials, annotations, results, compare, events]
 
 
 def _openapi(app: FastAPI) -> dict:

@@ -75,6 +75,11 @@ def experiment(request: Request, experiment_id: int):
     return _page(request, "experiment.html", "experiment", experiment_id=experiment_id)
 
 
+@router.get("/compare")
+def compare(request: Request):
+    return _page(request, "compare.html", "compare")
+
+
 @router.get("/vendor/plotly-{version}.min.js")
 def plotly_js(version: str):
     path, installed = _plotly_js()

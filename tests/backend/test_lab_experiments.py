@@ -60,3 +60,22 @@ def test_moving_a_job_moves_its_trials(lab):
     assert lab.post(f"/jobs/{job}/move", {"experiment_id": None}).json()["experiment_id"] is None
     assert lab.get(f"/trials?experiment_id={a}").json()["total"] == 0
     assert lab.post(f"/jobs/{job}/move", {"experiment_id": a}, role="viewer").status_code == 403
+
+
+def test_compare_experiments_never_pools_methods_or_override_sets(lab):
+    exp = lab.post("/experiments", {"name": "sweep", "grid": GRID}).json()["id"]
+    cells = lab.post(f"/experiments/{exp}/launch").json()["cells"]
+    for i, c in enumerate(cells):  # cell i succeeds on i of its 3 seeds
+        for seed in range(3):
+            lab.post("/trials", trial(method=c["method"], job_id=c["job_id"], experiment_id=exp, seed=seed,
+                                      outcome="success" if seed < i else "failure"))
+    other = lab.post("/experiments", {"name": "baseline"}).json()["id"]
+    job = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"], "experiment_id": other}).json()["id"]
+    lab.post("/trials", trial(job_id=job, experiment_id=other, seed=0))
+    data = lab.get(f"/compare?experiments={exp},{other}").json()
+    assert [g["label"] for g in data["groups"]] == [
+        "sweep · dp · set #1", "sweep · dp · set #2", "sweep · fardp · set #1", "sweep · fardp · set #2", "baseline · fardp"]
+    assert [(c["k"], c["n"]) for c in data["success"][0]["cells"]] == [(2, 3), (3, 3), (0, 3), (1, 3), (1, 1)]
+    assert {d["key"] for d in data["config_diff"]} >= {"methods", "override_sets"}  # the grids differ
+    pair = next(t for t in data["tests"] if (t["a"], t["b"]) == (0, 1))
+    assert pair["mcnemar"]["n"] == 3 and pair["mcnemar"]["only_b"] == 1

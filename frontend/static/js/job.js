@@ -123,6 +123,10 @@ async function main() {
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
+  document.getElementById("compare-with").addEventListener("submit", () => { // -> /compare?jobs=this,others
+    const others = document.getElementById("compare-others").value.split(",").map((s) => s.trim()).filter(Boolean);
+    document.getElementById("compare-jobs").value = [jobId, ...others].join(",");
+  });
   document.getElementById("cancel").addEventListener("click", () => act("cancel"));
   document.getElementById("retry").addEventListener("click", () => act("retry"));
   const source = events({ job_id: jobId });

@@ -1,0 +1,89 @@
+from __future__ import annotations
+
+from typing import Any
+
+from pydantic import BaseModel, Field
+
+
+class Side(BaseModel):
+    kind: str = Field(description="job | experiment")
+    id: int
+    label: str
+
+
+class Group(BaseModel):
+    """A column of the success tables: a job's trials, or an experiment's trials of one method and override set
+    (never pooled across methods or override sets)."""
+
+    side: int = Field(description="index into sides")
+    label: str
+    method: str | None
+    override_set: int | None = None
+
+
+class ConfigDifference(BaseModel):
+    key: str = Field(description="dotted config key")
+    values: list[Any] = Field(description="its value per side (null where a side has no such key)")
+
+
+class LossCurve(BaseModel):
+    side: int
+    stage: str
+    key: str = Field(description="the metric, e.g. loss or loss_l")
+    x: list[float] = Field(description="the stage's own step")
+    y: list[float]
+
+
+class Cell(BaseModel):
+    k: int
+    n: int = Field(description="trials that ended (aborted ones are not counted)")
+    rate: float | None
+    ci_low: float
+    ci_high: float
+    aborted: int
+
+
+class SuccessRow(BaseModel):
+    task: str
+    cells: list[Cell] = Field(description="one per group")
+
+
+class McNemar(BaseModel):
+    n: int = Field(description="seeds both groups ran")
+    both: int
+    only_a: int
+    only_b: int
+    p_value: float
+
+
+class PairTest(BaseModel):
+    task: str
+    a: int = Field(description="group index")
+    b: int
+    fisher_p: float = Field(description="Fisher's exact test, two-sided")
+    mcnemar: McNemar | None = Field(description="McNemar's exact test on the seeds both ran; null if none shared")
+
+
+class LaneCount(BaseModel):
+    group: int
+    task: str
+    n: int
+    lanes: dict[str, int]
+
+
+class PairedSeed(BaseModel):
+    task: str
+    seed: int
+    trials: list[int | None] = Field(description="a trial id per group (null where the group did not run the seed)")
+
+
+class CompareOut(BaseModel):
+    sides: list[Side]
+    groups: list[Group]
+    config_diff: list[ConfigDifference]
+    config_same: int = Field(description="keys with one value on every side")
+    losses: list[LossCurve]
+    success: list[SuccessRow]
+    tests: list[PairTest]
+    lanes: list[LaneCount]
+    paired_seeds: list[PairedSeed] = Field(description="seeds two or more groups ran, for the trace overlay")
