@@ -1,5 +1,6 @@
-"""``fardp deploy --robot sim`` against a live lab service: the trial arrives as a real-robot trial with
-its traces and waits in the annotation queue; an upload cut off half-way (the lab stored the trial, the
+"""``fardp deploy --robot sim`` against a live lab service: the trial arrives through the real-robot upload
+path with its traces, as a rehearsal (a source of its own: the simulator judged it, so it never pools with
+real trials and never waits in the annotation queue); an upload cut off half-way (the lab stored the trial, the
 response never arrived) is retried without a duplicate; offline trials queue on disk and go up once."""
 from __future__ import annotations
 
@@ -95,7 +96,7 @@ def _deploy(run, out, lab_url, token, *extra):
                      "--seconds", "1.5", "--yes", "--out", str(out), "--lab", lab_url, "--token", token, *extra])
 
 
-def test_deploy_sim_uploads_real_trial_to_annotation_queue(lab, tmp_path):
+def test_deploy_sim_uploads_a_rehearsal_trial(lab, tmp_path):
     lab, srv = lab
     run = write_untrained_run(tmp_path / "run")
     token = lab.tokens["annotator"]
@@ -104,12 +105,11 @@ def test_deploy_sim_uploads_real_trial_to_annotation_queue(lab, tmp_path):
     assert _deploy(run, out, proxy.url, token) == 0
     assert proxy.cut == 1  # the first upload was cut after the lab stored it ...
     c = Client(srv.url, token)
-    trials = c.trials(source="real")
+    trials = c.trials(source="rehearsal")
     assert trials["total"] == 1  # ... and the retry did not store it twice
     tr = trials["items"][0]
-    assert tr["source"] == "real" and tr["task"] == TASK and tr["method"] == "fardp"
-    queue = lab.get("/annotations/queue").json()
-    assert queue["total"] == 1 and queue["items"][0]["id"] == tr["id"]
+    assert tr["source"] == "rehearsal" and tr["task"] == TASK and tr["method"] == "fardp"
+    assert c.trials(source="real")["total"] == 0 and lab.get("/annotations/queue").json()["total"] == 0
     for ch in ("sigma", "mode", "fz", "tcp_x", "cmd_x", "latency_s", "command_period_s"):
         t, v = c.trace(tr["id"], ch, raw=True)
         assert len(t) > 0, ch
@@ -139,11 +139,10 @@ def test_offline_trials_queue_and_upload_once(lab, tmp_path):
     up = ["deploy", "--upload-pending", "--out", str(out), "--lab", srv.url, "--token", token]
     assert cli_main(up) == 0
     c = Client(srv.url, token)
-    assert c.trials(source="real")["total"] == 1
+    assert c.trials(source="rehearsal")["total"] == 1
     # a crash between the upload and the move leaves the trial pending: sending it again is harmless
     done = next((out / "trials" / "uploaded").glob("*.json"))
     shutil.copy(done, out / "trials" / "pending" / done.name)
     shutil.copy(done.with_suffix(".npz"), out / "trials" / "pending" / done.with_suffix(".npz").name)
     assert cli_main(up) == 0
-    assert c.trials(source="real")["total"] == 1
-    assert lab.get("/annotations/queue").json()["total"] == 1
+    assert c.trials(source="rehearsal")["total"] == 1

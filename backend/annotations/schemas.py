@@ -13,6 +13,8 @@ class AnnotationIn(BaseModel):
     failure_category: Text | None = Field(None, json_schema_extra={"enum": [*FAILURE_CATEGORIES, None]})
     lane: Text | None = Field(None, json_schema_extra={"enum": [*LANES, None]})
     note: Text = Field("", max_length=10_000)
+    confirm_override: bool = Field(False, description="required to give a simulator-judged trial (source sim or "
+                                   "rehearsal) another outcome than the simulator's; without it that is a 409")
 
 
 class AnnotationOut(BaseModel):

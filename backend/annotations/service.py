@@ -25,9 +25,16 @@ def _check(body: AnnotationIn) -> None:
         raise AppError("failure_category: a successful trial has no failure category", 422, "failure_category")
 
 
+SIM_JUDGED = ("sim", "rehearsal")  # the simulator decided these outcomes; a person overrides them only on purpose
+
+
 def add(session: Session, trial_id: int, body: AnnotationIn, user: User) -> Annotation:
     _check(body)
-    trials.get(session, trial_id)
+    trial = trials.get(session, trial_id)
+    if trial.source in SIM_JUDGED and body.outcome != trial.outcome and not body.confirm_override:
+        raise AppError(f"confirm_override: the simulator judged trial {trial_id} ({trial.source}) {trial.outcome!r}; "
+                       f"to record {body.outcome!r} instead, send confirm_override=true", 409, "confirm_override",
+                       extra={"judged": trial.outcome})
     row = Annotation(trial_id=trial_id, user_id=user.id, created_at=utcnow(), outcome=body.outcome,
                      failure_category=body.failure_category, lane=body.lane, note=body.note)
     session.add(row)

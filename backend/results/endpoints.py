@@ -10,13 +10,14 @@ from backend.deps import SessionDep, Viewer
 from backend.results import service
 from backend.results.schemas import ResultsSummary
 from backend.results.tables import build_tables
+from fardp.eval.records import SOURCES
 
 router = APIRouter(prefix="/results", tags=["results"])
 
 
 @router.get("/summary", response_model=ResultsSummary)
 def summary(session: SessionDep, _: Viewer, experiment_id: QueryId = None,
-            source: Literal["sim", "real"] | None = None, since: QueryInstant = None,
+            source: Literal[SOURCES] | None = None, since: QueryInstant = None,
             until: QueryInstant = None, annotated_only: bool = False, task: str | None = None,
             method: str | None = None, job_id: QueryId = None):
     """``annotated_only``: only trials with at least one annotation (whose newest one counts)."""
@@ -25,7 +26,7 @@ def summary(session: SessionDep, _: Viewer, experiment_id: QueryId = None,
 
 
 @router.get("/tables")
-def tables(session: SessionDep, _: Viewer, source: Literal["sim", "real"] = "sim",
+def tables(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim",
            experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None):
     """The paper's Tables I-III and the pre-contact lane counts (Fig. 8) for one source: sim and
     real trials are never pooled, so ``source`` always has a value (default ``sim``)."""

@@ -16,6 +16,7 @@ from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
                                     TrialDetail, TrialIn, TrialOut, ViewerTicket)
 from backend.viewer import tickets
+from fardp.eval.records import SOURCES
 
 TrialId = PathId
 MAX_INDEX = 2**31 - 1
@@ -44,7 +45,7 @@ def upload_bulk(body: TrialBulkIn, session: SessionDep, user: Annotator):
 @router.get("", response_model=Page[TrialOut])
 def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
           task: str | None = None, method: str | None = None,
-          source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None,
+          source: Literal[SOURCES] | None = None, experiment_id: QueryId = None,
           job_id: QueryId = None, outcome: str | None = None, since: QueryInstant = None,
           until: QueryInstant = None, annotated: bool | None = None,
           lane: str | None = Query(None, description="pre-contact lane; 'none' = no contact reached"),

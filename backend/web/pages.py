@@ -75,6 +75,11 @@ def experiment(request: Request, experiment_id: int):
     return _page(request, "experiment.html", "experiment", experiment_id=experiment_id)
 
 
+@router.get("/annotate")
+def annotate(request: Request):
+    return _page(request, "annotate.html", "annotate")
+
+
 @router.get("/compare")
 def compare(request: Request):
     return _page(request, "compare.html", "compare")

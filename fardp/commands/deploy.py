@@ -22,7 +22,8 @@ scripted rehearsal on --robot sim, where the simulator also judges the outcome).
 Every trial is written to OUT/episodes.zarr (the episode dataset format, cameras 10 Hz, wrench/TCP
 pose/targets 30 Hz, one clock) and to OUT/trials/pending as a trial record with traces (sigma, mode,
 wrench, TCP pose, commands, latency, command period). With --lab the pending trials are uploaded as
-source "real", so they wait in the dashboard's annotation queue; without a connection they stay queued
+source "real", so they wait in the dashboard's annotation queue (on --robot sim as source "rehearsal": the simulator
+judged them, and they never pool with the real robot's trials); without a connection they stay queued
 and go up on the next run or with --upload-pending, never twice (the lab deduplicates on the trial uid).
 The lab URL and token may also come from FARDP_LAB_URL / FARDP_LAB_TOKEN."""
 
@@ -107,6 +108,7 @@ def run(args) -> int:
     from fardp.config import to_dict
     from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
     from fardp.eval.evaluate import sim_config_for
+    from fardp.eval.records import REHEARSAL
     from fardp.interfaces import TASK_NAMES
     from fardp.robot.setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
@@ -124,7 +126,7 @@ def run(args) -> int:
     tcfg = TrialConfig(task=args.task, method=args.label or default_label,
                        max_seconds=args.seconds or cfg.sim.episode_seconds,
                        force_comp_lambda=cfg.sim.force_comp_lambda, force_compensation=cfg.sim.force_compensation,
-                       safety=safety_from_args(args))
+                       safety=safety_from_args(args), source=REHEARSAL if args.robot == "sim" else "real")
     sim = args.robot == "sim"
     robot = make_robot(args, args.task, sim_config_for(cfg.sim, cfg.model.obs))
     interrupted, counts = False, {}

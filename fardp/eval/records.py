@@ -16,7 +16,10 @@ import numpy as np
 OUTCOMES = ("success", "failure", "aborted")
 FAILURE_CATEGORIES = ("lost_contact", "wrong_contact_location", "knocked_front_block", "timeout", "other")
 LANES = ("right", "middle_right", "middle_left", "left")
-SOURCES = ("sim", "real")
+# "rehearsal": the robot runtime on `--robot sim` (fardp deploy/collect), judged by the simulator. It has a source
+# of its own so that a rehearsal never pools with the real robot's trials (nor with the sim eval harness's).
+SOURCES = ("sim", "real", "rehearsal")
+REHEARSAL = "rehearsal"
 MODES = {"l": 0, "h": 1}  # numeric encoding of the frequency mode in the "mode" trace channel
 
 

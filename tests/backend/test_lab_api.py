@@ -195,6 +195,22 @@ def test_annotation_history_newest_counts_and_queue(lab):
     assert len(lab.get(f"/trials/{real}/annotations").json()) == 2
 
 
+def test_overriding_a_simulator_judged_outcome_needs_confirmation(lab):
+    sim = lab.post("/trials", trial(source="sim", outcome="success")).json()["trial"]["id"]
+    rehearsal = lab.post("/trials", trial(source="rehearsal", outcome="failure")).json()["trial"]["id"]
+    for tid, other in ((sim, "failure"), (rehearsal, "success")):
+        body = {"outcome": other, "failure_category": "timeout" if other == "failure" else None}
+        r = lab.post(f"/trials/{tid}/annotations", body)
+        assert r.status_code == 409 and r.json()["field"] == "confirm_override", r.text
+        assert lab.get(f"/trials/{tid}/annotations").json() == []
+        assert lab.post(f"/trials/{tid}/annotations", {**body, "confirm_override": True}).status_code == 201
+        assert lab.get(f"/trials/{tid}").json()["eff_outcome"] == other
+    # agreeing with the simulator (adding a lane, say) needs no confirmation; rehearsals never wait in the queue
+    assert lab.post(f"/trials/{sim}/annotations", {"outcome": "success", "lane": "left"}).status_code == 201
+    assert lab.get("/annotations/queue").json()["total"] == 0
+    assert lab.get("/trials?source=rehearsal").json()["total"] == 1
+
+
 def test_results_summary(lab):
     # fardp 18/20 vs dp 10/20 on the button task: Wilson and Fisher against known values
     for i in range(20):
@@ -207,7 +223,7 @@ def test_results_summary(lab):
     assert r["lanes"] == {"left": 10, "right": 10} and r["failures"] == {"timeout": 2}
     # the newest annotation overrides the automatic outcome; annotated_only filters
     tid = lab.get("/trials?outcome=failure").json()["items"][0]["id"]
-    lab.post(f"/trials/{tid}/annotations", {"outcome": "success", "lane": "left"})
+    lab.post(f"/trials/{tid}/annotations", {"outcome": "success", "lane": "left", "confirm_override": True})
     s = lab.get("/results/summary").json()["rates"][0]
     assert (s["k"], s["n"]) == (19, 20)
     s = lab.get("/results/summary?annotated_only=true").json()["rates"][0]

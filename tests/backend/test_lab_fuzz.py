@@ -40,7 +40,8 @@ def fuzz_lab(db_url, tmp_path):
     tr = trial(experiment_id=exp, channels=2, n=300)
     tr["traces"].append({"channel": "t_explicit", "values": b64(np.arange(10.0)), "t": b64(np.arange(10.0) / 10)})
     tid = lab.post("/trials", tr).json()["trial"]["id"]
-    lab.post(f"/trials/{tid}/annotations", {"outcome": "failure", "failure_category": "timeout", "lane": "left"})
+    lab.post(f"/trials/{tid}/annotations", {"outcome": "failure", "failure_category": "timeout", "lane": "left",
+                                              "confirm_override": True})
     lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"], "experiment_id": exp})
     with lab.app.state.session_factory() as s:
         lab.admin_token_ids = [t.id for t in s.query(ApiToken).all()]

@@ -1,6 +1,7 @@
 // Trial page: facts, the σ / wrench / mode plot (paper Fig. 9 style), the annotation panel with
 // keyboard shortcuts and its history, and the embedded 3D replay.
-import { api, ApiError, el, roleAtLeast, setJsonTwin, showFieldError, showPageError, startPage, when } from "./api.js";
+import { api, ApiError, el, readQuery, roleAtLeast, setJsonTwin, showFieldError, showPageError, startPage, when }
+  from "./api.js";
 
 const root = document.getElementById("trial-root");
 const trialId = Number(root.dataset.trialId);
@@ -9,6 +10,8 @@ const WRENCH = ["fx", "fy", "fz", "tx", "ty", "tz"];
 const OBJECT = ["load", "load_limit", "event"]; // sim trials: the load the overload rule checks, and the give
 const LANE_KEYS = { q: "right", w: "middle_right", e: "middle_left", r: "left", x: "" };
 const DEFAULT_TAU = 3.5; // FARDPPolicy's default when a trial's config stores none
+const SIM_JUDGED = ["sim", "rehearsal"]; // the simulator decided the outcome (the API asks to confirm an override)
+const QUEUE_FILTERS = ["task", "method", "experiment_id"];
 let trial;
 
 // τ as the run used it: what the trial's info recorded (a calibrated τ), else its config's stage 2 threshold.
@@ -34,11 +37,21 @@ export function highModeSpans(t, mode) {
 function facts(t) {
   const rows = [["task", t.task], ["method", t.method], ["source", t.source], ["seed", t.seed ?? "–"],
     ["outcome", t.eff_outcome], ["failure category", t.eff_failure_category || "–"], ["lane", t.eff_lane || "none"],
-    ["duration", `${t.duration_s.toFixed(2)} s`], ["annotations", t.annotation_count],
+    ["duration", `${t.duration_s.toFixed(2)} s`], ["abort reason", t.abort_reason || "–"],
+    ["annotations", t.annotation_count],
     ["job", t.job_id ? el("a", { href: `/jobs/${t.job_id}` }, t.job_id) : "–"], ["created", when(t.created_at)]];
   if (t.eff_outcome !== t.outcome) rows.push(["run reported", t.outcome]);
   document.getElementById("trial-facts").replaceChildren(...rows.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
   document.getElementById("trial-title").textContent = `${t.method} · ${t.task} · ${t.source}`;
+  const origin = document.getElementById("trial-origin");
+  if (t.source === "rehearsal") {
+    origin.textContent = "Rehearsal: this trial ran on the simulated robot (fardp deploy --robot sim), and the simulator "
+      + "judged its outcome. Rehearsals never pool with real trials.";
+  } else if (t.source === "real" && t.info && t.info.robot === "sim") {
+    origin.textContent = "This \"real\" trial came from --robot sim (uploaded before rehearsals had a source of their "
+      + "own): it pools with real trials in the results.";
+  }
+  origin.hidden = !origin.textContent;
 }
 
 async function plotTraces(t) {
@@ -126,29 +139,85 @@ async function renderHistory() {
     : [el("li", { class: "hint" }, "No annotations yet: the run's own outcome counts.")]));
 }
 
+// An annotated trial shows its newest annotation; an unannotated one starts empty (never the previous trial's
+// choices, nor the run's provisional verdict), so that Enter cannot save a value nobody chose.
+function prefill(t) {
+  form.reset();
+  const reported = [t.outcome, t.failure_category, t.lane && `lane ${t.lane}`].filter(Boolean).join(" · ");
+  const judge = SIM_JUDGED.includes(t.source) ? "the simulator judged" : "the run reported";
+  document.getElementById("run-reported").textContent = `${judge}: ${reported}`;
+  if (t.annotation_count > 0) {
+    setRadio("outcome", t.eff_outcome);
+    setRadio("failure_category", t.eff_failure_category);
+    setRadio("lane", t.eff_lane);
+  }
+  syncFailureEnabled();
+}
+
+// The annotation queue (real trials nobody annotated, oldest first) with the filters the queue page passed on.
+function queueFilters() {
+  const q = readQuery();
+  return Object.fromEntries(QUEUE_FILTERS.filter((k) => q[k]).map((k) => [k, q[k]]));
+}
+
+async function nextInQueue() {
+  const page = await api("/annotations/queue", { params: { ...queueFilters(), limit: 100 } });
+  const rest = page.items.filter((t) => t.id !== trialId);
+  return rest.find((t) => t.id > trialId) || rest[0];
+}
+
 async function nextUnannotated() {
+  if (trial.source === "real") return nextInQueue();
   const page = await api("/trials", { params: { annotated: "false", source: trial.source, sort: "id", limit: 2 } });
   return page.items.find((t) => t.id !== trialId);
 }
 
-async function save() {
+async function showQueuePosition() {
+  if (trial.source !== "real" || readQuery().queue !== "1") return;
+  const page = await api("/annotations/queue", { params: { ...queueFilters(), limit: 1 } });
+  const box = document.getElementById("queue-position");
+  box.replaceChildren(`${page.total} unannotated in `,
+    el("a", { href: `/annotate?${new URLSearchParams(queueFilters())}` }, "the queue"));
+  box.hidden = false;
+}
+
+function askToConfirm(body) {
+  const box = document.getElementById("override-confirm");
+  document.getElementById("override-text").textContent = `The simulator judged this trial ${trial.outcome}. `
+    + `Record ${body.outcome} instead?`;
+  box.hidden = false;
+  document.getElementById("confirm-override").onclick = () => { box.hidden = true; save(true); };
+  document.getElementById("keep-judged").onclick = () => { box.hidden = true; prefill(trial); };
+  document.getElementById("confirm-override").focus();
+}
+
+async function save(confirmOverride = false) {
+  const status = document.getElementById("save-status");
+  if (!form.outcome.value) {
+    showFieldError(form, new ApiError(0, "choose an outcome first (s, f or a)", "outcome"));
+    return;
+  }
   const body = {
     outcome: form.outcome.value,
     failure_category: form.outcome.value === "success" ? null : (form.failure_category.value || null),
     lane: form.lane.value || null,
     note: form.note.value,
+    confirm_override: confirmOverride,
   };
-  const status = document.getElementById("save-status");
   try {
     await api(`/trials/${trialId}/annotations`, { method: "POST", body });
   } catch (err) {
+    if (err instanceof ApiError && err.status === 409 && err.field === "confirm_override") {
+      askToConfirm(body);
+      return;
+    }
     showFieldError(form, err instanceof ApiError ? err : new ApiError(0, String(err), "form"));
     return;
   }
   status.textContent = "saved";
   await renderHistory();
   const next = await nextUnannotated();
-  if (next) location.href = `/trials/${next.id}`;
+  if (next) location.href = `/trials/${next.id}${location.search}`;
   else status.textContent = `saved · no unannotated ${trial.source} trials left`;
 }
 
@@ -168,7 +237,10 @@ function onKey(ev) {
     if (input && !input.disabled) input.checked = true;
   } else if (k in LANE_KEYS) setRadio("lane", LANE_KEYS[k]);
   else if (k === "n") form.note.focus();
-  else if (k === "enter") save();
+  else if (k === "enter") {
+    if (document.getElementById("override-confirm").hidden) save();
+    else return; // Enter on the focused confirmation button clicks it
+  }
   else return;
   ev.preventDefault();
 }
@@ -195,11 +267,10 @@ async function main() {
   radios(document.getElementById("failure-choices"), "failure_category", meta.failure_categories, (_, i) => i + 1);
   const laneKeyOf = Object.fromEntries(Object.entries(LANE_KEYS).map(([k, v]) => [v, k]));
   radios(document.getElementById("lane-choices"), "lane", [...meta.lanes, ""], (v) => laneKeyOf[v]);
-  setRadio("outcome", t.eff_outcome);
-  setRadio("failure_category", t.eff_failure_category);
-  setRadio("lane", t.eff_lane);
+  prefill(t);
   form.addEventListener("change", syncFailureEnabled);
   form.addEventListener("submit", (ev) => { ev.preventDefault(); save(); });
+  showQueuePosition().catch(showPageError);
   if (roleAtLeast(user, "annotator")) document.addEventListener("keydown", onKey);
   await Promise.all([plotTraces(t), renderHistory()]);
   root.dataset.ready = "true";
