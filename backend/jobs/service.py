@@ -9,27 +9,33 @@ from backend.db import utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
+from backend.jobs import overrides
 from backend.jobs.dispatch import send_and_record
-from backend.jobs.models import FINAL_STATES, Job, JobStage
+from backend.jobs.models import FINAL_STATES, STAGE_DONE, Job, JobStage
 from backend.jobs.schemas import JobCreate
 from backend.jsonsafe import first_non_finite
 from backend.trials.models import Trial
 from fardp import pipeline
 from backend.presets import check_preset
-from fardp.config import ConfigError, to_dict
+from fardp.config import ConfigError, preset_path, to_dict
 from fardp.experiment import load_experiment
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
 
 
 def resolve_config(body: JobCreate, settings) -> tuple[str, dict]:
-    """The preset as stored and the resolved experiment config; a bad preset or override is a 422 naming it.
-    The preset is checked before anything is read (``backend.presets``)."""
+    """The preset as stored and the resolved experiment config; a bad preset or override is a 422 naming it, with
+    every override's problem at once (``backend.jobs.overrides``). The preset is checked before anything is read
+    (``backend.presets``)."""
     preset = check_preset(body.preset, settings)
     try:
-        config = to_dict(load_experiment(preset, body.overrides))
-    except ConfigError as e:
+        problems = overrides.check(preset_path(preset), body.overrides)
+        config = to_dict(load_experiment(preset, body.overrides)) if not problems else None
+    except ConfigError as e:  # the preset itself (a YAML file that does not load)
         raise AppError(f"overrides: {e}", 422, "overrides") from None
+    if problems:
+        raise AppError(f"overrides: {'; '.join(p['msg'] for p in problems)}", 422, "overrides",
+                       extra={"errors": problems})
     bad = first_non_finite(config)
     if bad:
         raise AppError(f"overrides: {bad} = {_lookup(config, bad)} is not a finite number", 422, "overrides")
@@ -110,7 +116,7 @@ def retry(session: Session, job_id: int, dispatcher) -> Job:
     job.message = f"retry (attempt {job.attempt})"
     job.updated_at = utcnow()
     for st in job.stages:
-        if st.status != "succeeded":
+        if st.status not in STAGE_DONE:
             st.status, st.progress = "pending", 0.0
     job_id, attempt = job.id, job.attempt
     bind = session.get_bind()

@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session, sessionmaker
 import backend.models  # noqa: F401  (every table, so that foreign keys resolve)
 from backend.artifacts import service as artifacts
 from backend.db import make_engine, make_session_factory, utcnow
-from backend.jobs.models import Job, JobStage
+from backend.jobs.models import STAGE_DONE, Job, JobStage
 from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
@@ -166,7 +166,7 @@ class JobRunner:
                                          overrides=list(job.overrides), stages=[st.name for st in job.stages],
                                          seed=job.seed)
             self.experiment_id = job.experiment_id
-            self._stage_done = {st.position: st.status == "succeeded" for st in job.stages}
+            self._stage_done = {st.position: st.status in STAGE_DONE for st in job.stages}
             self._stages = [st.name for st in job.stages]
             self._history = list(job.metrics_history or [])
             self._log.extend((job.log_tail or "").splitlines())
@@ -343,8 +343,9 @@ class JobRunner:
                 self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
                 self._maybe_flush(force=True)
-                self._update_stage(pos, status="succeeded", progress=1.0, finished_at=utcnow(),
-                                   result=clean_json(result or {}))
+                # a stage with nothing to do for this method (stage 2 of a baseline) is shown as skipped
+                self._update_stage(pos, status="skipped" if (result or {}).get("skipped") else "succeeded",
+                                   progress=1.0, finished_at=utcnow(), result=clean_json(result or {}))
             self._maybe_flush(force=True)
             self._update_job(status="succeeded", progress=1.0, finished_at=utcnow(), current_stage=None,
                              message="succeeded")

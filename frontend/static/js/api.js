@@ -6,11 +6,12 @@ const ROLES = ["viewer", "annotator", "admin"];
 export const API = "/api/v1";
 
 export class ApiError extends Error {
-  constructor(status, detail, field) {
+  constructor(status, detail, field, errors) {
     super(detail);
     this.status = status;
     this.detail = detail;
     this.field = field || null;
+    this.errors = Array.isArray(errors) ? errors : null; // e.g. every bad override, each naming its key
   }
 }
 
@@ -40,7 +41,8 @@ export async function api(path, { method = "GET", body, params } = {}) {
   const data = await res.json().catch(() => null);
   if (!res.ok) {
     if (res.status === 401) goToLogin();
-    throw new ApiError(res.status, (data && data.detail) || `${res.status} ${res.statusText}`, data && data.field);
+    throw new ApiError(res.status, (data && data.detail) || `${res.status} ${res.statusText}`, data && data.field,
+      data && data.errors);
   }
   return data;
 }
@@ -154,7 +156,12 @@ export function showFieldError(form, err) {
   clearFieldErrors(form);
   const field = err instanceof ApiError && err.field ? err.field.replace(/^body\./, "").split(/[.[]/)[0] : "form";
   const slot = form.querySelector(`[data-error-for="${field}"]`) || form.querySelector('[data-error-for="form"]');
-  slot.textContent = err instanceof ApiError ? err.detail : String(err);
+  const keyed = err instanceof ApiError && err.errors && err.errors.every((e) => e.key && e.msg);
+  if (keyed) { // one line per problem, each naming its key
+    slot.replaceChildren(el("ul", { class: "errors" }, ...err.errors.map((e) => el("li", { dataset: { key: e.key } }, e.msg))));
+  } else {
+    slot.textContent = err instanceof ApiError ? err.detail : String(err);
+  }
   const input = form.querySelector(`[name="${field}"]`);
   if (input) input.setAttribute("aria-invalid", "true");
   return slot;

@@ -20,14 +20,22 @@ function renderJob(j) {
   document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
   document.getElementById("job-progress-bar").style.width = `${(100 * j.progress).toFixed(1)}%`;
   document.getElementById("job-message").textContent = `${pct(j.progress)} · ${j.message}`;
-  document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", {},
-    el("td", {}, s.name), el("td", {}, el("span", { class: `badge status-${s.status}` }, s.status)),
+  document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", { dataset: { stage: s.name } },
+    el("td", {}, s.name), el("td", { class: "stage-status" }, stageBadge(s)),
     el("td", {}, pct(s.progress)), el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
   document.getElementById("log-tail").textContent = j.log_tail || "";
   document.getElementById("job-error").textContent = j.error || "none";
   document.getElementById("cancel").disabled = FINAL.includes(j.status);
   document.getElementById("retry").disabled = !["queued", "failed", "cancelled", "lost"].includes(j.status);
   plotLosses(j.metrics_history || []);
+}
+
+// A stage with nothing to do for the method (stage 2 of a baseline) is "skipped", with its reason; rows written
+// before that status existed say "succeeded" with result.skipped.
+function stageBadge(s) {
+  const skipped = s.status === "skipped" || (s.status === "succeeded" && s.result && s.result.skipped);
+  const status = skipped ? "skipped" : s.status;
+  return el("span", { class: `badge status-${status}`, title: skipped && s.result ? s.result.reason || "" : "" }, status);
 }
 
 // One curve per (stage, loss key): metrics_history entries look like {stage, step, loss, loss_l, ...}.
@@ -127,7 +135,13 @@ async function main() {
     const others = document.getElementById("compare-others").value.split(",").map((s) => s.trim()).filter(Boolean);
     document.getElementById("compare-jobs").value = [jobId, ...others].join(",");
   });
-  document.getElementById("cancel").addEventListener("click", () => act("cancel"));
+  const confirmBox = document.getElementById("cancel-confirm");
+  document.getElementById("cancel").addEventListener("click", () => { // ask first: a cancel stops a running stage
+    confirmBox.hidden = false;
+    document.getElementById("cancel-no").focus();
+  });
+  document.getElementById("cancel-yes").addEventListener("click", () => { confirmBox.hidden = true; act("cancel"); });
+  document.getElementById("cancel-no").addEventListener("click", () => { confirmBox.hidden = true; });
   document.getElementById("retry").addEventListener("click", () => act("retry"));
   const source = events({ job_id: jobId });
   source.addEventListener("job", scheduleRefresh);
