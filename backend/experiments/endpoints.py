@@ -39,6 +39,7 @@ def grid_progress(experiment_id: PathId, session: SessionDep, _: Viewer):
 
 @router.post("/{experiment_id}/launch", response_model=GridProgress)
 def launch(experiment_id: PathId, request: Request, session: SessionDep, user: Annotator):
-    """Queue one job per grid cell (once: a launched grid is a 409)."""
+    """Queue one job per grid cell, once: launching a launched grid again queues nothing and answers its progress
+    (an experiment without a grid is a 409)."""
     return grids.launch(session, service.get(session, experiment_id), user.id, request.app.state.dispatcher,
                         request.app.state.settings)

@@ -62,18 +62,22 @@ def validate(session: Session, grid: ExperimentGrid, settings) -> dict:
         body = _job_body(data, {"method": grid.methods[0], "task": grid.tasks[0], "override_set": i}, None)
         try:
             preset, _ = jobs.validate(session, body, settings)
-        except AppError as e:
-            raise AppError(f"grid.override_sets[{i}]: {e.message}", e.status, "grid.override_sets") from None
+        except AppError as e:  # a job field of the grid: overrides come from the set, the rest from the grid
+            if e.field == "overrides":
+                raise AppError(f"grid.override_sets[{i}]: {e.message}", e.status, "grid.override_sets",
+                               extra=e.extra) from None
+            raise AppError(f"grid.{e.message}", e.status, f"grid.{(e.field or 'preset').split('[')[0]}") from None
     data["preset"] = preset
     return data
 
 
 def launch(session: Session, exp: Experiment, user_id: int | None, dispatcher, settings) -> GridProgress:
-    """Queue one job per cell (each sent to the broker after the commit, like any job)."""
+    """Queue one job per cell (each sent to the broker after the commit, like any job). Idempotent: a grid that
+    was launched is not launched again (a double click, a retried request); the answer is its progress."""
     if exp.grid is None:
         raise AppError(f"experiment {exp.id} has no grid to launch", 409)
     if exp.launched_at is not None:
-        raise AppError(f"experiment {exp.id} was already launched at {exp.launched_at.isoformat()}", 409)
+        return progress(session, exp)
     for cell in cells(exp.grid):
         job = jobs.create(session, _job_body(exp.grid, cell, exp.id), user_id, dispatcher, settings)
         job.grid_cell = cell

@@ -1,5 +1,5 @@
 """Experiment grids through the API: the grid is checked whole before it is stored, launching queues one job per
-cell once, and moving a job takes its trials along."""
+cell once (a second launch queues nothing), and moving a job takes its trials along."""
 from __future__ import annotations
 
 import pytest
@@ -21,6 +21,8 @@ def lab(db_url, tmp_path):
     ({"override_sets": [[], ["demos.episodez=3"]]}, "grid.override_sets", "grid.override_sets[1]: overrides"),
     ({"seed_block": "final", "trials": 101}, "grid.trials", "holds 100 seeds"),
     ({"seed_block": "later"}, "grid.seed_block", "not one of"),
+    ({"stages": ["eval", "demos"]}, "grid.stages", "pipeline order"),
+    ({"preset": "nope"}, "grid.preset", "nope"),
 ])
 def test_a_bad_grid_is_refused_naming_its_field(lab, change, field, words):
     r = lab.post("/experiments", {"name": "x", "grid": {**GRID, **change}})
@@ -41,8 +43,8 @@ def test_launch_queues_one_job_per_cell_once(lab):
     assert job["overrides"] == ["stage2.tau=1.0", "eval.trials=3", "eval.seed_start=10000"]
     assert job["grid_cell"] == {"method": "fardp", "task": "dual_button_press", "override_set": 1}
     assert len(lab.dispatcher.sent) == 4
-    again = lab.post(f"/experiments/{exp['id']}/launch")
-    assert again.status_code == 409 and "already launched" in again.json()["detail"]
+    again = lab.post(f"/experiments/{exp['id']}/launch")  # a double click or a retried request: nothing new
+    assert again.status_code == 200 and [c["job_id"] for c in again.json()["cells"]] == [c["job_id"] for c in cells]
     plain = lab.post("/experiments", {"name": "plain"}).json()
     assert lab.post(f"/experiments/{plain['id']}/launch").status_code == 409
     assert len(lab.dispatcher.sent) == 4

@@ -25,11 +25,11 @@ function checkboxes(box, name, values, checked) {
 
 const checkedValues = (name) => [...form.querySelectorAll(`input[name="${name}"]:checked`)].map((i) => i.value);
 
-// one set per line, "a=1; b=2"; an empty line is the preset as it is (kept only if it is the only set)
+// one set per line, "a=1; b=2"; a line "-" is the preset as it is; no line at all: one set, the preset
 function overrideSets(text) {
-  const sets = text.split("\n").map((line) => line.split(";").map((s) => s.trim()).filter(Boolean));
-  const nonEmpty = sets.filter((s) => s.length);
-  return nonEmpty.length ? sets.filter((s, i) => s.length || sets.slice(0, i).every((x) => x.length)) : [[]];
+  const lines = text.split("\n").map((l) => l.trim()).filter(Boolean);
+  const sets = lines.map((l) => (l === "-" ? [] : l.split(";").map((s) => s.trim()).filter(Boolean)));
+  return sets.length ? sets : [[]];
 }
 
 function formBody() {
