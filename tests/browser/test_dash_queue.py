@@ -88,3 +88,16 @@ def test_overriding_the_simulator_needs_confirmation_and_rehearsals_say_so(dash,
     page.wait_for_selector("#trial-root[data-ready=true]")
     assert "came from --robot sim" in page.text_content("#trial-origin")
     assert page.js_errors == []
+
+
+def test_rehearsals_have_their_own_results_table(dash, page):
+    dash.upload(trial_payload(source="real", outcome="success"))
+    dash.upload(trial_payload(source="rehearsal", outcome="failure"))
+    dash.sign_in(page, "viewer")
+    page.goto(f"{dash.url}/results?source=rehearsal")
+    page.wait_for_function("() => document.querySelector('#table-I .badge')?.textContent === 'rehearsal'")
+    assert page.text_content('#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn') == "0/1"
+    page.goto(f"{dash.url}/results?source=real")
+    page.wait_for_function("() => document.querySelector('#table-I .badge')?.textContent === 'real'")
+    assert page.text_content('#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn') == "1/1"
+    assert page.js_errors == []

@@ -81,7 +81,7 @@ async function main() {
   fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
     { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
   form.experiment_id.value = q.experiment_id || "";
-  form.source.value = q.source === "real" ? "real" : "sim";
+  form.source.value = ["real", "rehearsal"].includes(q.source) ? q.source : "sim"; // one source, never pooled
   form.annotated_only.checked = q.annotated_only === "true";
   form.job_id.value = q.job_id || "";
   form.addEventListener("change", load);
