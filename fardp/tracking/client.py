@@ -112,9 +112,11 @@ class Client:
         return (np.frombuffer(base64.b64decode(d["t"]), "<f8"), np.frombuffer(base64.b64decode(d["values"]), "<f8"))
 
     def annotate(self, trial_id: int, outcome: str, failure_category: str | None = None, lane: str | None = None,
-                 note: str = "") -> dict:
+                 note: str = "", confirm_override: bool = False) -> dict:
+        """``confirm_override``: give a simulator-judged trial (sim, rehearsal) another outcome than its verdict."""
         return self.request("POST", f"/trials/{trial_id}/annotations",
-                            {"outcome": outcome, "failure_category": failure_category, "lane": lane, "note": note})
+                            {"outcome": outcome, "failure_category": failure_category, "lane": lane, "note": note,
+                             "confirm_override": confirm_override})
 
     # ---- jobs, experiments, results -----------------------------------------------------------
     def create_experiment(self, name: str, description: str = "") -> dict:
