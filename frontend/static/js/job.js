@@ -1,6 +1,6 @@
 // One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
-import { API, api, clearFieldErrors, el, events, pct, setJsonTwin, showPageError, startPage, streamOpened, token, when }
-  from "./api.js";
+import { API, api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showPageError, startPage,
+  streamOpened, token, when } from "./api.js";
 
 const root = document.getElementById("job-root");
 const jobId = Number(root.dataset.jobId);
@@ -13,20 +13,29 @@ function renderJob(j) {
   const badge = document.getElementById("job-status");
   badge.textContent = j.status;
   badge.className = `badge status-${j.status}`;
-  const facts = [["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
+  const experiment = j.experiment_id ? el("a", { href: `/experiments/${j.experiment_id}` }, j.experiment_id) : "–";
+  const facts = [["launched by", j.launched_by || "–"], ["experiment", experiment], ["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
     ["seed", j.seed], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
     ["created", when(j.created_at)], ["started", when(j.started_at)], ["finished", when(j.finished_at)]];
   document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
   document.getElementById("job-progress-bar").style.width = `${(100 * j.progress).toFixed(1)}%`;
   document.getElementById("job-message").textContent = `${pct(j.progress)} · ${j.message}`;
-  document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", {},
-    el("td", {}, s.name), el("td", {}, el("span", { class: `badge status-${s.status}` }, s.status)),
+  document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", { dataset: { stage: s.name } },
+    el("td", {}, s.name), el("td", { class: "stage-status" }, stageBadge(s)),
     el("td", {}, pct(s.progress)), el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
   document.getElementById("log-tail").textContent = j.log_tail || "";
   document.getElementById("job-error").textContent = j.error || "none";
   document.getElementById("cancel").disabled = FINAL.includes(j.status);
   document.getElementById("retry").disabled = !["queued", "failed", "cancelled", "lost"].includes(j.status);
   plotLosses(j.metrics_history || []);
+}
+
+// A stage with nothing to do for the method (stage 2 of a baseline) is "skipped", with its reason; rows written
+// before that status existed say "succeeded" with result.skipped.
+function stageBadge(s) {
+  const skipped = s.status === "skipped" || (s.status === "succeeded" && s.result && s.result.skipped);
+  const status = skipped ? "skipped" : s.status;
+  return el("span", { class: `badge status-${status}`, title: skipped && s.result ? s.result.reason || "" : "" }, status);
 }
 
 // One curve per (stage, loss key): metrics_history entries look like {stage, step, loss, loss_l, ...}.
@@ -97,18 +106,49 @@ async function act(action) {
   }
 }
 
+async function move() {
+  const slot = document.querySelector('[data-error-for="move"]');
+  slot.textContent = "";
+  const value = document.getElementById("move-experiment").value;
+  try {
+    renderJob(await api(`/jobs/${jobId}/move`, { method: "POST", body: { experiment_id: value ? Number(value) : null } }));
+  } catch (err) {
+    slot.textContent = err.detail || String(err);
+  }
+}
+
+async function setUpMove(j) {
+  const exps = await api("/experiments", { params: { limit: 500 } });
+  const select = document.getElementById("move-experiment");
+  fillSelect(select, exps.items.map((e) => String(e.id)),
+    { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
+  select.value = j.experiment_id ? String(j.experiment_id) : "";
+  document.getElementById("move").addEventListener("click", move);
+}
+
 async function main() {
-  await startPage();
+  const user = await startPage();
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
-  document.getElementById("cancel").addEventListener("click", () => act("cancel"));
+  document.getElementById("compare-with").addEventListener("submit", () => { // -> /compare?jobs=this,others
+    const others = document.getElementById("compare-others").value.split(",").map((s) => s.trim()).filter(Boolean);
+    document.getElementById("compare-jobs").value = [jobId, ...others].join(",");
+  });
+  const confirmBox = document.getElementById("cancel-confirm");
+  document.getElementById("cancel").addEventListener("click", () => { // ask first: a cancel stops a running stage
+    confirmBox.hidden = false;
+    document.getElementById("cancel-no").focus();
+  });
+  document.getElementById("cancel-yes").addEventListener("click", () => { confirmBox.hidden = true; act("cancel"); });
+  document.getElementById("cancel-no").addEventListener("click", () => { confirmBox.hidden = true; });
   document.getElementById("retry").addEventListener("click", () => act("retry"));
   const source = events({ job_id: jobId });
   source.addEventListener("job", scheduleRefresh);
   source.addEventListener("trial", scheduleRefresh);
   await streamOpened(source); // before the first fetch, so that no change falls between the two
   await scheduleRefresh();
+  if (roleAtLeast(user, "annotator")) await setUpMove(await api(`/jobs/${jobId}`));
   root.dataset.ready = "true";
 }
 
