@@ -142,44 +142,15 @@ def test_every_operation_no_server_error_and_matches_its_schema(api_schema, fuzz
     assert not failures, "\n\n".join(f"{k}\n{v}" for k, v in failures.items())
 
 
-class Snapshot:
-    """Every table's rows as they are now; ``restore`` deletes rows added since and puts changed ones back."""
-
-    def __init__(self, engine):
-        from backend.models import Base
-
-        self.engine, self.tables = engine, Base.metadata.sorted_tables
-        with engine.connect() as c:
-            self.rows = {t.name: [dict(r._mapping) for r in c.execute(t.select())] for t in self.tables}
-
-    def restore(self) -> None:
-        with self.engine.begin() as c:
-            for t in reversed(self.tables):  # children first
-                (pk,) = t.primary_key.columns
-                c.execute(t.delete().where(pk.not_in([r[pk.name] for r in self.rows[t.name]])))
-            for t in self.tables:  # parents first
-                (pk,) = t.primary_key.columns
-                present = set(c.scalars(t.select().with_only_columns(pk)))
-                for r in self.rows[t.name]:
-                    c.execute(t.update().where(pk == r[pk.name]).values(**r) if r[pk.name] in present
-                              else t.insert().values(**r))
-
-
 @pytest.mark.slow
 def test_stateful_links_no_server_error_and_match_the_schema(api_schema, fuzz_lab):
     base = api_schema.as_state_machine()
     headers = fuzz_lab.h("admin")
-    snapshot = Snapshot(fuzz_lab.app.state.engine)
     calls: list[str] = []
 
     class Workflow(base):
         def get_call_kwargs(self, case):
             return {"headers": headers}
-
-        def teardown(self):
-            # Every example starts from the fixture's rows: a step that moves, cancels or launches something would
-            # otherwise change what the next example's links find, and hypothesis could not replay its choices.
-            snapshot.restore()
 
         def validate_response(self, response, case, additional_checks=None, **kwargs):
             calls.append(f"{case.method} {case.path} {response.status_code}")
