@@ -26,11 +26,12 @@ def _routers() -> list[APIRouter]:
     from backend.events.endpoints import router as events
     from backend.experiments.endpoints import router as experiments
     from backend.jobs.endpoints import router as jobs
+    from backend.lineage.endpoints import router as lineage
     from backend.meta.endpoints import router as meta
     from backend.results.endpoints import router as results
     from backend.trials.endpoints import router as trials
 
-    return [meta, auth, experiments, jobs, checkpoints, trials, annotations, results, compare, events]
+    return [meta, auth, experiments, jobs, checkpoints, trials, lineage, annotations, results, compare, events]
 
 
 def _openapi(app: FastAPI) -> dict:

@@ -28,7 +28,7 @@ from backend.jobs.models import STAGE_DONE, Job, JobStage
 from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
-from backend.worker import stopflag
+from backend.worker import provenance, stopflag
 from fardp import pipeline
 from fardp.eval.records import TrialRecord
 
@@ -361,9 +361,12 @@ class JobRunner:
                 self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
                 self._maybe_flush(force=True)
+                skipped = bool((result or {}).get("skipped"))
+                # the lineage (backend.lineage) reads the commit and the demos hash from here
+                result = {**(result or {}), "provenance": provenance.for_stage(stage, self.workdir)}
                 # a stage with nothing to do for this method (stage 2 of a baseline) is shown as skipped
-                self._update_stage(pos, status="skipped" if (result or {}).get("skipped") else "succeeded",
-                                   progress=1.0, finished_at=utcnow(), result=clean_json(result or {}))
+                self._update_stage(pos, status="skipped" if skipped else "succeeded",
+                                   progress=1.0, finished_at=utcnow(), result=clean_json(result))
             self._maybe_flush(force=True)
             self._update_job(status="succeeded", progress=1.0, finished_at=utcnow(), current_stage=None,
                              message="succeeded")

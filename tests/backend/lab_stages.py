@@ -125,3 +125,35 @@ def run_loop_stage(spec, workdir: Path, hooks) -> dict:
 
     run_loop(state, cfg, loss_fn, save, hooks.on_metrics, hooks.check_cancel, show_progress=False)
     return {"started_at": started_at, "steps": state.step}
+
+
+DEMOS_REF = "lab_stages:run_demos"
+
+
+def run_demos(spec, workdir: Path, hooks) -> dict:
+    """A stand-in demos stage: a small "dataset" where the real one goes (``workdir/demos/demos.zarr``),
+    whose content depends on the job's seed, so that the lineage tests can check its hash."""
+    final = Path(workdir) / "demos" / "demos.zarr"
+    (final / "episode_0").mkdir(parents=True, exist_ok=True)
+    (final / "episode_0" / "actions.bin").write_bytes(bytes(range(256)) * 4 + str(spec.seed).encode())
+    (final / ".zattrs").write_text(json.dumps({"task": spec.task, "episodes": 1}))
+    hooks.on_log("demos: 1 stand-in episode")
+    return {"episodes": 1, "task": spec.task, "path": str(final)}
+
+
+def run_lineage_job(lab, monkeypatch, seed: int = 3, ckpt_every: int = 5) -> int:
+    """demos (stand-in) → train_test (stand-in: 10 steps, a checkpoint and a trial every ``ckpt_every``), run by
+    the worker's runner. The stand-in's trial uids are fixed: a second job in one test saves none."""
+    from backend.worker.runner import run_job_attempt
+    from fardp import pipeline
+
+    monkeypatch.setitem(pipeline.STAGES, "demos", DEMOS_REF)
+    monkeypatch.setitem(pipeline.STAGES, STAGE, REF)
+    monkeypatch.setenv("LAB_TEST_STEPS", "10")
+    monkeypatch.setenv("LAB_TEST_SLEEP", "0")
+    monkeypatch.setenv("LAB_TEST_CKPT_EVERY", str(ckpt_every))
+    r = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos", STAGE], "seed": seed})
+    assert r.status_code == 201, r.text
+    job_id = r.json()["id"]
+    assert run_job_attempt(lab.settings, job_id, 1) == "succeeded"
+    return job_id

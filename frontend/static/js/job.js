@@ -1,6 +1,7 @@
 // One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
 import { API, api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showPageError, startPage,
   streamOpened, token, when } from "./api.js";
+import { renderLineage } from "./lineage.js";
 
 const root = document.getElementById("job-root");
 const jobId = Number(root.dataset.jobId);
@@ -77,6 +78,7 @@ async function refresh() {
   const j = await api(`/jobs/${jobId}`);
   renderJob(j);
   await renderCheckpoints();
+  renderLineage(document.getElementById("lineage"), await api(`/jobs/${jobId}/lineage`));
   return j;
 }
 

@@ -2,6 +2,7 @@
 // keyboard shortcuts and its history, and the embedded 3D replay.
 import { api, ApiError, el, readQuery, roleAtLeast, setJsonTwin, showFieldError, showPageError, startPage, when }
   from "./api.js";
+import { renderLineage } from "./lineage.js";
 
 const root = document.getElementById("trial-root");
 const trialId = Number(root.dataset.trialId);
@@ -272,7 +273,8 @@ async function main() {
   form.addEventListener("submit", (ev) => { ev.preventDefault(); save(); });
   showQueuePosition().catch(showPageError);
   if (roleAtLeast(user, "annotator")) document.addEventListener("keydown", onKey);
-  await Promise.all([plotTraces(t), renderHistory()]);
+  await Promise.all([plotTraces(t), renderHistory(),
+    api(`/trials/${trialId}/lineage`).then((l) => renderLineage(document.getElementById("lineage"), l, { trial: true }))]);
   root.dataset.ready = "true";
 }
 

@@ -1,0 +1,1 @@
+"""Where a trial came from: trial → job → stages → checkpoints (sha256) → demo dataset hash → commit."""

@@ -1,0 +1,58 @@
+"""Lineage from what the lab stored: the job row and its stages (whose results the worker stamps with a
+``provenance`` entry, ``backend.worker.provenance``) and the checkpoint rows (sha256, parent)."""
+from __future__ import annotations
+
+from sqlalchemy.orm import Session
+
+from backend.artifacts import service as artifacts
+from backend.jobs import service as jobs
+from backend.jobs.models import Job
+from backend.lineage.schemas import JobLineage, LineageCheckpoint, LineageDemos, LineageStage, TrialLineage
+from backend.trials import service as trials
+
+# keys of a trial's info that say where it came from (a robot trial has no job to ask)
+REPORTED_KEYS = ("commit", "checkpoint", "checkpoint_sha256", "policy", "demos_hash", "demos_sha256", "tau")
+
+
+def _step(meta: dict) -> int | None:
+    step = (meta or {}).get("step")
+    return step if isinstance(step, int) and not isinstance(step, bool) else None
+
+
+def for_job(session: Session, job_id: int) -> JobLineage:
+    job = jobs.get(session, job_id)
+    return _job_lineage(session, job)
+
+
+def _job_lineage(session: Session, job: Job) -> JobLineage:
+    by_stage: dict[str, list] = {}
+    for ck in artifacts.for_job(session, job.id):  # oldest first
+        by_stage.setdefault(ck.stage, []).append(ck)
+    stages, commits, demos = [], [], None
+    for st in job.stages:
+        prov = (st.result or {}).get("provenance") or {}
+        commit = prov.get("commit") if isinstance(prov.get("commit"), str) else None
+        if commit and commit not in commits:
+            commits.append(commit)
+        rows = by_stage.get(st.name, [])
+        stages.append(LineageStage(name=st.name, status=st.status, commit=commit, checkpoints=[
+            LineageCheckpoint(id=ck.id, sha256=ck.sha256, size_bytes=ck.size_bytes, source_path=ck.source_path,
+                              parent_id=ck.parent_id, step=_step(ck.meta), final=i == len(rows) - 1,
+                              created_at=ck.created_at) for i, ck in enumerate(rows)]))
+        if st.name == "demos" and st.result:
+            episodes = st.result.get("episodes")
+            demos = LineageDemos(sha256=prov.get("demos_sha256"),
+                                 episodes=episodes if isinstance(episodes, int) else None,
+                                 source=st.result.get("source") if isinstance(st.result.get("source"), str) else None)
+    return JobLineage(job_id=job.id, task=job.task, method=job.method, preset=job.preset,
+                      overrides=list(job.overrides or []), seed=job.seed, status=job.status,
+                      experiment_id=job.experiment_id, commits=commits, demos=demos, stages=stages)
+
+
+def for_trial(session: Session, trial_id: int) -> TrialLineage:
+    trial = trials.get(session, trial_id)
+    info = trial.info or {}
+    job = session.get(Job, trial.job_id) if trial.job_id is not None else None
+    return TrialLineage(trial_id=trial.id, uid=trial.uid, source=trial.source, seed=trial.seed,
+                        reported={k: info[k] for k in REPORTED_KEYS if k in info},
+                        job=_job_lineage(session, job) if job is not None else None)
