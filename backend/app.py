@@ -29,9 +29,10 @@ def _routers() -> list[APIRouter]:
     from backend.lineage.endpoints import router as lineage
     from backend.meta.endpoints import router as meta
     from backend.results.endpoints import router as results
+    from backend.runfolder.endpoints import router as runfolder
     from backend.trials.endpoints import router as trials
 
-    return [meta, auth, experiments, jobs, checkpoints, trials, lineage, annotations, results, compare, events]
+    return [meta, auth, experiments, jobs, checkpoints, trials, lineage, runfolder, annotations, results, compare, events]
 
 
 def _openapi(app: FastAPI) -> dict:

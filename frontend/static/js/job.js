@@ -133,6 +133,8 @@ async function main() {
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
+  // a link, not a fetch: the browser streams the archive to disk (the token rides in the query, as for checkpoints)
+  document.getElementById("run-download").href = `${API}/jobs/${jobId}/run.tar.gz?token=${encodeURIComponent(token())}`;
   document.getElementById("compare-with").addEventListener("submit", () => { // -> /compare?jobs=this,others
     const others = document.getElementById("compare-others").value.split(",").map((s) => s.trim()).filter(Boolean);
     document.getElementById("compare-jobs").value = [jobId, ...others].join(",");

@@ -1,0 +1,125 @@
+"""Stream a folder as a .tar.gz without building it in memory or on disk: tar headers from ``tarfile.TarInfo``,
+file bytes read in chunks, the stream compressed by ``zlib`` in gzip framing. Nothing outside the folder gets in:
+the walk does not follow symlinks, a symlink is kept (as a link) only when its target stays inside the folder,
+and files are opened with ``O_NOFOLLOW``, so a file swapped for a link during the download is not read either."""
+from __future__ import annotations
+
+import os
+import stat
+import tarfile
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+CHUNK = 1 << 20
+BLOCK = tarfile.BLOCKSIZE  # 512
+RECORD = tarfile.RECORDSIZE  # 20 blocks: what tar pads an archive to
+
+
+@dataclass(frozen=True)
+class Member:
+    path: Path  # on disk
+    name: str  # in the archive
+    kind: str  # "dir", "file" or "link"
+    linkname: str = ""
+
+
+def plan(root: Path, prefix: str) -> tuple[list[Member], list[str]]:
+    """The archive's members under ``prefix/`` and the relative paths left out (symlinks leaving the folder,
+    sockets and other special files), sorted so that one folder always gives the same archive."""
+    root = Path(root)
+    real_root = root.resolve()
+    members = [Member(root, prefix, "dir")]
+    left_out: list[str] = []
+    for dirpath, dirnames, filenames in os.walk(root, followlinks=False):
+        dirnames.sort()
+        here = Path(dirpath)
+        for name in sorted(dirnames + filenames):
+            path = here / name
+            rel = path.relative_to(root).as_posix()
+            try:
+                st = path.lstat()
+            except FileNotFoundError:  # removed during the walk (a running job's temp file)
+                continue
+            if stat.S_ISLNK(st.st_mode):
+                target = (here / os.readlink(path)).resolve()
+                if target == real_root or real_root in target.parents:
+                    members.append(Member(path, f"{prefix}/{rel}", "link",
+                                          os.path.relpath(target, here.resolve())))
+                else:
+                    left_out.append(rel)
+            elif stat.S_ISDIR(st.st_mode):
+                members.append(Member(path, f"{prefix}/{rel}", "dir"))
+            elif stat.S_ISREG(st.st_mode):
+                members.append(Member(path, f"{prefix}/{rel}", "file"))
+            else:
+                left_out.append(rel)
+    return members, left_out
+
+
+def _header(m: Member, st: os.stat_result, size: int = 0) -> bytes:
+    info = tarfile.TarInfo(m.name)
+    info.mtime = int(st.st_mtime)
+    info.mode = stat.S_IMODE(st.st_mode)
+    if m.kind == "dir":
+        info.type = tarfile.DIRTYPE
+    elif m.kind == "link":
+        info.type, info.linkname = tarfile.SYMTYPE, m.linkname
+    else:
+        info.size = size
+    return info.tobuf(tarfile.PAX_FORMAT, "utf-8", "surrogateescape")
+
+
+def _file_blocks(m: Member) -> Iterator[bytes]:
+    """Header and content of one regular file. The header's size is the size when opened; a file that grows
+    meanwhile is cut there and one that shrinks is padded with zeros, so the archive stays well-formed."""
+    try:
+        fd = os.open(m.path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except (FileNotFoundError, OSError):  # gone, or replaced by a symlink (ELOOP) since the walk
+        return
+    with os.fdopen(fd, "rb") as f:
+        st = os.fstat(f.fileno())
+        if not stat.S_ISREG(st.st_mode):
+            return
+        size = st.st_size
+        yield _header(m, st, size)
+        left = size
+        while left:
+            data = f.read(min(CHUNK, left))
+            if not data:
+                break
+            left -= len(data)
+            yield data
+        if left:
+            yield bytes(left)
+    if size % BLOCK:
+        yield bytes(BLOCK - size % BLOCK)
+
+
+def _tar_blocks(members: list[Member]) -> Iterator[bytes]:
+    total = 0
+    for m in members:
+        if m.kind == "file":
+            parts = _file_blocks(m)
+        else:
+            try:
+                parts = iter([_header(m, m.path.lstat())])
+            except FileNotFoundError:
+                continue
+        for part in parts:
+            total += len(part)
+            yield part
+    end = 2 * BLOCK
+    end += (-(total + end)) % RECORD
+    yield bytes(end)
+
+
+def stream_tar_gz(members: list[Member], level: int = 6) -> Iterator[bytes]:
+    """The archive of ``members`` as gzip chunks of about ``CHUNK`` bytes or less."""
+    gz = zlib.compressobj(level, zlib.DEFLATED, 16 + zlib.MAX_WBITS)  # 16+: gzip header and trailer
+    for block in _tar_blocks(members):
+        out = gz.compress(block)
+        if out:
+            yield out
+    yield gz.flush()

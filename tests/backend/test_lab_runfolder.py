@@ -1,0 +1,87 @@
+"""A job's run folder as a tarball: every file, folder and inside symlink of the folder comes back with its
+bytes, nothing outside the folder does, it is streamed in chunks, and a folder that is gone is a 404."""
+from __future__ import annotations
+
+import io
+import os
+import shutil
+import tarfile
+
+import pytest
+
+from lab_helpers import Lab
+from lab_stages import run_lineage_job
+
+
+@pytest.fixture
+def lab(sqlite_url, tmp_path):
+    return Lab(sqlite_url, tmp_path / "lab", progress_flush_s=0.0)
+
+
+def _download(lab, job_id, role="annotator"):
+    return lab.client.get(f"/api/v1/jobs/{job_id}/run.tar.gz", headers=lab.h(role))
+
+
+def test_the_tarball_holds_the_run_folder_and_nothing_outside_it(lab, monkeypatch, tmp_path):
+    job_id = run_lineage_job(lab, monkeypatch)
+    folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+    secret = tmp_path / "secret.txt"
+    secret.write_text("not part of any run")
+    (folder / "escape").symlink_to(secret)  # a link out of the folder: left out
+    (folder / "escape_dir").symlink_to(tmp_path)
+    (folder / "latest").symlink_to("train_test")  # a link inside: kept as a link
+
+    r = _download(lab, job_id)
+    assert r.status_code == 200, r.text
+    assert r.headers["content-type"] == "application/gzip"
+    assert f'filename="job-{job_id}-run.tar.gz"' in r.headers["content-disposition"]
+    assert r.headers["x-left-out"] == "2"
+    with tarfile.open(fileobj=io.BytesIO(r.content), mode="r:gz") as tar:
+        got = {m.name: m for m in tar.getmembers()}
+        on_disk = {f"job-{job_id}"}
+        for dirpath, dirnames, filenames in os.walk(folder):
+            for name in dirnames + filenames:
+                on_disk.add(f"job-{job_id}/" + os.path.relpath(os.path.join(dirpath, name), folder))
+        assert set(got) == on_disk - {f"job-{job_id}/escape", f"job-{job_id}/escape_dir"}
+        for name, m in got.items():
+            path = folder / os.path.relpath(name, f"job-{job_id}")
+            if m.isfile():
+                assert tar.extractfile(m).read() == path.read_bytes(), name
+            elif m.issym():
+                assert path.is_symlink() and m.linkname == "train_test"
+            else:
+                assert m.isdir() and path.is_dir(), name
+        assert any(n.endswith("ckpt_10.json") for n in got) and any("demos.zarr" in n for n in got)
+        assert b"not part of any run" not in r.content
+        tar.extractall(tmp_path / "out", filter="data")  # what a careful reader accepts: nothing escapes
+
+
+def test_roles_and_a_folder_that_is_gone(lab, monkeypatch, tmp_path):
+    job_id = run_lineage_job(lab, monkeypatch)
+    assert _download(lab, job_id, "viewer").status_code == 403
+    assert _download(lab, job_id, "admin").status_code == 200
+    assert _download(lab, 999).status_code == 404
+    never_ran = lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"]}).json()["id"]
+    r = _download(lab, never_ran)
+    assert r.status_code == 404 and "gone" in r.json()["detail"]
+    folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+    shutil.rmtree(folder)
+    assert _download(lab, job_id).status_code == 404
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    folder.symlink_to(elsewhere)  # the run folder itself swapped for a link out of the store
+    r = _download(lab, job_id)
+    assert r.status_code == 409 and "leaves the artifact store" in r.json()["detail"]
+
+
+def test_the_archive_is_streamed_in_chunks(tmp_path):
+    from backend.runfolder.tarball import CHUNK, plan, stream_tar_gz
+
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "big.bin").write_bytes(os.urandom(5 * CHUNK))  # incompressible
+    members, left_out = plan(tmp_path / "run", "job-1")
+    chunks = list(stream_tar_gz(members))
+    assert left_out == [] and len(chunks) >= 5
+    assert max(len(c) for c in chunks) <= 2 * CHUNK  # never the whole archive at once
+    with tarfile.open(fileobj=io.BytesIO(b"".join(chunks)), mode="r:gz") as tar:
+        assert tar.extractfile("job-1/big.bin").read() == (tmp_path / "run" / "big.bin").read_bytes()
