@@ -1,6 +1,7 @@
 """Success rates per (method, task) with Wilson intervals, pairwise Fisher tests, lane and failure
-distributions. Everything reads the effective columns, so the newest annotation overrides the
-outcome the run reported; the work is two GROUP BY queries, whatever the number of trials."""
+distributions. By default everything reads the effective columns, so the newest annotation overrides the
+outcome the run reported (``verdict="judged"`` reads the run's own verdict instead); the work is one GROUP BY
+query, whatever the number of trials."""
 from __future__ import annotations
 
 from collections import defaultdict
@@ -29,11 +30,25 @@ def _filtered(stmt, experiment_id=None, source=None, since=None, until=None, ann
     return stmt
 
 
-def summary(session: Session, **filters) -> ResultsSummary:
+VERDICTS = ("annotated", "judged")
+
+
+def verdict_columns(verdict: str = "annotated"):
+    """(outcome, lane, failure category) columns of a verdict: ``annotated``, what counts now (the newest
+    annotation, else what the run reported); ``judged``, what the simulator or the robot's runtime reported
+    itself, whatever people annotated since."""
+    if verdict == "judged":
+        return Trial.outcome, Trial.lane, Trial.failure_category
+    if verdict == "annotated":
+        return Trial.eff_outcome, Trial.eff_lane, Trial.eff_failure_category
+    raise ValueError(f"verdict: {verdict!r} is not one of {', '.join(VERDICTS)}")
+
+
+def summary(session: Session, verdict: str = "annotated", **filters) -> ResultsSummary:
+    outcome, lane, failure = verdict_columns(verdict)
     outcome_counts = session.execute(_filtered(
-        select(Trial.method, Trial.task, Trial.eff_outcome, Trial.eff_lane, Trial.eff_failure_category,
-               func.count()).group_by(Trial.method, Trial.task, Trial.eff_outcome, Trial.eff_lane,
-                                      Trial.eff_failure_category), **filters)).all()
+        select(Trial.method, Trial.task, outcome, lane, failure, func.count())
+        .group_by(Trial.method, Trial.task, outcome, lane, failure), **filters)).all()
     groups: dict[tuple[str, str], dict] = defaultdict(
         lambda: {"k": 0, "n": 0, "aborted": 0, "lanes": defaultdict(int), "failures": defaultdict(int)})
     total = 0

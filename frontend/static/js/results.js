@@ -11,6 +11,7 @@ function state() {
     source: form.source.value,
     job_id: form.job_id.value,
     annotated_only: form.annotated_only.checked ? "true" : "",
+    verdict: form.verdict.value === "judged" ? "judged" : "", // as annotated is the default: no parameter
   };
 }
 
@@ -62,7 +63,8 @@ async function load() {
   const s = state();
   writeQuery(s);
   setJsonTwin("/results/tables", s);
-  document.getElementById("source-banner").textContent = `Showing ${s.source} trials only.`;
+  document.getElementById("source-banner").textContent = `Showing ${s.source} trials only, `
+    + (s.verdict === "judged" ? "as the simulator or robot judged them (annotations ignored)." : "as annotated.");
   try {
     const data = await api("/results/tables", { params: s });
     const box = document.getElementById("tables");
@@ -84,6 +86,7 @@ async function main() {
   form.source.value = ["real", "rehearsal"].includes(q.source) ? q.source : "sim"; // one source, never pooled
   form.annotated_only.checked = q.annotated_only === "true";
   form.job_id.value = q.job_id || "";
+  form.verdict.value = q.verdict === "judged" ? "judged" : "annotated";
   form.addEventListener("change", load);
   await load();
 }
