@@ -6,7 +6,8 @@ from contextlib import asynccontextmanager
 
 from fastapi import APIRouter, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, RedirectResponse
+from fastapi_offline import FastAPIOffline
 
 from backend.db import make_engine, make_session_factory
 from backend.errors import install_error_handler
@@ -16,6 +17,7 @@ from backend.settings import Settings, get_settings
 from backend.web.pages import install as install_pages
 
 API_PREFIX = "/api/v1"
+DOCS_URL = f"{API_PREFIX}/docs"
 
 
 def _routers() -> list[APIRouter]:
@@ -89,8 +91,13 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
             thread.join(timeout=5)
         engine.dispose()
 
-    app = FastAPI(title="fardp lab", version="1", lifespan=lifespan,
-                  openapi_url=f"{API_PREFIX}/openapi.json", docs_url=f"{API_PREFIX}/docs")
+    # Swagger UI and ReDoc from the fastapi-offline package's own copies (no CDN: the lab may be offline).
+    # persistAuthorization keeps the token pasted into Authorize across reloads of the docs page.
+    app = FastAPIOffline(title="fardp lab", version="1", lifespan=lifespan,
+                         openapi_url=f"{API_PREFIX}/openapi.json", docs_url=DOCS_URL, redoc_url=f"{API_PREFIX}/redoc",
+                         static_url=f"{API_PREFIX}/docs-assets",
+                         swagger_ui_oauth2_redirect_url=f"{DOCS_URL}/oauth2-redirect",
+                         swagger_ui_parameters={"persistAuthorization": True})
     app.state.settings = settings
     app.state.engine = engine
     app.state.session_factory = make_session_factory(engine)
@@ -119,6 +126,11 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
         return {"status": "ok"}
 
     app.include_router(api)
+
+    @app.get("/docs", include_in_schema=False)
+    def docs_redirect():
+        return RedirectResponse(DOCS_URL, status_code=307)
+
     install_pages(app)
     app.openapi = lambda: _openapi(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes,

@@ -5,6 +5,7 @@ from collections.abc import AsyncIterator, Callable
 from typing import Annotated
 
 from fastapi import Depends, Request
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from sqlalchemy.orm import Session
 from starlette.concurrency import run_in_threadpool
 
@@ -80,11 +81,18 @@ def _authenticate(request: Request, session: Session) -> User:
     return user
 
 
+# Declares the bearer scheme in the OpenAPI spec (Swagger's Authorize button) on every operation that needs a
+# token; auto_error=False because a missing token is answered by _authenticate, in the API's own error shape.
+bearer_scheme = HTTPBearer(auto_error=False, scheme_name="bearer",
+                           description="an API token: `fardp-lab token NAME --role viewer|annotator|admin`")
+
+
 def require(role: str):
     """One dependency that authenticates and checks the role (one thread hop, one query)."""
     need = ROLES.index(role)
 
-    def check(request: Request, session: SessionDep) -> User:
+    def check(request: Request, session: SessionDep,
+              _bearer: Annotated[HTTPAuthorizationCredentials | None, Depends(bearer_scheme)]) -> User:
         user = _authenticate(request, session)
         if ROLES.index(user.role) < need:
             raise AppError(f"role {role} required (this token's user {user.name!r} is {user.role})", 403)
