@@ -134,5 +134,5 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
     install_pages(app)
     app.openapi = lambda: _openapi(app)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_request_bytes,
-                       session_factory=app.state.session_factory, prefix=API_PREFIX)
+                       session_factory=app.state.session_factory, prefix=API_PREFIX, settings=settings)
     return app

@@ -17,17 +17,22 @@ BODY_METHODS = ("POST", "PUT", "PATCH")
 
 
 class BodySizeLimit:
-    def __init__(self, app, max_bytes: int, session_factory=None, prefix: str = "/api/v1"):
+    def __init__(self, app, max_bytes: int, session_factory=None, prefix: str = "/api/v1", settings=None):
         self.app = app
+        self.settings = settings  # signs the session cookie
         self.max_bytes = max_bytes
         self.session_factory = session_factory
         self.prefix = prefix
 
-    def _token_ok(self, token: str) -> bool:
-        from backend.auth.service import user_for_token
+    def _token_ok(self, token: str | None, cookie: str | None) -> bool:
+        from backend.auth import session as web_session
+        from backend.auth.service import user_for_token, user_for_token_id
 
         with self.session_factory() as s:
-            return user_for_token(s, token) is not None
+            if token:
+                return user_for_token(s, token) is not None
+            token_id = web_session.token_id(self.settings, cookie)
+            return token_id is not None and user_for_token_id(s, token_id) is not None
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
@@ -39,9 +44,10 @@ class BodySizeLimit:
         headers = dict(scope.get("headers") or [])
         if self.session_factory is not None and scope.get("path", "").startswith(self.prefix + "/"):
             token = _token(headers, scope.get("query_string", b""))
-            if not token:
+            cookie = None if token else _session_cookie(headers)
+            if not token and not cookie:
                 return await self._error(send, 401, "missing API token (Authorization: Bearer <token>)")
-            if not await run_in_threadpool(self._token_ok, token):
+            if not await run_in_threadpool(self._token_ok, token, cookie):
                 return await self._error(send, 401, "invalid or revoked API token")
         length = headers.get(b"content-length")
         if length is not None and length.isdigit():
@@ -89,19 +95,25 @@ class BodySizeLimit:
 
 
 def _token(headers: dict, query_string: bytes) -> str | None:
-    """The same places as ``deps.token_from``: the Authorization header, ``?token=``, the session cookie."""
-    from http.cookies import SimpleCookie
+    """The same places as ``deps.token_from``: the Authorization header, ``?token=``."""
     from urllib.parse import parse_qs
 
     auth = headers.get(b"authorization", b"").decode("latin-1")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip() or None
     q = parse_qs(query_string.decode("latin-1")).get("token")
-    if q and q[0]:
-        return q[0]
+    return q[0] if q and q[0] else None
+
+
+def _session_cookie(headers: dict) -> str | None:
+    """The dashboard's session cookie (``backend.auth.session``), the way in after a token."""
+    from http.cookies import SimpleCookie
+
+    from backend.auth.session import COOKIE
+
     cookie = SimpleCookie()
     try:
         cookie.load(headers.get(b"cookie", b"").decode("latin-1"))
-    except Exception:  # noqa: BLE001 - a malformed cookie header is no token
+    except Exception:  # noqa: BLE001 - a malformed cookie header is no session
         return None
-    return cookie["fardp_token"].value if "fardp_token" in cookie else None
+    return cookie[COOKIE].value if COOKIE in cookie else None

@@ -26,6 +26,7 @@ class Settings(BaseSettings):
     viewer_host: str = "127.0.0.1"  # the viewer's bind address (docker-compose sets 0.0.0.0 inside its container)
     viewer_secret: str | None = None  # signs viewer tickets; default: <artifact root>/.viewer-secret
     viewer_ticket_ttl_s: float = 120.0  # a ticket is good for connecting this long after it was issued
+    session_ttl_s: float = 7 * 24 * 3600.0  # the dashboard's session cookie (backend.auth.session); renewed per page
 
     max_request_bytes: int = 64 * 1024 * 1024  # larger bodies get 413
     page_size_max: int = 500

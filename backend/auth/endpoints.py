@@ -1,11 +1,14 @@
 from __future__ import annotations
 
-from fastapi import APIRouter
+from datetime import datetime, timezone
+
+from fastapi import APIRouter, Request, Response
 
 from backend.bounds import PathId
 from backend.auth import service
-from backend.auth.schemas import IssuedToken, TokenCreate, TokenOut, UserCreate, UserOut
-from backend.deps import Admin, SessionDep, Viewer
+from backend.auth import session as web_session
+from backend.auth.schemas import IssuedToken, SessionOut, TokenCreate, TokenOut, UserCreate, UserOut
+from backend.deps import Admin, SessionDep, SettingsDep, Viewer
 
 router = APIRouter(tags=["auth"])
 
@@ -13,6 +16,23 @@ router = APIRouter(tags=["auth"])
 @router.get("/me", response_model=UserOut)
 def me(user: Viewer):
     return user
+
+
+@router.post("/session", response_model=SessionOut)
+def start_session(request: Request, response: Response, settings: SettingsDep, user: Viewer):
+    """Set the dashboard's session cookie for this token (``HttpOnly``, ``SameSite=Strict``, path ``/api/v1``),
+    so that links the browser opens itself (JSON twins, CSV downloads) are authenticated. The cookie names the
+    token and ends with it: revoking the token ends the session. Returns the signed-in user."""
+    expires = web_session.set_cookie(response, settings, request.state.token_id, request.url.scheme == "https")
+    return SessionOut(user=UserOut.model_validate(user), expires_at=datetime.fromtimestamp(expires, timezone.utc))
+
+
+@router.delete("/session", status_code=204, response_class=Response)
+def end_session(request: Request):
+    """Clear the session cookie (sign out in this browser). Needs no token: clearing a cookie harms no one."""
+    response = Response(status_code=204)
+    web_session.clear_cookie(response, request.url.scheme == "https")
+    return response
 
 
 @router.get("/users", response_model=list[UserOut])

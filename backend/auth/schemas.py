@@ -40,3 +40,8 @@ class IssuedToken(BaseModel):
     user: UserOut
     token_id: int
     token: str
+
+
+class SessionOut(BaseModel):
+    user: UserOut
+    expires_at: datetime = Field(description="when the session cookie ends (each page of the dashboard renews it)")

@@ -23,6 +23,19 @@ def user_for_token(session: Session, token: str) -> User | None:
                           .where(ApiToken.token_hash == hash_token(token), ApiToken.revoked_at.is_(None)))
 
 
+def live_token(session: Session, token: str) -> tuple[User, int] | None:
+    """(user, token id) of a live token; the id names the credential (a viewer ticket, a session cookie)."""
+    row = session.execute(select(User, ApiToken.id).join(ApiToken, ApiToken.user_id == User.id)
+                          .where(ApiToken.token_hash == hash_token(token), ApiToken.revoked_at.is_(None))).first()
+    return (row[0], row[1]) if row else None
+
+
+def user_for_token_id(session: Session, token_id: int) -> User | None:
+    """The user of a live token, by id (a session cookie names its token by id, never holds it)."""
+    return session.scalar(select(User).join(ApiToken, ApiToken.user_id == User.id)
+                          .where(ApiToken.id == token_id, ApiToken.revoked_at.is_(None)))
+
+
 def token_row(session: Session, token: str) -> ApiToken | None:
     return session.scalar(select(ApiToken).where(ApiToken.token_hash == hash_token(token),
                                                  ApiToken.revoked_at.is_(None)))

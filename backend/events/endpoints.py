@@ -19,8 +19,8 @@ from starlette.concurrency import run_in_threadpool
 
 from backend.bounds import QueryId
 from backend.auth.models import ROLES
-from backend.auth.service import user_for_token
-from backend.deps import Viewer, token_from
+from backend.auth.service import user_for_token_id
+from backend.deps import Viewer
 from backend.events.feed import ChangeFeed
 
 router = APIRouter(tags=["events"])
@@ -38,13 +38,13 @@ async def events(request: Request, _: Viewer, job_id: QueryId = None,
     factory = request.app.state.session_factory
     settings = request.app.state.settings
     poll = settings.events_poll_s
-    token = token_from(request)
+    token_id = request.state.token_id  # the bearer token's, or the one the session cookie names
 
     def still_allowed() -> bool:
         # a stream lives for hours; its token is checked again every events_auth_recheck_s, so a revoked
         # token (or a user demoted below viewer) stops receiving within seconds
         with factory() as s:
-            user = user_for_token(s, token)
+            user = user_for_token_id(s, token_id)
             return user is not None and ROLES.index(user.role) >= ROLES.index("viewer")
     # The starting point is taken now, before the response starts: a change made right after the
     # request was answered is never missed.

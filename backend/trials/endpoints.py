@@ -7,9 +7,8 @@ import numpy as np
 from fastapi import APIRouter, Depends, Query, Request, Response
 
 from backend.bounds import PathId, QueryId, QueryInstant
-from backend.auth import service as auth_service
 from backend.errors import AppError
-from backend.deps import Annotator, SessionDep, SettingsDep, Viewer, token_from
+from backend.deps import Annotator, SessionDep, SettingsDep, Viewer
 from backend.pagination import Page, PageParams, page_params, paginate
 from backend.trials import service
 from backend.trials.codec import ArrayJSONResponse, encode_array
@@ -73,8 +72,7 @@ def viewer_ticket(trial_id: TrialId, request: Request, session: SessionDep, sett
     viewer's ``?websocket=`` URL. The viewer checks it, and that this token is still live, before it sends
     anything of the trial."""
     service.get(session, trial_id)
-    row = auth_service.token_row(session, token_from(request))
-    ticket, expires = tickets.issue(settings, row.id, trial_id)
+    ticket, expires = tickets.issue(settings, request.state.token_id, trial_id)
     return ViewerTicket(ticket=ticket, expires_at=datetime.fromtimestamp(expires, timezone.utc),
                         websocket_path=f"/trial/{trial_id}?ticket={ticket}")
 

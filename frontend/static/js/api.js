@@ -37,7 +37,7 @@ export async function api(path, { method = "GET", body, params } = {}) {
   if (t) headers.Authorization = `Bearer ${t}`;
   if (body !== undefined) headers["Content-Type"] = "application/json";
   const res = await fetch(url, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
-  const data = await res.json().catch(() => null);
+  const data = res.status === 204 ? null : await res.json().catch(() => null);
   if (!res.ok) {
     if (res.status === 401) goToLogin();
     throw new ApiError(res.status, (data && data.detail) || `${res.status} ${res.statusText}`, data && data.field);
@@ -75,6 +75,18 @@ function goToLogin() {
   }
 }
 
+// The session cookie (HttpOnly, set by the API) is what authenticates the links the browser opens itself:
+// the JSON twin, the CSV and JSON downloads. Each page renews it, and it answers with the signed-in user.
+export async function startSession() {
+  return (await api("/session", { method: "POST" })).user;
+}
+
+async function signOut() {
+  await api("/session", { method: "DELETE" }).catch(() => null);
+  setToken(null);
+  goToLogin();
+}
+
 export function roleAtLeast(user, role) {
   return ROLES.indexOf(user.role) >= ROLES.indexOf(role);
 }
@@ -95,10 +107,10 @@ export async function startPage() {
     goToLogin();
     throw new Error("not signed in");
   }
-  const user = await api("/me");
+  const user = await startSession();
   const box = document.getElementById("user-box");
   box.replaceChildren(el("span", { class: "who" }, `${user.name} (${user.role})`), " ",
-    el("button", { type: "button", class: "link", onclick: () => { setToken(null); goToLogin(); } }, "sign out"));
+    el("button", { type: "button", class: "link", onclick: signOut }, "sign out"));
   applyRole(user);
   return user;
 }

@@ -1,12 +1,12 @@
 // Sign in: check the token against /me, keep it in this browser, go back where the user was.
-import { api, ApiError, setToken, showFieldError } from "./api.js";
+import { ApiError, setToken, showFieldError, startSession } from "./api.js";
 
 const form = document.getElementById("login-form");
 form.addEventListener("submit", async (ev) => {
   ev.preventDefault();
   setToken(form.token.value.trim());
   try {
-    await api("/me");
+    await startSession(); // checks the token and sets the session cookie
   } catch (err) {
     setToken(null);
     showFieldError(form, err instanceof ApiError ? new ApiError(err.status, err.detail, "token") : err);
