@@ -4,12 +4,15 @@ from datetime import datetime
 from typing import Literal
 
 from fastapi import APIRouter
+from fastapi.responses import Response
 
 from backend.bounds import QueryId, QueryInstant
 from backend.deps import SessionDep, Viewer
 from backend.results import service
 from backend.results.schemas import ResultsSummary
-from backend.results.tables import build_tables
+from backend.results import export
+from backend.results.export import ExportFormat
+from backend.results.tables import TABLE_EXPORT_COLUMNS, build_tables, table_rows
 
 router = APIRouter(prefix="/results", tags=["results"])
 
@@ -24,11 +27,27 @@ def summary(session: SessionDep, _: Viewer, experiment_id: QueryId = None,
                            annotated_only=annotated_only, task=task, method=method, job_id=job_id)
 
 
+def _tables(session, source, experiment_id, annotated_only, job_id) -> dict:
+    s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
+                        job_id=job_id)
+    return {"source": source, "experiment_id": experiment_id, "trials": s.trials, **build_tables(s.rates)}
+
+
 @router.get("/tables")
 def tables(session: SessionDep, _: Viewer, source: Literal["sim", "real"] = "sim",
            experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None):
     """The paper's Tables I-III and the pre-contact lane counts (Fig. 8) for one source: sim and
     real trials are never pooled, so ``source`` always has a value (default ``sim``)."""
-    s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
-                        job_id=job_id)
-    return {"source": source, "experiment_id": experiment_id, "trials": s.trials, **build_tables(s.rates)}
+    return _tables(session, source, experiment_id, annotated_only, job_id)
+
+
+@router.get("/tables/export", response_class=Response,
+            responses=export.responses("one row per table, method and task (task avg: the row's Avg.)"))
+def tables_export(session: SessionDep, _: Viewer, source: Literal["sim", "real"] = "sim",
+                  experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None,
+                  format: ExportFormat = export.FORMAT_QUERY):
+    """The tables of ``GET /results/tables`` (same filters) as CSV or JSON: k, n, rate and the Wilson 95%
+    interval of every cell; the task ``avg`` row holds the Avg. column (mean of the task rates) with the pooled
+    k/n and its interval."""
+    built = _tables(session, source, experiment_id, annotated_only, job_id)
+    return export.table_response(table_rows(built, source), TABLE_EXPORT_COLUMNS, format, f"results-{source}")

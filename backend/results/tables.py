@@ -68,3 +68,27 @@ def build_tables(rates: list[SuccessRate]) -> dict:
             tables.append({"id": table_id, "title": title, "rows": [_row(m, by_key, tasks) for m in rows]})
     lanes = [{"method": r.method, "task": r.task, "n": r.n, "lanes": r.lanes} for r in rates if r.n > 0]
     return {"tasks": [{"name": t, "label": labels.get(t, t)} for t in tasks], "tables": tables, "lanes": lanes}
+
+
+# One row per (table, method, task) of an export, plus the row's Avg. as task "avg" (the paper's column).
+TABLE_EXPORT_COLUMNS = ("source", "table", "title", "method", "label", "task", "task_label", "k", "n", "rate",
+                        "ci_low", "ci_high")
+
+
+def table_rows(built: dict, source: str) -> list[dict]:
+    """The tables of :func:`build_tables` as flat rows, in the order the page shows them."""
+    labels = {t["name"]: t["label"] for t in built["tasks"]}
+    rows = []
+    for table in built["tables"]:
+        for r in table["rows"]:
+            common = {"source": source, "table": table["id"], "title": table["title"], "method": r["method"],
+                      "label": r["label"]}
+            for task, c in r["cells"].items():
+                ci = c["ci"] or (None, None)
+                rows.append({**common, "task": task, "task_label": labels.get(task, task), "k": c["k"], "n": c["n"],
+                             "rate": c["rate"], "ci_low": ci[0], "ci_high": ci[1]})
+            pooled = r["pooled"]
+            ci = pooled["ci"] or (None, None)
+            rows.append({**common, "task": "avg", "task_label": "Avg.", "k": pooled["k"], "n": pooled["n"],
+                         "rate": r["average"], "ci_low": ci[0], "ci_high": ci[1]})
+    return rows

@@ -10,6 +10,8 @@ from backend.bounds import PathId, QueryId, QueryInstant
 from backend.errors import AppError
 from backend.deps import Annotator, SessionDep, SettingsDep, Viewer
 from backend.pagination import Page, PageParams, page_params, paginate
+from backend.results import export
+from backend.results.export import ExportFormat
 from backend.trials import service
 from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
@@ -40,17 +42,31 @@ def upload_bulk(body: TrialBulkIn, session: SessionDep, user: Annotator):
     return BulkIngestResult(created=created, existing=len(results) - created, ids=[t.id for t, _ in results])
 
 
-@router.get("", response_model=Page[TrialOut])
-def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
-          task: str | None = None, method: str | None = None,
-          source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None,
-          job_id: QueryId = None, outcome: str | None = None, since: QueryInstant = None,
-          until: QueryInstant = None, annotated: bool | None = None,
-          lane: str | None = Query(None, description="pre-contact lane; 'none' = no contact reached"),
-          sort: str = Query("-id", description="id, created_at, duration_s, task, method or outcome; - descends")):
-    stmt = service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated,
+def trial_filters(task: str | None = None, method: str | None = None,
+                  source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None,
+                  job_id: QueryId = None, outcome: str | None = None, since: QueryInstant = None,
+                  until: QueryInstant = None, annotated: bool | None = None,
+                  lane: str | None = Query(None, description="pre-contact lane; 'none' = no contact reached"),
+                  sort: str = Query("-id", description="id, created_at, duration_s, task, method or outcome; - descends")):
+    """The trial list's filters and sort, shared by the page of trials and its export."""
+    return service.list_stmt(task, method, source, experiment_id, job_id, outcome, since, until, annotated,
                              lane, sort)
+
+
+TrialFilters = Annotated[object, Depends(trial_filters)]
+
+
+@router.get("", response_model=Page[TrialOut])
+def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)], stmt: TrialFilters):
     return paginate(session, stmt, page)
+
+
+@router.get("/export", response_class=Response, responses=export.responses("the trials that match the filters"))
+def export_(session: SessionDep, _: Viewer, stmt: TrialFilters, format: ExportFormat = export.FORMAT_QUERY):
+    """Every trial that matches the list's filters, in its sort, as CSV or JSON (at most
+    ``MAX_EXPORT_ROWS``; ``info`` is a JSON string in CSV). The dashboard's download buttons link here."""
+    rows = service.export_rows(session, stmt, export.MAX_EXPORT_ROWS)
+    return export.table_response(rows, service.EXPORT_COLUMNS, format, "trials")
 
 
 @router.get("/by-uid/{uid}", response_model=TrialOut)

@@ -305,3 +305,20 @@ def list_stmt(task=None, method=None, source=None, experiment_id=None, job_id=No
     elif annotated is False:
         stmt = stmt.where(Trial.annotation_count == 0)
     return stmt
+
+
+# The columns of a trial export, in order: what a row of the trial list shows, plus the ids that join it.
+EXPORT_COLUMNS = ("id", "uid", "experiment_id", "job_id", "task", "method", "source", "seed", "outcome",
+                  "failure_category", "lane", "eff_outcome", "eff_failure_category", "eff_lane", "duration_s",
+                  "abort_reason", "annotation_count", "created_at", "info")
+
+
+def export_rows(session: Session, stmt, max_rows: int) -> list[dict]:
+    """The rows of ``stmt`` (a :func:`list_stmt`) as plain dicts; more than ``max_rows`` is a 422."""
+    from backend.trials.schemas import TrialOut
+
+    total = session.scalar(select(func.count()).select_from(stmt.order_by(None).subquery()))
+    if total > max_rows:
+        raise AppError(f"format: {total} trials match, more than the {max_rows} one export holds; narrow the "
+                       f"filters (e.g. experiment_id, job_id, since/until)", 422, "format")
+    return [TrialOut.model_validate(t).model_dump(mode="json") for t in session.scalars(stmt)]

@@ -119,6 +119,15 @@ export function setJsonTwin(path, params = {}) {
   document.getElementById("json-twin").href = apiUrl(path, params);
 }
 
+// The page's download buttons (#export-csv, #export-json): plain links to an export endpoint (same
+// filters as the page), authenticated by the session cookie, answered as attachments.
+export function setExportLinks(path, params = {}) {
+  for (const format of ["csv", "json"]) {
+    const link = document.getElementById(`export-${format}`);
+    if (link) link.href = apiUrl(path, { ...params, format });
+  }
+}
+
 export function showPageError(err) {
   const box = document.getElementById("page-error");
   box.textContent = err instanceof ApiError ? `${err.status}: ${err.detail}` : String(err);

@@ -1,6 +1,6 @@
 // Results: the paper's tables (I-III) and the pre-contact lane chart (Fig. 8), computed by the API
 // from the stored trials for one source at a time.
-import { api, el, fillSelect, pct, readQuery, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+import { api, el, fillSelect, pct, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
 
 const LANE_ORDER = ["right", "middle_right", "middle_left", "left", "none"];
 const form = document.getElementById("results-filters");
@@ -62,6 +62,7 @@ async function load() {
   const s = state();
   writeQuery(s);
   setJsonTwin("/results/tables", s);
+  setExportLinks("/results/tables/export", s);
   document.getElementById("source-banner").textContent = `Showing ${s.source} trials only.`;
   try {
     const data = await api("/results/tables", { params: s });

@@ -1,5 +1,5 @@
 // Trials browser: filters, sorting and pagination, all kept in the URL.
-import { api, el, fillSelect, readQuery, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+import { api, el, fillSelect, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
 
 const PAGE = 50;
 const form = document.getElementById("trial-filters");
@@ -27,6 +27,8 @@ async function load() {
   writeQuery(s);
   const params = { ...s, limit: PAGE, offset };
   setJsonTwin("/trials", params);
+  const { offset: _o, ...filters } = s;
+  setExportLinks("/trials/export", filters);
   try {
     const page = await api("/trials", { params });
     document.querySelector("#trial-table tbody").replaceChildren(...page.items.map(row));
