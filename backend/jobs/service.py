@@ -16,6 +16,7 @@ from backend.jsonsafe import first_non_finite
 from fardp import pipeline
 from backend.presets import check_preset
 from fardp.config import ConfigError, to_dict
+from fardp.config_key import config_key
 from fardp.experiment import load_experiment
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
@@ -62,7 +63,7 @@ def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
 def create(session: Session, body: JobCreate, user_id: int | None, dispatcher, settings) -> Job:
     preset, config = validate(session, body, settings)
     job = Job(task=body.task, method=body.method, preset=preset, overrides=body.overrides, seed=body.seed,
-              experiment_id=body.experiment_id, config=config, status="queued", attempt=1, created_by=user_id,
+              experiment_id=body.experiment_id, config=config, config_key=config_key(config), status="queued", attempt=1, created_by=user_id,
               metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(),
               stages=[JobStage(position=i, name=s, status="pending") for i, s in enumerate(body.stages)])
     session.add(job)

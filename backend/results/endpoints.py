@@ -3,13 +3,13 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
 from backend.bounds import QueryId, QueryInstant
 from backend.deps import SessionDep, Viewer
 from backend.results import service
-from backend.results.schemas import ResultsSummary
+from backend.results.schemas import ResultGroups, ResultsSummary
 from backend.results import export
 from backend.results.export import ExportFormat
 from backend.results.tables import TABLE_EXPORT_COLUMNS, build_tables, table_rows
@@ -51,3 +51,39 @@ def tables_export(session: SessionDep, _: Viewer, source: Literal["sim", "real"]
     k/n and its interval."""
     built = _tables(session, source, experiment_id, annotated_only, job_id)
     return export.table_response(table_rows(built, source), TABLE_EXPORT_COLUMNS, format, f"results-{source}")
+
+
+GROUP_BY_QUERY = Query("method,task,config_key", max_length=200,
+                       description="comma-separated, any of: " + ", ".join(service.GROUP_KEYS))
+
+
+def _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method):
+    return service.grouped(session, service.parse_group_by(group_by), source=source, experiment_id=experiment_id,
+                           annotated_only=annotated_only, job_id=job_id, task=task, method=method)
+
+
+@router.get("/groups", response_model=ResultGroups)
+def groups(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
+           source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None, annotated_only: bool = False,
+           job_id: QueryId = None, task: str | None = None, method: str | None = None):
+    """Success k/n (Wilson 95%) per combination of the chosen keys (method, task, experiment, config_key,
+    source, tau). Each row lists the config keys it pools, and ``mixed_configs`` is true when there are
+    several: a result over trials of different configs is flagged, never pooled silently."""
+    return _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
+
+
+GROUP_COLUMNS = ("method", "task", "experiment_id", "config_key", "source", "tau", "k", "n", "rate", "ci_low",
+                 "ci_high", "aborted", "mixed_configs", "config_keys")
+
+
+@router.get("/groups/export", response_class=Response, responses=export.responses("the rows of GET /results/groups"))
+def groups_export(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
+                  source: Literal["sim", "real"] | None = None, experiment_id: QueryId = None,
+                  annotated_only: bool = False, job_id: QueryId = None, task: str | None = None,
+                  method: str | None = None, format: ExportFormat = export.FORMAT_QUERY):
+    """``GET /results/groups`` (same parameters) as CSV or JSON, the grouping columns first."""
+    result = _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
+    field = {k: service.FIELD_OF.get(k, k) for k in service.GROUP_KEYS}
+    chosen = [field[k] for k in result.group_by]
+    columns = chosen + [c for c in GROUP_COLUMNS if c not in field.values()]
+    return export.table_response([r.model_dump() for r in result.rows], columns, format, "results-groups")

@@ -14,6 +14,8 @@ class SuccessRate(BaseModel):
     aborted: int
     lanes: dict[str, int] = Field(description="pre-contact lane counts; 'none' = no contact reached")
     failures: dict[str, int] = Field(description="failure category counts")
+    config_keys: list[str | None] = Field(default_factory=list, description="the distinct config keys pooled here "
+                                          "(null: trials without a known config); more than one: a mixed cell")
 
 
 class PairwiseTest(BaseModel):
@@ -26,4 +28,29 @@ class PairwiseTest(BaseModel):
 class ResultsSummary(BaseModel):
     rates: list[SuccessRate]
     pairwise: list[PairwiseTest]
+    trials: int
+
+
+class ResultGroup(BaseModel):
+    """One cell of a grouped result: the values of the chosen keys, then k/n and what was pooled."""
+    method: str | None = None
+    task: str | None = None
+    experiment_id: int | None = None
+    config_key: str | None = None
+    source: str | None = None
+    tau: float | None = None
+    k: int
+    n: int = Field(description="trials that finished (aborted trials are not counted)")
+    rate: float | None
+    ci_low: float = Field(description="Wilson 95% interval")
+    ci_high: float
+    aborted: int
+    config_keys: dict[str, int] = Field(description="trials per config key in this cell ('' = no config known)")
+    mixed_configs: bool = Field(description="the cell pools trials of more than one config key")
+
+
+class ResultGroups(BaseModel):
+    group_by: list[str] = Field(description="the keys the rows are grouped by, in order (source is added when "
+                                "no source is chosen: sim and real are never pooled)")
+    rows: list[ResultGroup]
     trials: int

@@ -9,7 +9,8 @@ from itertools import combinations
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.results.schemas import PairwiseTest, ResultsSummary, SuccessRate
+from backend.errors import AppError
+from backend.results.schemas import PairwiseTest, ResultGroup, ResultGroups, ResultsSummary, SuccessRate
 from fardp.eval.stats import fisher_exact, wilson
 from backend.trials.models import Trial
 
@@ -32,13 +33,15 @@ def _filtered(stmt, experiment_id=None, source=None, since=None, until=None, ann
 def summary(session: Session, **filters) -> ResultsSummary:
     outcome_counts = session.execute(_filtered(
         select(Trial.method, Trial.task, Trial.eff_outcome, Trial.eff_lane, Trial.eff_failure_category,
-               func.count()).group_by(Trial.method, Trial.task, Trial.eff_outcome, Trial.eff_lane,
-                                      Trial.eff_failure_category), **filters)).all()
+               Trial.config_key, func.count()).group_by(Trial.method, Trial.task, Trial.eff_outcome, Trial.eff_lane,
+                                                        Trial.eff_failure_category, Trial.config_key), **filters)).all()
     groups: dict[tuple[str, str], dict] = defaultdict(
-        lambda: {"k": 0, "n": 0, "aborted": 0, "lanes": defaultdict(int), "failures": defaultdict(int)})
+        lambda: {"k": 0, "n": 0, "aborted": 0, "lanes": defaultdict(int), "failures": defaultdict(int),
+                 "keys": set()})
     total = 0
-    for method, task, outcome, lane, failure, count in outcome_counts:
+    for method, task, outcome, lane, failure, key, count in outcome_counts:
         g = groups[(method, task)]
+        g["keys"].add(key)
         total += count
         if outcome == "aborted":
             g["aborted"] += count
@@ -53,7 +56,8 @@ def summary(session: Session, **filters) -> ResultsSummary:
         lo, hi = wilson(g["k"], g["n"])
         rates.append(SuccessRate(method=method, task=task, k=g["k"], n=g["n"],
                                  rate=g["k"] / g["n"] if g["n"] else None, ci_low=lo, ci_high=hi,
-                                 aborted=g["aborted"], lanes=dict(g["lanes"]), failures=dict(g["failures"])))
+                                 aborted=g["aborted"], lanes=dict(g["lanes"]), failures=dict(g["failures"]),
+                                 config_keys=sorted(g["keys"], key=lambda k: k or "")))
     pairwise = []
     by_task: dict[str, list[SuccessRate]] = defaultdict(list)
     for r in rates:
@@ -64,3 +68,50 @@ def summary(session: Session, **filters) -> ResultsSummary:
             pairwise.append(PairwiseTest(task=task, method_a=a.method, method_b=b.method,
                                          p_value=fisher_exact(a.k, a.n, b.k, b.n)))
     return ResultsSummary(rates=rates, pairwise=pairwise, trials=total)
+
+
+# What results can be grouped by (the API's names), and the column each one reads.
+GROUP_KEYS = {"method": Trial.method, "task": Trial.task, "experiment": Trial.experiment_id,
+              "config_key": Trial.config_key, "source": Trial.source, "tau": Trial.tau}
+FIELD_OF = {"experiment": "experiment_id"}  # the key's name in a row, where it is not the key itself
+
+
+def parse_group_by(text: str) -> list[str]:
+    keys = [k.strip() for k in text.split(",") if k.strip()]
+    bad = [k for k in keys if k not in GROUP_KEYS]
+    if bad or not keys:
+        raise AppError(f"group_by: {', '.join(map(repr, bad)) or 'nothing'} is not a comma-separated choice of "
+                       f"{', '.join(GROUP_KEYS)}", 422, "group_by")
+    return list(dict.fromkeys(keys))
+
+
+def grouped(session: Session, group_by: list[str], **filters) -> ResultGroups:
+    """Success k/n per combination of the ``group_by`` keys, each cell with the config keys it pools: one
+    GROUP BY over the chosen columns, the config key and the outcome. Without a source filter, source is
+    always one of the keys (sim and real are never pooled)."""
+    if filters.get("source") is None and "source" not in group_by:
+        group_by = [*group_by, "source"]
+    cols = [GROUP_KEYS[k] for k in group_by]
+    counts = session.execute(_filtered(
+        select(*cols, Trial.config_key, Trial.eff_outcome, func.count())
+        .group_by(*cols, Trial.config_key, Trial.eff_outcome), **filters)).all()
+    cells: dict[tuple, dict] = defaultdict(lambda: {"k": 0, "n": 0, "aborted": 0, "keys": defaultdict(int)})
+    total = 0
+    for *values, key, outcome, count in counts:
+        c = cells[tuple(values[:len(cols)])]
+        total += count
+        c["keys"][key or ""] += count
+        if outcome == "aborted":
+            c["aborted"] += count
+            continue
+        c["n"] += count
+        c["k"] += count if outcome == "success" else 0
+    rows = []
+    # nulls last within each key; each position holds one column's type, so the pairs always compare
+    for values, c in sorted(cells.items(), key=lambda kv: tuple((v is None, 0 if v is None else v) for v in kv[0])):
+        lo, hi = wilson(c["k"], c["n"])
+        named = {FIELD_OF.get(k, k): v for k, v in zip(group_by, values)}
+        rows.append(ResultGroup(**named, k=c["k"], n=c["n"], rate=c["k"] / c["n"] if c["n"] else None,
+                                ci_low=lo, ci_high=hi, aborted=c["aborted"], config_keys=dict(c["keys"]),
+                                mixed_configs=len(c["keys"]) > 1))
+    return ResultGroups(group_by=group_by, rows=rows, trials=total)

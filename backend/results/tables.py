@@ -32,8 +32,10 @@ TABLES = (
 
 def _cell(rate: SuccessRate | None) -> dict:
     if rate is None or rate.n == 0:
-        return {"k": 0, "n": 0, "rate": None, "ci": None}
-    return {"k": rate.k, "n": rate.n, "rate": rate.rate, "ci": [rate.ci_low, rate.ci_high]}
+        return {"k": 0, "n": 0, "rate": None, "ci": None, "config_keys": [], "mixed_configs": False}
+    # a cell that pools trials of more than one config is flagged, never shown as one result silently
+    return {"k": rate.k, "n": rate.n, "rate": rate.rate, "ci": [rate.ci_low, rate.ci_high],
+            "config_keys": rate.config_keys, "mixed_configs": len(rate.config_keys) > 1}
 
 
 def _row(method: str, by_key: dict[tuple[str, str], SuccessRate], tasks: list[str]) -> dict:
@@ -72,7 +74,7 @@ def build_tables(rates: list[SuccessRate]) -> dict:
 
 # One row per (table, method, task) of an export, plus the row's Avg. as task "avg" (the paper's column).
 TABLE_EXPORT_COLUMNS = ("source", "table", "title", "method", "label", "task", "task_label", "k", "n", "rate",
-                        "ci_low", "ci_high")
+                        "ci_low", "ci_high", "config_keys")
 
 
 def table_rows(built: dict, source: str) -> list[dict]:
@@ -86,7 +88,7 @@ def table_rows(built: dict, source: str) -> list[dict]:
             for task, c in r["cells"].items():
                 ci = c["ci"] or (None, None)
                 rows.append({**common, "task": task, "task_label": labels.get(task, task), "k": c["k"], "n": c["n"],
-                             "rate": c["rate"], "ci_low": ci[0], "ci_high": ci[1]})
+                             "rate": c["rate"], "ci_low": ci[0], "ci_high": ci[1], "config_keys": c["config_keys"]})
             pooled = r["pooled"]
             ci = pooled["ci"] or (None, None)
             rows.append({**common, "task": "avg", "task_label": "Avg.", "k": pooled["k"], "n": pooled["n"],

@@ -31,6 +31,10 @@ class Trial(Base):
     abort_reason: Mapped[str | None] = mapped_column(Text, nullable=True)
     info: Mapped[dict] = mapped_column(JSON, default=dict)
     config: Mapped[dict] = mapped_column(JSON, default=dict)
+    # fardp.config_key of the config (or of its job's when the trial came without one); null: no config known.
+    # Results group by it, so that trials of different configs never pool silently.
+    config_key: Mapped[str | None] = mapped_column(String(16), nullable=True, index=True)
+    tau: Mapped[float | None] = mapped_column(Float, nullable=True)  # fardp.config_key.tau_of: τ it ran with
     eff_outcome: Mapped[str] = mapped_column(String(20))
     eff_failure_category: Mapped[str | None] = mapped_column(String(50), nullable=True)
     eff_lane: Mapped[str | None] = mapped_column(String(20), nullable=True)

@@ -81,6 +81,9 @@ class TrialOut(BaseModel):
     eff_failure_category: str | None
     eff_lane: str | None
     annotation_count: int
+    config_key: str | None = Field(description="short hash of the config minus keys that do not change behaviour "
+                                   "(fardp.config_key); null when no config is known")
+    tau: float | None = Field(description="the threshold τ the trial ran with (info.tau, else stage2.tau)")
     created_at: datetime
 
 

@@ -20,6 +20,7 @@ from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
+from fardp.config_key import config_key, tau_of
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
@@ -86,9 +87,10 @@ def _decode_trial(trial: TrialIn, field: str) -> list[_Channel]:
     return channels
 
 
-def _trial_row(trial: TrialIn, user_id: int | None) -> Trial:
+def _trial_row(trial: TrialIn, user_id: int | None, job_key: str | None = None) -> Trial:
+    """``job_key``: the config key of the trial's job, which a trial uploaded without a config takes."""
     return Trial(
-        uid=trial.uid, experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
+        config_key=config_key(trial.config) or job_key, tau=tau_of(trial.config, trial.info), uid=trial.uid, experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
         method=trial.method, source=trial.source, seed=trial.seed, outcome=trial.outcome,
         failure_category=trial.failure_category, lane=trial.lane, duration_s=trial.duration_s,
         abort_reason=trial.abort_reason, info=trial.info, config=trial.config,
@@ -135,7 +137,10 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         if trial.uid in existing:
             out.append((existing[trial.uid], False))
             continue
-        row = _trial_row(trial, user_id)
+        job_key = None
+        if not trial.config and trial.job_id is not None:
+            job_key = session.scalar(select(Job.config_key).where(Job.id == trial.job_id))
+        row = _trial_row(trial, user_id, job_key)
         session.add(row)
         new_rows.append((row, channels))
         out.append((row, True))
@@ -308,7 +313,8 @@ def list_stmt(task=None, method=None, source=None, experiment_id=None, job_id=No
 
 
 # The columns of a trial export, in order: what a row of the trial list shows, plus the ids that join it.
-EXPORT_COLUMNS = ("id", "uid", "experiment_id", "job_id", "task", "method", "source", "seed", "outcome",
+EXPORT_COLUMNS = ("id", "uid", "experiment_id", "job_id", "config_key", "tau", "task", "method", "source", "seed",
+                  "outcome",
                   "failure_category", "lane", "eff_outcome", "eff_failure_category", "eff_lane", "duration_s",
                   "abort_reason", "annotation_count", "created_at", "info")
 

@@ -1,6 +1,6 @@
 // Results: the paper's tables (I-III) and the pre-contact lane chart (Fig. 8), computed by the API
 // from the stored trials for one source at a time.
-import { api, el, fillSelect, pct, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+import { api, apiUrl, el, fillSelect, pct, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
 
 const LANE_ORDER = ["right", "middle_right", "middle_left", "left", "none"];
 const form = document.getElementById("results-filters");
@@ -14,11 +14,56 @@ function state() {
   };
 }
 
+// A cell over trials of several configs is a warning, not a result: it says so where the number is.
+function mixedFlag(nKeys) {
+  return el("span", { class: "mixed-flag", title: "this cell pools trials of different configs; group by config key to split it" },
+    ` ⚠ mixes ${nKeys} configs`);
+}
+
 function cell(c) {
   if (!c || c.n === 0) return el("td", { class: "empty" }, "–");
   const ci = c.ci ? `[${(100 * c.ci[0]).toFixed(0)}–${(100 * c.ci[1]).toFixed(0)}%]` : "";
-  return el("td", { dataset: { k: c.k, n: c.n } }, el("span", { class: "kn" }, `${c.k}/${c.n}`),
-    el("span", { class: "rate" }, ` ${pct(c.rate)} `), el("span", { class: "ci" }, ci));
+  return el("td", { class: c.mixed_configs ? "mixed" : undefined, dataset: { k: c.k, n: c.n, mixed: c.mixed_configs } },
+    el("span", { class: "kn" }, `${c.k}/${c.n}`),
+    el("span", { class: "rate" }, ` ${pct(c.rate)} `), el("span", { class: "ci" }, ci),
+    c.mixed_configs ? mixedFlag(c.config_keys.length) : null);
+}
+
+const groupForm = document.getElementById("group-by");
+const GROUP_LABELS = { method: "method", task: "task", experiment: "experiment", config_key: "config key", source: "source", tau: "τ" };
+const FIELD = { experiment: "experiment_id" };
+
+function groupBy() {
+  return [...groupForm.querySelectorAll("input[name=group]:checked")].map((i) => i.value);
+}
+
+async function loadGroups(s) {
+  const keys = groupBy();
+  const table = document.getElementById("group-table");
+  if (!keys.length) {
+    table.tHead.replaceChildren();
+    table.tBodies[0].replaceChildren(el("tr", {}, el("td", {}, "Choose at least one key to group by.")));
+    return;
+  }
+  const params = { ...s, group_by: keys.join(",") };
+  document.getElementById("groups-csv").href = apiUrl("/results/groups/export", { ...params, format: "csv" });
+  document.getElementById("groups-json").href = apiUrl("/results/groups/export", { ...params, format: "json" });
+  const data = await api("/results/groups", { params });
+  table.tHead.replaceChildren(el("tr", {}, data.group_by.map((k) => el("th", {}, GROUP_LABELS[k] || k)),
+    el("th", {}, "k/n"), el("th", {}, "success"), el("th", {}, "Wilson 95%"), el("th", {}, "configs")));
+  table.tBodies[0].replaceChildren(...data.rows.map((r) => {
+    const nKeys = Object.keys(r.config_keys).length;
+    return el("tr", { class: r.mixed_configs ? "mixed" : undefined, dataset: { mixed: r.mixed_configs } },
+      data.group_by.map((k) => {
+        const v = r[FIELD[k] || k];
+        return el("td", { class: k === "config_key" ? "mono" : undefined }, v === null || v === undefined ? "–" : v);
+      }),
+      el("td", { class: "kn" }, `${r.k}/${r.n}`), el("td", {}, pct(r.rate)),
+      el("td", { class: "ci" }, r.n ? `[${(100 * r.ci_low).toFixed(0)}–${(100 * r.ci_high).toFixed(0)}%]` : ""),
+      el("td", { title: Object.entries(r.config_keys).map(([k, n]) => `${k || "no config"}: ${n}`).join("\n") },
+        r.mixed_configs ? mixedFlag(nKeys) : (Object.keys(r.config_keys)[0] || "no config")));
+  }));
+  if (!data.rows.length) table.tBodies[0].append(el("tr", {}, el("td", {}, "No trials for this filter.")));
 }
 
 function renderTable(table, tasks, source) {
@@ -60,7 +105,7 @@ function renderLanes(lanes, tasks) {
 
 async function load() {
   const s = state();
-  writeQuery(s);
+  writeQuery({ ...s, group_by: groupBy().join(",") });
   setJsonTwin("/results/tables", s);
   setExportLinks("/results/tables/export", s);
   document.getElementById("source-banner").textContent = `Showing ${s.source} trials only.`;
@@ -70,6 +115,7 @@ async function load() {
     box.replaceChildren(...data.tables.map((t) => renderTable(t, data.tasks, data.source)));
     if (!data.tables.length) box.append(el("p", { class: "hint" }, `No ${s.source} trials yet.`));
     renderLanes(data.lanes, data.tasks);
+    await loadGroups(s);
   } catch (err) {
     showPageError(err);
   }
@@ -85,7 +131,12 @@ async function main() {
   form.source.value = q.source === "real" ? "real" : "sim";
   form.annotated_only.checked = q.annotated_only === "true";
   form.job_id.value = q.job_id || "";
+  if (q.group_by !== undefined) {
+    const chosen = new Set(q.group_by.split(","));
+    for (const box of groupForm.querySelectorAll("input[name=group]")) box.checked = chosen.has(box.value);
+  }
   form.addEventListener("change", load);
+  groupForm.addEventListener("change", load);
   await load();
 }
 

@@ -1,0 +1,60 @@
+"""A config's key: a short hash of a resolved experiment config, the same for two runs that behave alike.
+
+Results are grouped by it, so that trials made under different configs are never pooled silently (a job at
+τ = 1.0 and one at τ = 3.5 are two results, not one). Keys that change how fast, where or how verbosely a run
+goes, but not what it computes, are left out, so a rerun with more threads or another log interval keeps its
+key. Seeds and the number of trials are left out too: trials of one config under other seeds are replicates of
+one result and should pool (each trial keeps its own seed).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+
+# THE list of keys that do not change behaviour (the one place: the lab's grouping and its migration use it).
+# A bare name matches that key at any depth (``stage1.threads``, ``stage2.optim.threads``); a dotted name
+# matches that one path.
+NON_BEHAVIOURAL_KEYS = (
+    "threads",       # intra-op CPU threads of a training stage
+    "workers",       # parallel demo-collection processes
+    "device",        # cpu / cuda: where it runs, not what it computes
+    "log_every",     # logging interval
+    "ckpt_every",    # checkpoint interval
+    "seed",          # the realisation, not the config: replicates under other seeds pool
+    "eval.seed_start",  # the evaluation's seed block, likewise
+    "eval.trials",   # how many trials, not how each one runs
+)
+
+KEY_LENGTH = 12  # hex digits: 48 bits, no collision in any lab's number of configs
+
+
+def _ignored(path: tuple[str, ...]) -> bool:
+    return path[-1] in NON_BEHAVIOURAL_KEYS or ".".join(path) in NON_BEHAVIOURAL_KEYS
+
+
+def behavioural(config: dict, _path: tuple[str, ...] = ()) -> dict:
+    """``config`` without the keys of :data:`NON_BEHAVIOURAL_KEYS`."""
+    out = {}
+    for key, value in config.items():
+        path = (*_path, str(key))
+        if _ignored(path):
+            continue
+        out[key] = behavioural(value, path) if isinstance(value, dict) else value
+    return out
+
+
+def config_key(config: dict | None) -> str | None:
+    """The key of a resolved config (a nested dict of plain values); None for no config."""
+    if not config:
+        return None
+    canonical = json.dumps(behavioural(config), sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:KEY_LENGTH]
+
+
+def tau_of(config: dict | None, info: dict | None = None) -> float | None:
+    """FA-RDP's switching threshold τ a trial ran with: the one it recorded (``info.tau``, e.g. after a
+    calibration), else its config's ``stage2.tau``."""
+    for value in ((info or {}).get("tau"), ((config or {}).get("stage2") or {}).get("tau")):
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    return None

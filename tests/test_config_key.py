@@ -1,0 +1,27 @@
+"""fardp.config_key: a hash of what changes behaviour only."""
+from __future__ import annotations
+
+from fardp.config import to_dict
+from fardp.config_key import config_key, tau_of
+from fardp.experiment import load_experiment
+
+
+def _key(*overrides):
+    return config_key(to_dict(load_experiment("tiny", list(overrides))))
+
+
+def test_behavioural_keys_change_the_key_and_the_others_do_not():
+    base = _key()
+    assert len(base) == 12
+    assert _key("stage2.tau=1.0") != base and _key("stage1.steps=61") != base
+    for harmless in ("stage1.threads=2", "stage2.optim.threads=2", "demos.workers=2", "stage1.log_every=5",
+                     "stage3.optim.ckpt_every=7", "stage1.device=cuda", "stage1.seed=3", "eval.trials=9",
+                     "eval.seed_start=20000"):
+        assert _key(harmless) == base, harmless
+    assert config_key({}) is None and config_key(None) is None
+
+
+def test_tau_recorded_by_the_trial_wins_over_the_config():
+    assert tau_of({"stage2": {"tau": 3.5}}, {"tau": 1.05}) == 1.05
+    assert tau_of({"stage2": {"tau": 3.5}}, {}) == 3.5
+    assert tau_of({}, None) is None
