@@ -5,6 +5,7 @@
     fardp-lab token NAME [--role R [--set-role]]  create a user (if new) and print a fresh token
     fardp-lab api | worker | viewer one process (what docker-compose runs)
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
+    fardp-lab import-results FILE [--experiment NAME]  a benchmarks/paper_tables.py campaign as an experiment
 """
 from __future__ import annotations
 
@@ -135,6 +136,35 @@ def token(args) -> int:
     return 0
 
 
+def import_results(args) -> int:
+    """Migrate if needed, then import the campaign (``backend.experiments.campaign``) in one transaction."""
+    from backend.db import make_engine, make_session_factory
+    from backend.errors import AppError
+    from backend.experiments.campaign import import_campaign
+
+    settings = _settings(args)
+    token_ = prepare(settings)
+    if token_:
+        print(f"admin token (shown once): {token_}", file=sys.stderr)
+    engine = make_engine(settings.resolved_database_url)
+    try:
+        with make_session_factory(engine)() as s:
+            try:
+                report = import_campaign(s, Path(args.file), args.experiment)
+            except AppError as e:
+                print(f"fardp-lab import-results: {e.message}", file=sys.stderr)
+                return 2
+            s.commit()
+    finally:
+        engine.dispose()
+    for c in report.cells:
+        print(f"  {c.path}: {c.method} on {c.task}, {c.k}/{c.n} successes, {c.created} new")
+    print(f"fardp-lab import-results: experiment {report.experiment!r} (id {report.experiment_id}): "
+          f"{len(report.cells)} cells, {report.trials} trials, {report.created} new "
+          f"(/results?experiment_id={report.experiment_id})")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fardp-lab", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -154,11 +184,17 @@ def main(argv: list[str] | None = None) -> int:
                    help="a new user's role (default viewer); for an existing user it must match, unless --set-role")
     p.add_argument("--set-role", action="store_true", help="change an existing user's role to --role")
     p.add_argument("--data-dir")
+    p = sub.add_parser("import-results", help="import a benchmarks/paper_tables.py campaign as an experiment")
+    p.add_argument("file", help="a cell file (<task>/<row>.jsonl), a campaign folder, or its results .json")
+    p.add_argument("--experiment", help="the experiment's name (default: the campaign's folder name)")
+    p.add_argument("--data-dir")
     args = parser.parse_args(argv)
     if args.cmd == "up":
         return up(args)
     if args.cmd == "token":
         return token(args)
+    if args.cmd == "import-results":
+        return import_results(args)
     settings = _settings(args)
     if args.cmd == "migrate":
         t = prepare(settings)

@@ -1,0 +1,92 @@
+"""Issue 22: ``fardp-lab import-results`` loads a committed paper_tables.py campaign into a fresh lab as an
+experiment; the results then show its tables with the campaign's k/n, and a second import adds nothing."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from backend.cli import main
+from fardp.config_key import config_key
+from fardp.eval.trial_rows import read_cell
+from lab_helpers import Lab
+
+REPO = Path(__file__).resolve().parents[2]
+DEMO = REPO / "benchmarks" / "results" / "protocol_v2_switch_demo"
+HARNESS = REPO / "benchmarks" / "results" / "harness_compare_switch"
+
+
+@pytest.fixture(autouse=True)
+def _own_data_dir_env(monkeypatch):
+    """--data-dir sets FARDP_DATA_DIR for the process (children inherit it); undo that after each test."""
+    monkeypatch.setenv("FARDP_DATA_DIR", "")
+    monkeypatch.delenv("FARDP_DATA_DIR")
+    yield
+    from backend.settings import get_settings
+
+    get_settings.cache_clear()
+
+
+def _expected(folder: Path) -> dict[str, tuple[int, int]]:
+    out = {}
+    for f in sorted(folder.rglob("*.jsonl")):
+        _, rows = read_cell(f)
+        out[f.relative_to(folder).with_suffix("").as_posix()] = (sum(r["success"] for r in rows), len(rows))
+    return out
+
+
+def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
+    data = tmp_path / "lab"
+    assert main(["import-results", str(DEMO), "--data-dir", str(data)]) == 0
+    out = capsys.readouterr().out
+    assert "experiment 'protocol_v2_switch_demo'" in out and "200 new" in out
+    lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
+    exp = lab.get("/experiments").json()["items"][0]
+    assert exp["name"] == "protocol_v2_switch_demo"
+    tables = lab.get(f"/results/tables?experiment_id={exp['id']}").json()
+    cells = {r["method"]: r["cells"]["dual_switch_toggle"] for t in tables["tables"] for r in t["rows"]}
+    want = _expected(DEMO)
+    assert {m: (c["k"], c["n"]) for m, c in cells.items()} == {
+        "fardp": want["dual_switch_toggle/fardp"], "implicit_rdp": want["dual_switch_toggle/implicit_rdp"]}
+    assert cells["fardp"]["k"] == 19 and cells["fardp"]["n"] == 100
+    assert not cells["fardp"]["mixed_configs"]
+    # the header is kept: config (hence the config key), demos hash, commit, latency model
+    header, rows = read_cell(DEMO / "dual_switch_toggle" / "fardp.jsonl")
+    page = lab.get(f"/trials?experiment_id={exp['id']}&method=fardp&sort=id&limit=1").json()["items"][0]
+    detail = lab.get(f"/trials/{page['id']}").json()
+    assert detail["config"] == header["config"] and detail["config_key"] == config_key(header["config"])
+    camp = detail["info"]["campaign"]
+    assert (camp["demos_hash"], camp["commit"], camp["latency"]) == (header["demos_hash"], header["commit"],
+                                                                     header["latency"])
+    assert detail["channels"] == [] and detail["seed"] == rows[0]["seed"] and detail["tau"] == rows[0]["tau"]
+    # idempotent: the same file again adds nothing
+    assert main(["import-results", str(DEMO), "--data-dir", str(data)]) == 0
+    assert "0 new" in capsys.readouterr().out
+    assert lab.get(f"/trials?experiment_id={exp['id']}").json()["total"] == 200
+
+
+def test_cells_without_a_config_stay_apart_and_same_named_rows_do_not_collide(tmp_path, capsys):
+    data = tmp_path / "lab"
+    assert main(["import-results", str(HARNESS), "--data-dir", str(data), "--experiment", "harness"]) == 0
+    lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
+    want = _expected(HARNESS)
+    assert lab.get("/trials?limit=1").json()["total"] == sum(n for _, n in want.values())  # 6 cells, no uid clash
+    groups = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
+    fardp = next(r for r in groups if r["method"] == "fardp")
+    # three harnesses of one method: pooled only with a flag, since each cell's header is its key
+    assert fardp["mixed_configs"] and len(fardp["config_keys"]) == 3
+    assert fardp["n"] == sum(n for cell, (_, n) in want.items() if cell.startswith("fardp/"))
+
+
+def test_a_file_that_is_no_campaign_is_refused(tmp_path, capsys):
+    bad = tmp_path / "notes.txt"
+    bad.write_text("hello")
+    assert main(["import-results", str(bad), "--data-dir", str(tmp_path / "lab")]) == 2
+    assert "not a campaign cell" in capsys.readouterr().err
+    cell = tmp_path / "camp" / "dual_switch_toggle" / "fardp.jsonl"
+    cell.parent.mkdir(parents=True)
+    cell.write_text(json.dumps({"header": {"task": "dual_switch_toggle", "method": "not_a_method"}}) + "\n"
+                    + json.dumps({"seed": 1, "success": True}) + "\n")
+    assert main(["import-results", str(cell.parent.parent), "--data-dir", str(tmp_path / "lab")]) == 2
+    assert "method" in capsys.readouterr().err
