@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 
 # THE list of keys that do not change behaviour (the one place: the lab's grouping and its migration use it).
 # A bare name matches that key at any depth (``stage1.threads``, ``stage2.optim.threads``); a dotted name
@@ -39,7 +40,7 @@ def behavioural(config: dict, _path: tuple[str, ...] = ()) -> dict:
         path = (*_path, str(key))
         if _ignored(path):
             continue
-        out[key] = behavioural(value, path) if isinstance(value, dict) else value
+        out[str(key)] = behavioural(value, path) if isinstance(value, dict) else value  # as JSON would
     return out
 
 
@@ -54,7 +55,14 @@ def config_key(config: dict | None) -> str | None:
 def tau_of(config: dict | None, info: dict | None = None) -> float | None:
     """FA-RDP's switching threshold τ a trial ran with: the one it recorded (``info.tau``, e.g. after a
     calibration), else its config's ``stage2.tau``."""
-    for value in ((info or {}).get("tau"), ((config or {}).get("stage2") or {}).get("tau")):
+    stage2 = (config or {}).get("stage2")
+    for value in ((info or {}).get("tau"), stage2.get("tau") if isinstance(stage2, dict) else None):
+        # uploads are free-form JSON: anything but a finite number (a string, a list, 10**400) is no τ
         if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
+            try:
+                tau = float(value)
+            except OverflowError:
+                continue
+            if math.isfinite(tau):
+                return tau
     return None

@@ -25,3 +25,10 @@ def test_tau_recorded_by_the_trial_wins_over_the_config():
     assert tau_of({"stage2": {"tau": 3.5}}, {"tau": 1.05}) == 1.05
     assert tau_of({"stage2": {"tau": 3.5}}, {}) == 3.5
     assert tau_of({}, None) is None
+
+
+def test_free_form_uploads_give_no_tau_rather_than_an_error():
+    assert tau_of({"stage2": "fast"}, {"tau": "high"}) is None
+    assert tau_of({"stage2": [1]}, {"tau": 10**400}) is None
+    assert tau_of({"stage2": {"tau": True}}) is None
+    assert config_key({"stage2": "fast", 1: [1, {"x": None}]}) is not None

@@ -72,8 +72,7 @@ def groups(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
     return _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
 
 
-GROUP_COLUMNS = ("method", "task", "experiment_id", "config_key", "source", "tau", "k", "n", "rate", "ci_low",
-                 "ci_high", "aborted", "mixed_configs", "config_keys")
+GROUP_COLUMNS = ("k", "n", "rate", "ci_low", "ci_high", "aborted", "mixed_configs", "config_keys")
 
 
 @router.get("/groups/export", response_class=Response, responses=export.responses("the rows of GET /results/groups"))
@@ -83,7 +82,5 @@ def groups_export(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY
                   method: str | None = None, format: ExportFormat = export.FORMAT_QUERY):
     """``GET /results/groups`` (same parameters) as CSV or JSON, the grouping columns first."""
     result = _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
-    field = {k: service.FIELD_OF.get(k, k) for k in service.GROUP_KEYS}
-    chosen = [field[k] for k in result.group_by]
-    columns = chosen + [c for c in GROUP_COLUMNS if c not in field.values()]
-    return export.table_response([r.model_dump() for r in result.rows], columns, format, "results-groups")
+    rows = [{**r.group, **r.model_dump(exclude={"group"})} for r in result.rows]
+    return export.table_response(rows, [*result.group_by, *GROUP_COLUMNS], format, "results-groups")

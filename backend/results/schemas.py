@@ -33,12 +33,8 @@ class ResultsSummary(BaseModel):
 
 class ResultGroup(BaseModel):
     """One cell of a grouped result: the values of the chosen keys, then k/n and what was pooled."""
-    method: str | None = None
-    task: str | None = None
-    experiment_id: int | None = None
-    config_key: str | None = None
-    source: str | None = None
-    tau: float | None = None
+    group: dict[str, str | int | float | None] = Field(description="the cell's value of each group_by key (null: "
+                                                       "trials without one, e.g. no τ or no experiment)")
     k: int
     n: int = Field(description="trials that finished (aborted trials are not counted)")
     rate: float | None

@@ -73,7 +73,6 @@ def summary(session: Session, **filters) -> ResultsSummary:
 # What results can be grouped by (the API's names), and the column each one reads.
 GROUP_KEYS = {"method": Trial.method, "task": Trial.task, "experiment": Trial.experiment_id,
               "config_key": Trial.config_key, "source": Trial.source, "tau": Trial.tau}
-FIELD_OF = {"experiment": "experiment_id"}  # the key's name in a row, where it is not the key itself
 
 
 def parse_group_by(text: str) -> list[str]:
@@ -110,8 +109,7 @@ def grouped(session: Session, group_by: list[str], **filters) -> ResultGroups:
     # nulls last within each key; each position holds one column's type, so the pairs always compare
     for values, c in sorted(cells.items(), key=lambda kv: tuple((v is None, 0 if v is None else v) for v in kv[0])):
         lo, hi = wilson(c["k"], c["n"])
-        named = {FIELD_OF.get(k, k): v for k, v in zip(group_by, values)}
-        rows.append(ResultGroup(**named, k=c["k"], n=c["n"], rate=c["k"] / c["n"] if c["n"] else None,
+        rows.append(ResultGroup(group=dict(zip(group_by, values)), k=c["k"], n=c["n"], rate=c["k"] / c["n"] if c["n"] else None,
                                 ci_low=lo, ci_high=hi, aborted=c["aborted"], config_keys=dict(c["keys"]),
                                 mixed_configs=len(c["keys"]) > 1))
     return ResultGroups(group_by=group_by, rows=rows, trials=total)

@@ -57,18 +57,20 @@ def test_grouping_by_config_key_splits_a_mixed_cell(lab):
     _upload(lab, 2, 2, CONFIG_A, method="dp")
     pooled = lab.get("/results/groups?group_by=method,task&source=sim").json()
     assert pooled["group_by"] == ["method", "task"]
-    fardp = next(r for r in pooled["rows"] if r["method"] == "fardp")
+    fardp = next(r for r in pooled["rows"] if r["group"]["method"] == "fardp")
     assert (fardp["k"], fardp["n"], fardp["mixed_configs"]) == (3, 8, True)
     assert fardp["config_keys"] == {config_key(CONFIG_A): 4, config_key(CONFIG_B): 4}
-    dp = next(r for r in pooled["rows"] if r["method"] == "dp")
+    dp = next(r for r in pooled["rows"] if r["group"]["method"] == "dp")
     assert dp["mixed_configs"] is False
     split = lab.get("/results/groups?group_by=method,task,config_key&source=sim").json()
-    cells = {(r["method"], r["config_key"]): (r["k"], r["n"], r["mixed_configs"]) for r in split["rows"]}
+    cells = {(r["group"]["method"], r["group"]["config_key"]): (r["k"], r["n"], r["mixed_configs"])
+             for r in split["rows"]}
     assert cells == {("fardp", config_key(CONFIG_A)): (3, 4, False), ("fardp", config_key(CONFIG_B)): (0, 4, False),
                      ("dp", config_key(CONFIG_A)): (2, 2, False)}
     by_tau = lab.get("/results/groups?group_by=tau&method=fardp").json()
     assert by_tau["group_by"] == ["tau", "source"]  # no source chosen: never pooled across sources
-    assert [(r["tau"], r["k"], r["n"]) for r in by_tau["rows"]] == [(1.0, 0, 4), (3.5, 3, 4)]
+    assert [(r["group"], r["k"], r["n"]) for r in by_tau["rows"]] == [({"tau": 1.0, "source": "sim"}, 0, 4),
+                                                                    ({"tau": 3.5, "source": "sim"}, 3, 4)]
     # the paper tables flag the same cell
     tables = lab.get("/results/tables").json()
     row = next(r for r in tables["tables"][0]["rows"] if r["method"] == "fardp")

@@ -22,7 +22,7 @@ from schemathesis.specs.openapi.checks import (content_type_conformance, respons
                                                status_code_conformance)
 from sqlalchemy import update  # noqa: E402
 
-from backend.auth.models import ApiToken  # noqa: E402
+from backend.auth.models import ApiToken, User  # noqa: E402
 from lab_helpers import Lab, b64, trial  # noqa: E402
 
 FUZZ_EXAMPLES = int(os.environ.get("FARDP_FUZZ_EXAMPLES", "20"))
@@ -32,19 +32,43 @@ SETTINGS = dict(deadline=None, derandomize=True, database=None, suppress_health_
                 phases=[Phase.explicit, Phase.generate])
 
 
-@pytest.fixture
-def fuzz_lab(db_url, tmp_path):
-    """A lab with one of everything, so that generated ids sometimes hit a row."""
-    lab = Lab(db_url, tmp_path, events_max_s=0.2, events_poll_s=0.05, max_raw_points=5000)
+def _seed(lab) -> None:
+    """One of everything, so that generated ids sometimes hit a row."""
     exp = lab.post("/experiments", {"name": "fuzz"}).json()["id"]
     tr = trial(experiment_id=exp, channels=2, n=300)
     tr["traces"].append({"channel": "t_explicit", "values": b64(np.arange(10.0)), "t": b64(np.arange(10.0) / 10)})
     tid = lab.post("/trials", tr).json()["trial"]["id"]
     lab.post(f"/trials/{tid}/annotations", {"outcome": "failure", "failure_category": "timeout", "lane": "left"})
     lab.post("/jobs", {"task": "dual_button_press", "stages": ["demos"], "experiment_id": exp})
+
+
+@pytest.fixture
+def fuzz_lab(db_url, tmp_path):
+    lab = Lab(db_url, tmp_path, events_max_s=0.2, events_poll_s=0.05, max_raw_points=5000)
     with lab.app.state.session_factory() as s:
         lab.admin_token_ids = [t.id for t in s.query(ApiToken).all()]
+        lab.user_ids = [u.id for u in s.query(User).all()]
+    _seed(lab)
     return lab
+
+
+def _reset(lab) -> None:
+    """Back to the fixture's rows before each stateful scenario: a scenario replayed on a database that earlier
+    scenarios grew answers otherwise (a 409 where a 201 was, longer lists), and hypothesis then finds its own
+    choice sequence inconsistent (FlakyStrategyDefinition) instead of testing the API."""
+    from backend.models import Base
+
+    with lab.app.state.session_factory() as s:
+        for table in reversed(Base.metadata.sorted_tables):
+            if table.name == "api_tokens":
+                s.execute(table.delete().where(table.c.id.not_in(lab.admin_token_ids)))
+            elif table.name == "users":
+                s.execute(table.delete().where(table.c.id.not_in(lab.user_ids)))
+            else:
+                s.execute(table.delete())
+        s.commit()
+    _unrevoke(lab)
+    _seed(lab)
 
 
 def _unrevoke(lab) -> None:
@@ -100,6 +124,9 @@ def test_stateful_links_no_server_error_and_match_the_schema(api_schema, fuzz_la
     calls: list[str] = []
 
     class Workflow(base):
+        def setup(self):
+            _reset(fuzz_lab)
+
         def get_call_kwargs(self, case):
             return {"headers": headers}
 

@@ -73,7 +73,7 @@ def test_cells_without_a_config_stay_apart_and_same_named_rows_do_not_collide(tm
     want = _expected(HARNESS)
     assert lab.get("/trials?limit=1").json()["total"] == sum(n for _, n in want.values())  # 6 cells, no uid clash
     groups = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
-    fardp = next(r for r in groups if r["method"] == "fardp")
+    fardp = next(r for r in groups if r["group"]["method"] == "fardp")
     # three harnesses of one method: pooled only with a flag, since each cell's header is its key
     assert fardp["mixed_configs"] and len(fardp["config_keys"]) == 3
     assert fardp["n"] == sum(n for cell, (_, n) in want.items() if cell.startswith("fardp/"))

@@ -31,7 +31,6 @@ function cell(c) {
 
 const groupForm = document.getElementById("group-by");
 const GROUP_LABELS = { method: "method", task: "task", experiment: "experiment", config_key: "config key", source: "source", tau: "τ" };
-const FIELD = { experiment: "experiment_id" };
 
 function groupBy() {
   return [...groupForm.querySelectorAll("input[name=group]:checked")].map((i) => i.value);
@@ -55,7 +54,7 @@ async function loadGroups(s) {
     const nKeys = Object.keys(r.config_keys).length;
     return el("tr", { class: r.mixed_configs ? "mixed" : undefined, dataset: { mixed: r.mixed_configs } },
       data.group_by.map((k) => {
-        const v = r[FIELD[k] || k];
+        const v = r.group[k];
         return el("td", { class: k === "config_key" ? "mono" : undefined }, v === null || v === undefined ? "–" : v);
       }),
       el("td", { class: "kn" }, `${r.k}/${r.n}`), el("td", {}, pct(r.rate)),
