@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 import pytest
 from sqlalchemy import text
 
@@ -130,10 +132,18 @@ def test_existing_data_migrates(tmp_path, db_url):
                        "(1, 'dual_button_press', 'fardp', 'tiny', '[]', 7, '{}', 'succeeded', 0, 1, 1.0, '', "
                        "'{\"loss\": NaN}', '[{\"stage\": \"stage1\", \"loss\": Infinity}]', '', "
                        "'2026-12-01 00:00:00+00:00', '2026-12-01 00:00:00+00:00')"))
+        # a trial with two channels, written as revision 0001 stored it (today's models have later columns)
+        c.execute(text("INSERT INTO trials (id, uid, task, method, source, outcome, duration_s, info, config, "
+                       "eff_outcome, annotation_count, created_at) VALUES (1, 'oldtrial0001', 'dual_button_press', "
+                       "'fardp', 'sim', 'success', 1.0, '{}', '{}', 'success', 0, '2026-12-01 00:00:00+00:00')"))
+        for channel in ("force_z", "sigma"):
+            c.execute(text("INSERT INTO traces (trial_id, channel, n, dtype, \"values\", t0, rate_hz, vmin, vmax) "
+                           "VALUES (1, :ch, 3, '<f8', :v, 0.0, 30.0, 0.0, 2.0)"),
+                      {"ch": channel, "v": np.arange(3.0).astype("<f8").tobytes()})
     eng.dispose()
-    lab = Lab(url, tmp_path / "lab")
-    tid = lab.post("/trials", trial(channels=2)).json()["trial"]["id"]
+    tid = 1
     upgrade(url)
+    lab = Lab(url, tmp_path / "lab")
     job = lab.get("/jobs/1")
     assert job.status_code == 200, job.text
     assert job.json()["metrics"] == {"loss": None} and job.json()["seed"] == 7
