@@ -58,3 +58,6 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
     assert lab.get(f"/trials/{detail['id']}/traces/{ch}?points=100").json()["n"] > 0
     summary = lab.get(f"/results/summary?job_id={job_id}").json()
     assert summary["rates"][0]["n"] == trials["total"]
+    # the eval stage's trials carry the resolved config they ran under: the job's config key, so they group with it
+    assert job["config_key"] and {t["config_key"] for t in trials["items"]} == {job["config_key"]}
+    assert summary["rates"][0]["config_keys"] == [job["config_key"]]
