@@ -3,13 +3,16 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Query
+from fastapi.responses import Response
 
 from backend.bounds import QueryId, QueryInstant
 from backend.deps import SessionDep, Viewer
 from backend.results import service
-from backend.results.schemas import ResultsSummary
-from backend.results.tables import build_tables
+from backend.results.schemas import ResultGroups, ResultsSummary
+from backend.results import export
+from backend.results.export import ExportFormat
+from backend.results.tables import TABLE_EXPORT_COLUMNS, build_tables, table_rows
 from fardp.eval.records import SOURCES
 
 router = APIRouter(prefix="/results", tags=["results"])
@@ -25,11 +28,60 @@ def summary(session: SessionDep, _: Viewer, experiment_id: QueryId = None,
                            annotated_only=annotated_only, task=task, method=method, job_id=job_id)
 
 
+def _tables(session, source, experiment_id, annotated_only, job_id) -> dict:
+    s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
+                        job_id=job_id)
+    return {"source": source, "experiment_id": experiment_id, "trials": s.trials, **build_tables(s.rates)}
+
+
 @router.get("/tables")
 def tables(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim",
            experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None):
     """The paper's Tables I-III and the pre-contact lane counts (Fig. 8) for one source: sim and
     real trials are never pooled, so ``source`` always has a value (default ``sim``)."""
-    s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
-                        job_id=job_id)
-    return {"source": source, "experiment_id": experiment_id, "trials": s.trials, **build_tables(s.rates)}
+    return _tables(session, source, experiment_id, annotated_only, job_id)
+
+
+@router.get("/tables/export", response_class=Response,
+            responses=export.responses("one row per table, method and task (task avg: the row's Avg.)"))
+def tables_export(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim",
+                  experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None,
+                  format: ExportFormat = export.FORMAT_QUERY):
+    """The tables of ``GET /results/tables`` (same filters) as CSV or JSON: k, n, rate and the Wilson 95%
+    interval of every cell; the task ``avg`` row holds the Avg. column (mean of the task rates) with the pooled
+    k/n and its interval."""
+    built = _tables(session, source, experiment_id, annotated_only, job_id)
+    return export.table_response(table_rows(built, source), TABLE_EXPORT_COLUMNS, format, f"results-{source}")
+
+
+GROUP_BY_QUERY = Query("method,task,config_key", max_length=200,
+                       description="comma-separated, any of: " + ", ".join(service.GROUP_KEYS))
+
+
+def _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method):
+    return service.grouped(session, service.parse_group_by(group_by), source=source, experiment_id=experiment_id,
+                           annotated_only=annotated_only, job_id=job_id, task=task, method=method)
+
+
+@router.get("/groups", response_model=ResultGroups)
+def groups(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
+           source: Literal[SOURCES] | None = None, experiment_id: QueryId = None, annotated_only: bool = False,
+           job_id: QueryId = None, task: str | None = None, method: str | None = None):
+    """Success k/n (Wilson 95%) per combination of the chosen keys (method, task, experiment, config_key,
+    source, tau). Each row lists the config keys it pools, and ``mixed_configs`` is true when there are
+    several: a result over trials of different configs is flagged, never pooled silently."""
+    return _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
+
+
+GROUP_COLUMNS = ("k", "n", "rate", "ci_low", "ci_high", "aborted", "mixed_configs", "config_keys")
+
+
+@router.get("/groups/export", response_class=Response, responses=export.responses("the rows of GET /results/groups"))
+def groups_export(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
+                  source: Literal[SOURCES] | None = None, experiment_id: QueryId = None,
+                  annotated_only: bool = False, job_id: QueryId = None, task: str | None = None,
+                  method: str | None = None, format: ExportFormat = export.FORMAT_QUERY):
+    """``GET /results/groups`` (same parameters) as CSV or JSON, the grouping columns first."""
+    result = _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method)
+    rows = [{**r.group, **r.model_dump(exclude={"group"})} for r in result.rows]
+    return export.table_response(rows, [*result.group_by, *GROUP_COLUMNS], format, "results-groups")
