@@ -22,7 +22,7 @@ from schemathesis.specs.openapi.checks import (content_type_conformance, respons
                                                status_code_conformance)
 from sqlalchemy import update  # noqa: E402
 
-from backend.auth.models import ApiToken  # noqa: E402
+from backend.auth.models import ApiToken, User  # noqa: E402
 from lab_helpers import Lab, b64, trial  # noqa: E402
 
 FUZZ_EXAMPLES = int(os.environ.get("FARDP_FUZZ_EXAMPLES", "20"))

@@ -45,5 +45,13 @@ def test_judged_reads_the_runs_verdict_and_annotated_the_newest_annotation(lab):
 
     assert _cell(lab, source="sim") == ("annotated", 2, 3)
     assert _cell(lab, source="sim", verdict="judged") == ("judged", 3, 3)
+    # the grouped view and the exports take the same choice
+    (g,) = lab.get("/results/groups?group_by=method,task&source=sim&verdict=judged").json()["rows"]
+    assert (g["k"], g["n"]) == (3, 3)
+    (g,) = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
+    assert (g["k"], g["n"]) == (2, 3)
+    rows = lab.get("/results/tables/export?format=json&source=sim&verdict=judged").json()
+    cell = [r for r in rows if r["method"] == "fardp" and r["task"] == "dual_button_press"][0]
+    assert (cell["k"], cell["n"]) == (3, 3)
     r = lab.get("/results/tables?verdict=robot")
     assert r.status_code == 422 and "verdict" in r.json()["detail"]

@@ -38,7 +38,7 @@ export async function api(path, { method = "GET", body, params } = {}) {
   if (t) headers.Authorization = `Bearer ${t}`;
   if (body !== undefined) headers["Content-Type"] = "application/json";
   const res = await fetch(url, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
-  const data = await res.json().catch(() => null);
+  const data = res.status === 204 ? null : await res.json().catch(() => null);
   if (!res.ok) {
     if (res.status === 401) goToLogin();
     throw new ApiError(res.status, (data && data.detail) || `${res.status} ${res.statusText}`, data && data.field,
@@ -77,6 +77,18 @@ function goToLogin() {
   }
 }
 
+// The session cookie (HttpOnly, set by the API) is what authenticates the links the browser opens itself:
+// the JSON twin, the CSV and JSON downloads. Each page renews it, and it answers with the signed-in user.
+export async function startSession() {
+  return (await api("/session", { method: "POST" })).user;
+}
+
+async function signOut() {
+  await api("/session", { method: "DELETE" }).catch(() => null);
+  setToken(null);
+  goToLogin();
+}
+
 export function roleAtLeast(user, role) {
   return ROLES.indexOf(user.role) >= ROLES.indexOf(role);
 }
@@ -97,16 +109,25 @@ export async function startPage() {
     goToLogin();
     throw new Error("not signed in");
   }
-  const user = await api("/me");
+  const user = await startSession();
   const box = document.getElementById("user-box");
   box.replaceChildren(el("span", { class: "who" }, `${user.name} (${user.role})`), " ",
-    el("button", { type: "button", class: "link", onclick: () => { setToken(null); goToLogin(); } }, "sign out"));
+    el("button", { type: "button", class: "link", onclick: signOut }, "sign out"));
   applyRole(user);
   return user;
 }
 
 export function setJsonTwin(path, params = {}) {
   document.getElementById("json-twin").href = apiUrl(path, params);
+}
+
+// The page's download buttons (#export-csv, #export-json): plain links to an export endpoint (same
+// filters as the page), authenticated by the session cookie, answered as attachments.
+export function setExportLinks(path, params = {}) {
+  for (const format of ["csv", "json"]) {
+    const link = document.getElementById(`export-${format}`);
+    if (link) link.href = apiUrl(path, { ...params, format });
+  }
 }
 
 export function showPageError(err) {
