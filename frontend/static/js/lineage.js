@@ -6,7 +6,8 @@ import { API, el, token } from "./api.js";
 const short = (sha) => (sha ? sha.slice(0, 12) : "–");
 
 function link(kind, label, ...body) {
-  return el("li", { class: "lineage-link", dataset: { link: kind } }, el("span", { class: "lineage-kind" }, label), ...body);
+  return el("li", { class: "lineage-link", dataset: { link: kind } }, el("span", { class: "lineage-kind" }, label),
+    el("div", { class: "lineage-body" }, ...body));
 }
 
 function checkpointsOf(stage) {
@@ -38,7 +39,7 @@ export function renderLineage(container, lineage, { trial } = {}) {
   const demos = job.demos;
   items.push(link("demos", "demo dataset", demos && demos.sha256
     ? el("span", {}, el("span", { class: "mono", title: demos.sha256, dataset: { sha256: demos.sha256 } }, short(demos.sha256)),
-      demos.episodes != null ? ` · ${demos.episodes} episodes` : "", demos.source ? ` · from ${demos.source}` : "")
+      demos.episodes != null ? ` · ${demos.episodes} episode${demos.episodes === 1 ? "" : "s"}` : "", demos.source ? ` · from ${demos.source}` : "")
     : el("span", { class: "hint" }, "not recorded (no demos stage run by this job)")));
   items.push(link("commit", "commit", job.commits.length
     ? el("span", { class: "mono", title: job.commits.join(", ") }, job.commits.map(short).join(", "))
