@@ -129,7 +129,7 @@ def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int) -> d
 
     from fardp.commands.calibrate import CALIBRATION_FILE, SEED_START, sweep, write_calibration
     from fardp.pipeline import stage_done
-    from fardp.training.baseline import load_run_config
+    from fardp.experiment import load_run_config
 
     path = run_dir / CALIBRATION_FILE
     seeds = [SEED_START + i for i in range(trials)]
@@ -165,7 +165,7 @@ def contrasts(run_dir: Path, task: str, seeds: list[int]) -> dict:
     """k/n and failure categories of each sampler alone, on the same first seeds as FA-RDP."""
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
     from fardp.policies.fardp.runtime import FARDPPolicy
-    from fardp.training.baseline import load_run_config
+    from fardp.experiment import load_run_config
 
     if not seeds:
         return {}

@@ -61,7 +61,8 @@ def near_and_hit(samples_mm: np.ndarray, demos_mm: list[float]) -> tuple[float, 
 
 def main(argv=None) -> int:
     from fardp.data.windows import ACTION_L, add_wrench_noise
-    from fardp.training.stage1 import build_windows, load_stage1, to_torch
+    from fardp.data.windows import build_windows, to_torch
+    from fardp.experiment import load_stage1
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--ckpt", required=True, help="Stage 1 checkpoint")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from fardp.config import load_config, preset_path
+from fardp.config import apply_overrides, from_dict, load_config, preset_path
 from fardp.data.windows import DataConfig
 from fardp.eval.config import EvalConfig
 from fardp.policies.baselines import BaselinesConfig
@@ -37,3 +37,30 @@ def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:
 def load_for_spec(spec) -> ExperimentConfig:
     """The config of a :class:`fardp.pipeline.JobSpec`."""
     return load_experiment(spec.preset, spec.overrides)
+
+
+def config_from_stored(stored: dict, overrides=()) -> ExperimentConfig:
+    """A config stored with a checkpoint or a run (a dict), with ``key=value`` overrides applied."""
+    return from_dict(ExperimentConfig, apply_overrides(stored, list(overrides)))
+
+
+def checkpoint_config(path, overrides=()) -> ExperimentConfig:
+    """The experiment config stored in a checkpoint, with overrides (Stages 2 and 3 of ``fardp train --from``)."""
+    from fardp.rundir import load
+
+    return config_from_stored(load(path)["config"], overrides)
+
+
+def load_run_config(run_dir) -> ExperimentConfig:
+    """The experiment config stored with a run's checkpoints (any method's, Stage 1 first)."""
+    from fardp.rundir import RunDir
+
+    return config_from_stored(RunDir(run_dir).stored_config())
+
+
+def load_stage1(path, use_ema: bool = True):
+    """(FA-RDP model, normalizer, experiment config, checkpoint dict) from a Stage 1 checkpoint."""
+    from fardp.policies.weights import load_fardp_network
+
+    model, nz, _, ck = load_fardp_network(path, use_ema)
+    return model, nz, config_from_stored(ck["config"]), ck

@@ -34,6 +34,12 @@ CAMERA_HISTORY = 4
 # The simulated F/T sensor draws its noise and drift with it, and training-time wrench noise follows it.
 WRENCH_NOISE_SCALE = np.array([1.0, 1.0, 1.0, 0.1, 0.1, 0.1])
 
+# Batch keys: what the window sampler (fardp.data) produces and the networks (fardp.nn, fardp.policies) read.
+PROPRIO, LOWDIM, IMAGES = "proprio", "lowdim", "images"
+WRENCH_H, WRENCH_L = "wrench_h", "wrench_l"
+ACTION_H, ACTION_L = "action_h", "action_l"
+REF_POSE = "ref_pose"
+
 
 @dataclass
 class PolicyStep:
@@ -51,3 +57,8 @@ class Policy(Protocol):
 
 # The three contact-rich tasks (paper §V-A); fardp.sim.tasks implements them.
 TASK_NAMES = ("dual_box_flip", "dual_switch_toggle", "dual_button_press")
+
+
+class Cancelled(Exception):
+    """Raised inside a stage when its hooks' ``should_cancel()`` turns true (cooperative cancel); the demos,
+    training and eval stages raise it and the pipeline's callers catch it."""

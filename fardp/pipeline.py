@@ -1,8 +1,9 @@
 """Staged pipeline: demos -> stage1 -> stage2 -> stage3 -> eval, the one entry point that the CLI
 (``fardp pipeline``) and the lab's Celery workers call.
 
-Each stage is a function ``run(spec, workdir, hooks) -> dict`` living beside its code and imported
-lazily from :data:`STAGES`. A stage is idempotent: it writes its outputs atomically under
+Each stage is a function ``run_stage(spec, workdir, hooks, cfg) -> dict`` living beside its code and imported
+lazily from :data:`STAGES`. The experiment config is resolved here, once per command or job, written to
+``workdir/config.yaml`` and handed to every stage (no stage resolves the preset again). A stage is idempotent: it writes its outputs atomically under
 ``workdir/<stage>/`` and finishes by writing ``workdir/<stage>/DONE.json``; a finished stage is not
 redone, an interrupted one resumes from its last checkpoint.
 """
@@ -27,8 +28,9 @@ STAGES: dict[str, str] = {
 }
 
 
-class Cancelled(Exception):
-    """Raised inside a stage when ``hooks.should_cancel()`` turns true (cooperative cancel)."""
+from fardp.interfaces import Cancelled  # noqa: E402,F401  (the stages below this layer raise it)
+
+CONFIG_FILE = "config.yaml"  # the run's resolved experiment config
 
 
 @dataclass
@@ -74,8 +76,24 @@ def mark_done(workdir: Path, stage: str, result: dict) -> None:
     tmp.replace(d / "DONE.json")
 
 
-def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:
-    """Run one stage unless it is already done; returns its result summary."""
+def resolve_run_config(spec: JobSpec, workdir: str | Path):
+    """The experiment config of a job (preset + overrides), resolved now and written to ``workdir/config.yaml``."""
+    from fardp.config import to_dict
+    from fardp.experiment import load_for_spec
+    import yaml
+
+    cfg = load_for_spec(spec)
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    tmp = workdir / f".{CONFIG_FILE}.tmp"
+    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    tmp.replace(workdir / CONFIG_FILE)
+    return cfg
+
+
+def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None, cfg=None) -> dict:
+    """Run one stage unless it is already done; returns its result summary. ``cfg``: the run's resolved config
+    (resolved from the spec, and written to ``workdir/config.yaml``, when not given)."""
     if stage not in STAGES:
         raise KeyError(f"unknown stage {stage!r} (stages: {', '.join(STAGE_ORDER)})")
     workdir = Path(workdir)
@@ -84,13 +102,14 @@ def run_stage(stage: str, spec: JobSpec, workdir: str | Path, hooks: StageHooks 
     if done is not None:
         hooks.on_log(f"{stage}: already done, skipping")
         return done
-    ref = demos_ref(spec) if stage == "demos" else stage_ref(stage, spec.method)
+    cfg = resolve_run_config(spec, workdir) if cfg is None else cfg
+    ref = demos_ref(cfg) if stage == "demos" else stage_ref(stage, spec.method)
     if ref is None:  # e.g. stage2 of a baseline: nothing to train, recorded as done so a job shows why
         result = {"skipped": True, "reason": f"method {spec.method!r} has no {stage}"}
         hooks.on_log(f"{stage}: skipped ({result['reason']})")
     else:
         mod, _, fn = ref.partition(":")
-        result = getattr(importlib.import_module(mod), fn)(spec, workdir, hooks)
+        result = getattr(importlib.import_module(mod), fn)(spec, workdir, hooks, cfg)
     mark_done(workdir, stage, result)
     return result
 
@@ -106,17 +125,16 @@ def stage_ref(stage: str, method: str) -> str | None:
     return None if mod is None else f"{mod}:run_stage"
 
 
-def demos_ref(spec: JobSpec) -> str:
+def demos_ref(cfg) -> str:
     """The demos stage: the simulator's scripted demonstrator, or a given dataset (config ``demos.dataset``)."""
-    from fardp.experiment import load_for_spec
-
-    return "fardp.data.given_demos:run_stage" if load_for_spec(spec).demos.dataset else STAGES["demos"]
+    return "fardp.data.given_demos:run_stage" if cfg.demos.dataset else STAGES["demos"]
 
 
 def run_pipeline(spec: JobSpec, workdir: str | Path, hooks: StageHooks | None = None) -> dict:
+    cfg = resolve_run_config(spec, workdir)  # once, for every stage
     results = {}
     for stage in spec.stages:
-        results[stage] = run_stage(stage, spec, workdir, hooks)
+        results[stage] = run_stage(stage, spec, workdir, hooks, cfg)
     return results
 
 

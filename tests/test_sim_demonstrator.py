@@ -137,12 +137,13 @@ def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_pat
 
 def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):
     from fardp.data.episodes import EpisodeDataset
+    from fardp.experiment import load_for_spec
     from fardp.pipeline import JobSpec, StageHooks
     from fardp.sim.demos import run_stage
 
     spec = JobSpec(task="dual_button_press", preset="tiny", stages=["demos"],
                    overrides=["demos.episodes=2", "demos.workers=1", "demos.lanes_per_layout=2"])
-    run_stage(spec, tmp_path, StageHooks())
+    run_stage(spec, tmp_path, StageHooks(), load_for_spec(spec))
     ds = EpisodeDataset(tmp_path / "demos" / "demos.zarr")
     assert len({ds.load(n).attrs["seed"] for n in ds.names}) == 1
 

@@ -9,7 +9,8 @@ from fardp.cli import main as cli_main
 from fardp.data.synthetic import write_two_mode_dataset
 from fardp.experiment import load_experiment
 from fardp.training import checkpoint
-from fardp.training.stage1 import Stage1Trainer, load_stage1, to_torch
+from fardp.experiment import load_stage1
+from fardp.training.stage1 import Stage1Trainer, to_torch
 
 
 @pytest.fixture(scope="module")
@@ -107,7 +108,7 @@ def test_every_trainer_draws_its_batches_through_the_augmenting_sampler(two_mode
     tr = Stage1Trainer(cfg, two_mode, tmp_path / "s1", show_progress=False)
     tr.train()
     assert len(calls) == 2
-    Stage3Trainer(tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
+    Stage3Trainer(cfg, tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
     assert len(calls) == 4
     BaselineTrainer(cfg, "regression", two_mode, tmp_path / "reg", show_progress=False).train()
     assert len(calls) == 6

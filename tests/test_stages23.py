@@ -4,7 +4,7 @@ import pytest
 import torch
 
 from fardp.data.synthetic import write_two_condition_dataset
-from fardp.experiment import load_experiment
+from fardp.experiment import checkpoint_config, load_experiment
 from fardp.training import checkpoint
 from fardp.training.stage1 import Stage1Trainer, to_torch
 from fardp.training.stage2 import Stage2Trainer, load_indicator
@@ -26,7 +26,7 @@ def test_stage2_sigma_lower_on_multimodal_condition_and_backbone_frozen(trained_
     root, data = trained_stage1
     ck1 = root / "stage1.pt"
     sha_before = checkpoint.sha256(ck1)
-    tr = Stage2Trainer(ck1, data, tmp_path, overrides=["stage2.optim.steps=150"], show_progress=False)
+    tr = Stage2Trainer(checkpoint_config(ck1, ["stage2.optim.steps=150"]), ck1, data, tmp_path, show_progress=False)
     before = {k: v.clone() for k, v in tr.backbone.state_dict().items()}
     summary = tr.train()
     for k, v in tr.backbone.state_dict().items():
@@ -49,8 +49,9 @@ def test_stage3_one_step_beats_undistilled_one_step(trained_stage1, tmp_path):
     """Against the teacher's multi-step DDIM output (same initial noise), the distilled one-step call is
     closer than the undistilled Stage 1 model called once at k = K (the paper's Table III contrast)."""
     root, data = trained_stage1
-    tr = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=300", "stage3.optim.lr=5e-4",
-                                                                       "stage3.optim.ckpt_every=100"], show_progress=False)
+    cfg = checkpoint_config(root / "stage1.pt", ["stage3.optim.steps=300", "stage3.optim.lr=5e-4",
+                                                 "stage3.optim.ckpt_every=100"])
+    tr = Stage3Trainer(cfg, root / "stage1.pt", data, tmp_path, show_progress=False)
     tr.train()
     student, _ = load_student(tmp_path / "stage3.pt")
     teacher = tr.teacher
@@ -79,10 +80,11 @@ def test_stage3_one_step_beats_undistilled_one_step(trained_stage1, tmp_path):
 
 def test_stage3_resumes_and_records_parent(trained_stage1, tmp_path):
     root, data = trained_stage1
-    tr = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=6", "stage3.optim.ckpt_every=3"],
-                       show_progress=False)
+    tr = Stage3Trainer(checkpoint_config(root / "stage1.pt", ["stage3.optim.steps=6", "stage3.optim.ckpt_every=3"]),
+                       root / "stage1.pt", data, tmp_path, show_progress=False)
     tr.train(stop_at=3)
-    tr2 = Stage3Trainer(root / "stage1.pt", data, tmp_path, overrides=["stage3.optim.steps=6"], show_progress=False)
+    tr2 = Stage3Trainer(checkpoint_config(root / "stage1.pt", ["stage3.optim.steps=6"]), root / "stage1.pt", data, tmp_path,
+                        show_progress=False)
     assert tr2.state.step == 3
     ck = checkpoint.load(tmp_path / "stage3.pt")
     assert ck["parent_sha256"] == checkpoint.sha256(root / "stage1.pt") and ck["config"]["stage3"]["grid"] == [99, 79, 59, 39, 19, 0]

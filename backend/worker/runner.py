@@ -333,6 +333,7 @@ class JobRunner:
     def _run_stages(self) -> str:
         hooks = self.hooks()
         try:
+            cfg = pipeline.resolve_run_config(self.spec, self.workdir)  # once per job; written to run/config.yaml
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos
                 self._stage_progress = None
@@ -341,7 +342,7 @@ class JobRunner:
                 hooks.check_cancel()
                 self._update_job(current_stage=stage, progress=self._overall(0.0), message=f"{stage}: started")
                 self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
-                result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
+                result = pipeline.run_stage(stage, self.spec, self.workdir, hooks, cfg)
                 self._maybe_flush(force=True)
                 self._update_stage(pos, status="succeeded", progress=1.0, finished_at=utcnow(),
                                    result=clean_json(result or {}))

@@ -42,10 +42,10 @@ def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency
 
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
     from fardp.policies.fardp.runtime import FARDPPolicy
-    from fardp.training.stage1 import load_stage1
+    from fardp.experiment import checkpoint_config
+    from fardp.rundir import RunDir
 
-    ck1 = run_dir / "stage1" / "stage1.pt" if (run_dir / "stage1" / "stage1.pt").exists() else run_dir / "stage1.pt"
-    cfg = load_stage1(ck1)[2]
+    cfg = checkpoint_config(RunDir(run_dir).find("stage1"))
     rows = []
     for tau in taus:
         recs = evaluate(lambda: FARDPPolicy.from_run(run_dir, tau=tau), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),

@@ -41,7 +41,7 @@ def run(args) -> int:
         get_task(args.task)
     except KeyError as e:
         raise SystemExit(f"fardp demos: error: {e.args[0]}")
-    from fardp.eval.records import LANES
+    from fardp.records import LANES
 
     if args.lane is not None and args.lane not in LANES:
         raise SystemExit(f"fardp demos: error: unknown lane {args.lane!r}; lanes: {', '.join(LANES)}")

@@ -71,17 +71,16 @@ def _flush(queue, client, experiment_id, say) -> None:
 
 
 def load_policy(args, cfg, run_dir: Path):
-    from fardp.policies.fardp.runtime import FARDPPolicy
-    from fardp.policies.registry import build_policy, method_names
+    from fardp.policies.registry import build_policy, method_names, runtime_options
 
     if args.method not in method_names():
         raise SystemExit(f"fardp deploy: unknown method {args.method!r} (methods: {', '.join(method_names())})")
-    if args.method == "fardp":
-        # the lab knows methods by their registered names, so a forced mode is recorded in info, not the name
-        if args.mode == "adaptive":  # a run without Stage 2 falls back to its one mode (from_run decides)
-            return FARDPPolicy.from_run(run_dir), "fardp"
-        return FARDPPolicy.from_run(run_dir, mode_policy=args.mode), "fardp"
-    return build_policy(args.method, run_dir, cfg), args.method
+    # the lab knows methods by their registered names, so a forced mode is recorded in info, not the name;
+    # adaptive: the run decides (a run without Stage 2 falls back to its one mode)
+    runtime = {"mode_policy": None if args.mode == "adaptive" else args.mode}
+    if args.mode != "adaptive" and "mode_policy" not in runtime_options(args.method):
+        raise SystemExit(f"fardp deploy: method {args.method!r} has no --mode (it runs as trained)")
+    return build_policy(args.method, run_dir, cfg, **runtime), args.method
 
 
 def sim_verdict(robot) -> dict:
@@ -110,7 +109,7 @@ def run(args) -> int:
     from fardp.interfaces import TASK_NAMES
     from fardp.robot.setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
-    from fardp.training.baseline import load_run_config
+    from fardp.experiment import load_run_config
 
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp deploy: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")

@@ -56,28 +56,27 @@ def parse_seeds(args) -> list[int]:
 def run(args) -> int:
     from fardp.config import to_dict
     from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
-    from fardp.eval.records import SUMMARY_FILE
+    from fardp.records import SUMMARY_FILE
     from fardp.interfaces import TASK_NAMES
-    from fardp.policies.fardp.runtime import FARDPPolicy
-
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
-    from fardp.policies.registry import build_policy, method_names
-    from fardp.training.baseline import load_run_config
+    from fardp.policies.registry import build_policy, check_runtime, method_names, runtime_options
+    from fardp.experiment import load_run_config
 
     if args.method not in method_names():
         raise SystemExit(f"fardp eval: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     run_dir = Path(args.policy)
     cfg = load_run_config(run_dir)
-    if args.method == "fardp":  # FA-RDP's own switches: the mode policy and the indicator threshold
-        kw = {"mode_policy": args.mode}
-        if args.tau is not None:
-            kw["tau"] = args.tau
-        make_policy = lambda: FARDPPolicy.from_run(run_dir, **kw)  # noqa: E731
-        default_label = "fardp" if args.mode == "adaptive" else f"fardp-{args.mode}"
-    else:
-        make_policy = lambda: build_policy(args.method, run_dir, cfg)  # noqa: E731
-        default_label = args.method
+    # the run-time switches (--mode, --tau) go to the methods that declare them in the registry
+    options = runtime_options(args.method)
+    runtime = {"tau": args.tau,
+               "mode_policy": args.mode if "mode_policy" in options or args.mode != "adaptive" else None}
+    try:
+        check_runtime(args.method, runtime)
+    except ValueError as e:
+        raise SystemExit(f"fardp eval: {e}") from None
+    make_policy = lambda: build_policy(args.method, run_dir, cfg, **runtime)  # noqa: E731
+    default_label = args.method if "mode_policy" not in options or args.mode == "adaptive" else f"{args.method}-{args.mode}"
     method = args.label or default_label
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
     from fardp.eval.latency import describe, parse_latency

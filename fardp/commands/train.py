@@ -45,7 +45,14 @@ def run(args) -> int:
     if module is None:
         have = ", ".join(get_spec(args.method).stages) or "none"
         raise SystemExit(f"fardp train: method {args.method!r} has no {args.stage} (its stages: {have})")
+    from fardp.experiment import checkpoint_config, load_experiment
+
+    def resolve(checkpoint=None):
+        """The command's config, resolved once: a Stage 1 checkpoint's plus the overrides (Stages 2 and 3 of
+        FA-RDP continue it), else the preset plus the overrides."""
+        return checkpoint_config(checkpoint, args.overrides) if checkpoint else load_experiment(args.config, args.overrides)
+
     mod = importlib.import_module(module)
-    result = mod.cli_train(args)
+    result = mod.cli_train(args, resolve)
     print(json.dumps(result, default=str))
     return 0

@@ -10,10 +10,8 @@ from pathlib import Path
 from fardp.data.episodes import EpisodeDataset, EpisodeError
 
 
-def run_stage(spec, workdir, hooks) -> dict:
-    from fardp.experiment import load_for_spec
-
-    src = Path(load_for_spec(spec).demos.dataset).expanduser()
+def run_stage(spec, workdir, hooks, cfg) -> dict:
+    src = Path(cfg.demos.dataset).expanduser()
     source = EpisodeDataset(src)  # raises, naming the path, unless it is a fardp episode dataset
     if len(source) == 0:
         raise EpisodeError(f"demos.dataset {src} holds no complete episodes")

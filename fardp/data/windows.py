@@ -24,13 +24,9 @@ import numpy as np
 from fardp.data.episodes import EpisodeDataset, EpisodeError
 from fardp.geometry import mat_to_rot6d, quat_to_mat, relative_action
 from fardp.interfaces import CAMERA_HZ, GRID_HZ, WRENCH_NOISE_SCALE
-from fardp.policies.fardp.config import TimingConfig
-
-# Batch keys (shared by the dataset, the models and the trainers).
-PROPRIO, LOWDIM, IMAGES = "proprio", "lowdim", "images"
-WRENCH_H, WRENCH_L = "wrench_h", "wrench_l"
-ACTION_H, ACTION_L = "action_h", "action_l"
-REF_POSE = "ref_pose"
+# The batch keys live in fardp.interfaces (the networks below this layer read them too); re-exported here.
+from fardp.interfaces import ACTION_H, ACTION_L, IMAGES, LOWDIM, PROPRIO, REF_POSE, WRENCH_H, WRENCH_L  # noqa: F401
+from fardp.timing import TimingConfig
 
 
 @dataclass
@@ -337,3 +333,18 @@ def split_episodes(names: list[str], data: DataConfig) -> dict[str, list[str]]:
         raise EpisodeError(f"{n} episodes are too few for calib_fraction={data.calib_fraction}, "
                            f"heldout_fraction={data.heldout_fraction}")
     return {"train": names[:n_train], "calib": names[n_train:n_train + n_cal], "heldout": names[n_train + n_cal:]}
+
+
+def build_windows(cfg, data_path, split: str = "train") -> WindowDataset:
+    """The windows of one split (train / calib / heldout) of an episode dataset, as the experiment config
+    ``cfg`` (its ``data`` and ``model`` sections) cuts them."""
+    ds = EpisodeDataset(data_path)
+    splits = split_episodes(ds.names, cfg.data)
+    return WindowDataset(ds, splits[split], cfg.model.timing, cfg.data, obs=cfg.model.obs)
+
+
+def to_torch(batch: dict, device: str = "cpu") -> dict:
+    """A numpy batch as contiguous torch tensors on ``device``."""
+    import torch  # the sampler itself is numpy only
+
+    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in batch.items()}

@@ -1,4 +1,4 @@
 """Evaluation: latency-faithful rollouts and trial records."""
-from fardp.eval.rollout import rollout
+from fardp.sim.rollout import rollout
 
 __all__ = ["rollout"]

@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 from tqdm.auto import tqdm
 
-from fardp.eval.records import LANES, TrialRecord
+from fardp.records import LANES, TrialRecord
 from fardp.eval.stats import wilson
 
 
@@ -27,7 +27,7 @@ def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim
     """Trials of one policy on ``seeds``. ``latency``: None or "measured" (wall clock), "profile" (drawn from
     the latency profile of ``profile_method``, default ``method``), seconds, or a callable (obs, step) -> s."""
     from fardp.eval.latency import latency_model
-    from fardp.eval.rollout import rollout
+    from fardp.sim.rollout import rollout
     from fardp.sim.env import make_env
 
     lat_model = latency_model(latency, profile_method or method, latency_profile)  # fails before any trial runs
@@ -77,13 +77,12 @@ def format_summary(s: dict, title: str = "") -> str:
     return "\n".join(lines)
 
 
-def run_stage(spec, workdir: Path, hooks) -> dict:
-    """Pipeline entry: evaluate the run in ``workdir`` on the spec's task; trials go to ``workdir/eval/trials``."""
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
+    """Pipeline entry: evaluate the run in ``workdir`` on the spec's task; trials go to ``workdir/eval/trials``.
+    ``cfg``: the run's resolved config."""
     from fardp.config import to_dict
-    from fardp.experiment import load_for_spec
     from fardp.policies.registry import build_policy
 
-    cfg = load_for_spec(spec)
     workdir = Path(workdir)
     seeds = [cfg.eval.seed_start + i for i in range(cfg.eval.trials)]
     t0 = time.perf_counter()

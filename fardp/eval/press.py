@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from fardp.eval.records import MODES, TrialRecord
+from fardp.records import MODES, TrialRecord
 
 MODE_NAMES = {v: k for k, v in MODES.items()}
 APPROACH_WINDOW_S = 0.1  # the tool's speed at contact is its mean speed over this long before touching

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fardp.eval.records import MODES, TrialRecord
+from fardp.records import MODES, TrialRecord
 
 ROW_FIELDS = ("task", "method", "seed", "success", "failure_category", "failure_detail", "lane", "first_mode",
               "pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean", "latency_charged_median_ms",

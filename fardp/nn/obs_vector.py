@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 import torch.nn as nn
 
-from fardp.data.windows import IMAGES, LOWDIM, PROPRIO
+from fardp.interfaces import IMAGES, LOWDIM, PROPRIO
 from fardp.nn.encoders import ImageEncoder, MLPToken
 
 

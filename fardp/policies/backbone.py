@@ -4,7 +4,8 @@ the same network budget, and runtime control goes through FA-RDP's own consisten
 (:class:`FARDPPolicy` with a fixed mode), whose per-step call is the network's ``sample``."""
 from __future__ import annotations
 
-from fardp.data.windows import ACTION_H, ACTION_L, WRENCH_H, WRENCH_L
+from fardp.interfaces import ACTION_H, ACTION_L, WRENCH_H, WRENCH_L
+from fardp.rundir import as_rundir, method_checkpoint_name
 
 CHUNK_KEYS = {"h": (ACTION_H, WRENCH_H), "l": (ACTION_L, WRENCH_L)}  # mode -> (action key, wrench key)
 
@@ -22,15 +23,16 @@ def fixed_mode_policy(model, normalizer, cfg, mode: str, seed: int = 0, steps: i
     """FA-RDP's runtime (Alg. 1) pinned to one mode: per control step, ``steps`` calls of the network's
     sampler on the cached slow context and the prefix of the chunk's initial noise."""
     from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.policies.weights import runtime_threads
 
     kw = {"h_steps": steps} if mode == "h" else {"ddim_steps": steps}
     return FARDPPolicy(model, normalizer, cameras=cfg.data.cameras, student=student, mode_policy=mode, seed=seed,
-                       threads=cfg.stage1.threads, **kw)
+                       threads=runtime_threads(cfg), **kw)
 
 
 def load_run_model(run_dir, method: str, stage: str = "stage1"):
-    """(network, normalizer, experiment config) of a baseline run."""
-    from fardp.training.baseline import checkpoint_name, find_checkpoint, load_baseline
+    """(network, normalizer, its NetworkConfig) of a run of a method trained by the shared network trainer."""
+    from fardp.policies.weights import load_network
 
-    model, nz, cfg, _ = load_baseline(find_checkpoint(run_dir, stage, checkpoint_name(method)))
+    model, nz, cfg, _ = load_network(as_rundir(run_dir).find(stage, method_checkpoint_name(method)))
     return model, nz, cfg

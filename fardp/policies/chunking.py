@@ -11,7 +11,7 @@ import torch
 
 from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
-from fardp.policies.fardp.config import TimingConfig
+from fardp.timing import TimingConfig
 from fardp.policies.fardp.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
 

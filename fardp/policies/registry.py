@@ -4,8 +4,11 @@ the registry is cheap.
 References are ``"module.path:Name"``. ``stages`` maps the pipeline's training stages (stage1, stage2,
 stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks)`` and ``cli_train(args)``);
 a training stage a method does not list is skipped. ``demos`` and ``eval`` are shared by every method.
-``policy`` names a factory ``(run_dir, cfg, seed=0) -> Policy`` building the runtime policy of a trained run.
-Add a method by adding its folder and one entry here; no ``isinstance`` special cases elsewhere.
+``policy`` names a factory ``(run_dir, cfg, seed=0, **runtime) -> Policy`` building the runtime policy of a
+trained run; ``runtime`` lists the run-time options (``fardp eval --mode/--tau``) the factory takes.
+:func:`build_policy` is the one door the CLI, the pipeline, the lab's worker, deploy and the benchmarks use.
+Add a method by adding its folder and one entry here (or :func:`register` from the method's own package);
+no ``if method == ...`` special cases elsewhere.
 """
 from __future__ import annotations
 
@@ -24,6 +27,7 @@ class MethodSpec:
     policy: str  # factory (run_dir, cfg, seed) -> object with reset() / act(obs) -> PolicyStep
     stages: dict[str, str] = field(default_factory=dict)  # training stage -> module
     summary: str = ""
+    runtime: tuple[str, ...] = ()  # run-time options the policy factory takes (e.g. mode_policy, tau)
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -31,7 +35,8 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.fardp.factory:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
-        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler"),
+        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler",
+        runtime=("mode_policy", "tau")),
     "dp": MethodSpec(
         "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
         "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -98,6 +103,29 @@ def stage_module(name: str, stage: str) -> str | None:
     return get_spec(name).stages.get(stage)
 
 
-def build_policy(name: str, run_dir, cfg, seed: int = 0):
-    """The runtime policy (reset / act) of a trained run of a method."""
-    return _load(get_spec(name).policy)(run_dir, cfg, seed=seed)
+def register(name: str, spec: MethodSpec) -> None:
+    """Add a method from its own package (a plug-in, a test): the same doors then serve it."""
+    if name in METHODS and METHODS[name] != spec:
+        raise ValueError(f"method {name!r} is already registered")
+    METHODS[name] = spec
+
+
+def runtime_options(name: str) -> tuple[str, ...]:
+    return get_spec(name).runtime
+
+
+def build_policy(name: str, run_dir, cfg=None, seed: int = 0, **runtime):
+    """The runtime policy (reset / act) of a trained run of a method. ``cfg``: the run's resolved config;
+    ``runtime``: run-time options the method declares (None = not set: the run decides)."""
+    return _load(get_spec(name).policy)(run_dir, cfg, seed=seed, **check_runtime(name, runtime))
+
+
+def check_runtime(name: str, runtime: dict) -> dict:
+    """The run-time options a method takes, from ``runtime``; a set option (not None) it does not declare
+    raises ValueError naming it."""
+    spec = get_spec(name)
+    unknown = sorted(k for k, v in runtime.items() if v is not None and k not in spec.runtime)
+    if unknown:
+        raise ValueError(f"method {name!r} has no run-time option {unknown[0]!r} "
+                         f"(its options: {', '.join(spec.runtime) or 'none'})")
+    return {k: v for k, v in runtime.items() if k in spec.runtime}

@@ -1,5 +1,5 @@
 """One deployed trial: the policy thread (Alg. 1 via ``policy.act``) and the 100 Hz command thread run
-side by side on the robot until the trial ends; the result is a :class:`fardp.eval.records.TrialRecord`
+side by side on the robot until the trial ends; the result is a :class:`fardp.records.TrialRecord`
 with the same traces as a simulated trial, plus the multi-rate episode in the recorder.
 
 A trial ends when the time limit passes, the operator stops it (``should_stop``), the simulator decides
@@ -18,7 +18,7 @@ import numpy as np
 
 from fardp.control.command_layer import DEFAULT_LAMBDA, CommandLayer
 from fardp.data.recorder import MultiRateRecorder
-from fardp.eval.records import Trace, TrialRecord, call_channels, policy_info
+from fardp.records import Trace, TrialRecord, call_channels, policy_info
 from fardp.interfaces import COMMAND_HZ, Policy
 from fardp.robot.base import Robot, now
 from fardp.robot.control import CommandThread

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fardp.eval.records import TrialRecord
+from fardp.records import TrialRecord
 
 log = logging.getLogger(__name__)
 PERMANENT = (400, 409, 413, 422)  # the lab looked at this trial and will never take it as it is

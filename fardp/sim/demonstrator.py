@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fardp.eval.records import LANES
+from fardp.records import LANES
 from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.sim.tasks.base import LANE_HEIGHT, OBSTACLES
 

@@ -42,7 +42,7 @@ def _init_worker(task: str, cfg: SimConfig) -> None:
 def run_demo_episode(env, seed: int, lane: str | None = None, params_seed: int | None = None) -> tuple[dict, dict]:
     """One scripted episode on ``env``: (streams for the writer, episode attrs). ``seed`` draws the layout (and
     the sensor noise); ``params_seed`` the hidden physics (default: ``seed`` too)."""
-    from fardp.eval.rollout import rollout
+    from fardp.sim.rollout import rollout
     from fardp.sim.demonstrator import ScriptedDemonstrator
 
     rec = MultiRateRecorder()
@@ -75,7 +75,7 @@ def demo_jobs(seed: int, attempts: int, lane: str | None = None, lanes_per_layou
         return [(episode_seed(seed, i), lane, episode_seed(seed, i)) for i in range(attempts)]
     import numpy as np
 
-    from fardp.eval.records import LANES
+    from fardp.records import LANES
 
     jobs = []
     for layout in range((attempts + lanes_per_layout - 1) // lanes_per_layout):
@@ -136,12 +136,10 @@ def _progress_bar(total: int, task: str):
     return tqdm(total=total, desc=f"demos {task}", unit="ep")
 
 
-def run_stage(spec, workdir, hooks) -> dict:
-    """Pipeline stage ``demos``: writes ``workdir/demos/demos.zarr``."""
-    from fardp.experiment import load_for_spec
-    from fardp.pipeline import Cancelled
+def run_stage(spec, workdir, hooks, cfg) -> dict:
+    """Pipeline stage ``demos``: writes ``workdir/demos/demos.zarr``. ``cfg``: the run's resolved config."""
+    from fardp.interfaces import Cancelled
 
-    cfg = load_for_spec(spec)
     demos: DemosConfig = cfg.demos
     out_dir = Path(workdir) / "demos"
     out_dir.mkdir(parents=True, exist_ok=True)

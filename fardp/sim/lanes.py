@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from fardp.eval.records import LANES
+from fardp.records import LANES
 from fardp.sim.tasks.base import OBSTACLES
 
 

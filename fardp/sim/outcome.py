@@ -1,4 +1,4 @@
-"""Automatic trial outcome: success, or which way a trial failed (categories of fardp.eval.records).
+"""Automatic trial outcome: success, or which way a trial failed (categories of fardp.records).
 
 Pure bookkeeping over per-tick facts, so the rules can be tested on constructed cases:
 

@@ -53,7 +53,7 @@ def render_episode(task: str, seed: int, out: str | Path, *, frames: int = 8, si
                    lane: str | None = None, sim: SimConfig | None = None) -> dict:
     """Run the demonstrator on ``task``/``seed`` with cameras on and write a contact sheet PNG."""
     from fardp.data.recorder import MultiRateRecorder
-    from fardp.eval.rollout import rollout
+    from fardp.sim.rollout import rollout
     from fardp.sim.demonstrator import ScriptedDemonstrator
     from fardp.sim.env import make_env
 

@@ -5,7 +5,7 @@ Standard library only (``fardp`` has no web dependencies). Uploads are idempoten
 
     from fardp.tracking import Client
     lab = Client("http://lab:8765", token)
-    lab.upload_trial(record)              # a fardp.eval.records.TrialRecord with its traces
+    lab.upload_trial(record)              # a fardp.records.TrialRecord with its traces
     lab.upload_folder("runs/robot/2026-12-13")
 """
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fardp.eval.records import TrialRecord, _default, load_trials
+from fardp.records import TrialRecord, _default, load_trials
 
 RETRY_STATUS = (502, 503, 504)
 

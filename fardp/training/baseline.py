@@ -15,18 +15,17 @@ from pathlib import Path
 
 import torch
 
-from fardp.config import from_dict, to_dict
+from fardp.config import to_dict
 from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import Normalizer
+from fardp.data.windows import Normalizer, build_windows, to_torch
 from fardp.policies.registry import get_method
+from fardp.policies.weights import load_fardp_network
+from fardp.policies.weights import load_network as load_baseline  # noqa: F401  (the policy's loader; old imports)
+from fardp.rundir import RunDir
+from fardp.rundir import method_checkpoint_name as checkpoint_name
 from fardp.training import checkpoint
 from fardp.training.config import OptimConfig
 from fardp.training.loop import LoopState, make_state, run_loop
-from fardp.training.stage1 import build_windows, load_stage1, to_torch
-
-
-def checkpoint_name(method: str) -> str:
-    return f"{method}.pt"
 
 
 class BaselineTrainer:
@@ -41,7 +40,7 @@ class BaselineTrainer:
         teacher = None
         self.teacher_ckpt = Path(teacher_ckpt) if teacher_ckpt else None
         if self.teacher_ckpt is not None:  # a distilled baseline inherits the teacher's normalisation
-            teacher, self.normalizer, _, _ = load_stage1(self.teacher_ckpt)
+            teacher, self.normalizer, _, _ = load_fardp_network(self.teacher_ckpt)
         else:
             self.normalizer = self.windows.fit_normalizer()
         lowdim = self.windows.arrays["lowdim"].shape[-1] if "lowdim" in self.windows.arrays else 0
@@ -80,32 +79,13 @@ class BaselineTrainer:
                         stop_at=stop_at)
 
 
-def load_baseline(path: str | Path, use_ema: bool = True):
-    """(network, normalizer, experiment config, checkpoint dict) from a baseline checkpoint."""
-    from fardp.experiment import ExperimentConfig
-
-    ck = checkpoint.load(path)
-    cfg = from_dict(ExperimentConfig, ck["config"])
-    _, model_cls = get_method(ck["method"])
-    model = model_cls.build(cfg, teacher=None, **ck["model_kwargs"])
-    model.load_state_dict(ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"])
-    return model.eval(), Normalizer.from_state_dict(ck["normalizer"]), cfg, ck
-
-
 def find_checkpoint(run_dir: str | Path, stage: str, name: str) -> Path:
-    """``run/<stage>/<name>`` (pipeline layout) or ``run/<name>`` (flat ``fardp train --out`` layout)."""
-    run_dir = Path(run_dir)
-    for p in (run_dir / stage / name, run_dir / name):
-        if p.exists():
-            return p
-    raise FileNotFoundError(f"no {name} in {run_dir} or {run_dir / stage}")
+    """Old name of :meth:`fardp.rundir.RunDir.find`."""
+    return RunDir(run_dir).find(stage, name)
 
 
 # ----- pipeline and CLI entry points ---------------------------------------------------------------------
-def _train_stage(spec, workdir: Path, hooks, stage: str, optim_of, teacher: Path | None) -> dict:
-    from fardp.experiment import load_for_spec
-
-    cfg = load_for_spec(spec)
+def _train_stage(spec, workdir: Path, hooks, cfg, stage: str, optim_of, teacher: Path | None) -> dict:
     t0 = time.perf_counter()
     tr = BaselineTrainer(cfg, spec.method, Path(workdir) / "demos" / "demos.zarr", Path(workdir) / stage,
                          optim=optim_of(cfg), teacher_ckpt=teacher, stage=stage, show_progress=False)
@@ -120,15 +100,14 @@ def _train_stage(spec, workdir: Path, hooks, stage: str, optim_of, teacher: Path
     return {"checkpoint": str(tr.ckpt_path), "method": spec.method, "final": last, "wall_s": time.perf_counter() - t0}
 
 
-def run_stage(spec, workdir: Path, hooks) -> dict:
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     """Pipeline entry (stage1 of a baseline): train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``."""
-    return _train_stage(spec, workdir, hooks, "stage1", lambda cfg: cfg.stage1, None)
+    return _train_stage(spec, workdir, hooks, cfg, "stage1", lambda cfg: cfg.stage1, None)
 
 
-def cli_train(args) -> dict:
-    from fardp.experiment import load_experiment
-
-    cfg = load_experiment(args.config, args.overrides)
+def cli_train(args, resolve) -> dict:
+    """``fardp train <stage> --method M``: the config is the command's preset plus overrides (``resolve()``)."""
+    cfg = resolve()
     t0 = time.perf_counter()
     teacher = getattr(args, "from_ckpt", None)
     optim = cfg.stage3.optim if args.stage == "stage3" else cfg.stage1
@@ -137,14 +116,3 @@ def cli_train(args) -> dict:
     last = tr.train()
     return {"checkpoint": str(tr.ckpt_path), "method": args.method, "final": last,
             "wall_s": round(time.perf_counter() - t0, 1)}
-
-
-def load_run_config(run_dir: str | Path):
-    """The experiment config stored with a run's checkpoints (any method's, Stage 1 first)."""
-    from fardp.experiment import ExperimentConfig
-
-    run_dir = Path(run_dir)
-    for folder in (run_dir / "stage1", run_dir, run_dir / "stage3"):
-        for p in sorted(folder.glob("*.pt")):
-            return from_dict(ExperimentConfig, checkpoint.load(p)["config"])
-    raise FileNotFoundError(f"no checkpoint in {run_dir} (looked in stage1/, ./ and stage3/)")

@@ -7,8 +7,8 @@ from pathlib import Path
 from fardp.training.baseline import _train_stage, cli_train  # noqa: F401  (the CLI entry is shared)
 
 
-def run_stage(spec, workdir: Path, hooks) -> dict:
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     teacher = Path(workdir) / "stage1" / "stage1.pt"
     if not teacher.exists():
         raise FileNotFoundError(f"{spec.method} stage3 distils the Stage 1 teacher, but {teacher} does not exist")
-    return _train_stage(spec, workdir, hooks, "stage3", lambda cfg: cfg.stage3.optim, teacher)
+    return _train_stage(spec, workdir, hooks, cfg, "stage3", lambda cfg: cfg.stage3.optim, teacher)

@@ -8,29 +8,21 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from fardp.config import from_dict, to_dict
+from fardp.config import to_dict
 from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import IMAGES, Normalizer, WindowDataset, split_episodes
+from fardp.data.windows import Normalizer, WindowDataset
+from fardp.data.windows import build_windows, to_torch  # noqa: F401  (moved to fardp.data.windows; old imports)
 from fardp.policies.fardp.model import FARDPModel
+from fardp.policies.weights import load_fardp_network
 from fardp.training import checkpoint
 from fardp.training.loop import LoopState, make_state, run_loop
 
 CKPT_NAME = "stage1.pt"
 
 
-def to_torch(batch: dict, device: str = "cpu") -> dict:
-    return {k: torch.from_numpy(np.ascontiguousarray(v)).to(device) for k, v in batch.items()}
-
-
-def build_windows(cfg, data_path: str | Path, split: str = "train") -> WindowDataset:
-    ds = EpisodeDataset(data_path)
-    splits = split_episodes(ds.names, cfg.data)
-    return WindowDataset(ds, splits[split], cfg.model.timing, cfg.data, obs=cfg.model.obs)
-
-
 def build_model(cfg, windows: WindowDataset) -> FARDPModel:
     lowdim_dim = windows.arrays["lowdim"].shape[-1] if "lowdim" in windows.arrays else 0
-    return FARDPModel(cfg.model, lowdim_dim=lowdim_dim, n_cameras=len(cfg.data.cameras))
+    return FARDPModel.build(cfg, lowdim_dim=lowdim_dim, n_cameras=len(cfg.data.cameras))
 
 
 @dataclass
@@ -80,33 +72,15 @@ class Stage1Trainer:
                         desc="stage1", show_progress=self.show_progress, stop_at=stop_at)
 
 
-def load_stage1(path: str | Path, use_ema: bool = True):
-    """(model, normalizer, experiment config, checkpoint dict) from a Stage 1 checkpoint."""
-    from fardp.experiment import ExperimentConfig
-
-    ck = checkpoint.load(path)
-    cfg = from_dict(ExperimentConfig, ck["config"])
-    model = FARDPModel(cfg.model, **ck["model_kwargs"])
-    sd = ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"]
-    model.load_state_dict(sd)
-    return model.eval(), Normalizer.from_state_dict(ck["normalizer"]), cfg, ck
-
-
-def load_frozen_stage1(path: str | Path, overrides=()):
-    """(frozen Stage 1 model, normaliser, its config with ``overrides`` applied): where Stages 2 and 3 start."""
-    from fardp.config import apply_overrides
-    from fardp.experiment import ExperimentConfig
-
-    model, normalizer, cfg, _ = load_stage1(path)
+def load_frozen_stage1(path: str | Path):
+    """(frozen Stage 1 model, normaliser): where Stages 2 and 3 start."""
+    model, normalizer, _, _ = load_fardp_network(path)
     model.requires_grad_(False)
-    return model, normalizer, from_dict(ExperimentConfig, apply_overrides(to_dict(cfg), list(overrides)))
+    return model, normalizer
 
 
-def run_stage(spec, workdir: Path, hooks) -> dict:
-    """Pipeline entry: train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``."""
-    from fardp.experiment import load_for_spec
-
-    cfg = load_for_spec(spec)
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
+    """Pipeline entry: train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``. ``cfg``: the run's config."""
     t0 = time.perf_counter()
     trainer = Stage1Trainer(cfg, Path(workdir) / "demos" / "demos.zarr", Path(workdir) / "stage1", show_progress=False)
     total = cfg.stage1.steps
@@ -120,10 +94,9 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
     return {"checkpoint": str(trainer.ckpt_path), "final": last, "wall_s": time.perf_counter() - t0}
 
 
-def cli_train(args) -> dict:
-    from fardp.experiment import load_experiment
-
-    cfg = load_experiment(args.config, args.overrides)
+def cli_train(args, resolve) -> dict:
+    """``fardp train stage1``; ``resolve(checkpoint=None)`` is the command's config (preset + overrides)."""
+    cfg = resolve()
     t0 = time.perf_counter()
     trainer = Stage1Trainer(cfg, Path(args.data), Path(args.out), show_progress=not args.quiet)
     last = trainer.train()

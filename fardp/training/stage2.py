@@ -14,11 +14,13 @@ import numpy as np
 import torch
 
 from fardp.config import to_dict
-from fardp.data.windows import ACTION_L, WRENCH_L, WindowDataset
+from fardp.data.windows import ACTION_L, WRENCH_L, WindowDataset, build_windows, to_torch
 from fardp.policies.fardp.indicator import IndicatorHead, indicator_loss
+from fardp.policies.weights import load_indicator  # noqa: F401  (the policy's loader; old imports)
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
-from fardp.training.stage1 import build_windows, load_frozen_stage1, to_torch
+from fardp.rundir import RunDir
+from fardp.training.stage1 import load_frozen_stage1
 
 CKPT_NAME = "stage2.pt"
 
@@ -52,10 +54,13 @@ def effective_gamma(gamma: float, e: torch.Tensor, reference: str) -> float:
 
 
 class Stage2Trainer:
-    def __init__(self, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path, overrides=(),
+    """``cfg``: the run's resolved experiment config (the Stage 1 checkpoint gives only the frozen backbone)."""
+
+    def __init__(self, cfg, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path,
                  show_progress: bool = True):
         self.stage1_ckpt = Path(stage1_ckpt)
-        self.backbone, self.normalizer, self.cfg = load_frozen_stage1(stage1_ckpt, overrides)
+        self.backbone, self.normalizer = load_frozen_stage1(stage1_ckpt)
+        self.cfg = cfg
         self.out_dir, self.data_path, self.show_progress = Path(out_dir), Path(data_path), show_progress
         self.calib = build_windows(self.cfg, data_path, "calib")
         icfg = self.cfg.stage2
@@ -99,17 +104,10 @@ class Stage2Trainer:
         }, self.ckpt_path)
 
 
-def load_indicator(path: str | Path) -> tuple[IndicatorHead, dict]:
-    ck = checkpoint.load(path)
-    head = IndicatorHead(**ck["head_kwargs"])
-    head.load_state_dict(ck["head"])
-    return head.eval(), ck
-
-
-def run_stage(spec, workdir: Path, hooks) -> dict:
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     workdir = Path(workdir)
-    tr = Stage2Trainer(workdir / "stage1" / "stage1.pt", workdir / "demos" / "demos.zarr", workdir / "stage2",
-                       overrides=spec.overrides, show_progress=False)
+    tr = Stage2Trainer(cfg, RunDir(workdir).find("stage1"), workdir / "demos" / "demos.zarr", workdir / "stage2",
+                       show_progress=False)
     total = tr.cfg.stage2.optim.steps
 
     def metrics(m):
@@ -123,9 +121,10 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
             "wall_s": time.perf_counter() - t0}  # kept in the stage's result, so a resumed pipeline still reports it
 
 
-def cli_train(args) -> dict:
+def cli_train(args, resolve) -> dict:
+    """``fardp train stage2 --from STAGE1_CKPT``: the config is the Stage 1 checkpoint's plus the overrides."""
     if not args.from_ckpt:
         raise FileNotFoundError("stage2 needs --from STAGE1_CKPT")
-    tr = Stage2Trainer(args.from_ckpt, args.data, args.out, overrides=args.overrides, show_progress=not args.quiet)
+    tr = Stage2Trainer(resolve(args.from_ckpt), args.from_ckpt, args.data, args.out, show_progress=not args.quiet)
     out = tr.train()
     return {"checkpoint": str(tr.ckpt_path), **{k: v for k, v in out.items() if k != "calib_episodes"}}

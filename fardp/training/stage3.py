@@ -19,20 +19,25 @@ from pathlib import Path
 import torch
 import torch.nn.functional as F
 
-from fardp.config import from_dict, to_dict
-from fardp.data.windows import ACTION_H, WRENCH_H
+from fardp.config import to_dict
+from fardp.data.windows import ACTION_H, WRENCH_H, build_windows, to_torch
+from fardp.policies.weights import load_fardp_network
+from fardp.rundir import RunDir
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
-from fardp.training.stage1 import build_windows, load_frozen_stage1, to_torch
+from fardp.training.stage1 import load_frozen_stage1
 
 CKPT_NAME = "stage3.pt"
 
 
 class Stage3Trainer:
-    def __init__(self, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path, overrides=(),
+    """``cfg``: the run's resolved experiment config (the Stage 1 checkpoint gives only the frozen teacher)."""
+
+    def __init__(self, cfg, stage1_ckpt: str | Path, data_path: str | Path, out_dir: str | Path,
                  show_progress: bool = True):
         self.stage1_ckpt = Path(stage1_ckpt)
-        self.teacher, self.normalizer, self.cfg = load_frozen_stage1(stage1_ckpt, overrides)
+        self.teacher, self.normalizer = load_frozen_stage1(stage1_ckpt)
+        self.cfg = cfg
         self.dcfg = self.cfg.stage3
         grid = list(self.dcfg.grid)
         if grid != sorted(grid, reverse=True) or len(grid) < 2:
@@ -97,22 +102,16 @@ class Stage3Trainer:
 
 
 def load_student(path: str | Path, use_ema: bool = True):
-    """The distilled high-frequency model (the EMA of the student's weights by default)."""
-    from fardp.experiment import ExperimentConfig
-    from fardp.policies.fardp.model import FARDPModel
-
-    ck = checkpoint.load(path)
-    cfg = from_dict(ExperimentConfig, ck["config"])
-    model = FARDPModel(cfg.model, **ck["model_kwargs"])
-    model.load_state_dict(ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"])
-    return model.eval(), ck
+    """The distilled high-frequency model (the EMA of the student's weights by default): the policy's loader."""
+    model, _, _, ck = load_fardp_network(path, use_ema)
+    return model, ck
 
 
-def run_stage(spec, workdir: Path, hooks) -> dict:
+def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     workdir = Path(workdir)
     t0 = time.perf_counter()
-    tr = Stage3Trainer(workdir / "stage1" / "stage1.pt", workdir / "demos" / "demos.zarr", workdir / "stage3",
-                       overrides=spec.overrides, show_progress=False)
+    tr = Stage3Trainer(cfg, RunDir(workdir).find("stage1"), workdir / "demos" / "demos.zarr", workdir / "stage3",
+                       show_progress=False)
     total = tr.dcfg.optim.steps
 
     def metrics(m):
@@ -124,8 +123,9 @@ def run_stage(spec, workdir: Path, hooks) -> dict:
     return {"checkpoint": str(tr.ckpt_path), "final": last, "wall_s": time.perf_counter() - t0}
 
 
-def cli_train(args) -> dict:
+def cli_train(args, resolve) -> dict:
+    """``fardp train stage3 --from STAGE1_CKPT``: the config is the Stage 1 checkpoint's plus the overrides."""
     if not args.from_ckpt:
         raise FileNotFoundError("stage3 needs --from STAGE1_CKPT")
-    tr = Stage3Trainer(args.from_ckpt, args.data, args.out, overrides=args.overrides, show_progress=not args.quiet)
+    tr = Stage3Trainer(resolve(args.from_ckpt), args.from_ckpt, args.data, args.out, show_progress=not args.quiet)
     return {"checkpoint": str(tr.ckpt_path), "final": tr.train()}

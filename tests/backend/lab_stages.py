@@ -2,7 +2,8 @@
 need the real stages: it "trains" for N steps, writes checkpoints atomically, resumes from the
 newest one, reports progress/metrics/logs and saves a trial record every few steps.
 
-Registered in ``fardp.pipeline.STAGES`` by the tests and by ``lab_worker.py``; parameters come
+Registered in ``fardp.pipeline.STAGES`` by the tests and by ``lab_worker.py`` (a stage takes the run's resolved
+config as its fourth argument; these ignore it); parameters come
 from the environment because a JobSpec carries only validated config overrides."""
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ STAGE = "train_test"
 REF = "lab_stages:run_train"
 
 
-def run_train(spec, workdir: Path, hooks) -> dict:
+def run_train(spec, workdir: Path, hooks, cfg=None) -> dict:
     steps = int(os.environ.get("LAB_TEST_STEPS", "20"))
     sleep = float(os.environ.get("LAB_TEST_SLEEP", "0.02"))
     every = int(os.environ.get("LAB_TEST_CKPT_EVERY", "5"))
@@ -63,7 +64,7 @@ DIVERGE_STAGE = "diverge_test"
 DIVERGE_REF = "lab_stages:run_diverge"
 
 
-def run_diverge(spec, workdir: Path, hooks) -> dict:
+def run_diverge(spec, workdir: Path, hooks, cfg=None) -> dict:
     """The real training loop (``fardp.training.loop.run_loop``) on a toy regression with a learning rate
     that diverges (``LAB_TEST_LR``, default 1e30). It first reports a NaN metric, as a diverging stage's
     logger would."""

@@ -25,4 +25,4 @@ def policy_from_run(run_dir, cfg=None, seed: int = 0):
     from fardp.policies.backbone import load_run_model
 
     model, nz, cfg = load_run_model(run_dir, "dp")
-    return DPPolicy(model, nz, cameras=cfg.data.cameras, seed=seed, threads=cfg.stage1.threads)
+    return DPPolicy(model, nz, cameras=cfg.data.cameras, seed=seed, threads=cfg.threads)

@@ -47,6 +47,11 @@ class ForceContext:
 
 
 class FARDPModel(nn.Module):
+    @classmethod
+    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "FARDPModel":
+        """The registry's constructor, as every method's: from an experiment config's ``model`` section."""
+        return cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
+
     def __init__(self, cfg: FARDPConfig, lowdim_dim: int = 0, n_cameras: int = 2):
         super().__init__()
         self.cfg = cfg

@@ -24,6 +24,7 @@ from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.policies.fardp.model import FARDPModel, ForceContext, SlowContext
 from fardp.policies.fardp.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
+from fardp.rundir import as_rundir
 
 ModePolicy = Literal["adaptive", "l", "h"]
 
@@ -64,27 +65,19 @@ class FARDPPolicy:
     @classmethod
     def from_run(cls, run: str | Path, **kwargs) -> "FARDPPolicy":
         """Load ``stage1/stage1.pt``, ``stage2/stage2.pt`` and ``stage3/stage3.pt`` (or flat files) from a run."""
-        from fardp.training.stage1 import load_stage1
-        from fardp.training.stage2 import load_indicator
-        from fardp.training.stage3 import load_student
+        from fardp.policies.weights import load_fardp_network, load_indicator
 
-        run = Path(run)
-
-        def find(name):
-            for p in (run / name.split(".")[0] / name, run / name):
-                if p.exists():
-                    return p
-            return None
-
-        teacher, nz, cfg, _ = load_stage1(find("stage1.pt") or run / "stage1.pt")
+        rd = as_rundir(run)
+        run = rd.root
+        teacher, nz, cfg, _ = load_fardp_network(rd.find("stage1"))
         indicator, student = None, None
         if (run / "calibration.json").exists():  # written by `fardp calibrate --write`
             kwargs.setdefault("tau", json.loads((run / "calibration.json").read_text())["tau"])
-        if (p := find("stage2.pt")) is not None:
+        if (p := rd.find_optional("stage2")) is not None:
             indicator, ck2 = load_indicator(p)
             kwargs.setdefault("tau", ck2["config"]["stage2"]["tau"])
-        if (p := find("stage3.pt")) is not None:
-            student, _ = load_student(p)
+        if (p := rd.find_optional("stage3")) is not None:
+            student, _, _, _ = load_fardp_network(p)
         if indicator is None:
             kwargs.setdefault("mode_policy", "h" if student is not None else "l")
         return cls(teacher, nz, cameras=cfg.data.cameras, indicator=indicator, student=student, **kwargs)

@@ -6,11 +6,11 @@ from fardp.policies.backbone import fixed_mode_policy
 
 
 def policy_from_run(run_dir, cfg=None, seed: int = 0):
-    from fardp.training.baseline import find_checkpoint
-    from fardp.training.stage1 import load_stage1
-    from fardp.training.stage3 import load_student
+    from fardp.policies.weights import load_fardp_network
+    from fardp.rundir import as_rundir
 
-    teacher, nz, cfg, _ = load_stage1(find_checkpoint(run_dir, "stage1", "stage1.pt"))
-    student, _ = load_student(find_checkpoint(run_dir, "stage3", "stage3.pt"))
+    run = as_rundir(run_dir)
+    teacher, nz, cfg, _ = load_fardp_network(run.find("stage1"))
+    student, _, _, _ = load_fardp_network(run.find("stage3"))
     return fixed_mode_policy(teacher, nz, cfg, "h", seed=seed, steps=cfg.baselines.hf_distilled.h_steps,
                              student=student)

@@ -1,0 +1,79 @@
+"""Loading a trained run's networks: every policy loads its own weights through the run folder
+(:class:`fardp.rundir.RunDir`), never through the trainers that wrote them.
+
+A checkpoint stores the whole resolved experiment config; a policy reads only the sections that build and
+run its networks (:class:`NetworkConfig`): the policies' own (``model``, ``baselines``) and the data's
+(cameras, normaliser settings). The training and evaluation sections belong to the layers above.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fardp.config import from_dict
+from fardp.data.windows import DataConfig, Normalizer
+from fardp.policies.baselines import BaselinesConfig
+from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.fardp.indicator import IndicatorHead
+from fardp.policies.fardp.model import FARDPModel
+from fardp.rundir import load
+
+DEFAULT_THREADS = 2  # OptimConfig.threads' default, for a stored config without it
+
+
+@dataclass
+class NetworkConfig:
+    """The sections of a stored experiment config that a network's ``build(cfg, ...)`` and its policy read."""
+
+    model: FARDPConfig = field(default_factory=FARDPConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
+    threads: int = DEFAULT_THREADS  # torch intra-op threads at run time (the run's stage1.threads)
+
+
+def runtime_threads(cfg) -> int:
+    """The run-time intra-op threads of a NetworkConfig or of a whole experiment config (its stage1.threads)."""
+    return cfg.threads if isinstance(cfg, NetworkConfig) else cfg.stage1.threads
+
+
+def network_config(stored: dict) -> NetworkConfig:
+    sections = {k: stored[k] for k in ("model", "data", "baselines") if k in stored}
+    cfg = from_dict(NetworkConfig, sections)
+    cfg.threads = int(stored.get("stage1", {}).get("threads", DEFAULT_THREADS))
+    return cfg
+
+
+def _weights(ck: dict, use_ema: bool) -> dict:
+    return ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"]
+
+
+def load_fardp_network(path: str | Path, use_ema: bool = True):
+    """(FA-RDP network, normaliser or None, NetworkConfig, checkpoint dict) of a Stage 1 or Stage 3 checkpoint
+    (the EMA of the weights by default)."""
+    ck = load(path)
+    cfg = network_config(ck["config"])
+    model = FARDPModel(cfg.model, **ck["model_kwargs"])
+    model.load_state_dict(_weights(ck, use_ema))
+    nz = Normalizer.from_state_dict(ck["normalizer"]) if "normalizer" in ck else None
+    return model.eval(), nz, cfg, ck
+
+
+def load_indicator(path: str | Path) -> tuple[IndicatorHead, dict]:
+    """(Stage 2 indicator head, checkpoint dict)."""
+    ck = load(path)
+    head = IndicatorHead(**ck["head_kwargs"])
+    head.load_state_dict(ck["head"])
+    return head.eval(), ck
+
+
+def load_network(path: str | Path, use_ema: bool = True):
+    """(network, normaliser, NetworkConfig, checkpoint dict) of any registered method's checkpoint, built by
+    the method's ``Model.build(cfg, ...)`` (the method is the one the checkpoint names)."""
+    from fardp.policies.registry import get_method
+
+    ck = load(path)
+    cfg = network_config(ck["config"])
+    _, model_cls = get_method(ck["method"])
+    model = model_cls.build(cfg, teacher=None, **ck["model_kwargs"])
+    model.load_state_dict(_weights(ck, use_ema))
+    return model.eval(), Normalizer.from_state_dict(ck["normalizer"]), cfg, ck

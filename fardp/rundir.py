@@ -1,0 +1,110 @@
+"""A run folder: its one layout, the atomic checkpoint save and the finders (a ground-floor module, so that the
+trainers that write a run and the policies that load one share them without importing each other).
+
+Layout, written by the pipeline, the lab's worker and ``fardp train --out RUN``::
+
+    RUN/config.yaml              the run's resolved experiment config
+    RUN/<stage>/<name>.pt        a stage's checkpoint (stage1/stage1.pt, stage2/stage2.pt, stage1/dp.pt, ...)
+    RUN/<stage>/DONE.json        a finished pipeline stage
+
+Runs written before the layout was one may hold their checkpoints flat (``RUN/stage1.pt``); the finders read
+both. Checkpoints are written atomically (temp file + rename) so a crash never leaves a half-written file under
+the real name; the resolved experiment config is stored verbatim in each.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import torch
+
+FORMAT = "fardp-ckpt-1"
+CONFIG_FILE = "config.yaml"
+STAGES = ("stage1", "stage2", "stage3")
+
+
+def save_atomic(obj: dict, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        torch.save({"format": FORMAT, **obj}, f)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def load(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"checkpoint {path} does not exist")
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    if not isinstance(ck, dict) or ck.get("format") != FORMAT:
+        raise ValueError(f"{path} is not a fardp checkpoint")
+    return ck
+
+
+def sha256(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+class RunDir:
+    """The folder of one run (``RunDir(path)``): where each stage writes and where a loader finds a checkpoint."""
+
+    def __init__(self, root: str | Path):
+        self.root = Path(root)
+
+    def __repr__(self) -> str:
+        return f"RunDir({str(self.root)!r})"
+
+    @property
+    def config_path(self) -> Path:
+        return self.root / CONFIG_FILE
+
+    def stage_dir(self, stage: str) -> Path:
+        return self.root / stage
+
+    def checkpoint_path(self, stage: str, name: str | None = None) -> Path:
+        """Where a stage's checkpoint is written (the one layout): ``RUN/<stage>/<name>``."""
+        return self.stage_dir(stage) / (name or f"{stage}.pt")
+
+    def find_optional(self, stage: str, name: str | None = None) -> Path | None:
+        """A stage's checkpoint, in the layout or flat (older runs, ``fardp train --out`` before), or None."""
+        name = name or f"{stage}.pt"
+        for p in (self.checkpoint_path(stage, name), self.root / name):
+            if p.exists():
+                return p
+        return None
+
+    def find(self, stage: str, name: str | None = None) -> Path:
+        p = self.find_optional(stage, name)
+        if p is None:
+            name = name or f"{stage}.pt"
+            raise FileNotFoundError(f"no {name} in {self.root} or {self.stage_dir(stage)}")
+        return p
+
+    def any_checkpoint(self) -> Path:
+        """The first checkpoint of the run (Stage 1's first): the one whose stored config describes the run."""
+        for folder in (self.stage_dir("stage1"), self.root, self.stage_dir("stage3")):
+            for p in sorted(folder.glob("*.pt")):
+                return p
+        raise FileNotFoundError(f"no checkpoint in {self.root} (looked in stage1/, ./ and stage3/)")
+
+    def stored_config(self) -> dict:
+        """The experiment config (a dict) stored with the run's checkpoints."""
+        return load(self.any_checkpoint())["config"]
+
+
+def method_checkpoint_name(method: str) -> str:
+    """The file a method trained by the shared network trainer saves in its stage's folder (``stage1/dp.pt``)."""
+    return f"{method}.pt"
+
+
+def as_rundir(run: "str | Path | RunDir") -> RunDir:
+    return run if isinstance(run, RunDir) else RunDir(run)

@@ -1,0 +1,52 @@
+"""The import layers of pyproject.toml's [tool.importlinter] contracts hold (issue 24), and the contract
+really catches a violation: a policy that imports the trainers fails it."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LINT = shutil.which("lint-imports") or str(Path(__import__("sys").executable).with_name("lint-imports"))
+pytestmark = pytest.mark.skipif(not Path(LINT).exists(),
+                                reason="import-linter is not installed (pip install -e .[dev] installs it)")
+
+
+def lint(root: Path) -> subprocess.CompletedProcess:
+    # PYTHONPATH: the copy under test, not an installed fardp; --no-cache: a copy must not reuse this tree's graph
+    return subprocess.run([LINT, "--no-cache", "--config", str(root / "pyproject.toml")], cwd=root, text=True,
+                          capture_output=True, env={"PYTHONPATH": str(root), "PATH": "/usr/bin:/bin"}, timeout=300)
+
+
+def test_the_layers_contract_is_kept():
+    r = lint(ROOT)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "fardp layers KEPT" in r.stdout and "fardp never imports backend KEPT" in r.stdout
+
+
+def copy_tree(tmp_path: Path) -> Path:
+    dst = tmp_path / "repo"
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc", "assets")
+    for name in ("fardp", "backend"):
+        shutil.copytree(ROOT / name, dst / name, ignore=ignore)
+    shutil.copy(ROOT / "pyproject.toml", dst / "pyproject.toml")
+    return dst
+
+
+def test_a_policy_importing_training_breaks_the_contract(tmp_path):
+    dst = copy_tree(tmp_path)
+    # inside a function, where the loops of the old code hid: import-linter sees it all the same
+    (dst / "fardp" / "policies" / "sneaky.py").write_text(
+        "def load():\n    from fardp.training import loop\n    return loop\n")
+    r = lint(dst)
+    assert r.returncode != 0, r.stdout
+    assert "fardp layers BROKEN" in r.stdout and "fardp.policies.sneaky -> fardp.training.loop" in r.stdout
+
+
+def test_fardp_importing_backend_breaks_the_contract(tmp_path):
+    dst = copy_tree(tmp_path)
+    (dst / "fardp" / "geometry_extra.py").write_text("import backend\n")
+    r = lint(dst)
+    assert r.returncode != 0 and "fardp never imports backend BROKEN" in r.stdout, r.stdout
