@@ -32,7 +32,14 @@ ONE_STEP = ["stage1.steps=1", "stage2.optim.steps=1", "stage3.optim.steps=1", "s
             "stage3.optim.warmup_steps=0", "demos.episodes=4", "demos.workers=1", "stage1.threads=1",
             "stage2.optim.threads=1", "stage3.optim.threads=1", "stage1.ckpt_every=1000000",
             "stage3.optim.ckpt_every=1000000"]
-MODES_OF = {"fardp": ["l", "h"]}  # runs whose runtime switches modes are profiled in each mode in turn
+BASE = "fardp"  # the run whose demos every method shares (and that the registry's evaluates_run_of / stage1_of name)
+MODES = ["l", "h"]  # a runtime that switches modes (a method with the mode_policy option) is profiled in each
+
+
+def modes_of(method: str) -> list:
+    from fardp.policies.registry import runtime_options
+
+    return MODES if "mode_policy" in runtime_options(method) else [None]
 
 
 def machine() -> str:
@@ -48,14 +55,14 @@ def machine() -> str:
 def train_tiny_runs(methods: list[str], work: Path, preset: str) -> dict[str, Path]:
     """One-step runs of every method (through the registry's stages), sharing one demo set and FA-RDP's run."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
-    from fardp.policies.registry import FARDP_STAGE1, FARDP_STAGE3, get_spec, stage_module
+    from fardp.policies.registry import get_spec
 
     runs = {}
-    fardp_run = work / "fardp"
-    run_pipeline(JobSpec(task=TASK, method="fardp", preset=preset, overrides=ONE_STEP,
+    fardp_run = work / BASE
+    run_pipeline(JobSpec(task=TASK, method=BASE, preset=preset, overrides=ONE_STEP,
                          stages=["demos", "stage1", "stage2", "stage3"]), fardp_run, StageHooks())
     for m in methods:
-        if m == "fardp" or set(get_spec(m).stages.values()) <= {FARDP_STAGE1, FARDP_STAGE3}:
+        if m == BASE or get_spec(m).evaluates_run_of == BASE:
             runs[m] = fardp_run  # hf_alone / hf_distilled are FA-RDP's checkpoints run another way
             continue
         stages = [s for s in ("stage1", "stage2", "stage3") if s in get_spec(m).stages]
@@ -63,7 +70,7 @@ def train_tiny_runs(methods: list[str], work: Path, preset: str) -> dict[str, Pa
         (run / "demos").mkdir(parents=True, exist_ok=True)
         if not (run / "demos" / "demos.zarr").exists():
             (run / "demos" / "demos.zarr").symlink_to((fardp_run / "demos" / "demos.zarr").resolve())
-        if stage_module(m, "stage1") == FARDP_STAGE1 and not (run / "stage1").exists():
+        if get_spec(m).stage1_of == BASE and not (run / "stage1").exists():
             (run / "stage1").symlink_to((fardp_run / "stage1").resolve())
         run_pipeline(JobSpec(task=TASK, method=m, preset=preset, overrides=ONE_STEP, stages=stages), run, StageHooks())
         runs[m] = run
@@ -119,7 +126,7 @@ def main(argv=None) -> int:
     for m in methods:
         lowdim_dim = _lowdim_dim(runs[m])
         samples: dict[str, list[float]] = {}
-        for mode in MODES_OF.get(m, [None]):
+        for mode in modes_of(m):
             extra = [f"eval.mode_policy={mode}"] if mode else []
             cfg = load_experiment(args.preset, ONE_STEP + extra)
             for kind, vals in measure(build_policy(m, runs[m], cfg), args.seconds, lowdim_dim).items():

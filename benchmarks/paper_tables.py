@@ -55,8 +55,6 @@ LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression":
           "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy",
           "wrench_blind": "ImplicitRDP, wrench-blind", "fardp_eq3": "FA-RDP, Eq. 3 loss (no Min-SNR)"}
 TASK_COLUMNS = {"dual_box_flip": "Box", "dual_button_press": "Button", "dual_switch_toggle": "Switch"}
-# methods evaluated from another method's run folder (no training of their own)
-SHARED_RUN = {"hf_alone": "fardp", "hf_distilled": "fardp"}
 TRAIN_STAGES = ["stage1", "stage2", "stage3"]
 
 
@@ -75,20 +73,32 @@ def base_method(row: str) -> str:
     return VARIANTS[row][0] if row in VARIANTS else row
 
 
-def starts_from_fardp_stage1(method: str) -> bool:
-    """A method with a run of its own whose Stage 1 is FA-RDP's network (Consistency distils it), per the
-    registry: its run links FA-RDP's Stage 1 instead of training one."""
-    from fardp.policies.registry import FARDP_STAGE1, stage_module
+def shared_run(method: str) -> str | None:
+    """The method whose run folder a method is evaluated from (the registry's ``evaluates_run_of``: hf_*)."""
+    from fardp.policies.registry import METHODS
 
-    return method != "fardp" and method not in SHARED_RUN and stage_module(method, "stage1") == FARDP_STAGE1
+    return METHODS[method].evaluates_run_of if method in METHODS else None
 
 
-def fardp_stages_needed(todo: list[str]) -> list[str]:
-    """The FA-RDP stages a task's wanted rows need: all three for FA-RDP and its hf_* ablations (evaluated from
-    its run), only Stage 1 when the rows left merely start from that network, none otherwise."""
-    if any(m in todo for m in ("fardp", *SHARED_RUN)):
+def stage1_of(method: str) -> str | None:
+    """The method whose Stage 1 network a method's own run starts from (the registry's ``stage1_of``:
+    Consistency distils FA-RDP's): its run links that run's Stage 1 instead of training one."""
+    from fardp.policies.registry import METHODS
+
+    return METHODS[method].stage1_of if method in METHODS else None
+
+
+def base_runs(rows) -> list[str]:
+    """The methods other rows build on (evaluated from their run, or starting from their Stage 1)."""
+    return sorted({b for m in rows for b in (shared_run(base_method(m)), stage1_of(base_method(m))) if b})
+
+
+def stages_needed(base: str, todo: list[str]) -> list[str]:
+    """The stages of a base method's run that a task's wanted rows need: all three for the method itself and the
+    rows evaluated from its run, only Stage 1 when the rows left merely start from that network, else none."""
+    if any(m == base or shared_run(m) == base for m in todo):
         return TRAIN_STAGES
-    return ["stage1"] if any(starts_from_fardp_stage1(m) for m in todo) else []
+    return ["stage1"] if any(stage1_of(m) == base for m in todo) else []
 
 
 def train_method(method: str, task: str, root: Path, demos: Path, preset: str, overrides: list[str],
@@ -96,14 +106,14 @@ def train_method(method: str, task: str, root: Path, demos: Path, preset: str, o
     """The run folder of a row on a task, trained through the pipeline (finished stages are skipped)."""
     from fardp.pipeline import JobSpec, StageHooks, run_pipeline
 
-    if method in SHARED_RUN:
-        return root / SHARED_RUN[method]
+    if shared_run(method):
+        return root / shared_run(method)
     run = root / method
     row, method = method, base_method(method)
     overrides = list(overrides) + VARIANTS.get(row, (None, []))[1]
     link(demos, run / "demos" / "demos.zarr")
-    if row == method and starts_from_fardp_stage1(method):
-        link(root / "fardp" / "stage1", run / "stage1")  # the same Stage 1 network FA-RDP starts from
+    if row == method and stage1_of(method):
+        link(root / stage1_of(method) / "stage1", run / "stage1")  # the same Stage 1 network that method trained
     t0 = time.perf_counter()
     last = {}
     hooks = StageHooks(on_metrics=lambda m: last.update(m))
@@ -201,7 +211,8 @@ def main(argv=None) -> int:
     latency = cfg.eval.latency_spec() if latency_arg == "preset" else parse_latency(latency_arg)
     profile = LatencyProfile.load(cfg.eval.latency_profile or None) if latency == "profile" else None
     wanted = args.methods or all_rows()
-    order = ["fardp"] + [m for m in wanted if m != "fardp"]  # hf_*/consistency build on FA-RDP's run
+    bases = base_runs(all_rows())  # first, trained only as far as the wanted rows need (hf_*/consistency: FA-RDP)
+    order = bases + [m for m in wanted if m not in bases]
     t_all = time.perf_counter()
     for task in args.tasks:
         todo = [m for m in wanted if args.redo or not store.has(m, task)]
@@ -214,8 +225,8 @@ def main(argv=None) -> int:
         if v2:
             store.check_demos(task, demos_hash)  # every row of a task's table trains on the same demos
         for method in order:
-            stages = fardp_stages_needed(todo) if method == "fardp" else TRAIN_STAGES
-            if method not in todo and not (method == "fardp" and stages):
+            stages = stages_needed(method, todo) if method in bases else TRAIN_STAGES
+            if method not in todo and not (method in bases and stages):
                 continue
             t_train = time.perf_counter()
             run = train_method(method, task, root, demos, args.preset, args.overrides, stages)

@@ -93,11 +93,13 @@ def test_the_demos_follow_the_runs_demos_settings(tmp_path):
 def test_consistency_alone_needs_only_fardps_stage1():
     """A task whose FA-RDP rows are done but whose Consistency row is not retrains FA-RDP's Stage 1 only (the
     network Consistency distils); FA-RDP or either hf_* row needs all three stages; other methods need none."""
-    assert paper_tables.fardp_stages_needed(["consistency"]) == ["stage1"]
-    assert paper_tables.fardp_stages_needed(["meanflow", "consistency"]) == ["stage1"]
-    assert paper_tables.fardp_stages_needed(["hf_alone", "consistency"]) == ["stage1", "stage2", "stage3"]
-    assert paper_tables.fardp_stages_needed(["fardp"]) == ["stage1", "stage2", "stage3"]
-    assert paper_tables.fardp_stages_needed(["regression", "implicit_rdp"]) == []
+    assert paper_tables.stages_needed("fardp", ["consistency"]) == ["stage1"]
+    assert paper_tables.stages_needed("fardp", ["meanflow", "consistency"]) == ["stage1"]
+    assert paper_tables.stages_needed("fardp", ["hf_alone", "consistency"]) == ["stage1", "stage2", "stage3"]
+    assert paper_tables.stages_needed("fardp", ["fardp"]) == ["stage1", "stage2", "stage3"]
+    assert paper_tables.stages_needed("fardp", ["regression", "implicit_rdp"]) == []
+    # the runs other rows build on come from the registry, not from names in the benchmark
+    assert paper_tables.base_runs(["consistency", "dp"]) == ["fardp"] and paper_tables.base_runs(["dp"]) == []
 
 
 def test_an_average_over_fewer_tasks_than_the_table_is_marked():

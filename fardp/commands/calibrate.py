@@ -41,15 +41,17 @@ def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency
     import numpy as np
 
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
-    from fardp.policies.fardp.runtime import FARDPPolicy
+    from fardp.policies.fardp.model import FARDPModel
+    from fardp.policies.registry import build_policy
     from fardp.experiment import checkpoint_config
     from fardp.rundir import RunDir
 
     cfg = checkpoint_config(RunDir(run_dir).find("stage1"))
     rows = []
     for tau in taus:
-        recs = evaluate(lambda: FARDPPolicy.from_run(run_dir, tau=tau), task, seeds, sim_config_for(cfg.sim, cfg.model.obs),
-                        latency, method=f"fardp-tau{tau}", progress=progress, profile_method="fardp")
+        recs = evaluate(lambda: build_policy(FARDPModel.METHOD, run_dir, tau=tau), task, seeds,  # noqa: B023
+                        sim_config_for(cfg.sim, cfg.model.obs), latency, method=f"{FARDPModel.METHOD}-tau{tau}",
+                        progress=progress, profile_method=FARDPModel.METHOD)
         s = summarize(recs)
         h_share = [float(np.mean(r.traces["mode"].values)) for r in recs if "mode" in r.traces]
         rows.append({"tau": tau, "k": s["k"], "n": s["n"], "success_rate": s["success_rate"],

@@ -28,6 +28,10 @@ class MethodSpec:
     stages: dict[str, str] = field(default_factory=dict)  # training stage -> module
     summary: str = ""
     runtime: tuple[str, ...] = ()  # run-time options the policy factory takes (e.g. mode_policy, tau)
+    # another method's trained run this one is evaluated from (it trains nothing of its own)
+    evaluates_run_of: str | None = None
+    # another method whose Stage 1 network this one's Stage 1 is (a run may link that run's stage1/)
+    stage1_of: str | None = None
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -56,11 +60,11 @@ METHODS: dict[str, MethodSpec] = {
     "hf_alone": MethodSpec(
         "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
-        "High-frequency alone: the Stage 1 model in mode h, one undistilled step"),
+        "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp"),
     "hf_distilled": MethodSpec(
         "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
-        "High-frequency distilled alone: the Stage 3 student, no indicator switching"),
+        "High-frequency distilled alone: the Stage 3 student, no indicator switching", evaluates_run_of="fardp"),
     "meanflow": MethodSpec(
         "fardp.policies.meanflow.config:MeanFlowConfig", "fardp.policies.meanflow.model:MeanFlowModel",
         "fardp.policies.meanflow.model:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -69,7 +73,8 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.consistency.config:ConsistencyConfig", "fardp.policies.consistency.model:ConsistencyModel",
         "fardp.policies.consistency.model:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
-        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step"),
+        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step",
+        stage1_of="fardp"),
     "wrench_blind": MethodSpec(
         "fardp.policies.wrench_blind.config:WrenchBlindConfig", "fardp.policies.wrench_blind.model:WrenchBlindModel",
         "fardp.policies.wrench_blind.model:policy_from_run", {"stage1": BASELINE_STAGE},

@@ -5,7 +5,6 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
 import torch
 
 from fardp.config import to_dict
@@ -54,7 +53,7 @@ class Stage1Trainer:
 
     def save(self, state: LoopState) -> Path:
         return checkpoint.save_atomic({
-            "stage": "stage1", "method": "fardp", "config": to_dict(self.cfg), "state": state.state_dict(),
+            "stage": "stage1", "method": FARDPModel.METHOD, "config": to_dict(self.cfg), "state": state.state_dict(),
             "model_kwargs": {"lowdim_dim": self.model.lowdim_dim, "n_cameras": self.model.n_cameras},
             "normalizer": self.normalizer.state_dict(), "task": self.windows_task(),
             "episodes": list(self.windows.episodes), "data_path": str(self.data_path),

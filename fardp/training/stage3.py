@@ -21,6 +21,7 @@ import torch.nn.functional as F
 
 from fardp.config import to_dict
 from fardp.data.windows import ACTION_H, WRENCH_H, build_windows, to_torch
+from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.weights import load_fardp_network
 from fardp.rundir import RunDir
 from fardp.training import checkpoint
@@ -93,7 +94,7 @@ class Stage3Trainer:
 
     def save(self) -> Path:
         return checkpoint.save_atomic({
-            "stage": "stage3", "method": "fardp", "config": to_dict(self.cfg), "state": self.state.state_dict(),
+            "stage": "stage3", "method": FARDPModel.METHOD, "config": to_dict(self.cfg), "state": self.state.state_dict(),
             "target": self.target.state_dict(), "model_kwargs": {"lowdim_dim": self.teacher.lowdim_dim,
                                                                  "n_cameras": self.teacher.n_cameras},
             "normalizer": self.normalizer.state_dict(), "parent": str(self.stage1_ckpt),

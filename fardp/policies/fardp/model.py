@@ -47,6 +47,8 @@ class ForceContext:
 
 
 class FARDPModel(nn.Module):
+    METHOD = "fardp"  # the registered method whose network this is (its checkpoints name it)
+
     @classmethod
     def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "FARDPModel":
         """The registry's constructor, as every method's: from an experiment config's ``model`` section."""
