@@ -13,6 +13,7 @@ from fardp.data.windows import DataConfig
 from fardp.eval.config import EvalConfig
 from fardp.policies.baselines import BaselinesConfig
 from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.runtime_config import RuntimeConfig
 from fardp.sim.config import DemosConfig, SimConfig
 from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig
 
@@ -28,6 +29,7 @@ class ExperimentConfig:
     stage3: DistillConfig = field(default_factory=DistillConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     baselines: BaselinesConfig = field(default_factory=BaselinesConfig)  # the paper's baselines (issue 7)
+    runtime: RuntimeConfig = field(default_factory=RuntimeConfig)  # how the trained policy runs (build_policy)
 
 
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:
@@ -64,3 +66,19 @@ def load_stage1(path, use_ema: bool = True):
 
     model, nz, _, ck = load_fardp_network(path, use_ema)
     return model, nz, config_from_stored(ck["config"]), ck
+
+
+def write_run_config(cfg: ExperimentConfig, run_dir):
+    """Write a command's or job's resolved config to ``RUN/config.yaml`` (atomically); returns its path."""
+    from pathlib import Path
+
+    import yaml
+
+    from fardp.config import to_dict
+    from fardp.rundir import CONFIG_FILE
+
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    tmp = run_dir / f".{CONFIG_FILE}.tmp"
+    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
+    return tmp.replace(run_dir / CONFIG_FILE)

@@ -30,7 +30,7 @@ STAGES: dict[str, str] = {
 
 from fardp.interfaces import Cancelled  # noqa: E402,F401  (the stages below this layer raise it)
 
-CONFIG_FILE = "config.yaml"  # the run's resolved experiment config
+from fardp.rundir import CONFIG_FILE  # noqa: E402,F401  (the run's resolved experiment config)
 
 
 @dataclass
@@ -78,16 +78,10 @@ def mark_done(workdir: Path, stage: str, result: dict) -> None:
 
 def resolve_run_config(spec: JobSpec, workdir: str | Path):
     """The experiment config of a job (preset + overrides), resolved now and written to ``workdir/config.yaml``."""
-    from fardp.config import to_dict
-    from fardp.experiment import load_for_spec
-    import yaml
+    from fardp.experiment import load_for_spec, write_run_config
 
     cfg = load_for_spec(spec)
-    workdir = Path(workdir)
-    workdir.mkdir(parents=True, exist_ok=True)
-    tmp = workdir / f".{CONFIG_FILE}.tmp"
-    tmp.write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    tmp.replace(workdir / CONFIG_FILE)
+    write_run_config(cfg, workdir)
     return cfg
 
 

@@ -77,3 +77,29 @@ def test_calibrate_command_stores_the_best_tau_and_the_policy_uses_it(tiny_run, 
 def test_unknown_task_is_rejected(capsys):
     with pytest.raises(SystemExit, match="unknown task"):
         cli_main(["pipeline", "--task", "dual_cup_stack", "--out", "/tmp/never"])
+
+
+def test_a_tau_override_on_an_eval_only_run_reaches_the_trials(tiny_run, tmp_path):
+    """runtime.tau on an eval-only job is resolved once (RUN/config.yaml), handed to build_policy and recorded
+    on every trial, although Stage 2 stored its own tau (3.5) in stage2.pt (issue 24)."""
+    import shutil
+
+    import yaml
+
+    from fardp.pipeline import run_stage
+
+    out, _, _ = tiny_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    shutil.rmtree(run / "eval")  # the eval stage is done in the shared run; this one evaluates again
+    spec = JobSpec(task="dual_button_press", preset="tiny", stages=["eval"], overrides=["runtime.tau=8"])
+    result = run_stage("eval", spec, run)
+    assert yaml.safe_load((run / "config.yaml").read_text())["runtime"]["tau"] == 8.0  # what this job ran with
+    trials = load_trials(run / "eval" / "trials")
+    assert trials and {t.info["tau"] for t in trials} == {8.0} and result["tau"] == 8.0
+    assert {t.config["runtime"]["tau"] for t in trials} == {8.0}
+    # a run-time option the method does not declare is refused, naming it
+    with pytest.raises(ValueError, match="no run-time option 'tau'"):
+        from fardp.policies.registry import build_policy
+
+        build_policy("dp", run, None, tau=8.0)

@@ -124,8 +124,8 @@ def test_quick_start_runs_as_written(tmp_path: Path):
         proc = subprocess.run([fardp, *argv[1:]], cwd=tmp_path, env=env, capture_output=True, text=True)
         assert proc.returncode == 0, f"`{line}` failed ({proc.returncode}):\n{proc.stdout[-2000:]}\n{proc.stderr[-3000:]}"
         outputs.append(proc.stdout)
-    for name in ("stage1.pt", "stage2.pt", "stage3.pt"):
-        assert (tmp_path / "runs/tiny" / name).exists(), name
+    for stage in ("stage1", "stage2", "stage3"):  # the run folder's one layout (fardp.rundir)
+        assert (tmp_path / "runs/tiny" / stage / f"{stage}.pt").exists(), stage
     # the eval line prints k/n with a Wilson interval and writes its trial records where the README says
     assert re.search(r"success \d+/2 .*Wilson 95%", outputs[-1]), outputs[-1]
     assert "runs/tiny/eval-dual_button_press/" in README.read_text(encoding="utf-8")

@@ -86,7 +86,8 @@ def test_cli_train_stage1(two_mode, tmp_path, capsys):
                    "stage1.steps=3"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["final"]["step"] == 3 and (tmp_path / "stage1.pt").exists()
+    assert out["final"]["step"] == 3 and (tmp_path / "stage1" / "stage1.pt").exists()  # the run folder's layout
+    assert (tmp_path / "config.yaml").exists()  # the command's resolved config
 
 
 def test_cli_rejects_unknown_override(two_mode, tmp_path, capsys):

@@ -11,11 +11,15 @@ HELP = "train a stage of FA-RDP (stage1 diffusion, stage2 indicator, stage3 MCD)
 DESCRIPTION = """Train one FA-RDP stage.
 
   fardp train stage1 --config configs/cpu-small.yaml --data demos.zarr --out runs/button [key=value ...]
-  fardp train stage2 --from runs/button/stage1.pt --data demos.zarr --out runs/button [key=value ...]
-  fardp train stage3 --from runs/button/stage1.pt --data demos.zarr --out runs/button [key=value ...]
+  fardp train stage2 --from runs/button --data demos.zarr --out runs/button [key=value ...]
+  fardp train stage3 --from runs/button --data demos.zarr --out runs/button [key=value ...]
+
+OUT is a run folder, laid out as the pipeline's: OUT/config.yaml (this command's resolved config) and
+OUT/<stage>/<checkpoint> (OUT/stage1/stage1.pt, ...). --from takes a run folder (its Stage 1 checkpoint) or a
+checkpoint file (also one of an older, flat run: runs/old/stage1.pt).
 
 Baselines (paper §V-B) train with --method NAME through the same loop on the same data; `fardp train
-stage1 --method dp ...` writes OUT/dp.pt. What each stage means depends on the method: hf_alone is
+stage1 --method dp ...` writes OUT/stage1/dp.pt. What each stage means depends on the method: hf_alone is
 FA-RDP's stage1, hf_distilled its stage1 + stage3, consistency distils a stage-1 teacher in stage3
 (--from STAGE1_CKPT); dp, rdp, implicit_rdp, regression and meanflow have a stage1 only.
 
@@ -30,8 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...) [fardp]")
     p.add_argument("--config", default="cpu-small", help="preset name (tiny, cpu-small, paper) or YAML path [cpu-small]")
     p.add_argument("--data", required=True, help="episode dataset (zarr) written by `fardp demos` or a robot recorder")
-    p.add_argument("--out", required=True, help="output folder for the checkpoint")
-    p.add_argument("--from", dest="from_ckpt", default=None, help="stage 1 checkpoint (stage2/stage3, consistency)")
+    p.add_argument("--out", required=True, help="run folder (the checkpoint goes to OUT/STAGE/)")
+    p.add_argument("--from", dest="from_ckpt", default=None,
+                   help="stage 1 run folder or checkpoint (stage2/stage3, consistency)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides")
 
@@ -45,12 +50,20 @@ def run(args) -> int:
     if module is None:
         have = ", ".join(get_spec(args.method).stages) or "none"
         raise SystemExit(f"fardp train: method {args.method!r} has no {args.stage} (its stages: {have})")
-    from fardp.experiment import checkpoint_config, load_experiment
+    from fardp.experiment import checkpoint_config, load_experiment, write_run_config
+    from fardp.rundir import RunDir
+
+    run = RunDir(args.out)
+    if args.from_ckpt and Path(args.from_ckpt).is_dir():  # a run folder: its Stage 1 checkpoint (either layout)
+        args.from_ckpt = str(RunDir(args.from_ckpt).find("stage1"))
+    args.out = str(run.stage_dir(args.stage))  # the one layout: RUN/<stage>/<checkpoint>
 
     def resolve(checkpoint=None):
-        """The command's config, resolved once: a Stage 1 checkpoint's plus the overrides (Stages 2 and 3 of
-        FA-RDP continue it), else the preset plus the overrides."""
-        return checkpoint_config(checkpoint, args.overrides) if checkpoint else load_experiment(args.config, args.overrides)
+        """The command's config, resolved once and written to RUN/config.yaml: a Stage 1 checkpoint's plus the
+        overrides (Stages 2 and 3 of FA-RDP continue it), else the preset plus the overrides."""
+        cfg = checkpoint_config(checkpoint, args.overrides) if checkpoint else load_experiment(args.config, args.overrides)
+        write_run_config(cfg, run.root)
+        return cfg
 
     mod = importlib.import_module(module)
     result = mod.cli_train(args, resolve)

@@ -93,7 +93,8 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
         hooks.on_trial(p)
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
-    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed), spec.task, seeds,
+    runtime = cfg.runtime.options()  # the runtime section's settings reach the policy here, and only here
+    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **runtime), spec.task, seeds,
                        sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
                        config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
                        check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None)

@@ -40,7 +40,7 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.fardp.factory:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
         "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler",
-        runtime=("mode_policy", "tau")),
+        runtime=("mode_policy", "tau", "ddim_steps", "h_steps", "threads")),
     "dp": MethodSpec(
         "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
         "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},

@@ -36,8 +36,10 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
     if lab.settings.resolved_broker_url.startswith("redis"):
         pytest.skip("the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_lab_jobs")
     workers(MUJOCO_GL="egl")
+    # runtime.tau: a run-time setting, resolved once for the job and handed to the eval stage's policy; it must
+    # reach the trials although Stage 2, earlier in the same job, stores its own tau (3.5) in stage2.pt
     r = lab.post("/jobs", {"task": "dual_button_press", "method": "fardp", "preset": "tiny",
-                           "stages": list(pipeline.STAGE_ORDER)})
+                           "stages": list(pipeline.STAGE_ORDER), "overrides": ["runtime.tau=8"]})
     assert r.status_code == 201, r.text
     job_id = r.json()["id"]
     job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), timeout=900,
@@ -54,6 +56,7 @@ def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
     assert trials["total"] > 0
     detail = lab.get(f"/trials/{trials['items'][0]['id']}").json()
     assert detail["channels"], "eval trials are stored with their traces"
+    assert detail["info"]["tau"] == 8.0 and detail["config"]["runtime"]["tau"] == 8.0
     ch = detail["channels"][0]["channel"]
     assert lab.get(f"/trials/{detail['id']}/traces/{ch}?points=100").json()["n"] > 0
     summary = lab.get(f"/results/summary?job_id={job_id}").json()
