@@ -32,8 +32,8 @@ def measure(preset: str, obs: str, steps: int, data_dir: Path) -> dict:
     rates = []
     tr.train(on_metrics=lambda m: rates.append(m["samples_per_s"]))
     rates = rates[1:]  # the first window includes warm-up
-    return {"samples_per_s": float(np.median(rates)), "steps_per_s": float(np.median(rates)) / cfg.stage1.batch_size,
-            "batch_size": cfg.stage1.batch_size, "params": sum(p.numel() for p in tr.model.parameters()),
+    return {"samples_per_s": float(np.median(rates)), "steps_per_s": float(np.median(rates)) / cfg.stage1.optim.batch_size,
+            "batch_size": cfg.stage1.optim.batch_size, "params": sum(p.numel() for p in tr.model.parameters()),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 

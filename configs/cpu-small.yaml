@@ -18,11 +18,12 @@ model:
   diffusion:
     ddim_steps: 10
 stage1:
-  steps: 6000
-  batch_size: 64
-  lr: 3.0e-4
-  warmup_steps: 300
-  ckpt_every: 500
+  optim:  # every stage's optimiser sits under <stage>.optim
+    steps: 6000
+    batch_size: 64
+    lr: 3.0e-4
+    warmup_steps: 300
+    ckpt_every: 500
 stage2:
   num_samples: 8
   optim:

@@ -19,9 +19,10 @@ model:
   diffusion:
     ddim_steps: 10
 stage1:
-  steps: 100000
-  batch_size: 64
-  lr: 1.0e-4
-  warmup_steps: 2000
-  ckpt_every: 5000
-  device: cuda
+  optim:  # every stage's optimiser sits under <stage>.optim
+    steps: 100000
+    batch_size: 64
+    lr: 1.0e-4
+    warmup_steps: 2000
+    ckpt_every: 5000
+    device: cuda

@@ -18,13 +18,14 @@ model:
   diffusion:
     ddim_steps: 4
 stage1:
-  threads: 1  # test-sized tensors gain nothing from intra-op threads; two oversubscribe a busy CI box
-  steps: 60
-  batch_size: 16
-  lr: 1.0e-3
-  warmup_steps: 5
-  ckpt_every: 30
-  log_every: 10
+  optim:  # every stage's optimiser sits under <stage>.optim
+    threads: 1  # test-sized tensors gain nothing from intra-op threads; two oversubscribe a busy CI box
+    steps: 60
+    batch_size: 16
+    lr: 1.0e-3
+    warmup_steps: 5
+    ckpt_every: 30
+    log_every: 10
 stage2:
   num_samples: 4
   d_model: 32

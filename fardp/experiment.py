@@ -1,21 +1,25 @@
 """The experiment config: every section a job, checkpoint or trial stores verbatim.
 
 Sections are owned by the code that reads them: ``sim``/``demos`` by ``fardp.sim``, ``data`` by the
-window sampler, ``model`` by the FA-RDP network, ``stage1`` by its trainer. ``load_experiment``
-resolves a preset name or YAML path plus ``key=value`` overrides; unknown keys fail naming the key.
+window sampler, ``model`` by the FA-RDP network, ``stage1`` by its trainer, ``runtime`` by the policies.
+``load_experiment`` resolves a preset name or YAML path plus ``key=value`` overrides; unknown keys fail naming
+the key. Every training stage keeps its optimiser under ``<stage>.optim``; ``threads=N`` sets all three stages'
+threads at once. Configs, checkpoints and results written before that (Stage 1's optimiser at ``stage1.*``)
+load through :func:`upgrade_stored` / :func:`upgrade_overrides`.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import copy
+from dataclasses import dataclass, field, fields
 
-from fardp.config import apply_overrides, from_dict, load_config, preset_path
+from fardp.config import apply_overrides, from_dict, load_yaml, merge, preset_path, to_dict
 from fardp.data.windows import DataConfig
 from fardp.eval.config import EvalConfig
 from fardp.policies.baselines import BaselinesConfig
 from fardp.policies.fardp.config import FARDPConfig
 from fardp.policies.runtime_config import RuntimeConfig
 from fardp.sim.config import DemosConfig, SimConfig
-from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig
+from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig, Stage1Config
 
 
 @dataclass
@@ -24,7 +28,7 @@ class ExperimentConfig:
     demos: DemosConfig = field(default_factory=DemosConfig)
     data: DataConfig = field(default_factory=DataConfig)
     model: FARDPConfig = field(default_factory=FARDPConfig)
-    stage1: OptimConfig = field(default_factory=OptimConfig)
+    stage1: Stage1Config = field(default_factory=Stage1Config)
     stage2: IndicatorConfig = field(default_factory=IndicatorConfig)
     stage3: DistillConfig = field(default_factory=DistillConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
@@ -32,8 +36,42 @@ class ExperimentConfig:
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)  # how the trained policy runs (build_policy)
 
 
+TRAINING_STAGES = ("stage1", "stage2", "stage3")
+OPTIM_KEYS = frozenset(f.name for f in fields(OptimConfig))
+
+
+def upgrade_stored(data: dict) -> dict:
+    """A config mapping in today's keys: Stage 1's optimiser keys of older configs (``stage1.steps``) move to
+    ``stage1.optim.*`` (a copy; today's configs come back unchanged)."""
+    data = copy.deepcopy(data)
+    s1 = data.get("stage1")
+    if isinstance(s1, dict):
+        old = {k: s1.pop(k) for k in list(s1) if k in OPTIM_KEYS}
+        if old:
+            s1["optim"] = merge(old, s1.get("optim") or {})
+    return data
+
+
+def upgrade_overrides(overrides) -> list[str]:
+    """Overrides in today's keys: ``stage1.<optim key>=v`` -> ``stage1.optim.<key>=v``; ``threads=N`` -> every
+    training stage's ``<stage>.optim.threads=N`` (the run-time policy takes Stage 1's unless runtime.threads)."""
+    out = []
+    for text in overrides:
+        key, eq, value = text.partition("=")
+        key = key.strip()
+        parts = key.split(".")
+        if eq and key == "threads":
+            out += [f"{s}.optim.threads={value}" for s in TRAINING_STAGES]
+        elif eq and len(parts) == 2 and parts[0] == "stage1" and parts[1] in OPTIM_KEYS:
+            out.append(f"stage1.optim.{parts[1]}={value}")
+        else:
+            out.append(text)
+    return out
+
+
 def load_experiment(preset: str = "tiny", overrides=()) -> ExperimentConfig:
-    return load_config(ExperimentConfig, preset_path(preset), overrides)
+    data = merge(to_dict(ExperimentConfig()), upgrade_stored(load_yaml(preset_path(preset))))
+    return from_dict(ExperimentConfig, apply_overrides(data, upgrade_overrides(overrides)))
 
 
 def load_for_spec(spec) -> ExperimentConfig:
@@ -43,7 +81,8 @@ def load_for_spec(spec) -> ExperimentConfig:
 
 def config_from_stored(stored: dict, overrides=()) -> ExperimentConfig:
     """A config stored with a checkpoint or a run (a dict), with ``key=value`` overrides applied."""
-    return from_dict(ExperimentConfig, apply_overrides(stored, list(overrides)))
+    data = merge(to_dict(ExperimentConfig()), upgrade_stored(stored))  # sections added since default
+    return from_dict(ExperimentConfig, apply_overrides(data, upgrade_overrides(overrides)))
 
 
 def checkpoint_config(path, overrides=()) -> ExperimentConfig:
@@ -74,7 +113,6 @@ def write_run_config(cfg: ExperimentConfig, run_dir):
 
     import yaml
 
-    from fardp.config import to_dict
     from fardp.rundir import CONFIG_FILE
 
     run_dir = Path(run_dir)

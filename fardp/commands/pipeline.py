@@ -39,7 +39,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args) -> int:
     from tqdm.auto import tqdm
 
-    from fardp.experiment import load_experiment
+    from fardp.experiment import load_experiment, write_run_config
     from fardp.interfaces import TASK_NAMES
     from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
 
@@ -56,12 +56,13 @@ def run(args) -> int:
     if args.demos:
         # absolute, so that the spec stored in OUT/spec.json still names it from another directory
         args.overrides = list(args.overrides) + [f"demos.dataset={Path(args.demos).resolve()}"]
-    load_experiment(args.config, args.overrides)  # validate before any work starts
+    cfg = load_experiment(args.config, args.overrides)  # resolved once, and validated before any work starts
     spec = JobSpec(task=args.task, method=args.method, preset=args.config, overrides=list(args.overrides),
                    stages=stages, seed=args.seed)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "spec.json").write_text(json.dumps(spec.__dict__, indent=1))
+    write_run_config(cfg, out)  # OUT/config.yaml: what every stage of this command runs with
     results = {}
     with tqdm(total=len(stages) * 100, desc="pipeline", bar_format="{desc} |{bar}| {percentage:3.0f}% {postfix}") as bar:
         for i, stage in enumerate(stages):
@@ -72,7 +73,8 @@ def run(args) -> int:
                 bar.set_postfix_str(msg)
                 bar.refresh()
 
-            results[stage] = run_stage(stage, spec, out, StageHooks(on_progress=progress, on_log=lambda m: tqdm.write(m)))
+            results[stage] = run_stage(stage, spec, out, StageHooks(on_progress=progress, on_log=lambda m: tqdm.write(m)),
+                                       cfg)
             bar.n = 100 * (i + 1)
             bar.refresh()
             tqdm.write(f"{stage}: done in {time.perf_counter() - t0:.1f} s")

@@ -23,7 +23,8 @@ stage1 --method dp ...` writes OUT/stage1/dp.pt. What each stage means depends o
 FA-RDP's stage1, hf_distilled its stage1 + stage3, consistency distils a stage-1 teacher in stage3
 (--from STAGE1_CKPT); dp, rdp, implicit_rdp, regression and meanflow have a stage1 only.
 
-Overrides are dotted config keys, e.g. stage1.steps=2000 model.d_model=64 baselines.dp.ddim_steps=16.
+Overrides are dotted config keys, e.g. stage1.optim.steps=2000 model.d_model=64 baselines.dp.ddim_steps=16;
+threads=1 sets every stage's optim.threads (older keys such as stage1.steps still work).
 A run resumes from the checkpoint in --out if one exists (same optimizer, EMA and RNG state)."""
 
 STAGES = ("stage1", "stage2", "stage3")

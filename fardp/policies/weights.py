@@ -28,18 +28,19 @@ class NetworkConfig:
     model: FARDPConfig = field(default_factory=FARDPConfig)
     data: DataConfig = field(default_factory=DataConfig)
     baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
-    threads: int = DEFAULT_THREADS  # torch intra-op threads at run time (the run's stage1.threads)
+    threads: int = DEFAULT_THREADS  # torch intra-op threads at run time (the run's stage1.optim.threads)
 
 
 def runtime_threads(cfg) -> int:
-    """The run-time intra-op threads of a NetworkConfig or of a whole experiment config (its stage1.threads)."""
-    return cfg.threads if isinstance(cfg, NetworkConfig) else cfg.stage1.threads
+    """The run-time intra-op threads of a NetworkConfig or of a whole experiment config (Stage 1's)."""
+    return cfg.threads if isinstance(cfg, NetworkConfig) else cfg.stage1.optim.threads
 
 
 def network_config(stored: dict) -> NetworkConfig:
     sections = {k: stored[k] for k in ("model", "data", "baselines") if k in stored}
     cfg = from_dict(NetworkConfig, sections)
-    cfg.threads = int(stored.get("stage1", {}).get("threads", DEFAULT_THREADS))
+    s1 = stored.get("stage1", {})  # stage1.optim.threads; stage1.threads in configs before issue 24
+    cfg.threads = int(s1.get("optim", {}).get("threads", s1.get("threads", DEFAULT_THREADS)))
     return cfg
 
 

@@ -34,7 +34,7 @@ class BaselineTrainer:
     def __init__(self, cfg, method: str, data_path: str | Path, out_dir: str | Path, optim: OptimConfig | None = None,
                  teacher_ckpt: str | Path | None = None, stage: str = "stage1", show_progress: bool = True):
         self.cfg, self.method, self.stage = cfg, method, stage
-        self.optim = optim or cfg.stage1
+        self.optim = optim or cfg.stage1.optim
         self.data_path, self.out_dir, self.show_progress = Path(data_path), Path(out_dir), show_progress
         self.windows = build_windows(cfg, self.data_path, "train")
         teacher = None
@@ -102,7 +102,7 @@ def _train_stage(spec, workdir: Path, hooks, cfg, stage: str, optim_of, teacher:
 
 def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     """Pipeline entry (stage1 of a baseline): train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``."""
-    return _train_stage(spec, workdir, hooks, cfg, "stage1", lambda cfg: cfg.stage1, None)
+    return _train_stage(spec, workdir, hooks, cfg, "stage1", lambda cfg: cfg.stage1.optim, None)
 
 
 def cli_train(args, resolve) -> dict:
@@ -110,7 +110,7 @@ def cli_train(args, resolve) -> dict:
     cfg = resolve()
     t0 = time.perf_counter()
     teacher = getattr(args, "from_ckpt", None)
-    optim = cfg.stage3.optim if args.stage == "stage3" else cfg.stage1
+    optim = cfg.stage3.optim if args.stage == "stage3" else cfg.stage1.optim
     tr = BaselineTrainer(cfg, args.method, args.data, args.out, optim=optim, teacher_ckpt=teacher, stage=args.stage,
                          show_progress=not args.quiet)
     last = tr.train()

@@ -22,6 +22,15 @@ class OptimConfig:
 
 
 @dataclass
+class Stage1Config:
+    """Stage 1: training the method's network (diffusion or regression) with the shared loop. Its optimiser
+    settings sit under ``optim`` like every stage's (configs before issue 24 had them at ``stage1.*``; the
+    experiment config maps those keys)."""
+
+    optim: OptimConfig = field(default_factory=OptimConfig)
+
+
+@dataclass
 class IndicatorConfig:
     """Stage 2: the multimodality indicator head (paper Eq. 5-6)."""
 

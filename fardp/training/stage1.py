@@ -37,9 +37,9 @@ class Stage1Trainer:
         self.out_dir = Path(self.out_dir)
         self.windows = build_windows(self.cfg, self.data_path, "train")
         self.normalizer = self.windows.fit_normalizer()
-        torch.manual_seed(self.cfg.stage1.seed)  # the initial weights depend on the seed alone
+        torch.manual_seed(self.cfg.stage1.optim.seed)  # the initial weights depend on the seed alone
         self.model = build_model(self.cfg, self.windows)
-        self.state: LoopState = make_state(self.model, self.cfg.stage1)
+        self.state: LoopState = make_state(self.model, self.cfg.stage1.optim)
         self.ckpt_path = self.out_dir / CKPT_NAME
         if self.ckpt_path.exists():  # resume: same optimizer, EMA, schedule and RNG state
             ck = checkpoint.load(self.ckpt_path)
@@ -47,8 +47,8 @@ class Stage1Trainer:
             self.normalizer = Normalizer.from_state_dict(ck["normalizer"])
 
     def loss(self, state: LoopState):
-        batch = self.windows.training_batch(state.np_rng, self.cfg.stage1.batch_size, self.normalizer)
-        batch = to_torch(batch, self.cfg.stage1.device)
+        batch = self.windows.training_batch(state.np_rng, self.cfg.stage1.optim.batch_size, self.normalizer)
+        batch = to_torch(batch, self.cfg.stage1.optim.device)
         return self.model.compute_loss(batch, generator=state.torch_gen)
 
     def save(self, state: LoopState) -> Path:
@@ -67,7 +67,7 @@ class Stage1Trainer:
         def save(state):
             on_checkpoint(self.save(state))
 
-        return run_loop(self.state, self.cfg.stage1, self.loss, save, on_metrics, check_cancel,
+        return run_loop(self.state, self.cfg.stage1.optim, self.loss, save, on_metrics, check_cancel,
                         desc="stage1", show_progress=self.show_progress, stop_at=stop_at)
 
 
@@ -82,7 +82,7 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     """Pipeline entry: train on ``workdir/demos/demos.zarr`` into ``workdir/stage1/``. ``cfg``: the run's config."""
     t0 = time.perf_counter()
     trainer = Stage1Trainer(cfg, Path(workdir) / "demos" / "demos.zarr", Path(workdir) / "stage1", show_progress=False)
-    total = cfg.stage1.steps
+    total = cfg.stage1.optim.steps
 
     def metrics(m):
         hooks.on_metrics({"stage": "stage1", **m})

@@ -58,7 +58,8 @@ def test_a_non_finite_loss_fails_the_job_cleanly(lab, diverge_stage):
 def test_non_finite_overrides_are_refused_at_submit(lab, value):
     r = lab.post("/jobs", {"task": "dual_button_press", "overrides": [f"stage1.lr={value}"], "stages": ["stage1"]})
     assert r.status_code == 422, r.text
-    assert r.json()["field"] == "overrides" and "stage1.lr" in r.json()["detail"]
+    # an old key (stage1.lr) is resolved to the one it stands for, which the message names
+    assert r.json()["field"] == "overrides" and "stage1.optim.lr" in r.json()["detail"]
     assert lab.get("/jobs").json()["total"] == 0 and lab.dispatcher.sent == []
 
 

@@ -37,7 +37,7 @@ def test_bad_form_values_show_the_server_message_next_to_the_field(dash, page):
     assert "stages" in slot.text_content()
     assert page.text_content('[data-error-for="overrides"]') == ""
     assert dash.lab.get("/jobs").json()["total"] == 0
-    assert "stage1.steps=" in page.text_content("#config-preview")  # keys of the chosen preset
+    assert "stage1.optim.steps=" in page.text_content("#config-preview")  # keys of the chosen preset
 
 
 def test_a_viewer_is_not_offered_launch_cancel_retry_or_annotation(dash, page):

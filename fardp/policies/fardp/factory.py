@@ -11,7 +11,7 @@ def policy_from_run(run_dir, cfg=None, seed: int = 0, mode_policy=..., tau=None,
     ``ddim_steps`` / ``h_steps`` / ``threads``: None, the model's / one call / Stage 1's threads."""
     from fardp.policies.fardp.runtime import FARDPPolicy
 
-    kw = {} if cfg is None else {"threads": cfg.stage1.threads}
+    kw = {} if cfg is None else {"threads": cfg.stage1.optim.threads}
     if mode_policy is ...:
         mode_policy = None if cfg is None else cfg.eval.mode_policy
     given = {"mode_policy": mode_policy, "tau": tau, "ddim_steps": ddim_steps, "h_steps": h_steps, "threads": threads}
