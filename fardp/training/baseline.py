@@ -1,7 +1,9 @@
-"""Training of a baseline network with the shared loop (AdamW, EMA, atomic checkpoints, exact resume).
+"""The one network trainer: any registered method's network with the shared loop (AdamW, EMA, atomic
+checkpoints, exact resume). FA-RDP's Stage 1 (:class:`fardp.training.stage1.Stage1Trainer`) is this trainer on
+FA-RDP's network.
 
-Every baseline network is built by ``ModelClass.build(cfg, lowdim_dim, n_cameras, teacher)`` and trained
-through its ``compute_loss(batch, generator) -> (loss, info)`` on the same windows as FA-RDP's Stage 1.
+Every network is built by ``ModelClass.build(cfg, lowdim_dim, n_cameras, teacher)`` (the registry's model) and
+trained through its ``compute_loss(batch, generator) -> (loss, info)`` on the same windows.
 A network that distils a teacher (Consistency Policy) gets the Stage 1 FA-RDP model as ``teacher``, the
 teacher's normaliser, and may expose ``update_target()``, called after every optimiser step.
 
@@ -28,11 +30,13 @@ from fardp.training.config import OptimConfig
 from fardp.training.loop import LoopState, make_state, run_loop
 
 
-class BaselineTrainer:
-    """Owns the data, the network and the loop state of one baseline run; ``train()`` runs or resumes it."""
+class NetworkTrainer:
+    """Owns the data, the network and the loop state of one run of a method's network; ``train()`` runs or
+    resumes it. ``ckpt_name``: the checkpoint's file in ``out_dir`` [``<method>.pt``]."""
 
     def __init__(self, cfg, method: str, data_path: str | Path, out_dir: str | Path, optim: OptimConfig | None = None,
-                 teacher_ckpt: str | Path | None = None, stage: str = "stage1", show_progress: bool = True):
+                 teacher_ckpt: str | Path | None = None, stage: str = "stage1", show_progress: bool = True,
+                 ckpt_name: str | None = None):
         self.cfg, self.method, self.stage = cfg, method, stage
         self.optim = optim or cfg.stage1.optim
         self.data_path, self.out_dir, self.show_progress = Path(data_path), Path(out_dir), show_progress
@@ -49,7 +53,7 @@ class BaselineTrainer:
         _, model_cls = get_method(method)
         self.model = model_cls.build(cfg, teacher=teacher, **self.model_kwargs)
         self.state: LoopState = make_state(self.model, self.optim)
-        self.ckpt_path = self.out_dir / checkpoint_name(method)
+        self.ckpt_path = self.out_dir / (ckpt_name or checkpoint_name(method))
         if self.ckpt_path.exists():  # resume: same optimizer, EMA, schedule and RNG state
             ck = checkpoint.load(self.ckpt_path)
             self.state.load_state_dict(ck["state"])
@@ -79,6 +83,9 @@ class BaselineTrainer:
                         stop_at=stop_at)
 
 
+BaselineTrainer = NetworkTrainer  # the name before FA-RDP's Stage 1 used it too
+
+
 def find_checkpoint(run_dir: str | Path, stage: str, name: str) -> Path:
     """Old name of :meth:`fardp.rundir.RunDir.find`."""
     return RunDir(run_dir).find(stage, name)
@@ -87,7 +94,7 @@ def find_checkpoint(run_dir: str | Path, stage: str, name: str) -> Path:
 # ----- pipeline and CLI entry points ---------------------------------------------------------------------
 def _train_stage(spec, workdir: Path, hooks, cfg, stage: str, optim_of, teacher: Path | None) -> dict:
     t0 = time.perf_counter()
-    tr = BaselineTrainer(cfg, spec.method, Path(workdir) / "demos" / "demos.zarr", Path(workdir) / stage,
+    tr = NetworkTrainer(cfg, spec.method, Path(workdir) / "demos" / "demos.zarr", Path(workdir) / stage,
                          optim=optim_of(cfg), teacher_ckpt=teacher, stage=stage, show_progress=False)
     total = tr.optim.steps
 
@@ -111,7 +118,7 @@ def cli_train(args, resolve) -> dict:
     t0 = time.perf_counter()
     teacher = getattr(args, "from_ckpt", None)
     optim = cfg.stage3.optim if args.stage == "stage3" else cfg.stage1.optim
-    tr = BaselineTrainer(cfg, args.method, args.data, args.out, optim=optim, teacher_ckpt=teacher, stage=args.stage,
+    tr = NetworkTrainer(cfg, args.method, args.data, args.out, optim=optim, teacher_ckpt=teacher, stage=args.stage,
                          show_progress=not args.quiet)
     last = tr.train()
     return {"checkpoint": str(tr.ckpt_path), "method": args.method, "final": last,

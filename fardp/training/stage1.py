@@ -2,19 +2,13 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
-import torch
-
-from fardp.config import to_dict
-from fardp.data.episodes import EpisodeDataset
-from fardp.data.windows import Normalizer, WindowDataset
+from fardp.data.windows import WindowDataset
 from fardp.data.windows import build_windows, to_torch  # noqa: F401  (moved to fardp.data.windows; old imports)
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.weights import load_fardp_network
-from fardp.training import checkpoint
-from fardp.training.loop import LoopState, make_state, run_loop
+from fardp.training.baseline import NetworkTrainer
 
 CKPT_NAME = "stage1.pt"
 
@@ -24,51 +18,13 @@ def build_model(cfg, windows: WindowDataset) -> FARDPModel:
     return FARDPModel.build(cfg, lowdim_dim=lowdim_dim, n_cameras=len(cfg.data.cameras))
 
 
-@dataclass
-class Stage1Trainer:
-    """Owns the data, the model and the loop state of a Stage 1 run; ``train()`` runs or resumes it."""
+class Stage1Trainer(NetworkTrainer):
+    """FA-RDP's Stage 1 (joint multi-frequency diffusion, paper Eq. 4): the one network trainer on FA-RDP's
+    network with Stage 1's optimiser, saving ``stage1.pt`` (the file every FA-RDP-network method's run reads)."""
 
-    cfg: object  # ExperimentConfig
-    data_path: Path
-    out_dir: Path
-    show_progress: bool = True
-
-    def __post_init__(self):
-        self.out_dir = Path(self.out_dir)
-        self.windows = build_windows(self.cfg, self.data_path, "train")
-        self.normalizer = self.windows.fit_normalizer()
-        torch.manual_seed(self.cfg.stage1.optim.seed)  # the initial weights depend on the seed alone
-        self.model = build_model(self.cfg, self.windows)
-        self.state: LoopState = make_state(self.model, self.cfg.stage1.optim)
-        self.ckpt_path = self.out_dir / CKPT_NAME
-        if self.ckpt_path.exists():  # resume: same optimizer, EMA, schedule and RNG state
-            ck = checkpoint.load(self.ckpt_path)
-            self.state.load_state_dict(ck["state"])
-            self.normalizer = Normalizer.from_state_dict(ck["normalizer"])
-
-    def loss(self, state: LoopState):
-        batch = self.windows.training_batch(state.np_rng, self.cfg.stage1.optim.batch_size, self.normalizer)
-        batch = to_torch(batch, self.cfg.stage1.optim.device)
-        return self.model.compute_loss(batch, generator=state.torch_gen)
-
-    def save(self, state: LoopState) -> Path:
-        return checkpoint.save_atomic({
-            "stage": "stage1", "method": FARDPModel.METHOD, "config": to_dict(self.cfg), "state": state.state_dict(),
-            "model_kwargs": {"lowdim_dim": self.model.lowdim_dim, "n_cameras": self.model.n_cameras},
-            "normalizer": self.normalizer.state_dict(), "task": self.windows_task(),
-            "episodes": list(self.windows.episodes), "data_path": str(self.data_path),
-        }, self.ckpt_path)
-
-    def windows_task(self) -> str:
-        return EpisodeDataset(self.data_path).task
-
-    def train(self, on_metrics=lambda m: None, check_cancel=lambda: None, on_checkpoint=lambda p: None,
-              stop_at: int | None = None) -> dict:
-        def save(state):
-            on_checkpoint(self.save(state))
-
-        return run_loop(self.state, self.cfg.stage1.optim, self.loss, save, on_metrics, check_cancel,
-                        desc="stage1", show_progress=self.show_progress, stop_at=stop_at)
+    def __init__(self, cfg, data_path: str | Path, out_dir: str | Path, show_progress: bool = True):
+        super().__init__(cfg, FARDPModel.METHOD, data_path, out_dir, optim=cfg.stage1.optim, stage="stage1",
+                         show_progress=show_progress, ckpt_name=CKPT_NAME)
 
 
 def load_frozen_stage1(path: str | Path):
