@@ -76,11 +76,13 @@ def mark_done(workdir: Path, stage: str, result: dict) -> None:
     tmp.replace(d / "DONE.json")
 
 
-def resolve_run_config(spec: JobSpec, workdir: str | Path):
-    """The experiment config of a job (preset + overrides), resolved now and written to ``workdir/config.yaml``."""
-    from fardp.experiment import load_for_spec, write_run_config
+def resolve_run_config(spec: JobSpec, workdir: str | Path, stored: dict | None = None):
+    """The experiment config of a job, written to ``workdir/config.yaml``: ``stored`` (the config resolved when
+    the job was submitted, as the lab's job row keeps it: a preset edited since does not change what runs), else
+    the spec's preset + overrides resolved now."""
+    from fardp.experiment import config_from_stored, load_for_spec, write_run_config
 
-    cfg = load_for_spec(spec)
+    cfg = config_from_stored(stored) if stored else load_for_spec(spec)
     write_run_config(cfg, workdir)
     return cfg
 

@@ -70,11 +70,12 @@ def hold_mean(tmp_path, monkeypatch):
     for name, text in PACKAGE.items():
         (pkg / name).write_text(textwrap.dedent(text))
     monkeypatch.syspath_prepend(str(tmp_path / "plugins"))
-    monkeypatch.setitem(registry.METHODS, "hold_mean", registry.MethodSpec(
+    registry.register("hold_mean", registry.MethodSpec(
         config="fardp.policies.regression.config:RegressionConfig",  # no section of its own: none is read
         model="hold_mean_method.model:MeanActionModel", policy="hold_mean_method.policy:policy_from_run",
         stages={"stage1": registry.BASELINE_STAGE}, summary="test method: hold the pose"))
     yield "hold_mean"
+    registry.METHODS.pop("hold_mean")
     for mod in [m for m in sys.modules if m.startswith("hold_mean_method")]:
         del sys.modules[mod]
 

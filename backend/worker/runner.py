@@ -166,6 +166,7 @@ class JobRunner:
                                          overrides=list(job.overrides), stages=[st.name for st in job.stages],
                                          seed=job.seed)
             self.experiment_id = job.experiment_id
+            self.config = dict(job.config or {})  # resolved at submit: what runs, also on a retry
             self._stage_done = {st.position: st.status == "succeeded" for st in job.stages}
             self._stages = [st.name for st in job.stages]
             self._history = list(job.metrics_history or [])
@@ -333,7 +334,8 @@ class JobRunner:
     def _run_stages(self) -> str:
         hooks = self.hooks()
         try:
-            cfg = pipeline.resolve_run_config(self.spec, self.workdir)  # once per job; written to run/config.yaml
+            # once per job, from the config stored at submit (a preset edited since does not change it)
+            cfg = pipeline.resolve_run_config(self.spec, self.workdir, self.config)
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos
                 self._stage_progress = None

@@ -2,7 +2,8 @@
 the registry is cheap.
 
 References are ``"module.path:Name"``. ``stages`` maps the pipeline's training stages (stage1, stage2,
-stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks)`` and ``cli_train(args)``);
+stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks, cfg)`` and
+``cli_train(args, resolve)``: ``cfg`` is the run's config, resolved once by the pipeline or command);
 a training stage a method does not list is skipped. ``demos`` and ``eval`` are shared by every method.
 ``policy`` names a factory ``(run_dir, cfg, seed=0, **runtime) -> Policy`` building the runtime policy of a
 trained run; ``runtime`` lists the run-time options (``fardp eval --mode/--tau``) the factory takes.
