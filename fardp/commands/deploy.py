@@ -77,7 +77,8 @@ def load_policy(args, cfg, run_dir: Path):
         raise SystemExit(f"fardp deploy: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     # the lab knows methods by their registered names, so a forced mode is recorded in info, not the name;
     # adaptive: the run decides (a run without Stage 2 falls back to its one mode)
-    runtime = {"mode_policy": None if args.mode == "adaptive" else args.mode}
+    runtime = {"mode_policy": None if args.mode == "adaptive" else args.mode,
+               "threads": 1 if "threads" in runtime_options(args.method) else None}  # as before: one thread
     if args.mode != "adaptive" and "mode_policy" not in runtime_options(args.method):
         raise SystemExit(f"fardp deploy: method {args.method!r} has no --mode (it runs as trained)")
     return build_policy(args.method, run_dir, cfg, **runtime), args.method

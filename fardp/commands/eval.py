@@ -70,7 +70,9 @@ def run(args) -> int:
     # the run-time switches (--mode, --tau) go to the methods that declare them in the registry
     options = runtime_options(args.method)
     runtime = {"tau": args.tau,
-               "mode_policy": args.mode if "mode_policy" in options or args.mode != "adaptive" else None}
+               "mode_policy": args.mode if "mode_policy" in options or args.mode != "adaptive" else None,
+               # the command has run FA-RDP's policy on one intra-op thread; it keeps doing so (measured latency)
+               "threads": 1 if "threads" in options else None}
     try:
         check_runtime(args.method, runtime)
     except ValueError as e:
