@@ -9,7 +9,8 @@ from fardp.cli import main as cli_main
 from fardp.data.synthetic import write_two_mode_dataset
 from fardp.experiment import load_experiment
 from fardp.training import checkpoint
-from fardp.training.stage1 import Stage1Trainer, load_stage1, to_torch
+from fardp.experiment import load_stage1
+from fardp.training.stage1 import Stage1Trainer, to_torch
 
 
 @pytest.fixture(scope="module")
@@ -85,7 +86,8 @@ def test_cli_train_stage1(two_mode, tmp_path, capsys):
                    "stage1.steps=3"])
     assert rc == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert out["final"]["step"] == 3 and (tmp_path / "stage1.pt").exists()
+    assert out["final"]["step"] == 3 and (tmp_path / "stage1" / "stage1.pt").exists()  # the run folder's layout
+    assert (tmp_path / "config.yaml").exists()  # the command's resolved config
 
 
 def test_cli_rejects_unknown_override(two_mode, tmp_path, capsys):
@@ -107,7 +109,7 @@ def test_every_trainer_draws_its_batches_through_the_augmenting_sampler(two_mode
     tr = Stage1Trainer(cfg, two_mode, tmp_path / "s1", show_progress=False)
     tr.train()
     assert len(calls) == 2
-    Stage3Trainer(tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
+    Stage3Trainer(cfg, tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
     assert len(calls) == 4
     BaselineTrainer(cfg, "regression", two_mode, tmp_path / "reg", show_progress=False).train()
     assert len(calls) == 6

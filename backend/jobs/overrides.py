@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from fnmatch import fnmatchcase
 
 from fardp.config import ConfigError, apply_overrides, from_dict, load_yaml, merge, parse_override, to_dict
-from fardp.experiment import ExperimentConfig
+from fardp.experiment import ExperimentConfig, upgrade_overrides, upgrade_stored
 
 INF = math.inf
 
@@ -74,24 +74,27 @@ def range_error(key: str, value: float) -> str | None:
 
 def check(preset_file, overrides: list[str]) -> list[dict]:
     """Every problem of ``overrides`` on the preset at ``preset_file``: ``[{"override": i, "key", "msg"}]``."""
-    base = merge(to_dict(ExperimentConfig()), load_yaml(preset_file))
+    # in today's keys, as load_experiment resolves them: an old key (stage1.lr) is checked, and named, as the
+    # key it stands for (stage1.optim.lr); threads=N as each stage's threads
+    base = merge(to_dict(ExperimentConfig()), upgrade_stored(load_yaml(preset_file)))
     errors = []
-    for i, text in enumerate(overrides):
-        key = text.split("=", 1)[0].strip() or text
-        try:
-            key, value = parse_override(text)
-            from_dict(ExperimentConfig, apply_overrides(base, [text]))
-        except ConfigError as e:
-            errors.append({"override": i, "key": key, "msg": str(e)})
-            continue
-        for k, v in _numbers(key, value):
-            msg = range_error(k, v)
-            if msg:
-                errors.append({"override": i, "key": k, "msg": f"{k}={text.split('=', 1)[1].strip()} {msg}"
-                               if k == key else f"{k} = {v:g} {msg}"})
+    for i, original in enumerate(overrides):
+        for text in upgrade_overrides([original]):
+            key = text.split("=", 1)[0].strip() or text
+            try:
+                key, value = parse_override(text)
+                from_dict(ExperimentConfig, apply_overrides(base, [text]))
+            except ConfigError as e:
+                errors.append({"override": i, "key": key, "msg": str(e)})
+                continue
+            for k, v in _numbers(key, value):
+                msg = range_error(k, v)
+                if msg:
+                    errors.append({"override": i, "key": k, "msg": f"{k}={text.split('=', 1)[1].strip()} {msg}"
+                                   if k == key else f"{k} = {v:g} {msg}"})
     if not errors:  # each is fine alone; together they may still clash (a section and one of its keys)
         try:
-            from_dict(ExperimentConfig, apply_overrides(base, list(overrides)))
+            from_dict(ExperimentConfig, apply_overrides(base, upgrade_overrides(overrides)))
         except ConfigError as e:
             errors.append({"override": None, "key": "overrides", "msg": str(e)})
     return errors

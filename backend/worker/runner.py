@@ -180,6 +180,7 @@ class JobRunner:
                                          overrides=list(job.overrides), stages=[st.name for st in job.stages],
                                          seed=job.seed)
             self.experiment_id = job.experiment_id
+            self.config = dict(job.config or {})  # resolved at submit: what runs, also on a retry
             self._stage_done = {st.position: st.status in STAGE_DONE for st in job.stages}
             self._stages = [st.name for st in job.stages]
             self._history = list(job.metrics_history or [])
@@ -351,6 +352,8 @@ class JobRunner:
     def _run_stages(self) -> str:
         hooks = self.hooks()
         try:
+            # once per job, from the config stored at submit (a preset edited since does not change it)
+            cfg = pipeline.resolve_run_config(self.spec, self.workdir, self.config)
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos
                 self._stage_progress = None
@@ -359,7 +362,7 @@ class JobRunner:
                 hooks.check_cancel()
                 self._update_job(current_stage=stage, progress=self._overall(0.0), message=f"{stage}: started")
                 self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
-                result = pipeline.run_stage(stage, self.spec, self.workdir, hooks)
+                result = pipeline.run_stage(stage, self.spec, self.workdir, hooks, cfg)
                 self._maybe_flush(force=True)
                 skipped = bool((result or {}).get("skipped"))
                 # the lineage (backend.lineage) reads the commit and the demos hash from here

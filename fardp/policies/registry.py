@@ -2,10 +2,14 @@
 the registry is cheap.
 
 References are ``"module.path:Name"``. ``stages`` maps the pipeline's training stages (stage1, stage2,
-stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks)`` and ``cli_train(args)``);
+stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks, cfg)`` and
+``cli_train(args, resolve)``: ``cfg`` is the run's config, resolved once by the pipeline or command);
 a training stage a method does not list is skipped. ``demos`` and ``eval`` are shared by every method.
-``policy`` names a factory ``(run_dir, cfg, seed=0) -> Policy`` building the runtime policy of a trained run.
-Add a method by adding its folder and one entry here; no ``isinstance`` special cases elsewhere.
+``policy`` names a factory ``(run_dir, cfg, seed=0, **runtime) -> Policy`` building the runtime policy of a
+trained run; ``runtime`` lists the run-time options (``fardp eval --mode/--tau``) the factory takes.
+:func:`build_policy` is the one door the CLI, the pipeline, the lab's worker, deploy and the benchmarks use.
+Add a method by adding its folder and one entry here (or :func:`register` from the method's own package);
+no ``if method == ...`` special cases elsewhere.
 """
 from __future__ import annotations
 
@@ -24,6 +28,11 @@ class MethodSpec:
     policy: str  # factory (run_dir, cfg, seed) -> object with reset() / act(obs) -> PolicyStep
     stages: dict[str, str] = field(default_factory=dict)  # training stage -> module
     summary: str = ""
+    runtime: tuple[str, ...] = ()  # run-time options the policy factory takes (e.g. mode_policy, tau)
+    # another method's trained run this one is evaluated from (it trains nothing of its own)
+    evaluates_run_of: str | None = None
+    # another method whose Stage 1 network this one's Stage 1 is (a run may link that run's stage1/)
+    stage1_of: str | None = None
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -31,7 +40,8 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.fardp.factory:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
-        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler"),
+        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler",
+        runtime=("mode_policy", "tau", "ddim_steps", "h_steps", "threads")),
     "dp": MethodSpec(
         "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
         "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -51,11 +61,11 @@ METHODS: dict[str, MethodSpec] = {
     "hf_alone": MethodSpec(
         "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
-        "High-frequency alone: the Stage 1 model in mode h, one undistilled step"),
+        "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp"),
     "hf_distilled": MethodSpec(
         "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
-        "High-frequency distilled alone: the Stage 3 student, no indicator switching"),
+        "High-frequency distilled alone: the Stage 3 student, no indicator switching", evaluates_run_of="fardp"),
     "meanflow": MethodSpec(
         "fardp.policies.meanflow.config:MeanFlowConfig", "fardp.policies.meanflow.model:MeanFlowModel",
         "fardp.policies.meanflow.model:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -64,7 +74,8 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.consistency.config:ConsistencyConfig", "fardp.policies.consistency.model:ConsistencyModel",
         "fardp.policies.consistency.model:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
-        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step"),
+        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step",
+        stage1_of="fardp"),
     "wrench_blind": MethodSpec(
         "fardp.policies.wrench_blind.config:WrenchBlindConfig", "fardp.policies.wrench_blind.model:WrenchBlindModel",
         "fardp.policies.wrench_blind.model:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -98,6 +109,29 @@ def stage_module(name: str, stage: str) -> str | None:
     return get_spec(name).stages.get(stage)
 
 
-def build_policy(name: str, run_dir, cfg, seed: int = 0):
-    """The runtime policy (reset / act) of a trained run of a method."""
-    return _load(get_spec(name).policy)(run_dir, cfg, seed=seed)
+def register(name: str, spec: MethodSpec) -> None:
+    """Add a method from its own package (a plug-in, a test): the same doors then serve it."""
+    if name in METHODS and METHODS[name] != spec:
+        raise ValueError(f"method {name!r} is already registered")
+    METHODS[name] = spec
+
+
+def runtime_options(name: str) -> tuple[str, ...]:
+    return get_spec(name).runtime
+
+
+def build_policy(name: str, run_dir, cfg=None, seed: int = 0, **runtime):
+    """The runtime policy (reset / act) of a trained run of a method. ``cfg``: the run's resolved config;
+    ``runtime``: run-time options the method declares (None = not set: the run decides)."""
+    return _load(get_spec(name).policy)(run_dir, cfg, seed=seed, **check_runtime(name, runtime))
+
+
+def check_runtime(name: str, runtime: dict) -> dict:
+    """The run-time options a method takes, from ``runtime``; a set option (not None) it does not declare
+    raises ValueError naming it."""
+    spec = get_spec(name)
+    unknown = sorted(k for k, v in runtime.items() if v is not None and k not in spec.runtime)
+    if unknown:
+        raise ValueError(f"method {name!r} has no run-time option {unknown[0]!r} "
+                         f"(its options: {', '.join(spec.runtime) or 'none'})")
+    return {k: v for k, v in runtime.items() if k in spec.runtime}

@@ -272,5 +272,6 @@ def test_a_graceful_stop_checkpoints_the_current_step_and_the_next_attempt_resum
     job = wait_for(lab, job_id, lambda j: j["status"] in ("succeeded", "failed", "lost"), timeout=120, what="success")
     assert job["status"] == "succeeded", job
     assert f"resumed from step {stopped_at}" in job["log_tail"], job["log_tail"]
-    assert job["stages"][0]["result"] == {"started_at": stopped_at, "steps": 1000}, job["stages"]
+    result = {k: v for k, v in job["stages"][0]["result"].items() if k != "provenance"}  # the lineage's
+    assert result == {"started_at": stopped_at, "steps": 1000}, job["stages"]
     print(f"SIGTERM at step >= 520: checkpoint at step {stopped_at}, worker exited in {exit_s:.1f} s")

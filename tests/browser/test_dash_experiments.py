@@ -20,7 +20,7 @@ def test_launch_a_2x2_grid_and_see_its_4_jobs(dash, page):
     page.check('input[name="methods"][value="dp"]')
     page.check('input[name="tasks"][value="dual_button_press"]')
     page.check('input[name="tasks"][value="dual_switch_toggle"]')
-    page.fill('textarea[name="override_sets"]', "stage1.steps=10; stage2.tau=1.0")
+    page.fill('textarea[name="override_sets"]', "stage1.optim.steps=10; stage2.tau=1.0")
     page.fill('input[name="trials"]', "5")
     page.select_option('select[name="seed_block"]', "calibration")
     page.click("#experiment-form button[type=submit]")

@@ -16,7 +16,7 @@ def test_the_form_lists_every_bad_override(dash, page):
     page.click("#job-form button[type=submit]")
     page.wait_for_selector('[data-error-for="overrides"] li')
     keys = page.eval_on_selector_all('[data-error-for="overrides"] li', "xs => xs.map(x => x.dataset.key)")
-    assert keys == ["eval.trials", "stage1.lr"]
+    assert keys == ["eval.trials", "stage1.optim.lr"]  # an old key is named as the key it stands for
     assert "eval.trials must be >= 0" in page.text_content('[data-error-for="overrides"]')
     assert dash.lab.get("/jobs").json()["total"] == 0
 
