@@ -10,10 +10,17 @@ Layout, written by the pipeline, the lab's worker and ``fardp train --out RUN``:
 Runs written before the layout was one may hold their checkpoints flat (``RUN/stage1.pt``); the finders read
 both. Checkpoints are written atomically (temp file + rename) so a crash never leaves a half-written file under
 the real name; the resolved experiment config is stored verbatim in each.
+
+A *weights folder* (``fardp export weights``) has the same layout, so that every policy loads it as a run; its
+checkpoints hold only what a policy reads (format ``fardp-weights-1``: the EMA weights in float16, config,
+normaliser, model kwargs; no optimiser, scheduler or RNG state), and its ``manifest.json`` names each file's
+sha256. :func:`load` checks the whole manifest before reading such a file (a changed file is refused, named)
+and casts its float16 tensors back to float32, so that the policy's arithmetic stays float32 as for a run.
 """
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 from pathlib import Path
 
@@ -22,6 +29,12 @@ import torch
 FORMAT = "fardp-ckpt-1"
 CONFIG_FILE = "config.yaml"
 STAGES = ("stage1", "stage2", "stage3")
+WEIGHTS_FORMAT = "fardp-weights-1"
+MANIFEST_FILE = "manifest.json"
+
+
+class ManifestError(ValueError):
+    """A weights folder's file does not match its manifest (changed, missing or not listed)."""
 
 
 def save_atomic(obj: dict, path: str | Path) -> Path:
@@ -40,10 +53,60 @@ def load(path: str | Path) -> dict:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"checkpoint {path} does not exist")
+    root = weights_root(path)
+    if root is not None:  # a weights folder: its files are checked before any is unpickled
+        verify_manifest(root)
+        ck = torch.load(path, map_location="cpu", weights_only=True)
+        if not isinstance(ck, dict) or ck.get("format") != WEIGHTS_FORMAT:
+            raise ValueError(f"{path} is not a fardp weights file")
+        return _to_float32(ck)
     ck = torch.load(path, map_location="cpu", weights_only=False)
     if not isinstance(ck, dict) or ck.get("format") != FORMAT:
         raise ValueError(f"{path} is not a fardp checkpoint")
     return ck
+
+
+def _to_float32(obj):
+    if isinstance(obj, torch.Tensor):
+        return obj.float() if obj.dtype == torch.float16 else obj
+    if isinstance(obj, dict):
+        return {k: _to_float32(v) for k, v in obj.items()}
+    return obj
+
+
+def weights_root(path: str | Path) -> Path | None:
+    """The weights folder a checkpoint file lies in (``DIR/<stage>/<file>`` beside ``DIR/manifest.json``), or None."""
+    path = Path(path)
+    for folder in (path.parent.parent, path.parent):
+        if (folder / MANIFEST_FILE).exists():
+            return folder
+    return None
+
+
+def read_manifest(root: str | Path) -> dict | None:
+    p = Path(root) / MANIFEST_FILE
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def verify_manifest(root: str | Path) -> dict:
+    """Check every file of a weights folder against its manifest's sha256; raise ManifestError naming the first
+    changed, missing or unlisted file. Returns the manifest."""
+    root = Path(root)
+    manifest = read_manifest(root)
+    if manifest is None:
+        raise ManifestError(f"{root} has no {MANIFEST_FILE}")
+    listed = manifest.get("files", {})
+    for rel, want in listed.items():
+        p = root / rel
+        if not p.is_file():
+            raise ManifestError(f"{p} is listed in {root / MANIFEST_FILE} but missing")
+        if sha256(p) != want:
+            raise ManifestError(f"{p} does not match the sha256 in {root / MANIFEST_FILE} (changed since export)")
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_file() and rel != MANIFEST_FILE and rel.split("/")[0] in STAGES and rel not in listed:
+            raise ManifestError(f"{p} is not listed in {root / MANIFEST_FILE}")
+    return manifest
 
 
 def sha256(path: str | Path) -> str:
@@ -95,6 +158,10 @@ class RunDir:
             for p in sorted(folder.glob("*.pt")):
                 return p
         raise FileNotFoundError(f"no checkpoint in {self.root} (looked in stage1/, ./ and stage3/)")
+
+    def manifest(self) -> dict | None:
+        """A weights folder's manifest (method, task, files), or None for a training run."""
+        return read_manifest(self.root)
 
     def stored_config(self) -> dict:
         """The experiment config (a dict) stored with the run's checkpoints."""

@@ -14,7 +14,9 @@ DESCRIPTION = """Run closed-loop trials of a trained FA-RDP run through the late
 
 --policy is a run folder holding stage1/stage1.pt (and stage2/stage2.pt, stage3/stage3.pt when trained),
 or, with --method NAME, a baseline's run folder (e.g. stage1/dp.pt): every method is evaluated by the
-same harness, the same 100 Hz command layer and the same seeds.
+same harness, the same 100 Hz command layer and the same seeds. A weights folder written by `fardp export
+weights` (benchmarks/checkpoints/<task>/<method>/) is evaluated the same way, its method read from its
+manifest.json (whose sha256s are checked first).
 Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
 lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
 the lab service ingests. Seeds default to the development block 10000+ (fardp/seeds.py: calibration
@@ -24,7 +26,8 @@ the lab service ingests. Seeds default to the development block 10000+ (fardp/se
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--policy", required=True, help="run folder with the stage checkpoints")
+    p.add_argument("--policy", "--run", dest="policy", required=True,
+                   help="run folder with the stage checkpoints, or a weights folder (fardp export weights)")
     p.add_argument("--task", required=True, help="dual_box_flip | dual_switch_toggle | dual_button_press")
     p.add_argument("--trials", type=int, default=20, help="number of trials [20]")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials/--seed-start)")
@@ -38,7 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
                    help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
     p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
-    p.add_argument("--method", default="fardp", help="registered method of the run (fardp, dp, rdp, ...) [fardp]")
+    p.add_argument("--method", default=None,
+                   help="registered method of the run (fardp, dp, rdp, ...) [a weights folder's manifest, else fardp]")
     p.add_argument("--label", default=None, help="method name stored with the trials [METHOD, or fardp-<mode>]")
     p.add_argument("--out", default=None, help="folder for the trial records [POLICY/eval-TASK]")
     p.add_argument("--quiet", action="store_true")
@@ -62,11 +66,23 @@ def run(args) -> int:
         raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
     from fardp.policies.registry import build_policy, check_runtime, method_names, runtime_options
     from fardp.experiment import load_run_config
+    from fardp.rundir import ManifestError, RunDir
 
+    try:
+        manifest = RunDir(args.policy).manifest()
+    except ValueError as e:
+        raise SystemExit(f"fardp eval: {args.policy}: unreadable manifest.json ({e})") from None
+    if args.method is None:
+        args.method = manifest["method"] if manifest else "fardp"
+    elif manifest and manifest["method"] != args.method:
+        raise SystemExit(f"fardp eval: {args.policy} holds a {manifest['method']!r} policy, not {args.method!r}")
     if args.method not in method_names():
         raise SystemExit(f"fardp eval: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     run_dir = Path(args.policy)
-    cfg = load_run_config(run_dir)
+    try:
+        cfg = load_run_config(run_dir)
+    except ManifestError as e:  # a weights folder whose files changed since export: evaluate nothing
+        raise SystemExit(f"fardp eval: {e}") from None
     # the run-time switches (--mode, --tau) go to the methods that declare them in the registry
     options = runtime_options(args.method)
     runtime = {"tau": args.tau,

@@ -33,6 +33,9 @@ class MethodSpec:
     evaluates_run_of: str | None = None
     # another method whose Stage 1 network this one's Stage 1 is (a run may link that run's stage1/)
     stage1_of: str | None = None
+    # the checkpoints (RUN-relative "<stage>/<file>") the policy factory loads: what `fardp export weights`
+    # copies; empty = the network trainer's one file, "stage1/<method>.pt"
+    policy_files: tuple[str, ...] = ()
 
 
 METHODS: dict[str, MethodSpec] = {
@@ -41,7 +44,8 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.fardp.factory:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
         "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler",
-        runtime=("mode_policy", "tau", "ddim_steps", "h_steps", "threads")),
+        runtime=("mode_policy", "tau", "ddim_steps", "h_steps", "threads"),
+        policy_files=("stage1/stage1.pt", "stage2/stage2.pt", "stage3/stage3.pt")),
     "dp": MethodSpec(
         "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
         "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -61,11 +65,13 @@ METHODS: dict[str, MethodSpec] = {
     "hf_alone": MethodSpec(
         "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
-        "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp"),
+        "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp",
+        policy_files=("stage1/stage1.pt",)),
     "hf_distilled": MethodSpec(
         "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
-        "High-frequency distilled alone: the Stage 3 student, no indicator switching", evaluates_run_of="fardp"),
+        "High-frequency distilled alone: the Stage 3 student, no indicator switching", evaluates_run_of="fardp",
+        policy_files=("stage1/stage1.pt", "stage3/stage3.pt")),
     "meanflow": MethodSpec(
         "fardp.policies.meanflow.config:MeanFlowConfig", "fardp.policies.meanflow.model:MeanFlowModel",
         "fardp.policies.meanflow.model:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -75,7 +81,7 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.consistency.model:policy_from_run",
         {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
         "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step",
-        stage1_of="fardp"),
+        stage1_of="fardp", policy_files=("stage3/consistency.pt",)),
     "wrench_blind": MethodSpec(
         "fardp.policies.wrench_blind.config:WrenchBlindConfig", "fardp.policies.wrench_blind.model:WrenchBlindModel",
         "fardp.policies.wrench_blind.model:policy_from_run", {"stage1": BASELINE_STAGE},
@@ -114,6 +120,11 @@ def register(name: str, spec: MethodSpec) -> None:
     if name in METHODS and METHODS[name] != spec:
         raise ValueError(f"method {name!r} is already registered")
     METHODS[name] = spec
+
+
+def policy_files(name: str) -> tuple[str, ...]:
+    """The checkpoints ("<stage>/<file>", relative to the run folder) a method's policy loads."""
+    return get_spec(name).policy_files or (f"stage1/{name}.pt",)
 
 
 def runtime_options(name: str) -> tuple[str, ...]:

@@ -45,6 +45,8 @@ def network_config(stored: dict) -> NetworkConfig:
 
 
 def _weights(ck: dict, use_ema: bool) -> dict:
+    if not use_ema and "model" not in ck["state"]:  # an exported weights folder keeps the EMA only
+        raise ValueError("this checkpoint holds only the EMA weights (an exported weights folder): use_ema=True")
     return ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"]
 
 

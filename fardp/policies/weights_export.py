@@ -1,0 +1,141 @@
+"""``fardp export weights``: a trained run -> a weights-only policy folder (what ``benchmarks/checkpoints/`` holds).
+
+The folder keeps the run folder's layout (``DIR/<stage>/<file>``), so every policy factory of the registry loads
+it as it loads the run (:func:`fardp.rundir.load` reads the weights format). Each checkpoint the method's policy
+loads (:func:`fardp.policies.registry.policy_files`) is rewritten with only what the policy reads: the EMA of the
+network's parameters in float16 (buffers, such as noise schedules, stay float32: float16 would round a schedule's
+values near 1 to 1), the resolved config, the normaliser statistics and the model kwargs. Optimiser, scheduler,
+RNG state, the raw (non-EMA) weights and Stage 3's distillation target are left out. ``manifest.json`` names
+the method, task, stages, dtype, each file's sha256, the source checkpoints' sha256 and the code's commit.
+
+Torch's own format is used (a plain dict, read back with ``torch.load(weights_only=True)``, which unpickles
+no code) rather than safetensors: safetensors is not a dependency of the project, and a file of it holds
+tensors only, while each file here also carries the config and normaliser the policy needs.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import torch
+import yaml
+
+from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, WEIGHTS_FORMAT, RunDir, load, sha256)
+
+DTYPE = torch.float16
+CALIBRATION_FILE = "calibration.json"  # `fardp calibrate --write`: the tau FA-RDP's policy runs with
+
+
+class ExportError(ValueError):
+    """A run cannot be exported (a stage the method needs is missing, the output folder is not empty)."""
+
+
+def detect_method(run: RunDir) -> str:
+    """The method a run was trained for: the registered method a stage's checkpoint is named after
+    (``stage1/dp.pt``), else FA-RDP (``stage1/stage1.pt``)."""
+    from fardp.policies.registry import method_names
+
+    for m in method_names():
+        if any((run.stage_dir(s) / f"{m}.pt").exists() for s in ("stage1", "stage2", "stage3")):
+            return m
+    return "fardp"
+
+
+def _buffer_names(ck: dict) -> set[str]:
+    """Names of the network's buffers (kept float32): the network is built from the checkpoint's own kwargs."""
+    from fardp.policies.fardp.indicator import IndicatorHead
+    from fardp.policies.fardp.model import FARDPModel
+    from fardp.policies.registry import get_method
+    from fardp.policies.weights import network_config
+
+    if "head" in ck:
+        net = IndicatorHead(**ck["head_kwargs"])
+    elif ck["method"] == FARDPModel.METHOD:
+        net = FARDPModel(network_config(ck["config"]).model, **ck["model_kwargs"])
+    else:
+        net = get_method(ck["method"])[1].build(network_config(ck["config"]), teacher=None, **ck["model_kwargs"])
+    return {n for n, _ in net.named_buffers()}
+
+
+def _half(state: dict, keep: set[str]) -> dict:
+    return {k: (v.detach().to(DTYPE).clone() if v.is_floating_point() and k not in keep else v.detach().clone())
+            for k, v in state.items()}
+
+
+def weights_only(ck: dict) -> dict:
+    """The part of a training checkpoint a policy reads, its float parameters in float16."""
+    keep = _buffer_names(ck)
+    out = {"format": WEIGHTS_FORMAT, "stage": ck.get("stage"), "method": ck["method"], "config": ck["config"],
+           "task": ck.get("task")}
+    if "head" in ck:  # Stage 2's indicator head (the policy loads the trained head, there is no EMA of it)
+        out.update(head_kwargs=ck["head_kwargs"], head=_half(ck["head"], keep))
+    else:
+        out.update(model_kwargs=ck["model_kwargs"], normalizer=ck["normalizer"],
+                   state={"ema": {"model": _half(ck["state"]["ema"]["model"], keep)}})
+    return out
+
+
+def _commit() -> str | None:
+    try:
+        r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
+                           timeout=10)
+        return r.stdout.strip() or None if r.returncode == 0 else None
+    except OSError:
+        return None
+
+
+def folder_size(root: str | Path) -> int:
+    return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
+
+
+def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None = None) -> dict:
+    """Write the weights folder of ``method``'s policy of a run to ``out_dir``; returns the manifest (with
+    ``bytes``, the folder's size). Raises ExportError for a run that lacks a checkpoint the policy loads."""
+    from fardp.policies.registry import get_spec, policy_files
+
+    run = RunDir(run_dir)
+    if not run.root.is_dir():
+        raise FileNotFoundError(f"run folder {run.root} does not exist")
+    method = method or detect_method(run)
+    get_spec(method)  # unknown method: KeyError naming the known ones
+    out = Path(out_dir)
+    if out.exists() and any(out.iterdir()):
+        raise ExportError(f"{out} exists and is not empty")
+    sources = {}
+    for rel in policy_files(method):
+        stage, name = rel.split("/", 1)
+        p = run.find_optional(stage, name)
+        if p is None:
+            raise ExportError(f"run {run.root} has no {rel}: method {method!r} needs "
+                              f"{', '.join(policy_files(method))} (train the missing stage first)")
+        sources[rel] = p
+    out.mkdir(parents=True, exist_ok=True)
+    files, task, config = {}, None, None
+    for rel, src in sources.items():
+        ck = load(src)
+        task, config = task or ck.get("task"), config or ck["config"]
+        dst = out / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        torch.save(weights_only(ck), dst)
+        files[rel] = sha256(dst)
+    if run.config_path.exists():  # the run's resolved config, as written; else the one its checkpoints store
+        shutil.copyfile(run.config_path, out / CONFIG_FILE)
+    else:
+        (out / CONFIG_FILE).write_text(yaml.safe_dump(config, sort_keys=False))
+    files[CONFIG_FILE] = sha256(out / CONFIG_FILE)
+    if (run.root / CALIBRATION_FILE).exists():
+        shutil.copyfile(run.root / CALIBRATION_FILE, out / CALIBRATION_FILE)
+        files[CALIBRATION_FILE] = sha256(out / CALIBRATION_FILE)
+    manifest = {
+        "format": WEIGHTS_FORMAT, "method": method, "task": task,
+        "stages": sorted({rel.split("/", 1)[0] for rel in sources}),
+        "dtype": "float16 (parameters, EMA); buffers float32; cast to float32 at load",
+        "files": files,
+        "source": {"run": str(run.root.resolve()),
+                   "checkpoints": {rel: sha256(src) for rel, src in sources.items()}},
+        "commit": _commit(),
+    }
+    (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1) + "\n")
+    return {**manifest, "bytes": folder_size(out)}

@@ -1,0 +1,151 @@
+"""`fardp export weights`: a trained run -> a weights-only policy folder (float16 EMA, manifest) that
+`fardp eval --policy DIR` and the registry's build_policy load as a run. Tiny FA-RDP (all three stages) and
+ImplicitRDP runs on a real sim task; evaluation under the latency profile from the final seed block."""
+import json
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from benchmarks.sim_demos import record_demos
+from fardp.cli import main as cli_main
+from fardp.eval.records import load_trials
+from fardp.experiment import load_run_config
+from fardp.pipeline import JobSpec, StageHooks, run_pipeline
+from fardp.policies.registry import build_policy
+from fardp.policies.weights_export import ExportError, export_weights
+from fardp.rundir import ManifestError, RunDir
+from fardp.seeds import FINAL
+
+TASK = "dual_button_press"
+# the tiny preset cut further (as tests/test_baselines.py does), one thread: a shared 2-core machine
+OVERRIDES = ["stage1.threads=1", "stage2.optim.threads=1", "stage3.optim.threads=1", "stage1.steps=24",
+             "stage1.batch_size=8", "stage1.log_every=4", "stage1.lr=2e-3", "stage2.optim.steps=10",
+             "stage3.optim.steps=16", "stage3.optim.batch_size=8", "stage3.optim.log_every=4", "stage3.optim.lr=1e-3",
+             "sim.episode_seconds=1.5", "baselines.implicit_rdp.ddim_steps=3"]
+TRAIN = ["stage1", "stage2", "stage3"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    demos = record_demos(TASK, tmp_path_factory.mktemp("demos") / "demos.zarr", episodes=4)
+    out = {}
+    for method in ("fardp", "implicit_rdp"):
+        root = tmp_path_factory.mktemp(method)
+        (root / "demos").mkdir()
+        (root / "demos" / "demos.zarr").symlink_to(demos)
+        run_pipeline(JobSpec(task=TASK, method=method, preset="tiny", overrides=OVERRIDES, stages=TRAIN), root,
+                     StageHooks())
+        exported = tmp_path_factory.mktemp(f"{method}-weights") / "w"
+        assert cli_main(["export", "weights", str(root), "--out", str(exported), "--method", method]) == 0
+        out[method] = (root, exported)
+    return out
+
+
+def _eval(policy, out, seeds, method=None):
+    argv = ["eval", "--policy", str(policy), "--task", TASK, "--seeds", ",".join(map(str, seeds)),
+            "--latency", "profile", "--out", str(out), "--quiet"] + (["--method", method] if method else [])
+    assert cli_main(argv) == 0
+    return sorted(load_trials(out), key=lambda t: t.seed)
+
+
+# the wall clock each call took is recorded beside the profile's draw (which is what the sim time ran with)
+WALL_CLOCK = {"measured_latency_s", "inference_s"}
+
+
+def _same_trials(a, b):
+    for x, y in zip(a, b, strict=True):
+        assert (x.seed, x.outcome, x.failure_category, x.lane) == (y.seed, y.outcome, y.failure_category, y.lane)
+        assert set(x.traces) == set(y.traces)
+        assert "latency_s" in x.traces
+        for k in set(x.traces) - WALL_CLOCK:
+            np.testing.assert_array_equal(x.traces[k].t, y.traces[k].t, err_msg=k)
+            np.testing.assert_array_equal(x.traces[k].values, y.traces[k].values, err_msg=k)
+
+
+@pytest.mark.parametrize("method", ["fardp", "implicit_rdp"])
+def test_evaluating_the_folder_twice_under_the_latency_profile_gives_identical_trials(runs, method, tmp_path):
+    _, exported = runs[method]
+    seeds = [FINAL.start, FINAL.start + 1]
+    a = _eval(exported, tmp_path / "a", seeds)  # the method comes from the folder's manifest
+    b = _eval(exported, tmp_path / "b", seeds)
+    assert [t.method for t in a] == [method] * 2
+    _same_trials(a, b)
+
+
+def _actions(policy, obs_list):
+    policy.reset(seed=FINAL.start)
+    return np.stack([policy.act(o).target for o in obs_list])
+
+
+@pytest.mark.parametrize("method", ["fardp", "implicit_rdp"])
+def test_the_folder_acts_as_the_full_precision_run_within_float16_rounding(runs, method, tmp_path):
+    root, exported = runs[method]
+    full = build_policy(method, root, load_run_config(root), seed=0)
+    half = build_policy(method, exported, load_run_config(exported), seed=0)
+    # the network arithmetic stays float32: the folder's float16 weights are cast back at load
+    assert all(p.dtype == torch.float32 for p in half.teacher.parameters())
+    diff = max(float((a.float() - b.float()).abs().max())
+               for a, b in zip(full.teacher.state_dict().values(), half.teacher.state_dict().values()))
+    assert 0 < diff < 1e-2  # rounded, not copied, not broken
+    seeds = [FINAL.start, FINAL.start + 1, FINAL.start + 2]
+    ref = _eval(root, tmp_path / "full", seeds, method=method)
+    got = _eval(exported, tmp_path / "half", seeds)
+    assert [t.outcome for t in got] == [t.outcome for t in ref]
+    # the commanded targets of the same trials, step for step: float16 weights move them by rounding only
+    # (measured on the tiny runs: about 4e-5 m for both methods; see docs/benchmarks.md "Committed policies")
+    worst = 0.0
+    for x, y in zip(ref, got):
+        for k in ("target_x", "target_y", "target_z"):
+            a, b = x.traces[k].values, y.traces[k].values
+            assert len(a) == len(b), k
+            worst = max(worst, float(np.abs(a - b).max()))
+    print(f"{method}: max commanded-target difference, float16 folder vs float32 run: {worst:.2e} m")
+    assert worst < 1e-3
+
+
+def test_the_folder_holds_no_optimizer_state_and_is_much_smaller(runs):
+    root, exported = runs["fardp"]
+    m = json.loads((exported / "manifest.json").read_text())
+    assert m["method"] == "fardp" and m["stages"] == TRAIN and m["task"] == TASK
+    assert set(m["files"]) == {"stage1/stage1.pt", "stage2/stage2.pt", "stage3/stage3.pt", "config.yaml"}
+    run_bytes = sum((root / rel).stat().st_size for rel in m["source"]["checkpoints"])
+    folder_bytes = sum(p.stat().st_size for p in exported.rglob("*") if p.is_file())
+    assert folder_bytes < run_bytes / 4, (folder_bytes, run_bytes)
+    for rel in m["files"]:
+        if rel.endswith(".pt"):
+            ck = torch.load(exported / rel, weights_only=True)
+            assert not {"optimizer", "scheduler", "rng", "target"} & (set(ck) | set(ck.get("state", {})))
+            weights = ck["head"] if "head" in ck else ck["state"]["ema"]["model"]
+            assert torch.float16 in {v.dtype for v in weights.values()}
+    assert (exported / "config.yaml").read_bytes() == (root / "config.yaml").read_bytes()
+
+
+def test_a_tampered_file_is_refused_naming_it(runs, tmp_path, capsys):
+    _, exported = runs["fardp"]
+    bad = tmp_path / "bad"
+    shutil.copytree(exported, bad)
+    p = bad / "stage2" / "stage2.pt"
+    p.write_bytes(p.read_bytes()[:-1] + bytes([p.read_bytes()[-1] ^ 1]))
+    with pytest.raises(ManifestError, match="stage2.pt"):
+        build_policy("fardp", bad, None)
+    with pytest.raises(SystemExit, match="stage2.pt does not match"):
+        cli_main(["eval", "--policy", str(bad), "--task", TASK, "--trials", "1", "--latency", "0.01",
+                  "--out", str(tmp_path / "e"), "--quiet"])
+    (bad / "stage2" / "extra.pt").write_bytes(b"x")  # a file slipped in is refused too
+    shutil.copyfile(exported / "stage2" / "stage2.pt", p)
+    with pytest.raises(ManifestError, match="extra.pt is not listed"):
+        RunDir(bad).stored_config()
+
+
+def test_a_run_lacking_a_stage_the_method_needs_is_refused(runs, tmp_path, capsys):
+    root, _ = runs["fardp"]
+    partial = tmp_path / "partial"
+    shutil.copytree(root / "stage1", partial / "stage1")
+    with pytest.raises(ExportError, match="no stage2/stage2.pt"):
+        export_weights(partial, tmp_path / "w", method="fardp")
+    with pytest.raises(SystemExit, match="needs stage1/stage1.pt, stage2/stage2.pt, stage3/stage3.pt"):
+        cli_main(["export", "weights", str(partial), "--out", str(tmp_path / "w2")])
+    m = export_weights(partial, tmp_path / "w3", method="hf_alone")  # Stage 1 alone is hf_alone's policy
+    assert m["stages"] == ["stage1"]
