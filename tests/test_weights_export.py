@@ -149,3 +149,17 @@ def test_a_run_lacking_a_stage_the_method_needs_is_refused(runs, tmp_path, capsy
         cli_main(["export", "weights", str(partial), "--out", str(tmp_path / "w2")])
     m = export_weights(partial, tmp_path / "w3", method="hf_alone")  # Stage 1 alone is hf_alone's policy
     assert m["stages"] == ["stage1"]
+
+
+@pytest.mark.parametrize("method", sorted(__import__("fardp.policies.registry", fromlist=["x"]).METHODS))
+def test_every_method_names_the_checkpoints_its_policy_loads(method, tmp_path):
+    """Each registered method is exportable: the registry names its policy's files, and a run without them is
+    refused naming each (no training: an empty run folder)."""
+    from fardp.policies.registry import policy_files
+
+    files = policy_files(method)
+    assert files and all(f.split("/")[0] in ("stage1", "stage2", "stage3") for f in files)
+    (tmp_path / "run").mkdir()
+    with pytest.raises(ExportError, match=f"needs {', '.join(files)}"):
+        export_weights(tmp_path / "run", tmp_path / "w", method=method)
+    assert not (tmp_path / "w").exists()  # nothing half-written
