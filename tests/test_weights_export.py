@@ -105,6 +105,36 @@ def test_the_folder_acts_as_the_full_precision_run_within_float16_rounding(runs,
     assert worst < 1e-3
 
 
+class SideBySide:
+    """Drives the trial with the full-precision policy and asks the folder's policy the same observation at
+    every call (both reset with the trial's seed), recording how far its target is from the run's."""
+
+    def __init__(self, full, half):
+        self.full, self.half, self.diffs = full, half, []
+
+    def reset(self, seed=None):
+        self.full.reset(seed=seed)
+        self.half.reset(seed=seed)
+
+    def act(self, obs):
+        a, b = self.full.act(obs), self.half.act(obs)
+        self.diffs.append(float(np.abs(np.asarray(a.target) - np.asarray(b.target)).max()))
+        return a
+
+
+@pytest.mark.parametrize("method", ["fardp", "implicit_rdp"])
+def test_on_the_same_observations_the_folder_acts_as_the_run_within_float16_rounding(runs, method):
+    from fardp.eval.evaluate import evaluate, sim_config_for
+
+    root, exported = runs[method]
+    cfg = load_run_config(root)
+    pair = SideBySide(build_policy(method, root, cfg), build_policy(method, exported, load_run_config(exported)))
+    evaluate(lambda: pair, TASK, [FINAL.start], sim_config_for(cfg.sim, cfg.model.obs), 0.01, method=method,
+             progress=False)
+    print(f"{method}: {len(pair.diffs)} calls, max target difference on the same observation {max(pair.diffs):.2e}")
+    assert len(pair.diffs) > 5 and 0 < max(pair.diffs) < 1e-3
+
+
 def test_the_folder_holds_no_optimizer_state_and_is_much_smaller(runs):
     root, exported = runs["fardp"]
     m = json.loads((exported / "manifest.json").read_text())
@@ -163,3 +193,16 @@ def test_every_method_names_the_checkpoints_its_policy_loads(method, tmp_path):
     with pytest.raises(ExportError, match=f"needs {', '.join(files)}"):
         export_weights(tmp_path / "run", tmp_path / "w", method=method)
     assert not (tmp_path / "w").exists()  # nothing half-written
+
+
+def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
+    """benchmarks/checkpoints/ (issue 21): at most 25 MB in all, every folder intact (empty until the campaign)."""
+    from pathlib import Path
+
+    from fardp.rundir import verify_manifest
+
+    root = Path(__file__).resolve().parents[1] / "benchmarks" / "checkpoints"
+    assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
+    for manifest in root.glob("*/*/manifest.json"):
+        m = verify_manifest(manifest.parent)
+        assert (m["task"], m["method"]) == (manifest.parent.parent.name, manifest.parent.name)
