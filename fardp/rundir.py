@@ -77,8 +77,11 @@ def _to_float32(obj):
 def weights_root(path: str | Path) -> Path | None:
     """The weights folder a checkpoint file lies in (``DIR/<stage>/<file>`` beside ``DIR/manifest.json``), or None."""
     path = Path(path)
-    for folder in (path.parent.parent, path.parent):
-        if (folder / MANIFEST_FILE).exists():
+    folders = ([path.parent.parent] if path.parent.name in STAGES else []) + [path.parent]
+    for folder in folders:
+        m = folder / MANIFEST_FILE
+        # another tool's manifest.json beside a training run is not ours: only a weights manifest counts
+        if m.exists() and WEIGHTS_FORMAT in m.read_text(errors="replace"):
             return folder
     return None
 

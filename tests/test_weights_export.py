@@ -206,3 +206,11 @@ def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
     for manifest in root.glob("*/*/manifest.json"):
         m = verify_manifest(manifest.parent)
         assert (m["task"], m["method"]) == (manifest.parent.parent.name, manifest.parent.name)
+
+
+def test_a_training_run_beside_another_tools_manifest_still_loads(runs, tmp_path):
+    root, _ = runs["implicit_rdp"]
+    run = tmp_path / "run"
+    shutil.copytree(root, run, symlinks=True)
+    (run / "manifest.json").write_text(json.dumps({"name": "not ours"}))  # e.g. a data tool's manifest
+    build_policy("implicit_rdp", run, load_run_config(run))
