@@ -18,7 +18,7 @@ from collections import Counter
 
 def run(task: str, hz: float, latency: float, seeds: list[int], env=None) -> Counter:
     from fardp.eval.press import outcome_key
-    from fardp.eval.rollout import rollout
+    from fardp.sim.rollout import rollout
     from fardp.sim.config import SimConfig
     from fardp.sim.demonstrator import ScriptedDemonstrator
     from fardp.sim.env import make_env

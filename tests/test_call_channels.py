@@ -2,7 +2,7 @@
 import numpy as np
 
 from fardp.eval.records import call_channels
-from fardp.eval.rollout import rollout
+from fardp.sim.rollout import rollout
 from fardp.interfaces import PolicyStep
 from fardp.sim.config import SimConfig
 from fardp.sim.env import make_env

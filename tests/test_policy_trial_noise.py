@@ -55,7 +55,7 @@ def test_trials_draw_their_own_noise_and_a_seed_reproduces_a_trial(name):
 
 
 def test_rollout_passes_the_trial_seed_to_the_policy():
-    from fardp.eval.rollout import rollout
+    from fardp.sim.rollout import rollout
 
     seen = []
 

@@ -9,7 +9,7 @@ import pytest
 from benchmarks import press_facts as bench
 from fardp.eval.press import press_facts, summarize_press
 from fardp.eval.records import load_trials
-from fardp.eval.rollout import rollout
+from fardp.sim.rollout import rollout
 from fardp.interfaces import PolicyStep
 from fardp.sim.config import SimConfig
 from fardp.sim.demonstrator import ScriptedDemonstrator
