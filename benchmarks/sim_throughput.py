@@ -24,7 +24,7 @@ import mujoco  # noqa: E402
 from fardp.eval import rollout  # noqa: E402
 from fardp.sim.config import SimConfig  # noqa: E402
 from fardp.sim.demonstrator import ScriptedDemonstrator  # noqa: E402
-from fardp.sim.demos import collect_demos  # noqa: E402
+from fardp.rigs.demos import collect_demos  # noqa: E402
 from fardp.sim.env import make_env  # noqa: E402
 
 

@@ -20,7 +20,7 @@ TRAINING_STAGES = ("stage1", "stage2", "stage3")  # what these train depends on 
 
 # stage name -> "module:function"; the modules are written by the parts that own them.
 STAGES: dict[str, str] = {
-    "demos": "fardp.sim.demos:run_stage",
+    "demos": "fardp.rigs.demos:run_stage",
     "stage1": "fardp.training.stage1:run_stage",
     "stage2": "fardp.training.stage2:run_stage",
     "stage3": "fardp.training.stage3:run_stage",

@@ -5,7 +5,7 @@
 - ``final`` 30000-30099: the tables. Nothing is ever chosen on this block, and a final table takes its seeds
   from it and from nowhere else.
 
-Demonstrations use seeds below 10000 (``fardp.sim.demos.episode_seed``), so no block overlaps the demos.
+Demonstrations use seeds below 10000 (``fardp.rigs.demos.episode_seed``), so no block overlaps the demos.
 """
 from __future__ import annotations
 

@@ -1,5 +1,6 @@
 """The import layers of pyproject.toml's [tool.importlinter] contracts hold (issue 24), and the contract
-really catches a violation: a policy that imports the trainers fails it."""
+really catches a violation: a policy that imports the trainers fails it, and so does the robot runtime
+importing the simulator (data, sim and robot are independent siblings; fardp.rigs joins them)."""
 from __future__ import annotations
 
 import shutil
@@ -43,6 +44,17 @@ def test_a_policy_importing_training_breaks_the_contract(tmp_path):
     r = lint(dst)
     assert r.returncode != 0, r.stdout
     assert "fardp layers BROKEN" in r.stdout and "fardp.policies.sneaky -> fardp.training.loop" in r.stdout
+
+
+@pytest.mark.parametrize("package, other, module", [("robot", "sim", "config"), ("sim", "data", "episodes"),
+                                                     ("data", "robot", "base")])
+def test_one_of_data_sim_robot_importing_another_breaks_the_contract(tmp_path, package, other, module):
+    dst = copy_tree(tmp_path)
+    (dst / "fardp" / package / "sneaky.py").write_text(
+        f"def f():\n    from fardp.{other} import {module}\n    return {module}\n")
+    r = lint(dst)
+    assert r.returncode != 0, r.stdout
+    assert "fardp layers BROKEN" in r.stdout and f"fardp.{package}.sneaky -> fardp.{other}.{module}" in r.stdout
 
 
 def test_fardp_importing_backend_breaks_the_contract(tmp_path):

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.data.windows import _index_at
 from fardp.robot.base import Frame, RobotState
 from fardp.robot.safety import SafetyConfig, SafetyMonitor

@@ -76,7 +76,7 @@ def test_open_loop_replay_fails_under_other_hidden_parameters_but_reactive_demos
 
 def test_lanes_per_layout_gives_one_layout_several_lanes():
     from fardp.sim.config import DemosConfig
-    from fardp.sim.demos import demo_jobs
+    from fardp.rigs.demos import demo_jobs
 
     one = demo_jobs(0, 3)  # the default: a layout per demo, whose one seed also draws its physics
     assert all(lane is None and ps == s for s, lane, ps in one)
@@ -99,7 +99,7 @@ def test_lanes_per_layout_gives_one_layout_several_lanes():
 @pytest.mark.parametrize("task", ["dual_button_press", "dual_switch_toggle", "dual_box_flip"])
 def test_sixty_four_lane_demos_hold_sixty_distinct_physics_draws(task):
     """Demos that share a layout must not share their hidden physics (it once gave 60 demos 15 draws)."""
-    from fardp.sim.demos import demo_jobs
+    from fardp.rigs.demos import demo_jobs
     from fardp.sim.env import make_env
     from fardp.sim.config import SimConfig
 
@@ -119,7 +119,7 @@ def test_sixty_four_lane_demos_hold_sixty_distinct_physics_draws(task):
 def test_a_layout_demonstrated_through_two_lanes_really_shares_its_scene(tmp_path):
     from fardp.data.episodes import EpisodeDataset
     from fardp.sim.config import SimConfig
-    from fardp.sim.demos import collect_demos
+    from fardp.rigs.demos import collect_demos
 
     r = collect_demos("dual_button_press", tmp_path / "d.zarr", 2, sim=SimConfig(cameras=False), progress=False,
                       lanes_per_layout=2)
@@ -139,7 +139,7 @@ def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):
     from fardp.data.episodes import EpisodeDataset
     from fardp.experiment import load_for_spec
     from fardp.pipeline import JobSpec, StageHooks
-    from fardp.sim.demos import run_stage
+    from fardp.rigs.demos import run_stage
 
     spec = JobSpec(task="dual_button_press", preset="tiny", stages=["demos"],
                    overrides=["demos.episodes=2", "demos.workers=1", "demos.lanes_per_layout=2"])
@@ -149,7 +149,7 @@ def test_the_demos_stage_takes_lanes_per_layout_from_the_config(tmp_path):
 
 
 def test_bad_lane_options_leave_no_dataset_behind(tmp_path):
-    from fardp.sim.demos import collect_demos
+    from fardp.rigs.demos import collect_demos
 
     with pytest.raises(ValueError, match="exclude"):
         collect_demos("dual_button_press", tmp_path / "d.zarr", 2, lane="left", lanes_per_layout=2, progress=False)

@@ -7,7 +7,7 @@ import pytest
 
 from fardp.cli import main
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.eval.records import LANES
 
 

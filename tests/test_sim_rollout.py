@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.eval import rollout
 from fardp.eval.records import TrialRecord
 from fardp.interfaces import PolicyStep

@@ -29,7 +29,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="kinesthetic (flexiv) or scripted (sim) [by robot]")
     p.add_argument("--lane", default=None, help="scripted: force one lane (right, middle_right, middle_left, left)")
     p.add_argument("--yes", action="store_true", help="non-interactive: answer every operator prompt with its default")
-    from fardp.robot.setup import add_robot_arguments
+    from fardp.rigs.robot_setup import add_robot_arguments
 
     add_robot_arguments(p)
 
@@ -40,7 +40,7 @@ def run(args) -> int:
     from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
     from fardp.interfaces import TASK_NAMES
     from fardp.robot.operator import Operator
-    from fardp.robot.setup import make_robot, safety_from_args
+    from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.teach import KINESTHETIC_STIFFNESS, Kinesthetic
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.sim.config import SimConfig

@@ -34,7 +34,7 @@ def run(args) -> int:
     from dataclasses import replace
 
     from fardp.sim.config import SimConfig
-    from fardp.sim.demos import collect_demos
+    from fardp.rigs.demos import collect_demos
     from fardp.sim.tasks import get_task
 
     try:

@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--experiment-id", type=int, default=None, help="lab experiment the trials belong to")
     p.add_argument("--upload-pending", action="store_true", help="only upload the queued trials of --out, then exit")
     p.add_argument("--yes", action="store_true", help="non-interactive: answer every operator prompt with its default")
-    from fardp.robot.setup import add_robot_arguments
+    from fardp.rigs.robot_setup import add_robot_arguments
 
     add_robot_arguments(p)
 
@@ -110,7 +110,7 @@ def run(args) -> int:
     from fardp.eval.evaluate import sim_config_for
     from fardp.eval.records import REHEARSAL
     from fardp.interfaces import TASK_NAMES
-    from fardp.robot.setup import make_robot, safety_from_args
+    from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.experiment import load_run_config
 

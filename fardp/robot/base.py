@@ -3,7 +3,7 @@
 A ``Robot`` reports the newest TCP pose and world-frame wrench (one :class:`RobotState`) and the newest
 camera frames, each stamped with :func:`now` when it was measured, so that streams from different
 devices line up on one clock. It takes TCP pose targets (the 100 Hz command, already force-compensated)
-and can start, stop, and stop in an emergency. Implementations: :class:`fardp.robot.sim.SimRobot`
+and can start, stop, and stop in an emergency. Implementations: :class:`fardp.rigs.sim_robot.SimRobot`
 (the MuJoCo tasks, in real time) and :class:`fardp.robot.flexiv.FlexivRobot` (Flexiv RDK 2.1).
 """
 from __future__ import annotations

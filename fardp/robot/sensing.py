@@ -13,7 +13,7 @@ from collections import deque
 
 import numpy as np
 
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.interfaces import CAMERA_HISTORY, CAMERA_HZ, HISTORY, WRENCH_HZ
 from fardp.robot.base import Frame, RobotState
 

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from fardp.control.command_layer import DEFAULT_LAMBDA, CommandLayer
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.records import Trace, TrialRecord, call_channels, policy_info
 from fardp.interfaces import COMMAND_HZ, Policy
 from fardp.robot.base import Robot, now

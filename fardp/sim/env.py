@@ -267,7 +267,7 @@ class ContactEnv:
         return self.renderer.render().copy()
 
     def attach_recorder(self, recorder) -> None:
-        """Feed a :class:`fardp.data.recorder.MultiRateRecorder` from now on (None detaches), starting
+        """Feed a :class:`fardp.recorder.MultiRateRecorder` from now on (None detaches), starting
         with the newest samples already taken (those of t = 0 right after ``reset``)."""
         self.recorder = recorder
         if recorder is None:

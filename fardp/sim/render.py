@@ -52,7 +52,7 @@ def contact_sheet(rows: list[list[np.ndarray]]) -> np.ndarray:
 def render_episode(task: str, seed: int, out: str | Path, *, frames: int = 8, size: int = 160,
                    lane: str | None = None, sim: SimConfig | None = None) -> dict:
     """Run the demonstrator on ``task``/``seed`` with cameras on and write a contact sheet PNG."""
-    from fardp.data.recorder import MultiRateRecorder
+    from fardp.recorder import MultiRateRecorder
     from fardp.sim.rollout import rollout
     from fardp.sim.demonstrator import ScriptedDemonstrator
     from fardp.sim.env import make_env

@@ -1,7 +1,7 @@
 """The real pipeline through a real worker: demos -> stage1 -> stage2 -> stage3 -> eval on the
 ``tiny`` preset, from queued to succeeded, with its checkpoints registered and its trials stored.
 
-Needs the real stages (``fardp.sim.demos``, ``fardp.training.stage1/2/3``, ``fardp.eval.evaluate``):
+Needs the real stages (``fardp.rigs.demos``, ``fardp.training.stage1/2/3``, ``fardp.eval.evaluate``):
 it skips naming any that is missing. About two minutes on 2 busy cores.
 """
 from __future__ import annotations

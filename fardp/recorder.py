@@ -1,6 +1,10 @@
 """Multi-rate episode recorder: collect samples per stream as they arrive, each with its own timestamp,
 then write the episode whole through :class:`fardp.data.episodes.EpisodeDatasetWriter`.
 
+It sits on the ground floor, below the independent data, sim and robot layers, because the simulator and
+the robot runtime both feed it while only the data layer knows the dataset format: it holds samples in
+memory and hands :meth:`streams` to whatever writer it is given (anything with ``write_episode``).
+
 The simulator feeds it from its control loop; a real-robot runtime feeds it from its sensor callbacks
 (camera frames at 10 Hz, F/T at 30 Hz, TCP pose, commanded targets) on its own clock::
 
@@ -18,7 +22,6 @@ from collections import defaultdict
 
 import numpy as np
 
-from fardp.data.episodes import STREAM_SHAPES, EpisodeDatasetWriter
 from fardp.interfaces import CAMERA_HZ, WRENCH_HZ
 
 # nominal rates written with each stream (the timestamps are the truth; the rate is a label)
@@ -64,9 +67,10 @@ class MultiRateRecorder:
             out[name] = (np.asarray(ts, dtype=np.float64), data, self.rates[name])
         return out
 
-    def write(self, writer: EpisodeDatasetWriter, attrs: dict | None = None, name: str | None = None) -> str:
-        """Write the recorded episode; returns its group name. The recorder is left as it was."""
+    def write(self, writer, attrs: dict | None = None, name: str | None = None) -> str:
+        """Write the recorded episode through ``writer`` (an EpisodeDatasetWriter); returns its group name.
+        The recorder is left as it was."""
         return writer.write_episode(self.streams(), attrs=attrs, name=name)
 
 
-__all__ = ["MultiRateRecorder", "DEFAULT_RATES", "STREAM_SHAPES"]
+__all__ = ["MultiRateRecorder", "DEFAULT_RATES"]

@@ -55,7 +55,7 @@ def make_robot(args, task: str, sim_cfg=None):
     if args.robot is None:
         raise SystemExit("--robot is required: flexiv (with --serial) or sim")
     if args.robot == "sim":
-        from fardp.robot.sim import SimRobot
+        from fardp.rigs.sim_robot import SimRobot
 
         return SimRobot(task, sim_cfg, seed=args.seed_start)
     if not args.serial:

@@ -16,7 +16,7 @@ from dataclasses import asdict, replace
 from pathlib import Path
 
 from fardp.data.episodes import EpisodeDatasetWriter
-from fardp.data.recorder import MultiRateRecorder
+from fardp.recorder import MultiRateRecorder
 from fardp.sim.config import DemosConfig, SimConfig, check_lanes_per_layout
 from fardp.sim.tasks import get_task
 
