@@ -10,8 +10,10 @@ from backend.db import SEED, Base, UTCDateTime, utcnow
 
 JOB_STATES = ("queued", "running", "succeeded", "failed", "cancelled", "lost")
 FINAL_STATES = ("succeeded", "failed", "cancelled", "lost")
-STAGE_STATES = ("pending", "running", "succeeded", "skipped", "failed", "cancelled")
-STAGE_DONE = ("succeeded", "skipped")  # a skipped stage (nothing to train for this method) is done, not run
+STAGE_STATES = ("pending", "running", "succeeded", "skipped", "reused", "failed", "cancelled")
+# a skipped stage (nothing to train for this method) is done, not run; a reused one is the source job's
+# (from_job): its outputs are linked read-only into this job's run folder (backend.jobs.reuse)
+STAGE_DONE = ("succeeded", "skipped", "reused")
 
 
 class Job(Base):
@@ -45,6 +47,8 @@ class Job(Base):
     workdir: Mapped[str | None] = mapped_column(String(500), nullable=True)
     # the experiment grid cell this job runs ({"method", "task", "override_set"}), null outside a grid
     grid_cell: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    # the finished job whose run folder this one builds on (its earlier stages reused read-only), if any
+    from_job_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
@@ -58,6 +62,10 @@ class Job(Base):
     def launched_by(self) -> str | None:
         """The name of the user who launched the job (its token's user), for the job page."""
         return self.creator.name if self.creator is not None else None
+
+    @property
+    def from_job(self) -> int | None:
+        return self.from_job_id
 
 
 class JobStage(Base):

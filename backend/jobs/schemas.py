@@ -20,6 +20,10 @@ class JobCreate(BaseModel):
     stages: list[Text] = Field(default_factory=lambda: list(STAGE_ORDER), min_length=1, max_length=20)
     seed: int = Field(0, ge=0, le=INT64_MAX, description="non-negative (numpy and torch generators take it)")
     experiment_id: Id | None = None
+    from_job: Id | None = Field(None, description="a finished job of the same task and method whose run folder "
+                                "this job builds on: the stages before the first one named here are reused from it "
+                                "read-only (its demos, Stage 1, 2 and 3 checkpoints), e.g. stages [\"eval\"] to "
+                                "evaluate it again with runtime overrides")
 
 
 class JobStageOut(BaseModel):
@@ -39,6 +43,7 @@ class JobOut(BaseModel):
     experiment_id: int | None
     grid_cell: dict | None = Field(None, description="the experiment grid cell this job runs, if any")
     launched_by: str | None = Field(None, description="the name of the user whose token launched the job")
+    from_job: int | None = Field(None, description="the job whose run folder this one builds on (its reused stages)")
     task: str
     method: str
     preset: str

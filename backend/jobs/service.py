@@ -9,7 +9,7 @@ from backend.db import utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
-from backend.jobs import overrides
+from backend.jobs import overrides, reuse
 from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, STAGE_DONE, Job, JobStage
 from backend.jobs.schemas import JobCreate
@@ -67,12 +67,24 @@ def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
     return resolve_config(body, settings)
 
 
+def plan_stages(session: Session, body: JobCreate) -> list[JobStage]:
+    """The job's stage rows: the source job's stages it reuses (``from_job``, status "reused") and then the ones
+    it runs; a list that cannot run (the eval alone with nothing to reuse) is a 422 naming what is missing."""
+    src = reuse.source_job(session, body.from_job, body.task, body.method) if body.from_job is not None else None
+    reused = reuse.reused_stages(body.stages, body.method, src)
+    reuse.check_runnable(body.stages, body.method, [st.name for st in reused], body.from_job)
+    rows = [JobStage(position=i, name=st.name, status="reused", progress=1.0, result=reuse.reused_result(st))
+            for i, st in enumerate(reused)]
+    return rows + [JobStage(position=len(rows) + i, name=s, status="pending") for i, s in enumerate(body.stages)]
+
+
 def create(session: Session, body: JobCreate, user_id: int | None, dispatcher, settings) -> Job:
     preset, config = validate(session, body, settings)
+    stages = plan_stages(session, body)
     job = Job(task=body.task, method=body.method, preset=preset, overrides=body.overrides, seed=body.seed,
               experiment_id=body.experiment_id, config=config, config_key=config_key(config), status="queued", attempt=1, created_by=user_id,
-              metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(),
-              stages=[JobStage(position=i, name=s, status="pending") for i, s in enumerate(body.stages)])
+              metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(), from_job_id=body.from_job,
+              stages=stages)
     session.add(job)
     session.flush()
     job_id, attempt = job.id, job.attempt

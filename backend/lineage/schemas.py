@@ -20,6 +20,8 @@ class LineageStage(BaseModel):
     name: str
     status: str
     commit: str | None = Field(None, description="the code the worker ran this stage with (git commit)")
+    reused_from_job: int | None = Field(None, description="a reused stage (from_job): the job that ran it, whose "
+                                        "checkpoints these are")
     checkpoints: list[LineageCheckpoint]
 
 

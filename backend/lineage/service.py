@@ -34,8 +34,10 @@ def _job_lineage(session: Session, job: Job) -> JobLineage:
         commit = prov.get("commit") if isinstance(prov.get("commit"), str) else None
         if commit and commit not in commits:
             commits.append(commit)
-        rows = by_stage.get(st.name, [])
-        stages.append(LineageStage(name=st.name, status=st.status, commit=commit, checkpoints=[
+        origin = _reused_from(st)
+        rows = _checkpoints_of(session, origin, st.name) if origin is not None else by_stage.get(st.name, [])
+        stages.append(LineageStage(name=st.name, status=st.status, commit=commit, reused_from_job=origin,
+                                   checkpoints=[
             LineageCheckpoint(id=ck.id, sha256=ck.sha256, size_bytes=ck.size_bytes, source_path=ck.source_path,
                               parent_id=ck.parent_id, step=_step(ck.meta), final=i == len(rows) - 1,
                               created_at=ck.created_at) for i, ck in enumerate(rows)]))
@@ -47,6 +49,18 @@ def _job_lineage(session: Session, job: Job) -> JobLineage:
     return JobLineage(job_id=job.id, task=job.task, method=job.method, preset=job.preset,
                       overrides=list(job.overrides or []), seed=job.seed, status=job.status,
                       experiment_id=job.experiment_id, commits=commits, demos=demos, stages=stages)
+
+
+def _reused_from(stage) -> int | None:
+    """The job a reused stage (from_job, ``backend.jobs.reuse``) was run by."""
+    if stage.status != "reused":
+        return None
+    job_id = ((stage.result or {}).get("reused_from") or {}).get("job_id")
+    return job_id if isinstance(job_id, int) and not isinstance(job_id, bool) else None
+
+
+def _checkpoints_of(session: Session, job_id: int, stage: str) -> list:
+    return [ck for ck in artifacts.for_job(session, job_id) if ck.stage == stage]
 
 
 def for_trial(session: Session, trial_id: int) -> TrialLineage:

@@ -28,7 +28,7 @@ from backend.jobs.models import STAGE_DONE, Job, JobStage
 from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
-from backend.worker import provenance, stopflag
+from backend.worker import provenance, reuse, stopflag
 from fardp import pipeline
 from fardp.eval.records import TrialRecord
 
@@ -182,6 +182,10 @@ class JobRunner:
             self.experiment_id = job.experiment_id
             self.config = dict(job.config or {})  # resolved at submit: what runs, also on a retry
             self._stage_done = {st.position: st.status in STAGE_DONE for st in job.stages}
+            # from_job: the source's stages this job reuses, linked into its folder before the first stage runs
+            source = s.get(Job, job.from_job_id) if job.from_job_id is not None else None
+            self._reused = [st.name for st in job.stages if st.status == "reused"]
+            self._source_workdir = Path(source.workdir) if source is not None and source.workdir else None
             self._stages = [st.name for st in job.stages]
             self._history = list(job.metrics_history or [])
             self._log.extend((job.log_tail or "").splitlines())
@@ -349,11 +353,22 @@ class JobRunner:
             stop.set()
             beat.join(timeout=5)
 
+    def _link_reused(self) -> None:
+        if not self._reused:
+            return
+        if self._source_workdir is None:
+            raise FileNotFoundError(f"job {self.job_id} reuses {', '.join(self._reused)} but its source job "
+                                    "(from_job) and its run folder are gone")
+        for stage in self._reused:
+            n = reuse.link_stage(self._source_workdir, self.workdir, stage)
+            self.on_log(f"{stage}: reused from {self._source_workdir / stage} ({n} file(s) linked, read-only)")
+
     def _run_stages(self) -> str:
         hooks = self.hooks()
         try:
             # once per job, from the config stored at submit (a preset edited since does not change it)
             cfg = pipeline.resolve_run_config(self.spec, self.workdir, self.config)
+            self._link_reused()
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos
                 self._stage_progress = None

@@ -132,6 +132,8 @@ async function main() {
   const user = await startPage();
   setJsonTwin(`/jobs/${jobId}`);
   document.getElementById("job-trials").href = `/trials?job_id=${jobId}`;
+  // the launch form, pre-filled with this job's task, method, preset, overrides and stages (jobs.js)
+  document.getElementById("clone").href = `/jobs?clone=${jobId}`;
   document.getElementById("job-results").href = `/results?job_id=${jobId}`;
   // a link, not a fetch: the browser streams the archive to disk (the token rides in the query, as for checkpoints)
   document.getElementById("run-download").href = `${API}/jobs/${jobId}/run.tar.gz?token=${encodeURIComponent(token())}`;

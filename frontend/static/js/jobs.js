@@ -68,7 +68,33 @@ function formBody() {
     ],
     seed: form.seed.value === "" ? 0 : Number(form.seed.value),
     experiment_id: form.experiment_id.value ? Number(form.experiment_id.value) : null,
+    from_job: form.from_job.value === "" ? null : Number(form.from_job.value),
   };
+}
+
+// "Clone and edit" (a job page's link, /jobs?clone=ID): the form takes that job's task, method, preset,
+// overrides, stages (those it ran, not those it reused), seed and experiment; from_job is offered, not set
+async function fillFromJob(jobId) {
+  const job = await api(`/jobs/${jobId}`);
+  form.task.value = job.task;
+  form.method.value = job.method;
+  if (![...form.preset.options].some((o) => o.value === job.preset)) {
+    form.preset.append(el("option", { value: job.preset }, job.preset));
+  }
+  form.preset.value = job.preset;
+  const dataset = job.overrides.find((o) => o.startsWith("demos.dataset="));
+  form.demos_dataset.value = dataset ? dataset.slice("demos.dataset=".length) : "";
+  form.overrides.value = job.overrides.filter((o) => o !== dataset).join("\n");
+  const ran = job.stages.filter((s) => s.status !== "reused").map((s) => s.name);
+  for (const box of form.querySelectorAll('input[name="stages"]')) box.checked = ran.includes(box.value);
+  form.seed.value = job.seed;
+  form.experiment_id.value = job.experiment_id == null ? "" : String(job.experiment_id);
+  form.from_job.value = job.from_job == null ? "" : String(job.from_job);
+  const link = document.getElementById("clone-link");
+  link.textContent = `#${job.id}`;
+  link.href = `/jobs/${job.id}`;
+  document.getElementById("use-source").onclick = () => { form.from_job.value = String(job.id); };
+  document.getElementById("clone-note").hidden = false;
 }
 
 async function launch(ev) {
@@ -95,6 +121,8 @@ async function setUpForm() {
     el("label", {}, el("input", { type: "checkbox", name: "stages", value: s, checked: true }), ` ${s} `)));
   form.preset.addEventListener("change", showConfigKeys);
   form.addEventListener("submit", launch);
+  const clone = new URLSearchParams(location.search).get("clone");
+  if (clone) await fillFromJob(clone);
   await showConfigKeys();
 }
 
