@@ -10,6 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field
 
 
 class Settings(BaseSettings):
@@ -50,6 +51,9 @@ class Settings(BaseSettings):
     worker_max_tasks_per_child: int = 1  # a fresh process per job frees GPU memory
     progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
     log_tail_lines: int = 200
+    # checkpoint retention in the store: the newest N of each stage of a job (default 2: the final one and the
+    # last before it); older periodic copies are deleted as new ones arrive. 0 keeps every one
+    keep_checkpoints: int = Field(2, ge=0)
     stop_grace_s: float = 15.0  # fardp-lab up: how long children get after SIGTERM before SIGKILL
     events_poll_s: float = 0.5
     events_auth_recheck_s: float = 2.0  # an open /events stream re-checks its token this often

@@ -22,6 +22,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session, sessionmaker
 
 import backend.models  # noqa: F401  (every table, so that foreign keys resolve)
+from backend.artifacts import retention
 from backend.artifacts import service as artifacts
 from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import STAGE_DONE, Job, JobStage
@@ -250,8 +251,12 @@ class JobRunner:
         with self.sf() as s:
             row = artifacts.register(s, self.settings.resolved_artifact_root, self.job_id, self.workdir,
                                      Path(path), meta)
+            line = f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}"
+            stale = retention.prune(s, self.job_id, row.stage, self.settings.keep_checkpoints)
             s.commit()
-            self.on_log(f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}")
+        retention.remove_files(self.settings.resolved_artifact_root, stale)  # after the commit: no row points at a gone file
+        self.on_log(line + (f" ({len(stale)} older one(s) removed, keep_checkpoints={self.settings.keep_checkpoints})"
+                            if stale else ""))
 
     def on_trial(self, path: Path) -> None:
         self._ensure_owned()

@@ -27,7 +27,10 @@ from lab_env import NO_REDIS, REDIS_URL
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent.parent
-FAST = dict(heartbeat_interval_s=0.3, heartbeat_timeout_s=2.0, progress_flush_s=0.1, events_poll_s=0.1)
+# keep_checkpoints=0: these tests look at every periodic checkpoint's registration and lineage chain (retention
+# has its own test, test_lab_retention.py)
+FAST = dict(heartbeat_interval_s=0.3, heartbeat_timeout_s=2.0, progress_flush_s=0.1, events_poll_s=0.1,
+            keep_checkpoints=0)
 
 
 class Worker:
@@ -39,7 +42,8 @@ class Worker:
                     "FARDP_DATA_DIR": str(s.data_dir), "FARDP_DATABASE_URL": s.resolved_database_url,
                     "FARDP_BROKER_URL": s.resolved_broker_url, "FARDP_QUEUE": s.queue,
                     "FARDP_HEARTBEAT_INTERVAL_S": str(s.heartbeat_interval_s),
-                    "FARDP_PROGRESS_FLUSH_S": str(s.progress_flush_s), **env}
+                    "FARDP_PROGRESS_FLUSH_S": str(s.progress_flush_s),
+                    "FARDP_KEEP_CHECKPOINTS": str(s.keep_checkpoints), **env}
         self.log = open(log, "ab")
         self.proc = subprocess.Popen([sys.executable, str(HERE / "lab_worker.py")], env=self.env, cwd=ROOT,
                                      stdout=self.log, stderr=subprocess.STDOUT, start_new_session=True)
