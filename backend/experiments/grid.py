@@ -12,6 +12,7 @@ from backend.db import utcnow
 from backend.errors import AppError
 from backend.experiments.models import Experiment
 from backend.experiments.schemas import MAX_CELLS, ExperimentGrid, GridCell, GridProgress
+from backend.jobs import reuse
 from backend.jobs import service as jobs
 from backend.jobs.models import Job
 from backend.jobs.schemas import JobCreate
@@ -67,6 +68,11 @@ def validate(session: Session, grid: ExperimentGrid, settings) -> dict:
                 raise AppError(f"grid.override_sets[{i}]: {e.message}", e.status, "grid.override_sets",
                                extra=e.extra) from None
             raise AppError(f"grid.{e.message}", e.status, f"grid.{(e.field or 'preset').split('[')[0]}") from None
+    for method in grid.methods:  # every cell's job runs these stages with no source job to reuse from
+        try:
+            reuse.check_runnable(grid.stages, method, [], None)
+        except AppError as e:
+            raise AppError(f"grid.{e.message} (method {method})", e.status, "grid.stages", extra=e.extra) from None
     data["preset"] = preset
     return data
 

@@ -7,7 +7,8 @@ import pytest
 from lab_helpers import Lab, trial
 
 GRID = {"methods": ["fardp", "dp"], "tasks": ["dual_button_press"], "override_sets": [[], ["stage2.tau=1.0"]],
-        "trials": 3, "seed_block": "development", "stages": ["demos", "eval"]}
+        "trials": 3, "seed_block": "development",
+        "stages": ["demos", "stage1", "stage2", "stage3", "eval"]}
 
 
 @pytest.fixture
@@ -22,6 +23,7 @@ def lab(db_url, tmp_path):
     ({"seed_block": "final", "trials": 101}, "grid.trials", "holds 100 seeds"),
     ({"seed_block": "later"}, "grid.seed_block", "not one of"),
     ({"stages": ["eval", "demos"]}, "grid.stages", "pipeline order"),
+    ({"stages": ["demos", "eval"]}, "grid.stages", "eval needs the outputs of stage1"),  # fails at run time
     ({"preset": "nope"}, "grid.preset", "nope"),
 ])
 def test_a_bad_grid_is_refused_naming_its_field(lab, change, field, words):
