@@ -162,3 +162,25 @@ def compare(session: Session, job_ids: list[int], experiment_ids: list[int]) -> 
     return CompareOut(sides=[s for s, _, _, _ in sides], groups=[g for g, _ in groups], config_diff=diffs,
                       config_same=same, losses=losses, success=success, tests=tests, lanes=lanes,
                       paired_seeds=paired)
+
+
+COMPARE_TABLES = ("success", "tests", "config")
+
+
+def export_rows(out: CompareOut, table: str) -> tuple[list[dict], list[str]]:
+    """One of the compare view's tables as rows + columns for :mod:`backend.results.export`: ``success`` (a row per
+    task and group), ``tests`` (a row per task and pair of groups) or ``config`` (a row per differing key)."""
+    labels = [g.label for g in out.groups]
+    if table == "success":
+        rows = [{"task": r.task, "group": i, "label": labels[i], "method": out.groups[i].method, **c.model_dump()}
+                for r in out.success for i, c in enumerate(r.cells)]
+        return rows, ["task", "group", "label", "method", "k", "n", "rate", "ci_low", "ci_high", "aborted"]
+    if table == "tests":
+        rows = [{"task": t.task, "a": labels[t.a], "b": labels[t.b], "fisher_p": t.fisher_p,
+                 **({f"mcnemar_{k}": v for k, v in t.mcnemar.model_dump().items()} if t.mcnemar else {})}
+                for t in out.tests]
+        return rows, ["task", "a", "b", "fisher_p", "mcnemar_n", "mcnemar_both", "mcnemar_only_a", "mcnemar_only_b",
+                      "mcnemar_p_value"]
+    sides = [f"{s.kind} {s.id}" for s in out.sides]
+    rows = [{"key": d.key, **dict(zip(sides, d.values))} for d in out.config_diff]
+    return rows, ["key", *sides]

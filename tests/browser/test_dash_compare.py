@@ -88,3 +88,32 @@ def test_compare_needs_two_sides_that_exist(dash):
     r = dash.lab.get(f"/compare?jobs={a},999")
     assert r.status_code == 422 and r.json()["field"] == "jobs" and "999" in r.json()["detail"]
     assert dash.lab.get("/compare?jobs=1;2").status_code == 422
+
+
+def test_download_the_compare_tables_as_csv_matching_the_api(dash, page):
+    import csv
+    from pathlib import Path
+
+    a, b = seed_two_jobs(dash)
+    dash.sign_in(page, "viewer")
+    page.goto(f"{dash.url}/compare?jobs={a},{b}")
+    page.wait_for_selector("#compare-root[data-ready=true]", timeout=20_000)
+    api = dash.lab.get(f"/compare?jobs={a},{b}").json()
+
+    def download(selector):
+        with page.expect_download() as info:
+            page.click(selector)
+        with open(Path(info.value.path()), newline="") as f:
+            return list(csv.DictReader(f))
+
+    success = download("#export-success-csv")
+    want = [(r["task"], i, c["k"], c["n"]) for r in api["success"] for i, c in enumerate(r["cells"])]
+    assert [(r["task"], int(r["group"]), int(r["k"]), int(r["n"])) for r in success] == want
+    assert sorted((int(r["k"]), int(r["n"])) for r in success) == [(3, 10), (8, 10)]
+    (test,) = download("#export-tests-csv")
+    assert float(test["fisher_p"]) == pytest.approx(api["tests"][0]["fisher_p"])
+    assert int(test["mcnemar_n"]) == 10 and float(test["mcnemar_p_value"]) == pytest.approx(
+        api["tests"][0]["mcnemar"]["p_value"])
+    r = dash.lab.get(f"/compare/export?jobs={a},{b}&table=config&format=json")
+    assert r.status_code == 200 and r.json() == [{"key": "stage2.tau", f"job {a}": 3.5, f"job {b}": 1.0}]
+    assert dash.lab.get(f"/compare/export?jobs={a}&table=success").status_code == 422  # one side: nothing to compare

@@ -1,6 +1,6 @@
 // Compare two or more jobs or experiments (/compare?jobs=3,7): the config diff, loss curves by stage, success
 // side by side with Fisher's and McNemar's tests, lane coverage, and one seed's traces overlaid.
-import { api, el, pct, readQuery, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+import { api, apiUrl, el, pct, readQuery, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
 
 const root = document.getElementById("compare-root");
 const form = document.getElementById("compare-form");
@@ -123,8 +123,16 @@ function setUpPairs(data) {
   return plotPair(data, 0);
 }
 
+function setExportLinks(query) {
+  // the session cookie authenticates these plain links (downloads cannot send the bearer header)
+  for (const a of document.querySelectorAll("a[data-compare-table]")) {
+    a.href = apiUrl("/compare/export", { ...query, table: a.dataset.compareTable, format: a.dataset.format });
+  }
+}
+
 async function load(query) {
   setJsonTwin("/compare", query);
+  setExportLinks(query);
   const [data, meta] = await Promise.all([api("/compare", { params: query }), api("/meta")]);
   renderSides(data);
   renderDiff(data);
