@@ -73,12 +73,7 @@ def _reset(lab) -> None:
             for table, model in (("users", User), ("api_tokens", ApiToken)):
                 top = s.execute(select(func.max(model.id))).scalar_one()
                 s.execute(text(f"SELECT setval(pg_get_serial_sequence('{table}', 'id'), :v)"), {"v": top})
-        else:
-            has_seq = s.execute(text("SELECT name FROM sqlite_master WHERE name = 'sqlite_sequence'")).first()
-            if has_seq:
-                s.execute(text("DELETE FROM sqlite_sequence WHERE name NOT IN ('users', 'api_tokens')"))
-                for table in auth_tables:
-                    s.execute(text(f"UPDATE sqlite_sequence SET seq = (SELECT max(id) FROM {table}) WHERE name = '{table}'"))
+        # SQLite (no AUTOINCREMENT in the models) hands out max(id) + 1, so emptied tables start over by themselves
         s.commit()
     _unrevoke(lab)
     _seed(lab)

@@ -28,13 +28,20 @@ def _missing_stages() -> list[str]:
     return missing
 
 
-@pytest.mark.slow
-def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
+def run_once_on_the_embedded_broker(lab, why: str) -> None:
+    """The skips every real-pipeline test shares: the pipeline's stage modules must exist, and the (slow) real
+    pipeline runs once per suite, on the embedded broker; ``why`` says what covers the Redis variant."""
     missing = _missing_stages()
     if missing:
         pytest.skip(f"real pipeline stages not merged yet (missing: {', '.join(missing)})")
     if lab.settings.resolved_broker_url.startswith("redis"):
-        pytest.skip("the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_lab_jobs")
+        pytest.skip(why)
+
+
+@pytest.mark.slow
+def test_tiny_pipeline_job_through_a_real_worker(lab, workers):  # noqa: F811
+    run_once_on_the_embedded_broker(
+        lab, "the full pipeline runs once, on the embedded broker; Redis delivery is covered by test_lab_jobs")
     workers(MUJOCO_GL="egl")
     # runtime.tau: a run-time setting, resolved once for the job and handed to the eval stage's policy; it must
     # reach the trials although Stage 2, earlier in the same job, stores its own tau (3.5) in stage2.pt

@@ -8,7 +8,7 @@ import pytest
 
 from test_dash_jobs import _sign_in, _stuck_report, live  # noqa: F401 (fixture)
 from test_lab_jobs import broker, lab, queue, wait_for, workers  # noqa: F401 (fixtures)
-from test_lab_pipeline import _missing_stages
+from test_lab_pipeline import run_once_on_the_embedded_broker
 
 pytestmark = pytest.mark.browser
 
@@ -17,11 +17,7 @@ FEW = ["stage1.steps=30", "stage3.optim.steps=20", "eval.trials=1"]  # the tiny 
 
 @pytest.mark.slow
 def test_an_eval_only_job_from_job_with_a_tau_override_records_that_tau(lab, live, workers, page):  # noqa: F811
-    missing = _missing_stages()
-    if missing:
-        pytest.skip(f"real pipeline stages not merged yet (missing: {', '.join(missing)})")
-    if lab.settings.resolved_broker_url.startswith("redis"):
-        pytest.skip("the browser flow runs once, on the embedded broker")
+    run_once_on_the_embedded_broker(lab, "the browser flow runs once, on the embedded broker")
     workers(MUJOCO_GL="egl")
     src = lab.post("/jobs", {"task": "dual_button_press", "method": "fardp", "preset": "tiny", "overrides": FEW,
                              "stages": ["demos", "stage1", "stage2", "stage3"]}).json()["id"]

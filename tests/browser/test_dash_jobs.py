@@ -8,7 +8,7 @@ import pytest
 from lab_dash import trial_payload
 from lab_server import LiveServer
 from test_lab_jobs import broker, lab, queue, workers  # noqa: F401 (fixtures)
-from test_lab_pipeline import _missing_stages
+from test_lab_pipeline import run_once_on_the_embedded_broker
 
 from fardp import pipeline
 
@@ -138,11 +138,7 @@ def test_launch_a_stand_in_job_and_watch_it_succeed(lab, live, workers, page, ch
 
 @pytest.mark.slow
 def test_launch_the_tiny_pipeline_from_the_form(lab, live, workers, page, chromium):  # noqa: F811
-    missing = _missing_stages()
-    if missing:
-        pytest.skip(f"real pipeline stages not merged yet (missing: {', '.join(missing)})")
-    if lab.settings.resolved_broker_url.startswith("redis"):
-        pytest.skip("the full pipeline runs once, on the embedded broker")
+    run_once_on_the_embedded_broker(lab, "the full pipeline runs once, on the embedded broker")
     workers(MUJOCO_GL="egl")
     # every real stage on the tiny preset; fewer optimiser steps and one eval trial keep it near a minute
     overrides = ["stage1.steps=30", "stage3.optim.steps=20", "eval.trials=1"]
