@@ -37,7 +37,8 @@ import time
 from pathlib import Path
 
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
 
 from fardp.seeds import BLOCKS, FINAL  # noqa: E402
 from fardp.interfaces import TASK_NAMES  # noqa: E402
@@ -164,6 +165,18 @@ def main(argv=None) -> int:
     p.add_argument("--print-only", action="store_true", help="print the tables of the results file and stop")
     p.add_argument("--verdicts", action="store_true",
                    help="with --print-only: a verdict (supported / contradicted / undecided) per claim of the paper")
+    p.add_argument("--weights", default=None, metavar="DIR",
+                   help="v2: export FA-RDP and ImplicitRDP to DIR/<task>/<row>/ after training and evaluate those "
+                        "rows (and HF alone, HF-distilled alone) from the exported float16 weights; 'none' to "
+                        "evaluate the runs [v2: benchmarks/checkpoints, v1: none]")
+    p.add_argument("--stage1-from", default=None, metavar="DIR",
+                   help="start each task's FA-RDP run from the Stage 1 committed under DIR/<task>/fardp/ or "
+                        "DIR/<task>/fardp_stage1/ (another session's; see benchmarks/committed_policies.py)")
+    p.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
+                   help="sweep the tau of each FA-RDP row on the calibration block (20000+) before it is "
+                        "evaluated [v2: on, v1: off]")
+    p.add_argument("--calib-taus", default="1.5,2.5,3.5,5,8", help="thresholds swept [1.5,2.5,3.5,5,8]")
+    p.add_argument("--calib-trials", type=int, default=60, help="calibration trials per tau [60]")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides for every method")
     args = p.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -207,6 +220,15 @@ def main(argv=None) -> int:
     from fardp.experiment import load_experiment
     from fardp.policies.registry import build_policy
 
+    from benchmarks import committed_policies as committed
+    from fardp.commands.calibrate import parse_taus
+    from fardp.seeds import CALIBRATION
+
+    weights = args.weights if args.weights is not None else (str(REPO / "benchmarks" / "checkpoints") if v2 else None)
+    weights = None if weights in (None, "none") else Path(weights)
+    calibrating = args.calibrate if args.calibrate is not None else v2
+    calib_taus = parse_taus(args.calib_taus, "--calib-taus")
+    calib_seeds = CALIBRATION.seeds(args.calib_trials)
     cfg = load_experiment(args.preset, args.overrides)
     latency = cfg.eval.latency_spec() if latency_arg == "preset" else parse_latency(latency_arg)
     profile = LatencyProfile.load(cfg.eval.latency_profile or None) if latency == "profile" else None
@@ -229,13 +251,26 @@ def main(argv=None) -> int:
             if method not in todo and not (method in bases and stages):
                 continue
             t_train = time.perf_counter()
+            if method == "fardp" and args.stage1_from:
+                src = committed.seed_stage1(root / method, Path(args.stage1_from), task)
+                if src is not None:
+                    log(f"{task} fardp: Stage 1 from the committed weights in {src}")
+            if method == "fardp" and weights is not None and "stage1" in stages:
+                run = train_method(method, task, root, demos, args.preset, args.overrides, ["stage1"])
+                committed.hand_over_stage1(run, weights, task)  # survives the session, whatever comes next
             run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
             train_s = time.perf_counter() - t_train
             if method not in todo:
                 continue
             t0 = time.perf_counter()
             row_cfg = load_experiment(args.preset, list(args.overrides) + VARIANTS.get(method, (None, []))[1])
-            recs = evaluate(lambda: build_policy(base_method(method), run, row_cfg), task, seeds,  # noqa: B023
+            calibration = None
+            if calibrating and "tau" in runtime_options(base_method(method)):
+                calibration = committed.calibrate(run, task, calib_taus, calib_seeds, latency)
+                log(f"{task} {method}: tau {calibration['tau']} from {len(calib_seeds)} calibration trials per tau "
+                    + " ".join(f"{r['tau']}:{r['k']}/{r['n']}" for r in calibration["sweep"]))
+            policy_dir = policy_source(method, run, weights, task, args.redo)
+            recs = evaluate(lambda: build_policy(base_method(method), policy_dir, row_cfg), task, seeds,  # noqa: B023
                             sim_config_for(cfg.sim, cfg.model.obs), latency, method=method,
                             out_dir=root / "trials" / method, progress=False, profile_method=base_method(method),
                             latency_profile=cfg.eval.latency_profile or None)
@@ -247,13 +282,20 @@ def main(argv=None) -> int:
                      block=block.name, commit=git_commit(), finished=time.strftime("%Y-%m-%d %H:%M"),
                      demos_hash=demos_hash, tau=recs[0].info.get("tau") if recs else None,
                      train_s=round(train_s, 1), eval_s=round(time.perf_counter() - t0, 1))
+            if calibration is not None:
+                s["calibration"] = {"taus": calibration["taus"], "seeds": [calib_seeds[0], calib_seeds[-1]],
+                                    "sweep": [{k: r[k] for k in ("tau", "k", "n", "h_share")}
+                                              for r in calibration["sweep"]]}
+            if policy_dir != run:
+                s["policy"] = str(policy_dir.relative_to(REPO)) if policy_dir.is_relative_to(REPO) else str(policy_dir)
             if v2:
                 header = {"task": task, "method": method, "registered_method": base_method(method),
                           "protocol": "v2", "block": block.name, "seeds": [seeds[0], seeds[-1]],
                           "latency": latency_arg, "latency_profile_sha256": profile.sha256() if profile else None,
                           "demos_hash": demos_hash, "commit": git_commit(), "preset": args.preset,
                           "overrides": list(args.overrides) + VARIANTS.get(method, (None, []))[1],
-                          "config": to_dict(row_cfg)}
+                          "config": to_dict(row_cfg), "policy": s.get("policy"), "tau": s.get("tau"),
+                          "calibration": s.get("calibration")}
                 s["trials_file"] = store.write_trials(task, method, header, [trial_row(r, method) for r in recs])
             store.put(method, task, s)  # written now: an interrupted run keeps every finished row
             log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, median step "
@@ -261,6 +303,27 @@ def main(argv=None) -> int:
     print(format_tables(store.results, args.tasks))
     log(f"total {time.perf_counter() - t_all:.0f} s; results in {results_path}")
     return 0
+
+
+def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bool) -> Path:
+    """What a row is evaluated from: the committed weights folder of the run it is evaluated from (FA-RDP's for
+    HF alone and HF-distilled alone), exported now if needed, or the run itself (no --weights, or a row whose
+    weights are not committed)."""
+    from benchmarks import committed_policies as committed
+
+    owner = shared_run(base_method(row)) or row
+    if weights is None or owner not in committed.COMMITTED_ROWS:
+        return run
+    dest = committed.export(run, committed.folder(weights, task, owner), base_method(owner), redo=redo)
+    if owner == "fardp":
+        committed.retire_handover(weights, task)
+    return dest
+
+
+def runtime_options(method: str) -> tuple[str, ...]:
+    from fardp.policies.registry import runtime_options as options
+
+    return options(method)
 
 
 def all_rows() -> list[str]:

@@ -2,7 +2,7 @@
 
 A policy call that takes longer than a control period must not stretch its chunk past the horizon: with a
 fixed latency of 20, 33 and 60 ms charged per call, every chunking runtime (FA-RDP in mode l and mode h,
-ImplicitRDP's multi-step DDIM in mode h, DP's open-loop chunks) refreshes every 1.0 s of sim time (within one
+ImplicitRDP's multi-step DDIM in mode h, DP's open-loop chunks, RDP's latent chunks) refreshes every 1.0 s of sim time (within one
 control step), and the chunk index executed never repeats within a chunk. A slow loop driven by
 ``exec_steps`` calls again would refresh every 30 x (1/30 s + latency) and repeat the last index."""
 import numpy as np
@@ -17,6 +17,8 @@ from fardp.policies.dp.runtime import DPPolicy
 from fardp.policies.fardp.config import FARDPConfig, TimingConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
+from fardp.policies.rdp.model import RDPModel
+from fardp.policies.rdp.runtime import RDPPolicy
 
 
 def tiny_model(seed=0):
@@ -42,6 +44,10 @@ def make(kind: str):
         cfg = load_experiment("tiny", ["baselines.dp.ddim_steps=2"])
         torch.manual_seed(0)
         return DPPolicy(DPModel.build(cfg, lowdim_dim=3, n_cameras=2), identity_normalizer())
+    if kind == "rdp":  # its slow latent chunk, decoded at 30 Hz against the newest wrench
+        cfg = load_experiment("tiny")
+        torch.manual_seed(0)
+        return RDPPolicy(RDPModel.build(cfg, lowdim_dim=3, n_cameras=2), identity_normalizer())
     raise KeyError(kind)
 
 
@@ -56,7 +62,7 @@ def drive(policy, latency: float, seconds: float = 4.2, start: float = 1.0):
 
 
 @pytest.mark.parametrize("latency", [0.020, 0.033, 0.060])
-@pytest.mark.parametrize("kind", ["fardp_l", "fardp_h", "implicit_rdp", "dp"])
+@pytest.mark.parametrize("kind", ["fardp_l", "fardp_h", "implicit_rdp", "dp", "rdp"])
 def test_chunks_refresh_every_second_of_sim_time_and_never_repeat_an_index(kind, latency):
     policy = make(kind)
     calls = drive(policy, latency)

@@ -1,0 +1,137 @@
+"""The re-test's committed policies, as ``paper_tables.py --protocol v2 --weights DIR`` makes and uses them.
+
+- **Export, then evaluate the export.** After a row in :data:`COMMITTED_ROWS` is trained (and, for FA-RDP, its τ
+  calibrated), its weights folder ``DIR/<task>/<row>/`` is written by :func:`fardp.policies.weights_export.
+  export_weights`, and the row is evaluated from that folder, not from the run. The rows evaluated from FA-RDP's
+  run (HF alone, HF-distilled alone) are evaluated from FA-RDP's folder too. So a cell's trials are those of the
+  committed float16 weights, and ``fardp eval --policy DIR/<task>/<row>`` reproduces them trial for trial.
+- **τ on the calibration block, from the same weights.** FA-RDP's threshold is swept on a scratch export of the
+  run (the same float16 weights), on seeds 20000+, and written to the run's ``calibration.json`` before the final
+  export copies it into the folder (and its manifest).
+- **A Stage 1 hand-over between sessions.** Run folders do not survive a session, and one Transformer Stage 1
+  takes about as long as a session. When FA-RDP's Stage 1 finishes, its weights go to ``DIR/<task>/fardp_stage1/``
+  (float16 EMA, the same tensors the final folder will hold). A later session passes ``--stage1-from DIR``: the
+  task's FA-RDP run starts from those weights (its Stage 1 is marked done), so every row that builds on FA-RDP's
+  Stage 1, in any session, sees the same network. Once FA-RDP's own folder is written, the hand-over folder is
+  superseded (its stage1 is the same tensors) and removed, to keep the committed policies within their budget.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from pathlib import Path
+
+COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task
+HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for the next session
+CALIBRATION_FILE = "calibration.json"  # fardp.commands.calibrate's; copied into the folder by the export
+HANDOVER_METHOD = "hf_alone"  # the registered method whose policy loads Stage 1 alone (stage1/stage1.pt)
+
+
+class WeightsConflict(SystemExit):
+    """A committed folder holds the weights of another run: it is never overwritten silently."""
+
+
+def folder(root: Path, task: str, row: str) -> Path:
+    return Path(root) / task / row
+
+
+def _manifest(path: Path) -> dict | None:
+    m = path / "manifest.json"
+    return json.loads(m.read_text()) if m.exists() else None
+
+
+def _run_sources(run: Path, method: str) -> dict:
+    from fardp.policies.registry import policy_files
+    from fardp.rundir import RunDir, sha256
+
+    out = {}
+    for rel in policy_files(method):
+        stage, name = rel.split("/", 1)
+        p = RunDir(run).find_optional(stage, name)
+        out[rel] = sha256(p) if p is not None else None
+    return out
+
+
+def export(run: Path, dest: Path, method: str, redo: bool = False) -> Path:
+    """``dest`` holding ``run``'s weights of ``method``: written, or kept when it already holds exactly these
+    checkpoints (same source sha256s) and the run's calibration. The same weights with another calibration are
+    written again; a folder of other weights is refused unless ``redo``."""
+    from fardp.policies.weights_export import export_weights
+
+    have = _manifest(dest)
+    if have is not None:
+        same = have.get("method") == method and have.get("source", {}).get("checkpoints") == _run_sources(run, method)
+        if same and have.get("files", {}).get(CALIBRATION_FILE) == _calibration_sha(run):
+            return dest
+        if not (same or redo):
+            raise WeightsConflict(f"{dest} holds weights of another run ({have.get('source', {}).get('run')}): "
+                                  "move it away, or pass --redo to replace it")
+        shutil.rmtree(dest)
+    elif dest.exists() and any(dest.iterdir()):
+        raise WeightsConflict(f"{dest} exists, is not empty and is not a weights folder")
+    export_weights(run, dest, method)
+    return dest
+
+
+def _calibration_sha(run: Path) -> str | None:
+    from fardp.rundir import sha256
+
+    p = Path(run) / CALIBRATION_FILE
+    return sha256(p) if p.exists() else None
+
+
+def calibrate(run: Path, task: str, taus: list[float], seeds: list[int], latency) -> dict:
+    """τ for FA-RDP's run, swept on a scratch export of its float16 weights (what the cells evaluate), written
+    to ``run/calibration.json``; a calibration of the same taus and seeds already there is kept."""
+    from fardp.commands.calibrate import sweep, write_calibration
+    from fardp.policies.weights_export import export_weights
+
+    path = Path(run) / CALIBRATION_FILE
+    if path.exists():
+        have = json.loads(path.read_text())
+        if have.get("taus") == taus and have.get("seeds") == seeds and have.get("weights") == "float16":
+            return have
+    with tempfile.TemporaryDirectory(prefix="fardp-calib-") as tmp:
+        scratch = Path(tmp) / "weights"
+        (Path(run) / CALIBRATION_FILE).unlink(missing_ok=True)  # the scratch export must not carry an old τ
+        export_weights(run, scratch, "fardp")
+        rows = sweep(scratch, task, taus, seeds, latency, progress=False)
+    return write_calibration(run, task, taus, seeds, rows, weights="float16")
+
+
+def hand_over_stage1(run: Path, root: Path, task: str) -> Path | None:
+    """Write FA-RDP's Stage 1 to ``root/<task>/fardp_stage1/`` (unless FA-RDP's own folder already holds it)."""
+    if _manifest(folder(root, task, "fardp")) is not None:
+        return None
+    return export(run, folder(root, task, HANDOVER), HANDOVER_METHOD)
+
+
+def retire_handover(root: Path, task: str) -> None:
+    """FA-RDP's folder now holds the same Stage 1: the hand-over folder is superseded."""
+    h = folder(root, task, HANDOVER)
+    if h.exists() and _manifest(folder(root, task, "fardp")) is not None:
+        shutil.rmtree(h)
+
+
+def seed_stage1(run: Path, source_root: Path, task: str) -> Path | None:
+    """Start FA-RDP's run of ``task`` from committed Stage 1 weights: FA-RDP's folder, else the hand-over folder.
+    The file is checked against its manifest, copied to ``run/stage1/stage1.pt`` and the stage marked done.
+    Returns the folder used, or None when ``run`` has its Stage 1 already or nothing is committed."""
+    from fardp.pipeline import mark_done, stage_done
+    from fardp.rundir import load, save_atomic, sha256, verify_manifest
+
+    if stage_done(run, "stage1") is not None:
+        return None
+    for name in ("fardp", HANDOVER):
+        src = folder(source_root, task, name)
+        if (src / "stage1" / "stage1.pt").exists() and _manifest(src) is not None:
+            verify_manifest(src)
+            # a training checkpoint of the same tensors (cast to float32 as every load of the folder does), so
+            # that Stages 2-3 and the distilled baselines read it as they read a Stage 1 trained here
+            ck = {k: v for k, v in load(src / "stage1" / "stage1.pt").items() if k != "format"}
+            dst = save_atomic({**ck, "seeded_from": str(src)}, Path(run) / "stage1" / "stage1.pt")
+            mark_done(run, "stage1", {"checkpoint": str(dst), "from_weights": str(src),
+                                      "sha256": sha256(dst), "commit": _manifest(src).get("commit")})
+            return src
+    return None
