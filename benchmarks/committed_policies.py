@@ -101,8 +101,11 @@ def calibrate(run: Path, task: str, taus: list[float], seeds: list[int], latency
 
 
 def hand_over_stage1(run: Path, root: Path, task: str) -> Path | None:
-    """Write FA-RDP's Stage 1 to ``root/<task>/fardp_stage1/`` (unless FA-RDP's own folder already holds it)."""
-    if _manifest(folder(root, task, "fardp")) is not None:
+    """Write FA-RDP's Stage 1 to ``root/<task>/fardp_stage1/``, unless it is committed already: FA-RDP's own
+    folder holds it, or this run's Stage 1 was itself seeded from committed weights."""
+    from fardp.pipeline import stage_done
+
+    if _manifest(folder(root, task, "fardp")) is not None or (stage_done(run, "stage1") or {}).get("from_weights"):
         return None
     return export(run, folder(root, task, HANDOVER), HANDOVER_METHOD)
 
