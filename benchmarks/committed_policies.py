@@ -25,6 +25,7 @@ from pathlib import Path
 COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task
 HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for the next session
 CALIBRATION_FILE = "calibration.json"  # fardp.commands.calibrate's; copied into the folder by the export
+DEMOS_FILE = "demos.json"  # beside a hand-over's manifest: the sha256 of the demos its Stage 1 was trained on
 HANDOVER_METHOD = "hf_alone"  # the registered method whose policy loads Stage 1 alone (stage1/stage1.pt)
 
 
@@ -100,14 +101,17 @@ def calibrate(run: Path, task: str, taus: list[float], seeds: list[int], latency
     return write_calibration(run, task, taus, seeds, rows, weights="float16")
 
 
-def hand_over_stage1(run: Path, root: Path, task: str) -> Path | None:
+def hand_over_stage1(run: Path, root: Path, task: str, demos_hash: str | None = None) -> Path | None:
     """Write FA-RDP's Stage 1 to ``root/<task>/fardp_stage1/``, unless it is committed already: FA-RDP's own
     folder holds it, or this run's Stage 1 was itself seeded from committed weights."""
     from fardp.pipeline import stage_done
 
     if _manifest(folder(root, task, "fardp")) is not None or (stage_done(run, "stage1") or {}).get("from_weights"):
         return None
-    return export(run, folder(root, task, HANDOVER), HANDOVER_METHOD)
+    dest = export(run, folder(root, task, HANDOVER), HANDOVER_METHOD)
+    if demos_hash:  # the demos it was trained on: a run on other demos must not start from it
+        (dest / DEMOS_FILE).write_text(json.dumps({"demos_hash": demos_hash}) + "\n")
+    return dest
 
 
 def retire_handover(root: Path, task: str) -> None:
@@ -117,9 +121,10 @@ def retire_handover(root: Path, task: str) -> None:
         shutil.rmtree(h)
 
 
-def seed_stage1(run: Path, source_root: Path, task: str) -> Path | None:
+def seed_stage1(run: Path, source_root: Path, task: str, demos_hash: str | None = None) -> Path | None:
     """Start FA-RDP's run of ``task`` from committed Stage 1 weights: FA-RDP's folder, else the hand-over folder.
-    The file is checked against its manifest, copied to ``run/stage1/stage1.pt`` and the stage marked done.
+    The file is checked against its manifest (and a hand-over's demos hash against ``demos_hash``), copied to
+    ``run/stage1/stage1.pt`` and the stage marked done.
     Returns the folder used, or None when ``run`` has its Stage 1 already or nothing is committed."""
     from fardp.pipeline import mark_done, stage_done
     from fardp.rundir import load, save_atomic, sha256, verify_manifest
@@ -130,6 +135,10 @@ def seed_stage1(run: Path, source_root: Path, task: str) -> Path | None:
         src = folder(source_root, task, name)
         if (src / "stage1" / "stage1.pt").exists() and _manifest(src) is not None:
             verify_manifest(src)
+            theirs = json.loads((src / DEMOS_FILE).read_text())["demos_hash"] if (src / DEMOS_FILE).exists() else None
+            if demos_hash and theirs and theirs != demos_hash:
+                raise WeightsConflict(f"{src} was trained on demos {theirs[:12]}, this run's are {demos_hash[:12]}: "
+                                      "one task, one demo set")
             # a training checkpoint of the same tensors (cast to float32 as every load of the folder does), so
             # that Stages 2-3 and the distilled baselines read it as they read a Stage 1 trained here
             ck = {k: v for k, v in load(src / "stage1" / "stage1.pt").items() if k != "format"}

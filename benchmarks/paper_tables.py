@@ -252,12 +252,12 @@ def main(argv=None) -> int:
                 continue
             t_train = time.perf_counter()
             if method == "fardp" and args.stage1_from:
-                src = committed.seed_stage1(root / method, Path(args.stage1_from), task)
+                src = committed.seed_stage1(root / method, Path(args.stage1_from), task, demos_hash)
                 if src is not None:
                     log(f"{task} fardp: Stage 1 from the committed weights in {src}")
             if method == "fardp" and weights is not None and "stage1" in stages:
                 run = train_method(method, task, root, demos, args.preset, args.overrides, ["stage1"])
-                committed.hand_over_stage1(run, weights, task)  # survives the session, whatever comes next
+                committed.hand_over_stage1(run, weights, task, demos_hash)  # survives the session
             run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
             train_s = time.perf_counter() - t_train
             if method not in todo:

@@ -40,6 +40,9 @@ def campaign(tmp_path_factory):
     seen = {"handover_after_first": (weights / committed_policies.HANDOVER / "manifest.json").exists(),
             "fardp_after_first": (weights / "fardp").exists(),
             "handover_stage1": _ema(weights / committed_policies.HANDOVER / "stage1" / "stage1.pt")}
+    # a run on other demos is refused the hand-over
+    with pytest.raises(committed_policies.WeightsConflict, match="one demo set"):
+        committed_policies.seed_stage1(tmp / "elsewhere", tmp / "weights", TASK, demos_hash="0" * 64)
     # the next session: new run folders; FA-RDP's run starts from the committed Stage 1
     assert _tables(tmp, "second", ["fardp", "hf_alone"], "--stage1-from", str(tmp / "weights")) == 0
     return tmp, seen
