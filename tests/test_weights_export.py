@@ -203,9 +203,13 @@ def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
 
     root = Path(__file__).resolve().parents[1] / "benchmarks" / "checkpoints"
     assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
+    from benchmarks.committed_policies import HANDOVER, HANDOVER_METHOD
+
     for manifest in root.glob("*/*/manifest.json"):
         m = verify_manifest(manifest.parent)
-        assert (m["task"], m["method"]) == (manifest.parent.parent.name, manifest.parent.name)
+        # a folder is named after its method; a Stage 1 hand-over holds Stage 1 alone (the HF alone policy)
+        method = HANDOVER_METHOD if manifest.parent.name == HANDOVER else manifest.parent.name
+        assert (m["task"], m["method"]) == (manifest.parent.parent.name, method)
 
 
 def test_a_training_run_beside_another_tools_manifest_still_loads(runs, tmp_path):
