@@ -22,9 +22,11 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from fardp.policies.weights_export import CALIBRATION_FILE  # the run's tau, copied into the folder by the export
+from fardp.rundir import read_manifest
+
 COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task
 HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for the next session
-CALIBRATION_FILE = "calibration.json"  # fardp.commands.calibrate's; copied into the folder by the export
 DEMOS_FILE = "demos.json"  # beside a hand-over's manifest: the sha256 of the demos its Stage 1 was trained on
 HANDOVER_METHOD = "hf_alone"  # the registered method whose policy loads Stage 1 alone (stage1/stage1.pt)
 
@@ -35,11 +37,6 @@ class WeightsConflict(SystemExit):
 
 def folder(root: Path, task: str, row: str) -> Path:
     return Path(root) / task / row
-
-
-def _manifest(path: Path) -> dict | None:
-    m = path / "manifest.json"
-    return json.loads(m.read_text()) if m.exists() else None
 
 
 def _run_sources(run: Path, method: str) -> dict:
@@ -60,7 +57,7 @@ def export(run: Path, dest: Path, method: str, redo: bool = False) -> Path:
     written again; a folder of other weights is refused unless ``redo``."""
     from fardp.policies.weights_export import export_weights
 
-    have = _manifest(dest)
+    have = read_manifest(dest)
     if have is not None:
         same = have.get("method") == method and have.get("source", {}).get("checkpoints") == _run_sources(run, method)
         if same and have.get("files", {}).get(CALIBRATION_FILE) == _calibration_sha(run):
@@ -106,7 +103,8 @@ def hand_over_stage1(run: Path, root: Path, task: str, demos_hash: str | None = 
     folder holds it, or this run's Stage 1 was itself seeded from committed weights."""
     from fardp.pipeline import stage_done
 
-    if _manifest(folder(root, task, "fardp")) is not None or (stage_done(run, "stage1") or {}).get("from_weights"):
+    seeded = (stage_done(run, "stage1") or {}).get("from_weights")
+    if read_manifest(folder(root, task, "fardp")) is not None or seeded:
         return None
     dest = export(run, folder(root, task, HANDOVER), HANDOVER_METHOD)
     if demos_hash:  # the demos it was trained on: a run on other demos must not start from it
@@ -117,7 +115,7 @@ def hand_over_stage1(run: Path, root: Path, task: str, demos_hash: str | None = 
 def retire_handover(root: Path, task: str) -> None:
     """FA-RDP's folder now holds the same Stage 1: the hand-over folder is superseded."""
     h = folder(root, task, HANDOVER)
-    if h.exists() and _manifest(folder(root, task, "fardp")) is not None:
+    if h.exists() and read_manifest(folder(root, task, "fardp")) is not None:
         shutil.rmtree(h)
 
 
@@ -133,8 +131,8 @@ def seed_stage1(run: Path, source_root: Path, task: str, demos_hash: str | None 
         return None
     for name in ("fardp", HANDOVER):
         src = folder(source_root, task, name)
-        if (src / "stage1" / "stage1.pt").exists() and _manifest(src) is not None:
-            verify_manifest(src)
+        if (src / "stage1" / "stage1.pt").exists() and read_manifest(src) is not None:
+            manifest = verify_manifest(src)
             theirs = json.loads((src / DEMOS_FILE).read_text())["demos_hash"] if (src / DEMOS_FILE).exists() else None
             if demos_hash and theirs and theirs != demos_hash:
                 raise WeightsConflict(f"{src} was trained on demos {theirs[:12]}, this run's are {demos_hash[:12]}: "
@@ -144,6 +142,6 @@ def seed_stage1(run: Path, source_root: Path, task: str, demos_hash: str | None 
             ck = {k: v for k, v in load(src / "stage1" / "stage1.pt").items() if k != "format"}
             dst = save_atomic({**ck, "seeded_from": str(src)}, Path(run) / "stage1" / "stage1.pt")
             mark_done(run, "stage1", {"checkpoint": str(dst), "from_weights": str(src),
-                                      "sha256": sha256(dst), "commit": _manifest(src).get("commit")})
+                                      "sha256": sha256(dst), "commit": manifest.get("commit")})
             return src
     return None

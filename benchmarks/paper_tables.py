@@ -218,7 +218,7 @@ def main(argv=None) -> int:
     from fardp.eval.latency import LatencyProfile, parse_latency
     from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_experiment
-    from fardp.policies.registry import build_policy
+    from fardp.policies.registry import build_policy, runtime_options
 
     from benchmarks import committed_policies as committed
     from fardp.commands.calibrate import parse_taus
@@ -318,12 +318,6 @@ def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bo
     if owner == "fardp":
         committed.retire_handover(weights, task)
     return dest
-
-
-def runtime_options(method: str) -> tuple[str, ...]:
-    from fardp.policies.registry import runtime_options as options
-
-    return options(method)
 
 
 def all_rows() -> list[str]:

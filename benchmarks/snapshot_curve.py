@@ -48,12 +48,14 @@ def main(argv=None) -> int:
     from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_run_config
     from fardp.config import to_dict
+    from benchmarks.paper_tables import git_commit
 
     run, out = Path(args.run), Path(args.out)
     cfg = load_run_config(run)
     demos = run / "demos" / "demos.zarr"
     done = json.loads((run / "stage1" / "DONE.json").read_text()) if (run / "stage1" / "DONE.json").exists() else {}
-    head = {"run": str(run), "note": args.note, "commit": args.commit or git_commit(), "task": None, "demos_hash": dataset_hash(demos),
+    head = {"run": str(run), "note": args.note, "commit": args.commit or git_commit(), "task": None,
+            "demos_hash": dataset_hash(demos),
             "stage1_steps": cfg.stage1.optim.steps, "stage1_finished": bool(done), "config": to_dict(cfg)}
     curve = []
     for snap in sorted((d for d in (run / "snaps").iterdir() if d.name.isdigit()), key=lambda d: int(d.name)):
@@ -71,16 +73,9 @@ def main(argv=None) -> int:
     out.with_suffix(".json").write_text(json.dumps({**head, "curve": curve}, indent=1) + "\n")
     print(f"{'step':>6} {'eval':<14} {'success':>8} {'knocked':>8}  failures")
     for c in curve:
-        print(f"{c['step']:>6} {c['evaluation']:<14} {c['k']:>3}/{c['n']:<4} {c['knocked_front_block']:>8}  {c['failures']}")
+        print(f"{c['step']:>6} {c['evaluation']:<14} {c['k']:>3}/{c['n']:<4} {c['knocked_front_block']:>8}  "
+              f"{c['failures']}")
     return 0
-
-
-def git_commit() -> str | None:
-    import subprocess
-
-    r = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                       cwd=Path(__file__).parent)
-    return r.stdout.strip() or None
 
 
 if __name__ == "__main__":
