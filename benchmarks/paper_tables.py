@@ -172,6 +172,9 @@ def main(argv=None) -> int:
     p.add_argument("--stage1-from", default=None, metavar="DIR",
                    help="start each task's FA-RDP run from the Stage 1 committed under DIR/<task>/fardp/ or "
                         "DIR/<task>/fardp_stage1/ (another session's; see benchmarks/committed_policies.py)")
+    p.add_argument("--resume-from", default=None, metavar="DIR",
+                   help="resume each row's unfinished training from its hand-over under DIR/<task>/<row>/ (another "
+                        "session's; see benchmarks/training_handover.py), and remove the hand-over once it finishes")
     p.add_argument("--calibrate", action=argparse.BooleanOptionalAction, default=None,
                    help="sweep the tau of each FA-RDP row on the calibration block (20000+) before it is "
                         "evaluated [v2: on, v1: off]")
@@ -221,6 +224,7 @@ def main(argv=None) -> int:
     from fardp.policies.registry import build_policy, runtime_options
 
     from benchmarks import committed_policies as committed
+    from benchmarks import training_handover as handover
     from fardp.commands.calibrate import parse_taus
     from fardp.seeds import CALIBRATION
 
@@ -251,7 +255,15 @@ def main(argv=None) -> int:
             if method not in todo and not (method in bases and stages):
                 continue
             t_train = time.perf_counter()
-            if method == "fardp" and args.stage1_from:
+            row_cfg = load_experiment(args.preset, list(args.overrides) + VARIANTS.get(method, (None, []))[1])
+            resumed = None
+            if args.resume_from:  # before --stage1-from: a hand-over is this row's own training, part-way
+                resumed = handover.restore(root / method, Path(args.resume_from), task, method, demos_hash,
+                                           to_dict(row_cfg))
+                if resumed is not None:
+                    log(f"{task} {method}: {resumed['stage']} resumes at step {resumed['step']} from the hand-over "
+                        f"trained at {resumed['commit']}")
+            if method == "fardp" and args.stage1_from and not (resumed and resumed["stage"] == "stage1"):
                 src = committed.seed_stage1(root / method, Path(args.stage1_from), task, demos_hash)
                 if src is not None:
                     log(f"{task} fardp: Stage 1 from the committed weights in {src}")
@@ -260,10 +272,11 @@ def main(argv=None) -> int:
                 committed.hand_over_stage1(run, weights, task, demos_hash)  # survives the session
             run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
             train_s = time.perf_counter() - t_train
+            if args.resume_from and handover.retire(run, Path(args.resume_from), task, method):
+                log(f"{task} {method}: the hand-over is finished and removed from {args.resume_from}")
             if method not in todo:
                 continue
             t0 = time.perf_counter()
-            row_cfg = load_experiment(args.preset, list(args.overrides) + VARIANTS.get(method, (None, []))[1])
             calibration = None
             if calibrating and "tau" in runtime_options(base_method(method)):
                 calibration = committed.calibrate(run, task, calib_taus, calib_seeds, latency)
@@ -282,6 +295,8 @@ def main(argv=None) -> int:
                      block=block.name, commit=git_commit(), finished=time.strftime("%Y-%m-%d %H:%M"),
                      demos_hash=demos_hash, tau=recs[0].info.get("tau") if recs else None,
                      train_s=round(train_s, 1), eval_s=round(time.perf_counter() - t0, 1))
+            if resumed is not None:  # part of this row's training ran in an earlier session, at that commit
+                s["resumed"] = {k: resumed[k] for k in ("stage", "step", "commit")}
             if calibration is not None:
                 s["calibration"] = {"taus": calibration["taus"], "seeds": [calib_seeds[0], calib_seeds[-1]],
                                     "sweep": [{k: r[k] for k in ("tau", "k", "n", "h_share")}
@@ -295,7 +310,7 @@ def main(argv=None) -> int:
                           "demos_hash": demos_hash, "commit": git_commit(), "preset": args.preset,
                           "overrides": list(args.overrides) + VARIANTS.get(method, (None, []))[1],
                           "config": to_dict(row_cfg), "policy": s.get("policy"), "tau": s.get("tau"),
-                          "calibration": s.get("calibration")}
+                          "calibration": s.get("calibration"), "resumed": s.get("resumed")}
                 s["trials_file"] = store.write_trials(task, method, header, [trial_row(r, method) for r in recs])
             store.put(method, task, s)  # written now: an interrupted run keeps every finished row
             log(f"{task} {method}: {s['k']}/{s['n']} in {time.perf_counter() - t0:.0f} s, median step "

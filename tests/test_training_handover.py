@@ -1,0 +1,99 @@
+"""benchmarks/training_handover.py: a training stopped in one session, handed over, and resumed in the next by
+``paper_tables.py --resume-from`` ends with the very network an uninterrupted run makes; a run on other demos
+or under another config is refused the hand-over. Tiny runs of a real baseline on a real sim task."""
+import json
+
+import pytest
+import torch
+
+from benchmarks import paper_tables, training_handover as handover
+from fardp.config import to_dict
+from fardp.experiment import load_experiment
+from fardp.pipeline import JobSpec, StageHooks, Stopping, run_pipeline, stage_done
+from fardp.rundir import load
+
+TASK, ROW = "dual_button_press", "regression"
+TINY = ["stage1.optim.threads=1", "stage1.optim.steps=24", "stage1.optim.batch_size=8", "stage1.optim.lr=2e-3",
+        "stage1.optim.ckpt_every=100"]
+
+
+def _tables(tmp_path, out, *extra):
+    return paper_tables.main(["--protocol", "v2", "--preset", "tiny", "--trials", "2", "--demos", "4",
+                              "--tasks", TASK, "--methods", ROW, "--out", str(tmp_path / out),
+                              "--results", str(tmp_path / f"{out}.json"), "--weights", "none", *extra, "--", *TINY])
+
+
+def _final_weights(run):
+    ck = load(run / "stage1" / f"{ROW}.pt")
+    return ck["state"]["ema"]["model"], ck["state"]["model"], ck["state"]["step"]
+
+
+def _stopped_run(tmp_path, at: int):
+    """A session's run of the row, stopped at step ``at`` as a session's end stops it (the checkpoint keeps
+    that step, with the optimiser, EMA and RNG state)."""
+    root = tmp_path / "session1" / TASK
+    cfg = load_experiment("tiny", TINY)
+    demos = paper_tables.task_demos(TASK, root, cfg, 4)
+    run = root / ROW
+    paper_tables.link(demos, run / "demos" / "demos.zarr")
+    calls = {"n": 0}
+
+    def stop():
+        calls["n"] += 1
+        return calls["n"] > at  # checked before each step: steps 1..at run, then the stop
+
+    with pytest.raises(Stopping):
+        run_pipeline(JobSpec(task=TASK, method=ROW, preset="tiny", overrides=TINY, stages=["stage1"]), run,
+                     StageHooks(should_cancel=stop, should_stop=lambda: True))
+    assert stage_done(run, "stage1") is None
+    return tmp_path / "session1", run
+
+
+@pytest.fixture(scope="module")
+def sessions(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("handover")
+    assert _tables(tmp, "straight") == 0  # one uninterrupted run, for reference
+    out1, run1 = _stopped_run(tmp, at=10)
+    dest = tmp / "handover"
+    written = handover.save(out1, dest, commit="abc1234")
+    seen = {"written": written, "files": sorted(p.name for p in (dest / TASK / ROW).rglob("*"))}
+    assert _tables(tmp, "resumed", "--resume-from", str(dest)) == 0  # a new session: new run folders
+    return tmp, dest, seen
+
+
+@pytest.mark.slow
+def test_a_stopped_training_resumes_in_the_next_session_and_ends_as_an_uninterrupted_run(sessions):
+    tmp, dest, seen = sessions
+    assert [(m["row"], m["stage"], m["step"], m["commit"]) for m in seen["written"]] == [(ROW, "stage1", 10, "abc1234")]
+    assert seen["files"] == sorted([f"{ROW}.pt", handover.META, "stage1"])
+    straight = _final_weights(tmp / "straight" / TASK / ROW)
+    resumed = _final_weights(tmp / "resumed" / TASK / ROW)
+    assert resumed[2] == straight[2] == 24
+    for a, b in zip(straight[:2], resumed[:2]):  # EMA and raw weights, tensor for tensor
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    row = json.loads((tmp / "resumed.json").read_text())["results"][ROW][TASK]
+    assert row["resumed"] == {"stage": "stage1", "step": 10, "commit": "abc1234"}
+    assert not (dest / TASK).exists()  # finished: the hand-over is removed
+
+
+@pytest.mark.slow
+def test_a_hand_over_is_refused_by_a_run_on_other_demos_or_another_config(tmp_path):
+    out1, run1 = _stopped_run(tmp_path, at=6)
+    dest = tmp_path / "handover"
+    (meta,) = handover.save(out1, dest)
+    cfg = to_dict(load_experiment("tiny", TINY))
+    with pytest.raises(handover.HandoverConflict, match="one demo set"):
+        handover.restore(tmp_path / "a", dest, TASK, ROW, "0" * 64, cfg)
+    other = to_dict(load_experiment("tiny", TINY + ["stage1.optim.lr=1e-3"]))
+    with pytest.raises(handover.HandoverConflict, match="stage1.optim.lr"):
+        handover.restore(tmp_path / "b", dest, TASK, ROW, meta["demos_hash"], other)
+    # thread counts only change how fast: a run with other threads takes it
+    threads = to_dict(load_experiment("tiny", TINY + ["stage1.optim.threads=2"]))
+    assert handover.restore(tmp_path / "c", dest, TASK, ROW, meta["demos_hash"], threads)["step"] == 6
+    assert (tmp_path / "c" / "stage1" / f"{ROW}.pt").exists()
+    # a run that has its own checkpoint of the stage keeps it
+    assert handover.restore(tmp_path / "c", dest, TASK, ROW, meta["demos_hash"], cfg) is None
+    # a damaged file is refused
+    (dest / TASK / ROW / meta["file"]).write_bytes(b"not a checkpoint")
+    with pytest.raises(handover.HandoverConflict, match="not the file"):
+        handover.restore(tmp_path / "d", dest, TASK, ROW, meta["demos_hash"], cfg)
