@@ -81,21 +81,45 @@ def _calibration_sha(run: Path) -> str | None:
 
 def calibrate(run: Path, task: str, taus: list[float], seeds: list[int], latency) -> dict:
     """τ for FA-RDP's run, swept on a scratch export of its float16 weights (what the cells evaluate), written
-    to ``run/calibration.json``; a calibration of the same taus and seeds already there is kept."""
+    to ``run/calibration.json``. The thresholds the run's calibration already measured, on the same seeds and
+    the same weights, are kept and only the others are swept (the trials are seeded and charged from the
+    profile, so a threshold swept again gives the same row)."""
     from fardp.commands.calibrate import sweep, write_calibration
     from fardp.policies.weights_export import export_weights
 
     path = Path(run) / CALIBRATION_FILE
-    if path.exists():
-        have = json.loads(path.read_text())
-        if have.get("taus") == taus and have.get("seeds") == seeds and have.get("weights") == "float16":
-            return have
-    with tempfile.TemporaryDirectory(prefix="fardp-calib-") as tmp:
-        scratch = Path(tmp) / "weights"
-        (Path(run) / CALIBRATION_FILE).unlink(missing_ok=True)  # the scratch export must not carry an old τ
-        export_weights(run, scratch, "fardp")
-        rows = sweep(scratch, task, taus, seeds, latency, progress=False)
-    return write_calibration(run, task, taus, seeds, rows, weights="float16")
+    sources = _run_sources(run, "fardp")
+    known = {r["tau"]: r for r in _reusable_sweep(run, task, seeds, sources)}
+    missing = [t for t in taus if t not in known]
+    if not missing and json.loads(path.read_text()).get("taus") == taus:
+        return json.loads(path.read_text())
+    if missing:
+        with tempfile.TemporaryDirectory(prefix="fardp-calib-") as tmp:
+            scratch = Path(tmp) / "weights"
+            path.unlink(missing_ok=True)  # the scratch export must not carry an old τ
+            export_weights(run, scratch, "fardp")
+            known.update((r["tau"], r) for r in sweep(scratch, task, missing, seeds, latency, progress=False))
+    return write_calibration(run, task, taus, seeds, [known[t] for t in taus], weights="float16", sources=sources,
+                             reused=sorted(set(taus) - set(missing)))
+
+
+def _reusable_sweep(run: Path, task: str, seeds: list[int], sources: dict) -> list[dict]:
+    """The rows of the run's calibration that were measured on these seeds from these weights: the checkpoints'
+    sha256s it recorded match, or (a file written before it recorded them) it is newer than every checkpoint."""
+    from fardp.rundir import RunDir
+
+    path = Path(run) / CALIBRATION_FILE
+    if not path.exists():
+        return []
+    have = json.loads(path.read_text())
+    if have.get("seeds") != seeds or have.get("weights") != "float16" or have.get("task") != task:
+        return []
+    if "sources" in have:
+        same = have["sources"] == sources
+    else:
+        files = [RunDir(run).find_optional(*rel.split("/", 1)) for rel in sources]
+        same = all(f is not None and f.stat().st_mtime < path.stat().st_mtime for f in files)
+    return have.get("sweep", []) if same else []
 
 
 def hand_over_stage1(run: Path, root: Path, task: str, demos_hash: str | None = None) -> Path | None:

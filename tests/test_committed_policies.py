@@ -99,3 +99,35 @@ def test_a_folder_of_other_weights_is_never_overwritten(tmp_path):
     (run / "stage1").mkdir(parents=True)
     with pytest.raises(committed_policies.WeightsConflict, match="another run"):
         committed_policies.export(run, dest, "fardp")
+
+
+@pytest.mark.slow
+def test_a_wider_tau_grid_sweeps_only_the_new_thresholds_of_the_same_weights(campaign, monkeypatch):
+    """The calibration of a run is extended, not redone: the thresholds it measured on these seeds from these
+    weights are kept; once the run's checkpoints change, everything is swept again."""
+    from fardp.commands import calibrate as calibrate_cmd
+    from fardp.eval.latency import parse_latency
+    from fardp.seeds import CALIBRATION
+
+    tmp, _ = campaign
+    run = tmp / "second" / TASK / "fardp"
+    before = {r["tau"]: r for r in json.loads((run / "calibration.json").read_text())["sweep"]}
+    swept, real = [], calibrate_cmd.sweep
+
+    def counting(run_dir, task, taus, seeds, latency, progress=True):
+        swept.append(list(taus))
+        return real(run_dir, task, taus, seeds, latency, progress=progress)
+
+    monkeypatch.setattr(calibrate_cmd, "sweep", counting)
+    seeds, latency = CALIBRATION.seeds(2), parse_latency("profile")
+    wider = committed_policies.calibrate(run, TASK, [2.5, 5.0, 12.0], seeds, latency)
+    assert swept == [[12.0]]
+    assert [r["tau"] for r in wider["sweep"]] == [2.5, 5.0, 12.0] and wider["reused"] == [2.5, 5.0]
+    assert all(wider["sweep"][i] == before[t] for i, t in enumerate([2.5, 5.0]))
+    assert committed_policies.calibrate(run, TASK, [2.5, 5.0, 12.0], seeds, latency) == wider and len(swept) == 1
+    # a calibration of other weights (the run's checkpoints were retrained since): nothing of it is kept
+    stored = json.loads((run / "calibration.json").read_text())
+    stored["sources"] = {k: "0" * 64 for k in stored["sources"]}
+    (run / "calibration.json").write_text(json.dumps(stored))
+    committed_policies.calibrate(run, TASK, [2.5, 5.0, 12.0], seeds, latency)
+    assert swept[-1] == [2.5, 5.0, 12.0]
