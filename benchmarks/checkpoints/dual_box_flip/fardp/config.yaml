@@ -70,7 +70,7 @@ stage1:
     ema_decay: 0.999
     grad_clip: 1.0
     seed: 0
-    ckpt_every: 1000
+    ckpt_every: 500
     log_every: 25
     threads: 1
     device: cpu
@@ -94,7 +94,7 @@ stage2:
     seed: 0
     ckpt_every: 100000
     log_every: 20
-    threads: 2
+    threads: 1
     device: cpu
 stage3:
   grid:
@@ -118,7 +118,7 @@ stage3:
     seed: 0
     ckpt_every: 250
     log_every: 25
-    threads: 2
+    threads: 1
     device: cpu
 eval:
   trials: 20
