@@ -91,8 +91,10 @@ def calibrate(run: Path, task: str, taus: list[float], seeds: list[int], latency
     sources = _run_sources(run, "fardp")
     known = {r["tau"]: r for r in _reusable_sweep(run, task, seeds, sources)}
     missing = [t for t in taus if t not in known]
-    if not missing and json.loads(path.read_text()).get("taus") == taus:
-        return json.loads(path.read_text())
+    if not missing:
+        have = json.loads(path.read_text())
+        if have.get("taus") == taus:
+            return have
     if missing:
         with tempfile.TemporaryDirectory(prefix="fardp-calib-") as tmp:
             scratch = Path(tmp) / "weights"

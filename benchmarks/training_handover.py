@@ -35,12 +35,11 @@ META = "handover.json"
 TRAINING_STAGES = ("stage1", "stage2", "stage3")
 
 
+from benchmarks.paper_tables import _speed_only  # noqa: E402  the protocol's rule: thread and worker counts only change speed
+
+
 class HandoverConflict(SystemExit):
     """A hand-over that does not belong to this run (other demos, other config, a damaged file)."""
-
-
-def _speed_only(key: str) -> bool:  # the same rule as paper_tables.protocol_overrides
-    return key.endswith("threads") or key == "demos.workers"
 
 
 def _flat(d: dict, prefix: str = "") -> dict:
