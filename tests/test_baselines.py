@@ -103,3 +103,50 @@ def test_method_trains_reloads_and_runs_closed_loop(method, demos, fardp_stage1,
     again = evaluate(lambda: build_policy(method, tmp_path, cfg), TASK, [10_000],
                      sim_config_for(cfg.sim, cfg.model.obs), latency=0.01, method=method, progress=False)[0]
     np.testing.assert_allclose(rec.traces["target_x"].values, again.traces["target_x"].values)
+
+
+def network_calls_per_step(run, monkeypatch, **runtime) -> float:
+    """Network calls (denoise, fused or not) per policy call over one short closed-loop episode of hf_alone."""
+    from fardp.policies.fardp.model import FARDPModel
+
+    calls = {"n": 0}
+    for name in ("denoise", "denoise_extending"):
+        original = getattr(FARDPModel, name)
+
+        def counted(self, *a, _original=original, **kw):
+            calls["n"] += 1
+            return _original(self, *a, **kw)
+        monkeypatch.setattr(FARDPModel, name, counted)
+    cfg = load_experiment("tiny", OVERRIDES)
+    rec = evaluate(lambda: build_policy("hf_alone", run, cfg, **runtime), TASK, [10_000],
+                   sim_config_for(cfg.sim, cfg.model.obs), latency=0.01, method="hf_alone", progress=False)[0]
+    monkeypatch.undo()
+    return calls["n"] / rec.info["policy_calls"]
+
+
+def test_hf_alone_takes_its_calls_per_step_at_run_time(fardp_stage1, monkeypatch):
+    """`runtime.h_steps` / `fardp eval --h-steps` reach HF alone: three calls per step instead of one (mode h
+    with a few DDIM steps, one of the box's candidates), and an unset option keeps the config's one."""
+    run = fardp_stage1[0].parent
+    one = network_calls_per_step(run, monkeypatch)
+    three = network_calls_per_step(run, monkeypatch, h_steps=3)
+    assert one == pytest.approx(1.0, abs=0.05) and three == pytest.approx(3.0, abs=0.15), (one, three)
+
+
+def test_eval_refuses_a_call_count_the_latency_profile_did_not_time(fardp_stage1, tmp_path):
+    from fardp.cli import main as cli_main
+
+    run = str(fardp_stage1[0].parent)
+    base = ["eval", "--policy", run, "--task", TASK, "--trials", "1", "--quiet", "--method", "hf_alone"]
+    with pytest.raises(SystemExit, match="latency profile timed the method as configured"):
+        cli_main(base + ["--h-steps", "3", "--latency", "profile"])
+    with pytest.raises(SystemExit, match="has no run-time option 'h_steps'"):
+        cli_main(["eval", "--policy", run, "--task", TASK, "--trials", "1", "--method", "dp", "--h-steps", "3"])
+    with pytest.raises(SystemExit, match="at least 1"):
+        cli_main(base + ["--h-steps", "0", "--latency", "0.01"])
+    # a fixed cost is accepted; the trials are named as the variant and their config records it
+    from fardp.eval.records import load_trials
+
+    assert cli_main(base + ["--h-steps", "2", "--latency", "0.01", "--out", str(tmp_path / "ev")]) == 0
+    (trial,) = load_trials(tmp_path / "ev")
+    assert trial.method == "hf_alone-h2" and trial.config["runtime"]["h_steps"] == 2

@@ -103,3 +103,21 @@ def test_a_tau_override_on_an_eval_only_run_reaches_the_trials(tiny_run, tmp_pat
         from fardp.policies.registry import build_policy
 
         build_policy("dp", run, None, tau=8.0)
+
+
+def test_an_eval_job_under_the_latency_profile_refuses_a_changed_call_count(tiny_run, tmp_path):
+    """runtime.h_steps=3 with eval.latency=profile would charge three calls as one (the profile timed the
+    method as configured): the eval stage refuses before any trial."""
+    import shutil
+
+    from fardp.pipeline import run_stage
+
+    out, _, _ = tiny_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    shutil.rmtree(run / "eval")
+    spec = JobSpec(task="dual_button_press", preset="tiny", stages=["eval"],
+                   overrides=["runtime.h_steps=3", "eval.latency=profile", "eval.latency_s=null", "eval.trials=1"])
+    with pytest.raises(ValueError, match="h_steps changes what a call costs"):
+        run_stage("eval", spec, run)
+    assert not any((run / "eval").glob("trials/*"))  # no trial was charged the wrong cost

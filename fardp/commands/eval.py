@@ -41,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
                    help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
     p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
+    p.add_argument("--h-steps", type=int, default=None,
+                   help="network calls per high-frequency control step, for the methods that take it (fardp, "
+                        "hf_alone): 1 = one call at k = K, more = DDIM in mode h at every step [the run's]")
     p.add_argument("--method", default=None,
                    help="registered method of the run (fardp, dp, rdp, ...) [a weights folder's manifest, else fardp]")
     p.add_argument("--label", default=None, help="method name stored with the trials [METHOD, or fardp-<mode>]")
@@ -88,21 +91,31 @@ def run(args) -> int:
     runtime = {"tau": args.tau,
                "mode_policy": args.mode if "mode_policy" in options or args.mode != "adaptive" else None,
                # the command has run FA-RDP's policy on one intra-op thread; it keeps doing so (measured latency)
-               "threads": 1 if "threads" in options else None}
+               "threads": 1 if "threads" in options else None,
+               "h_steps": args.h_steps}
     try:
         check_runtime(args.method, runtime)
     except ValueError as e:
         raise SystemExit(f"fardp eval: {e}") from None
+    if args.h_steps is not None and args.h_steps < 1:
+        raise SystemExit(f"fardp eval: --h-steps must be at least 1, got {args.h_steps}")
     make_policy = lambda: build_policy(args.method, run_dir, cfg, **runtime)  # noqa: E731
     default_label = args.method if "mode_policy" not in options or args.mode == "adaptive" else f"{args.method}-{args.mode}"
+    if args.h_steps is not None:  # a variant of the method: named so, and its trials' config says what ran
+        default_label += f"-h{args.h_steps}"
+        cfg.runtime.h_steps = args.h_steps
     method = args.label or default_label
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
-    from fardp.eval.latency import describe, parse_latency
+    from fardp.eval.latency import check_profile_fits, describe, parse_latency
 
     try:
         latency = parse_latency(args.latency) if args.latency is not None else cfg.eval.latency_spec()
     except ValueError as e:
         raise SystemExit(f"fardp eval: --latency: {e}") from None
+    try:
+        check_profile_fits(latency, runtime)
+    except ValueError as e:
+        raise SystemExit(f"fardp eval: --h-steps: {e}") from None
     try:
         records = evaluate(make_policy, args.task, parse_seeds(args),
                            sim_config_for(cfg.sim, cfg.model.obs), latency, method=method, config=to_dict(cfg),

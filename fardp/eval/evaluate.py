@@ -12,6 +12,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from fardp.records import LANES, TrialRecord
+from fardp.eval.latency import check_profile_fits
 from fardp.eval.stats import wilson
 
 
@@ -94,6 +95,7 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
     runtime = cfg.runtime.options()  # the runtime section's settings reach the policy here, and only here
+    check_profile_fits(cfg.eval.latency_spec(), runtime)  # a changed call count would be charged as configured
     records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **runtime), spec.task, seeds,
                        sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
                        config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,

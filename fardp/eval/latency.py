@@ -104,6 +104,20 @@ class LatencyProfile:
         return None if entry is None else float(entry["median_ms"])
 
 
+# run-time options that change how many network calls a control step makes: the profile timed each method as
+# configured, so under it a changed count would be charged at the configured count's cost
+CALL_COUNT_OPTIONS = ("ddim_steps", "h_steps")
+
+
+def check_profile_fits(latency: LatencySpec, runtime: dict) -> None:
+    """Raise ValueError when ``latency`` is the profile and ``runtime`` sets an option that changes the calls
+    per step (``CALL_COUNT_OPTIONS``): such a variant needs ``measured`` latency or a fixed cost."""
+    changed = [k for k in CALL_COUNT_OPTIONS if runtime.get(k) is not None]
+    if latency == "profile" and changed:
+        raise ValueError(f"{changed[0]} changes what a call costs, and the latency profile timed the method as "
+                         "configured: use latency 'measured' (one thread, pinned core) or a number of seconds")
+
+
 def parse_latency(text: str | float | None) -> LatencySpec:
     """A latency setting as written in a config or on a command line: ``measured``, ``profile``, or seconds."""
     if text is None or isinstance(text, (int, float)):

@@ -66,7 +66,7 @@ METHODS: dict[str, MethodSpec] = {
         "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
         "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp",
-        policy_files=("stage1/stage1.pt",)),
+        runtime=("h_steps",), policy_files=("stage1/stage1.pt",)),
     "hf_distilled": MethodSpec(
         "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
         "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
