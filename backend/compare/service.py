@@ -15,9 +15,10 @@ from backend.compare.schemas import (Cell, CompareOut, ConfigDifference, Group, 
                                      PairedSeed, PairTest, Side, SuccessRow)
 from backend.errors import AppError
 from backend.experiments.models import Experiment
+from backend.results.tally import Tally
 from backend.jobs.models import Job
 from backend.trials.models import Trial
-from fardp.eval.stats import fisher_exact, mcnemar_paired, wilson
+from fardp.eval.stats import fisher_exact, mcnemar_paired
 
 MAX_SIDES = 10
 MAX_TRIALS_PER_SIDE = 20_000
@@ -108,11 +109,10 @@ def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
 
 
 def _cell(trials) -> Cell:
-    ended = [t for t in trials if t.eff_outcome != "aborted"]
-    k = sum(t.eff_outcome == "success" for t in ended)
-    lo, hi = wilson(k, len(ended))
-    return Cell(k=k, n=len(ended), rate=k / len(ended) if ended else None, ci_low=lo, ci_high=hi,
-                aborted=len(trials) - len(ended))
+    tally = Tally()
+    for t in trials:
+        tally.add(t.eff_outcome)
+    return Cell(**tally.fields())
 
 
 def compare(session: Session, job_ids: list[int], experiment_ids: list[int]) -> CompareOut:

@@ -12,7 +12,8 @@ from sqlalchemy.orm import Session
 
 from backend.errors import AppError
 from backend.results.schemas import PairwiseTest, ResultGroup, ResultGroups, ResultsSummary, SuccessRate
-from fardp.eval.stats import fisher_exact, wilson
+from backend.results.tally import Tally
+from fardp.eval.stats import fisher_exact
 from backend.trials.models import Trial
 
 
@@ -51,28 +52,20 @@ def summary(session: Session, verdict: str = "annotated", **filters) -> ResultsS
         select(Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key, func.count())
         .group_by(Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key), **filters)).all()
     groups: dict[tuple[str, str], dict] = defaultdict(
-        lambda: {"k": 0, "n": 0, "aborted": 0, "lanes": defaultdict(int), "failures": defaultdict(int),
-                 "keys": set()})
+        lambda: {"tally": Tally(), "lanes": defaultdict(int), "failures": defaultdict(int), "keys": set()})
     total = 0
     for method, task, outcome, lane, failure, key, count in outcome_counts:
         g = groups[(method, task)]
         g["keys"].add(key)
         total += count
-        if outcome == "aborted":
-            g["aborted"] += count
+        if not g["tally"].add(outcome, count):
             continue
-        g["n"] += count
-        g["k"] += count if outcome == "success" else 0
         g["lanes"][lane or "none"] += count
         if failure:
             g["failures"][failure] += count
-    rates = []
-    for (method, task), g in sorted(groups.items()):
-        lo, hi = wilson(g["k"], g["n"])
-        rates.append(SuccessRate(method=method, task=task, k=g["k"], n=g["n"],
-                                 rate=g["k"] / g["n"] if g["n"] else None, ci_low=lo, ci_high=hi,
-                                 aborted=g["aborted"], lanes=dict(g["lanes"]), failures=dict(g["failures"]),
-                                 config_keys=sorted(g["keys"], key=lambda k: k or "")))
+    rates = [SuccessRate(method=method, task=task, **g["tally"].fields(), lanes=dict(g["lanes"]),
+                         failures=dict(g["failures"]), config_keys=sorted(g["keys"], key=lambda k: k or ""))
+             for (method, task), g in sorted(groups.items())]
     pairwise = []
     by_task: dict[str, list[SuccessRate]] = defaultdict(list)
     for r in rates:
@@ -110,22 +103,16 @@ def grouped(session: Session, group_by: list[str], verdict: str = "annotated", *
     counts = session.execute(_filtered(
         select(*cols, Trial.config_key, outcome_col, func.count())
         .group_by(*cols, Trial.config_key, outcome_col), **filters)).all()
-    cells: dict[tuple, dict] = defaultdict(lambda: {"k": 0, "n": 0, "aborted": 0, "keys": defaultdict(int)})
+    cells: dict[tuple, dict] = defaultdict(lambda: {"tally": Tally(), "keys": defaultdict(int)})
     total = 0
     for *values, key, outcome, count in counts:
         c = cells[tuple(values[:len(cols)])]
         total += count
         c["keys"][key or ""] += count
-        if outcome == "aborted":
-            c["aborted"] += count
-            continue
-        c["n"] += count
-        c["k"] += count if outcome == "success" else 0
+        c["tally"].add(outcome, count)
     rows = []
     # nulls last within each key; each position holds one column's type, so the pairs always compare
     for values, c in sorted(cells.items(), key=lambda kv: tuple((v is None, 0 if v is None else v) for v in kv[0])):
-        lo, hi = wilson(c["k"], c["n"])
-        rows.append(ResultGroup(group=dict(zip(group_by, values)), k=c["k"], n=c["n"], rate=c["k"] / c["n"] if c["n"] else None,
-                                ci_low=lo, ci_high=hi, aborted=c["aborted"], config_keys=dict(c["keys"]),
+        rows.append(ResultGroup(group=dict(zip(group_by, values)), **c["tally"].fields(), config_keys=dict(c["keys"]),
                                 mixed_configs=len(c["keys"]) > 1))
     return ResultGroups(group_by=group_by, rows=rows, trials=total)
