@@ -325,7 +325,8 @@ def test_a_slow_broker_does_not_block_the_event_loop(sqlite_url, tmp_path):
     from lab_server import LiveServer
 
     lab = Lab(sqlite_url, tmp_path)
-    lab.app.state.dispatcher = DownBroker(delay=2.0)
+    delay = 5.0  # long beside the load's own stalls (up to 1.5 s seen under CI beside two trainings)
+    lab.app.state.dispatcher = DownBroker(delay=delay)
     with LiveServer(lab.app) as srv:
         results = {}
 
@@ -344,7 +345,8 @@ def test_a_slow_broker_does_not_block_the_event_loop(sqlite_url, tmp_path):
             time.sleep(0.05)
         t.join()
     assert results["job"].status_code == 201
-    assert worst < 0.5, f"a request waited {worst:.2f} s behind a broker send"
+    # a blocked loop would hold a request for the rest of the send (> 4.5 s); load alone stalls one < 1.5 s
+    assert worst < delay / 2.5, f"a request waited {worst:.2f} s behind a {delay:.0f} s broker send"
 
 
 # -- 17. orphan checkpoint temp files ---------------------------------------------------------------------

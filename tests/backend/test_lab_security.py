@@ -98,17 +98,20 @@ def test_token_role_of_an_existing_user_is_refused_unless_set_role(tmp_path):
 def test_revoking_a_token_closes_its_open_event_stream(lab):
     r = lab.post("/users", {"name": "watcher", "role": "viewer"}, role="admin")
     token, token_id = r.json()["token"], r.json()["token_id"]
-    closed = {}
+    closed, opened = {}, threading.Event()
 
-    def revoke_soon():
-        time.sleep(0.5)
+    def revoke_once_open():
+        # revoke only once the stream is open: a fixed sleep raced the stream's own start on a loaded machine
+        assert opened.wait(20), "the event stream never opened"
+        time.sleep(0.3)
         closed["revoked_at"] = time.monotonic()
         assert lab.client.delete(f"/api/v1/tokens/{token_id}", headers=lab.h("admin")).status_code == 200
 
-    threading.Thread(target=revoke_soon).start()
+    threading.Thread(target=revoke_once_open).start()
     start = time.monotonic()
     with lab.client.stream("GET", "/api/v1/events", params={"token": token, "timeout_s": 30}) as resp:
         assert resp.status_code == 200
+        opened.set()
         text = "".join(resp.iter_text())
     ended = time.monotonic()
     assert ended - start < 10, "the stream outlived its revoked token"
