@@ -181,6 +181,16 @@ def test_a_run_lacking_a_stage_the_method_needs_is_refused(runs, tmp_path, capsy
     assert m["stages"] == ["stage1"]
 
 
+def test_fardps_folder_serves_the_rows_evaluated_from_its_run_and_no_other(runs, tmp_path):
+    """HF alone and HF-distilled alone are evaluated from FA-RDP's run (as the tables do): `fardp eval --method
+    hf_alone` on FA-RDP's exported folder runs, in mode h; a method with its own run is refused, naming both."""
+    _, folder = runs["fardp"]
+    (trial,) = _eval(folder, tmp_path / "ev", [10_000], method="hf_alone")
+    assert trial.method == "hf_alone" and set(trial.traces["mode"].values) == {1.0}  # mode h only
+    with pytest.raises(SystemExit, match="holds a 'fardp' policy, not 'implicit_rdp'"):
+        _eval(folder, tmp_path / "ev2", [10_000], method="implicit_rdp")
+
+
 @pytest.mark.parametrize("method", sorted(__import__("fardp.policies.registry", fromlist=["x"]).METHODS))
 def test_every_method_names_the_checkpoints_its_policy_loads(method, tmp_path):
     """Each registered method is exportable: the registry names its policy's files, and a run without them is

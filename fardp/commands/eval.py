@@ -67,7 +67,7 @@ def run(args) -> int:
     from fardp.interfaces import TASK_NAMES
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
-    from fardp.policies.registry import build_policy, check_runtime, method_names, runtime_options
+    from fardp.policies.registry import build_policy, check_runtime, get_spec, method_names, runtime_options
     from fardp.experiment import load_run_config
     from fardp.rundir import ManifestError, RunDir
 
@@ -77,10 +77,11 @@ def run(args) -> int:
         raise SystemExit(f"fardp eval: {args.policy}: unreadable manifest.json ({e})") from None
     if args.method is None:
         args.method = manifest["method"] if manifest else "fardp"
-    elif manifest and manifest["method"] != args.method:
-        raise SystemExit(f"fardp eval: {args.policy} holds a {manifest['method']!r} policy, not {args.method!r}")
     if args.method not in method_names():
         raise SystemExit(f"fardp eval: unknown method {args.method!r} (methods: {', '.join(method_names())})")
+    # a method evaluated from another's run (hf_alone, hf_distilled: FA-RDP's) reads that method's folder too
+    if manifest and manifest["method"] not in (args.method, get_spec(args.method).evaluates_run_of):
+        raise SystemExit(f"fardp eval: {args.policy} holds a {manifest['method']!r} policy, not {args.method!r}")
     run_dir = Path(args.policy)
     try:
         cfg = load_run_config(run_dir)
