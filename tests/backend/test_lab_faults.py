@@ -325,7 +325,7 @@ def test_a_slow_broker_does_not_block_the_event_loop(sqlite_url, tmp_path):
     from lab_server import LiveServer
 
     lab = Lab(sqlite_url, tmp_path)
-    delay = 5.0  # long beside the load's own stalls (up to 1.5 s seen under CI beside two trainings)
+    delay = 5.0  # long beside the load's own stalls (up to 2 s seen under CI beside two trainings)
     lab.app.state.dispatcher = DownBroker(delay=delay)
     with LiveServer(lab.app) as srv:
         results = {}
@@ -337,16 +337,21 @@ def test_a_slow_broker_does_not_block_the_event_loop(sqlite_url, tmp_path):
         t = threading.Thread(target=submit)
         t.start()
         time.sleep(0.3)  # the submit is inside its send now
-        worst = 0.0
+        waits = []
         while t.is_alive():
             t0 = time.monotonic()
             assert httpx.get(f"{srv.url}/api/v1/health", timeout=10).status_code == 200
-            worst = max(worst, time.monotonic() - t0)
+            waits.append(time.monotonic() - t0)
             time.sleep(0.05)
         t.join()
     assert results["job"].status_code == 201
-    # a blocked loop would hold a request for the rest of the send (> 4.5 s); load alone stalls one < 1.5 s
-    assert worst < delay / 2.5, f"a request waited {worst:.2f} s behind a {delay:.0f} s broker send"
+    # A blocked loop holds every request for the rest of the send: one or two get through in 5 s. A free loop
+    # answers dozens. The count and the median are the test, not the worst wait: under CI beside two
+    # trainings, load alone has stalled single requests for 1.5 to 2 s.
+    waits.sort()
+    median = waits[len(waits) // 2]
+    assert len(waits) >= 5 and median < delay / 5, (
+        f"{len(waits)} requests answered during a {delay:.0f} s broker send, median wait {median:.2f} s")
 
 
 # -- 17. orphan checkpoint temp files ---------------------------------------------------------------------
