@@ -63,6 +63,39 @@ def test_end_at_success_drops_only_the_windows_after_the_task_was_done(tmp_path)
     assert len(cut[1]) == len(full[1])
 
 
+def _press_and_retract_episode():
+    """A demo that pushes along +x until 2.0 s, holds 0.5 mm short of its furthest target until 2.5 s, then
+    retracts 30 mm over 1 s; success is decided at 2.8 s, during the retract."""
+    s = ramp_episode()
+    t30, pose, _ = s["tcp_target"]
+    target = pose.copy()
+    x = np.where(t30 < 2.0, 0.01 * t30, 0.0195)
+    target[:, 0] = np.where(t30 < 2.5, x, 0.0195 - 0.03 * np.clip(t30 - 2.5, 0, 1))
+    s["tcp_target"] = (t30, target, 30.0)
+    return s
+
+
+def test_end_at_retract_ends_the_windows_where_the_retract_starts_and_no_chunk_holds_it(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    w.write_episode(_press_and_retract_episode(), {"success_t": 2.8})
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    tm = TimingConfig()
+    before = WindowDataset(ds, ds.names, tm, DataConfig(end_at_success=True), obs="lowdim")
+    after = WindowDataset(ds, ds.names, tm, DataConfig(end_at_success=True, end_at_retract=True), obs="lowdim")
+    t0_before, t0_after = before.arrays[LOWDIM][:, -1, 0], after.arrays[LOWDIM][:, -1, 0]
+    assert t0_before.max() > 2.7 and 2.3 < t0_after.max() <= 2.5  # the hold is kept, the retract is not
+    # with success_t alone, windows plan the retract; with the rule, no target goes back more than the hold's
+    back = lambda a: (a[ACTION_H][:, :, 0] + a[REF_POSE][:, :1]).max(1) - (a[ACTION_H][:, -1, 0] + a[REF_POSE][:, 0])  # noqa: E731
+    assert back(before.arrays).max() > 0.02
+    assert back(after.arrays).max() <= 0.0005 + 1e-6
+    # up to the retract the windows and the futures that end before it are the same
+    n = len(after)
+    np.testing.assert_array_equal(t0_after, t0_before[:n])
+    early = (t0_after - 0.1 + 47 / 30) < 2.49
+    assert early.sum() >= 5
+    np.testing.assert_array_equal(after.arrays[ACTION_H][early], before.arrays[ACTION_H][:n][early])
+
+
 def test_missing_stream_is_reported_by_episode(tmp_path):
     w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
     s = ramp_episode()

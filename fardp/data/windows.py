@@ -62,6 +62,18 @@ class DataConfig:
     # on the very states the approach passes through before it presses (the tool at rest 3 cm short of the
     # button, no force), and an evaluation ends at success, so a policy never needs it.
     end_at_success: bool = False
+    # With ``end_at_success``: end each episode where its retract starts instead, and hold every target after
+    # that at the target then. ``success_t`` is decided 0.2 s after the tool has let go, and the box's demos
+    # retract 0.3 s before that (the box falls back onto the tool as it goes), so the chunks of the windows up
+    # to success_t hold the demonstrator's 30 mm retract: 35% of the box's training windows in contact have
+    # more than 20 mm of it within the executed second. The box has to be held for 0.5 s, and two frames of
+    # observation cannot tell how long it has been held, so the policy can sample the retract early
+    # (benchmarks/box_contact_traces.py: it backs off at 0.12-0.16 rad of the 0.26 the box needs).
+    # The retract starts at the last target within ``retract_tolerance`` m of the episode's furthest push
+    # (every demonstrator pushes along +x); with this on, no chunk holds a retract. A policy trained so ends
+    # its trials at the time limit instead of by letting go (an outcome counts the event).
+    end_at_retract: bool = False
+    retract_tolerance: float = 0.001
     # Soft deadband on the wrench input, in N (torques a tenth of it, in N m): w -> sign(w) max(|w| - d, 0)
     # per component, before normalisation, in training and at run time alike (it is stored with the
     # normaliser in every checkpoint). Free-motion readings (sensor noise 0.2 N, drift) become exactly 0, so a
@@ -235,8 +247,12 @@ class WindowDataset:
         # jittered camera clock still gives consecutive frames. Other streams are read at those frames' times.
         frame_idx = np.arange(ho - 1, len(clock.t))[:, None] - (ho - 1 - np.arange(ho))[None]  # (N, h_o)
         success_t = ep.attrs.get("success_t")
+        t_end = None  # targets after it are held at its target
         if self.data.end_at_success and success_t is not None:
-            frame_idx = frame_idx[clock.t[frame_idx[:, -1]] <= float(success_t) + 1e-6]
+            t_end = float(success_t)
+            if self.data.end_at_retract:
+                t_end = self._retract_start(ep, t_end)
+            frame_idx = frame_idx[clock.t[frame_idx[:, -1]] <= t_end + 1e-6]
             if len(frame_idx) == 0:
                 raise EpisodeError(f"episode {ep.name}: no observation window before its success_t={success_t}")
         obs_times = clock.t[frame_idx]  # (N, h_o)
@@ -249,6 +265,8 @@ class WindowDataset:
         for mode, key in (("h", ACTION_H), ("l", ACTION_L)):
             dt = tm.stride(mode) / GRID_HZ
             times = t_start + np.arange(tm.horizon(mode))[None] * dt  # (N, H)
+            if t_end is not None and self.data.end_at_retract:
+                times = np.minimum(times, t_end)  # no target after the retract starts: that one is held
             targets = act_s.data[_index_at(act_s.t, times)].astype(np.float64)  # held at the last target past the end
             out[key] = np.stack([relative_action(r, tg) for r, tg in zip(ref, targets)])
             warm = tm.force_warmup // tm.stride(mode)
@@ -260,6 +278,16 @@ class WindowDataset:
         else:
             out["image_idx"] = frame_idx
         return out
+
+    def _retract_start(self, ep, success_t: float) -> float:
+        """The last target time at or before ``success_t`` within ``data.retract_tolerance`` of the episode's
+        furthest target along +x (before that time the demonstrator was still pushing or holding)."""
+        a = ep[self.data.action_source]
+        done = a.t <= success_t + 1e-6
+        if not done.any():
+            raise EpisodeError(f"episode {ep.name}: no target before its success_t={success_t}")
+        x = a.data[done, 0].astype(np.float64)
+        return float(a.t[done][np.nonzero(x >= x.max() - self.data.retract_tolerance)[0][-1]])
 
     def fit_normalizer(self) -> Normalizer:
         self.normalizer = Normalizer.fit(self.arrays, self.data.wrench_deadband)
