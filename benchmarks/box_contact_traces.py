@@ -34,6 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+BOX_Q = 3  # index of the hinge angle in the box's low-dim observation (fixture x y z, then q)
 CLASSES = ("never_up", "sank_pressing", "let_go", "held", "overload")
 
 
@@ -116,12 +117,48 @@ def summarize_folder(folder: Path) -> dict:
             "rows": rows}
 
 
+def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
+    """The same facts of the demonstrations, up to each one's success_t: when the tool first touched the box
+    (force above ``touch_n``), the box's angle where the push peaked (the low-dim observation starts with the
+    box's fixture position and hinge angle, DualBoxFlip.lowdim), and the lead of the target over the tool while touching."""
+    from fardp.data.episodes import EpisodeDataset, dataset_hash
+
+    ds = EpisodeDataset(data)
+    touch, q_peak, lag, done = [], [], [], []
+    for name in ds.names:
+        ep = ds.load(name)
+        st = float(ep.attrs["success_t"])
+        w, tg, tp, ld = ep["wrench"], ep["tcp_target"], ep["tcp_pose"], ep["lowdim"]
+        f = np.linalg.norm(w.data[:, :3], axis=1)
+        pressing = (f > touch_n) & (w.t <= st)
+        touch.append(float(w.t[np.argmax(pressing)]))
+        m = tg.t <= st
+        t_peak = tg.t[m][np.argmax(tg.data[m, 0])]
+        q_peak.append(float(ld.data[max(np.searchsorted(ld.t, t_peak, side="right") - 1, 0), BOX_Q]))
+        tc = w.t[pressing]
+        i = np.clip(np.searchsorted(tg.t, tc), 0, len(tg.t) - 1)
+        j = np.clip(np.searchsorted(tp.t, tc), 0, len(tp.t) - 1)
+        lag.append(float(1000 * np.median(tg.data[i, 0] - tp.data[j, 0])))
+        done.append(st)
+    return {"demos": str(data), "demos_hash": dataset_hash(data), "episodes": len(ds.names),
+            "first_touch_median_s": round(float(np.median(touch)), 2),
+            "success_t_median_s": round(float(np.median(done)), 2), "success_t_max_s": round(float(max(done)), 2),
+            "q_at_push_peak_median": round(float(np.median(q_peak)), 3), "q_at_push_peak_min": round(float(min(q_peak)), 3),
+            "lag_in_contact_median_mm": round(float(np.median(lag)), 2)}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("evals", nargs="+", help="folders of saved box trials (fardp eval --out)")
+    p.add_argument("--demos", default=None, help="the box's demos (demos.zarr): the same facts of the demonstrations")
     p.add_argument("--out", default=None, help="write the summaries as JSON here")
     args = p.parse_args(argv)
     out = [summarize_folder(Path(f)) for f in args.evals]
+    demos = demo_facts(Path(args.demos)) if args.demos else None
+    if demos:
+        print(f"demos: first touch {demos['first_touch_median_s']} s, done by {demos['success_t_median_s']} s (max "
+              f"{demos['success_t_max_s']}), push peaked at q {demos['q_at_push_peak_median']} (min "
+              f"{demos['q_at_push_peak_min']}), lag in contact {demos['lag_in_contact_median_mm']} mm")
     for s in out:
         print(f"{s['folder']:16s} {s['successes']}/{s['trials']} success, {s['touched']} touched the box: "
               + ", ".join(f"{c} {n}" for c, n in s["classes"].items())
@@ -131,7 +168,8 @@ def main(argv=None) -> int:
               f"{s['lag_in_contact_median_mm']['lost_contact']} | push while up (N) success "
               f"{s['push_up_median_n']['success']}, sank {s['push_up_median_n']['sank_pressing']}")
     if args.out:
-        Path(args.out).write_text(json.dumps({"benchmark": "box_contact_traces", "evaluations": out}, indent=1) + "\n")
+        Path(args.out).write_text(json.dumps({"benchmark": "box_contact_traces", "demos": demos, "evaluations": out},
+                                             indent=1) + "\n")
     return 0
 
 

@@ -22,6 +22,9 @@ chunk gives each action what the consistent control loop gives it at its own ste
     python benchmarks/contact_chunks.py benchmarks/checkpoints/dual_box_flip/fardp \\
         --data runs/retest/dual_box_flip/demos.zarr --out benchmarks/results/box_contact_chunks.json
 
+It also counts the demos' windows in contact whose executed span holds the demonstrator's retract (more than
+20 mm back from the furthest push), as the windows were trained and with ``data.end_at_retract``.
+
 Rows: ``mode_l`` (Stage 1, DDIM at 10 Hz), ``hf_alone`` (Stage 1, one call at k = K at 30 Hz) and
 ``hf_distilled`` (Stage 3's student) when the folder holds Stage 3. Splits: ``train`` (the demos Stage 1 fitted)
 and ``calib`` (the held-out 20%, layouts it never saw).
@@ -147,6 +150,37 @@ def compare(w, idx: np.ndarray, nets: dict, nz, phase: np.ndarray, seed: int, la
     return rows
 
 
+def retract_share(w, phase: np.ndarray) -> dict:
+    """How many of the demos' windows in contact have the demonstrator's retract in their executed span: the
+    span's last target more than 5 / 20 mm behind its furthest along +x (every demonstrator pushes along +x;
+    its retract after the hold goes 30 mm back, the step from its push to its hold about 1 mm)."""
+    from fardp.data.windows import ACTION_H
+
+    span = executed_span(w.timing, "h")
+    x = 1000 * w.arrays[ACTION_H][:, span, 0]
+    back = x.max(1) - x[:, -1]
+    c = phase == "contact"
+    return {"windows": int(len(w)), "contact_windows": int(c.sum()),
+            "back_over_5mm": round(float((back[c] > 5).mean()), 3) if c.any() else None,
+            "back_over_20mm": round(float((back[c] > 20).mean()), 3) if c.any() else None}
+
+
+def demo_retract(cfg, data: Path, split: str, free_n: float, contact_n: float) -> dict:
+    """retract_share of a split's windows as the policy was trained on them, and with data.end_at_retract."""
+    import dataclasses
+
+    from fardp.data.windows import WindowDataset, split_episodes
+    from fardp.data.episodes import EpisodeDataset
+
+    ds = EpisodeDataset(data)
+    out = {}
+    for name, end_at_retract in (("as_trained", cfg.data.end_at_retract), ("end_at_retract", True)):
+        dcfg = dataclasses.replace(cfg.data, end_at_retract=end_at_retract)
+        w = WindowDataset(ds, split_episodes(ds.names, dcfg)[split], cfg.model.timing, dcfg, obs=cfg.model.obs)
+        out[name] = retract_share(w, phase_of(w, free_n, contact_n))
+    return out
+
+
 def measure(policy: Path, data: Path, splits: list[str], max_windows: int, free_n: float, contact_n: float,
             seed: int) -> dict:
     from fardp.data.windows import build_windows
@@ -171,7 +205,11 @@ def measure(policy: Path, data: Path, splits: list[str], max_windows: int, free_
         if len(idx) > max_windows:  # an even subsample of the windows, the same for every network
             idx = np.sort(rng.choice(idx, max_windows, replace=False))
         rows = compare(w, idx, nets, nz, phase_of(w, free_n, contact_n)[idx], seed, split)
-        result["splits"][split] = {"episodes": len(w.episodes), "windows": int(len(idx)), "rows": rows}
+        result["splits"][split] = {"episodes": len(w.episodes), "windows": int(len(idx)), "rows": rows,
+                                   "demo_retract": demo_retract(cfg, data, split, free_n, contact_n)}
+        print(f"{split:5s} demos' contact windows with the retract in their executed span: "
+              + ", ".join(f"{k} {v['back_over_20mm']} (> 20 mm) of {v['contact_windows']}"
+                          for k, v in result["splits"][split]["demo_retract"].items()), flush=True)
     return result
 
 

@@ -42,3 +42,25 @@ def test_a_box_that_sinks_under_the_tool_and_a_held_one_are_told_apart(tmp_path)
     assert s["trials"] == 3 and s["touched"] == 2 and s["successes"] == 1
     assert {r["seed"]: r["class"] for r in s["rows"]} == {1: "sank_pressing", 2: "held"}
     assert s["classes_by_failure"] == {"lost_contact": {"sank_pressing": 1}}
+
+
+def test_the_demos_facts_read_touch_push_peak_angle_and_lead(tmp_path):
+    from fardp.data.episodes import EpisodeDatasetWriter
+
+    t30, t10 = np.arange(0, 3, 1 / 30), np.arange(0, 3, 0.1)
+    target = np.zeros((len(t30), 7), np.float32)
+    target[:, 3] = 1.0
+    target[:, 0] = np.interp(t30, [0, 2, 3], [0, 0.02, -0.01])  # furthest push at 2 s
+    tcp = target.copy()
+    tcp[:, 0] -= 0.005 * (t30 >= 1)  # 5 mm behind the target once touching
+    wrench = np.zeros((len(t30), 6), np.float32)
+    wrench[t30 >= 1, 0] = 4.0
+    low = np.zeros((len(t10), 13), np.float32)
+    low[:, 3] = np.interp(t10, [1, 2], [0, 0.26])  # the box's hinge angle
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="dual_box_flip")
+    w.write_episode({"wrench": (t30, wrench, 30.0), "tcp_target": (t30, target, 30.0), "tcp_pose": (t30, tcp, 30.0),
+                     "lowdim": (t10, low, 10.0)}, {"success_t": 2.5})
+    f = bct.demo_facts(tmp_path / "d.zarr")
+    assert f["first_touch_median_s"] == pytest.approx(1.0, abs=0.04)
+    assert f["q_at_push_peak_median"] == pytest.approx(0.26, abs=0.01)
+    assert f["lag_in_contact_median_mm"] == pytest.approx(5.0, abs=0.01) and f["success_t_max_s"] == 2.5

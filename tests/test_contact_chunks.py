@@ -74,3 +74,16 @@ def test_the_direction_angle_compares_motions_and_skips_windows_that_do_not_move
     assert np.isnan(e["direction_deg"][2])  # the third demo stands still
     assert cc.executed_span(load_experiment("tiny").model.timing, "h").start == (
         load_experiment("tiny").model.timing.now_index("h") + load_experiment("tiny").model.timing.latency("h"))
+
+
+def test_the_retract_share_counts_contact_windows_whose_executed_span_goes_back(windows):
+    w, nz = windows
+    span = cc.executed_span(w.timing, "h")
+    x = w.arrays[ACTION_H][:, :, 0].copy()
+    w.arrays[ACTION_H][::4, span.stop - 1, 0] -= 0.03  # every other contact window retracts 30 mm at its end
+    try:
+        share = cc.retract_share(w, cc.phase_of(w, 1.0, 3.0))
+    finally:
+        w.arrays[ACTION_H][:, :, 0] = x
+    assert share["contact_windows"] == len(range(0, len(w), 2))
+    assert share["back_over_20mm"] == pytest.approx(len(range(0, len(w), 4)) / share["contact_windows"], abs=1e-3)
