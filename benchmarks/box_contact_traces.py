@@ -82,7 +82,18 @@ def contact_phase(rec) -> dict | None:
             "lag_in_contact_median_mm": round(float(np.median(lag_mm[contact])), 2),
             "q_at_push_peak": round(float(q[i_peak]), 4),
             "backed_off_mm": round(float(1000 * (tx[i_peak] - tx[i_peak:].min())), 1),
-            "box_mass": (rec.info.get("params") or {}).get("box_mass")}
+            "box_mass": (rec.info.get("params") or {}).get("box_mass"),
+            # the push that holds this trial's box against the backstop (its hidden mass and centre of mass)
+            "hold_force_n": _hold_force(rec.info.get("params"))}
+
+
+def _hold_force(params: dict | None) -> float | None:
+    from fardp.sim.tasks.dual_box_flip import DualBoxFlip
+
+    try:
+        return round(DualBoxFlip().actuation_force(params), 2)
+    except (KeyError, TypeError):  # a trial that does not record the box's physics
+        return None
 
 
 def summarize_folder(folder: Path) -> dict:
@@ -110,6 +121,7 @@ def summarize_folder(folder: Path) -> dict:
                                          "lost_contact": med("lag_in_contact_median_mm",
                                                              lambda r: r["failure_category"] == "lost_contact")},
             "first_touch_median_s": med("first_touch_s", lambda r: True),
+            "hold_force_median_n": {c: med("hold_force_n", lambda r, c=c: r["class"] == c) for c in CLASSES},
             "q_at_push_peak_median": {c: med("q_at_push_peak", lambda r, c=c: r["class"] == c) for c in CLASSES},
             "backed_off_mm_median": {c: med("backed_off_mm", lambda r, c=c: r["class"] == c) for c in CLASSES},
             "push_up_median_n": {"success": med("push_up_median_n", lambda r: r["outcome"] == "success"),
@@ -124,7 +136,7 @@ def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
     from fardp.data.episodes import EpisodeDataset, dataset_hash
 
     ds = EpisodeDataset(data)
-    touch, q_peak, lag, done = [], [], [], []
+    touch, q_peak, lag, done, retract = [], [], [], [], []
     for name in ds.names:
         ep = ds.load(name)
         st = float(ep.attrs["success_t"])
@@ -134,6 +146,11 @@ def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
         touch.append(float(w.t[np.argmax(pressing)]))
         m = tg.t <= st
         t_peak = tg.t[m][np.argmax(tg.data[m, 0])]
+        x, tt = tg.data[m, 0].astype(np.float64), tg.t[m]
+        i = len(x) - 1  # data.end_at_retract's rule: back from success_t while the target moves back > 2 mm/s
+        while i > 0 and (x[i] - x[i - 1]) / (tt[i] - tt[i - 1]) < -0.002:
+            i -= 1
+        retract.append(st - float(tt[i]))
         q_peak.append(float(ld.data[max(np.searchsorted(ld.t, t_peak, side="right") - 1, 0), BOX_Q]))
         tc = w.t[pressing]
         i = np.clip(np.searchsorted(tg.t, tc), 0, len(tg.t) - 1)
@@ -144,7 +161,8 @@ def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
             "first_touch_median_s": round(float(np.median(touch)), 2),
             "success_t_median_s": round(float(np.median(done)), 2), "success_t_max_s": round(float(max(done)), 2),
             "q_at_push_peak_median": round(float(np.median(q_peak)), 3), "q_at_push_peak_min": round(float(min(q_peak)), 3),
-            "lag_in_contact_median_mm": round(float(np.median(lag)), 2)}
+            "lag_in_contact_median_mm": round(float(np.median(lag)), 2),
+            "retract_start_before_success_median_s": round(float(np.median(retract)), 2)}
 
 
 def main(argv=None) -> int:

@@ -69,11 +69,13 @@ class DataConfig:
     # more than 20 mm of it within the executed second. The box has to be held for 0.5 s, and two frames of
     # observation cannot tell how long it has been held, so the policy can sample the retract early
     # (benchmarks/box_contact_traces.py: it backs off at 0.12-0.16 rad of the 0.26 the box needs).
-    # The retract starts at the last target within ``retract_tolerance`` m of the episode's furthest push
-    # (every demonstrator pushes along +x); with this on, no chunk holds a retract. A policy trained so ends
-    # its trials at the time limit instead of by letting go (an outcome counts the event).
+    # The retract is the motion back along -x (every demonstrator pushes along +x) under way at success_t;
+    # it starts at the last target before it that was not moving back faster than ``retract_speed`` m/s (the
+    # box's demonstrator holds its target still before it retracts). With this on, no chunk holds a retract.
+    # A policy trained so ends its trials at the time limit instead of by letting go (an outcome counts the
+    # event).
     end_at_retract: bool = False
-    retract_tolerance: float = 0.001
+    retract_speed: float = 0.002
     # Soft deadband on the wrench input, in N (torques a tenth of it, in N m): w -> sign(w) max(|w| - d, 0)
     # per component, before normalisation, in training and at run time alike (it is stored with the
     # normaliser in every checkpoint). Free-motion readings (sensor noise 0.2 N, drift) become exactly 0, so a
@@ -280,14 +282,18 @@ class WindowDataset:
         return out
 
     def _retract_start(self, ep, success_t: float) -> float:
-        """The last target time at or before ``success_t`` within ``data.retract_tolerance`` of the episode's
-        furthest target along +x (before that time the demonstrator was still pushing or holding)."""
+        """Where the retract that is under way at ``success_t`` began: going back from ``success_t``, the first
+        target that is not moving back along x faster than ``data.retract_speed`` (m/s). An episode that is not
+        retracting at ``success_t`` keeps it."""
         a = ep[self.data.action_source]
-        done = a.t <= success_t + 1e-6
-        if not done.any():
+        done = np.nonzero(a.t <= success_t + 1e-6)[0]
+        if len(done) == 0:
             raise EpisodeError(f"episode {ep.name}: no target before its success_t={success_t}")
-        x = a.data[done, 0].astype(np.float64)
-        return float(a.t[done][np.nonzero(x >= x.max() - self.data.retract_tolerance)[0][-1]])
+        t, x = a.t[done], a.data[done, 0].astype(np.float64)
+        i = len(t) - 1
+        while i > 0 and (x[i] - x[i - 1]) / max(t[i] - t[i - 1], 1e-9) < -self.data.retract_speed:
+            i -= 1
+        return float(t[i])
 
     def fit_normalizer(self) -> Normalizer:
         self.normalizer = Normalizer.fit(self.arrays, self.data.wrench_deadband)
