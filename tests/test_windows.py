@@ -96,6 +96,17 @@ def test_end_at_retract_ends_the_windows_where_the_retract_starts_and_no_chunk_h
     np.testing.assert_array_equal(after.arrays[ACTION_H][early], before.arrays[ACTION_H][:n][early])
 
 
+def test_end_at_retract_keeps_success_t_when_nothing_is_retracting_there(tmp_path):
+    w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
+    w.write_episode(ramp_episode(), {"success_t": 2.0})  # the target still moves forward at success_t
+    ds = EpisodeDataset(tmp_path / "d.zarr")
+    tm = TimingConfig()
+    a = WindowDataset(ds, ds.names, tm, DataConfig(end_at_success=True), obs="lowdim")
+    b = WindowDataset(ds, ds.names, tm, DataConfig(end_at_success=True, end_at_retract=True), obs="lowdim")
+    np.testing.assert_array_equal(a.arrays[LOWDIM], b.arrays[LOWDIM])
+    assert b.arrays[ACTION_H][-1, -1, 0] == pytest.approx(2.0 - b.arrays[REF_POSE][-1, 0], abs=1 / 30)  # held from 2 s
+
+
 def test_missing_stream_is_reported_by_episode(tmp_path):
     w = EpisodeDatasetWriter(tmp_path / "d.zarr", task="x")
     s = ramp_episode()
