@@ -134,6 +134,7 @@ def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
     (force above ``touch_n``), the box's angle where the push peaked (the low-dim observation starts with the
     box's fixture position and hinge angle, DualBoxFlip.lowdim), and the lead of the target over the tool while touching."""
     from fardp.data.episodes import EpisodeDataset, dataset_hash
+    from fardp.data.windows import DataConfig, retract_start
 
     ds = EpisodeDataset(data)
     touch, q_peak, lag, done, retract = [], [], [], [], []
@@ -146,11 +147,7 @@ def demo_facts(data: Path, touch_n: float = 1.5) -> dict:
         touch.append(float(w.t[np.argmax(pressing)]))
         m = tg.t <= st
         t_peak = tg.t[m][np.argmax(tg.data[m, 0])]
-        x, tt = tg.data[m, 0].astype(np.float64), tg.t[m]
-        i = len(x) - 1  # data.end_at_retract's rule: back from success_t while the target moves back > 2 mm/s
-        while i > 0 and (x[i] - x[i - 1]) / (tt[i] - tt[i - 1]) < -0.002:
-            i -= 1
-        retract.append(st - float(tt[i]))
+        retract.append(st - retract_start(tg.t[m], tg.data[m, 0], DataConfig().retract_speed))
         q_peak.append(float(ld.data[max(np.searchsorted(ld.t, t_peak, side="right") - 1, 0), BOX_Q]))
         tc = w.t[pressing]
         i = np.clip(np.searchsorted(tg.t, tc), 0, len(tg.t) - 1)

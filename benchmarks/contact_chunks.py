@@ -165,19 +165,18 @@ def retract_share(w, phase: np.ndarray) -> dict:
             "back_over_20mm": round(float((back[c] > 20).mean()), 3) if c.any() else None}
 
 
-def demo_retract(cfg, data: Path, split: str, free_n: float, contact_n: float) -> dict:
-    """retract_share of a split's windows as the policy was trained on them, and with data.end_at_retract."""
+def demo_retract(w, cfg, data: Path, split: str, free_n: float, contact_n: float) -> dict:
+    """retract_share of a split's windows ``w`` as the policy was trained on them, and with data.end_at_retract."""
     import dataclasses
 
     from fardp.data.windows import WindowDataset, split_episodes
     from fardp.data.episodes import EpisodeDataset
 
+    out = {"as_trained": retract_share(w, phase_of(w, free_n, contact_n))}
     ds = EpisodeDataset(data)
-    out = {}
-    for name, end_at_retract in (("as_trained", cfg.data.end_at_retract), ("end_at_retract", True)):
-        dcfg = dataclasses.replace(cfg.data, end_at_retract=end_at_retract)
-        w = WindowDataset(ds, split_episodes(ds.names, dcfg)[split], cfg.model.timing, dcfg, obs=cfg.model.obs)
-        out[name] = retract_share(w, phase_of(w, free_n, contact_n))
+    dcfg = dataclasses.replace(cfg.data, end_at_retract=True)
+    cut = WindowDataset(ds, split_episodes(ds.names, dcfg)[split], cfg.model.timing, dcfg, obs=cfg.model.obs)
+    out["end_at_retract"] = retract_share(cut, phase_of(cut, free_n, contact_n))
     return out
 
 
@@ -206,7 +205,7 @@ def measure(policy: Path, data: Path, splits: list[str], max_windows: int, free_
             idx = np.sort(rng.choice(idx, max_windows, replace=False))
         rows = compare(w, idx, nets, nz, phase_of(w, free_n, contact_n)[idx], seed, split)
         result["splits"][split] = {"episodes": len(w.episodes), "windows": int(len(idx)), "rows": rows,
-                                   "demo_retract": demo_retract(cfg, data, split, free_n, contact_n)}
+                                   "demo_retract": demo_retract(w, cfg, data, split, free_n, contact_n)}
         print(f"{split:5s} demos' contact windows with the retract in their executed span: "
               + ", ".join(f"{k} {v['back_over_20mm']} (> 20 mm) of {v['contact_windows']}"
                           for k, v in result["splits"][split]["demo_retract"].items()), flush=True)

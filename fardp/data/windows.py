@@ -64,7 +64,7 @@ class DataConfig:
     end_at_success: bool = False
     # With ``end_at_success``: end each episode where its retract starts instead, and hold every target after
     # that at the target then. ``success_t`` is decided 0.2 s after the tool has let go, and the box's demos
-    # retract 0.3 s before that (the box falls back onto the tool as it goes), so the chunks of the windows up
+    # retract 0.6 s before that (the box falls back onto the tool as it goes), so the chunks of the windows up
     # to success_t hold the demonstrator's 30 mm retract: 35% of the box's training windows in contact have
     # more than 20 mm of it within the executed second. The box has to be held for 0.5 s, and two frames of
     # observation cannot tell how long it has been held, so the policy can sample the retract early
@@ -192,6 +192,17 @@ def _like(a: np.ndarray, x):
     return a
 
 
+def retract_start(t: np.ndarray, x: np.ndarray, speed: float) -> float:
+    """Where the retract under way at the end of a target track (times ``t``, x positions ``x``) began: going
+    back from the end, the first target that is not moving back along x faster than ``speed`` (m/s). A track
+    that is not retracting at its end keeps its last time (``data.end_at_retract``)."""
+    x = np.asarray(x, dtype=np.float64)
+    i = len(t) - 1
+    while i > 0 and (x[i] - x[i - 1]) / max(t[i] - t[i - 1], 1e-9) < -speed:
+        i -= 1
+    return float(t[i])
+
+
 class WindowDataset:
     """All windows of a set of episodes, precomputed as index/value arrays for fast batch gathers."""
 
@@ -282,18 +293,11 @@ class WindowDataset:
         return out
 
     def _retract_start(self, ep, success_t: float) -> float:
-        """Where the retract that is under way at ``success_t`` began: going back from ``success_t``, the first
-        target that is not moving back along x faster than ``data.retract_speed`` (m/s). An episode that is not
-        retracting at ``success_t`` keeps it."""
         a = ep[self.data.action_source]
-        done = np.nonzero(a.t <= success_t + 1e-6)[0]
-        if len(done) == 0:
+        done = a.t <= success_t + 1e-6
+        if not done.any():
             raise EpisodeError(f"episode {ep.name}: no target before its success_t={success_t}")
-        t, x = a.t[done], a.data[done, 0].astype(np.float64)
-        i = len(t) - 1
-        while i > 0 and (x[i] - x[i - 1]) / max(t[i] - t[i - 1], 1e-9) < -self.data.retract_speed:
-            i -= 1
-        return float(t[i])
+        return retract_start(a.t[done], a.data[done, 0], self.data.retract_speed)
 
     def fit_normalizer(self) -> Normalizer:
         self.normalizer = Normalizer.fit(self.arrays, self.data.wrench_deadband)
