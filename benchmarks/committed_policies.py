@@ -51,16 +51,19 @@ def _run_sources(run: Path, method: str) -> dict:
     return out
 
 
-def export(run: Path, dest: Path, method: str, redo: bool = False) -> Path:
+def export(run: Path, dest: Path, method: str, redo: bool = False, eval_latency=None) -> Path:
     """``dest`` holding ``run``'s weights of ``method``: written, or kept when it already holds exactly these
     checkpoints (same source sha256s) and the run's calibration. The same weights with another calibration are
-    written again; a folder of other weights is refused unless ``redo``."""
-    from fardp.policies.weights_export import export_weights
+    written again; a folder of other weights is refused unless ``redo``. ``eval_latency``: the latency model the
+    folder's cells are charged under, recorded in its manifest (``fardp eval --policy`` defaults to it)."""
+    from fardp.policies.weights_export import EVAL_LATENCY, export_weights, record_eval_latency
 
     have = read_manifest(dest)
     if have is not None:
         same = have.get("method") == method and have.get("source", {}).get("checkpoints") == _run_sources(run, method)
         if same and have.get("files", {}).get(CALIBRATION_FILE) == _calibration_sha(run):
+            if eval_latency is not None and have.get(EVAL_LATENCY) != eval_latency:
+                record_eval_latency(dest, eval_latency)
             return dest
         if not (same or redo):
             raise WeightsConflict(f"{dest} holds weights of another run ({have.get('source', {}).get('run')}): "
@@ -68,7 +71,7 @@ def export(run: Path, dest: Path, method: str, redo: bool = False) -> Path:
         shutil.rmtree(dest)
     elif dest.exists() and any(dest.iterdir()):
         raise WeightsConflict(f"{dest} exists, is not empty and is not a weights folder")
-    export_weights(run, dest, method)
+    export_weights(run, dest, method, eval_latency=eval_latency)
     return dest
 
 

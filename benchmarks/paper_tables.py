@@ -282,7 +282,7 @@ def main(argv=None) -> int:
                 calibration = committed.calibrate(run, task, calib_taus, calib_seeds, latency)
                 log(f"{task} {method}: tau {calibration['tau']} from {len(calib_seeds)} calibration trials per tau "
                     + " ".join(f"{r['tau']}:{r['k']}/{r['n']}" for r in calibration["sweep"]))
-            policy_dir = policy_source(method, run, weights, task, args.redo)
+            policy_dir = policy_source(method, run, weights, task, args.redo, latency)
             recs = evaluate(lambda: build_policy(base_method(method), policy_dir, row_cfg), task, seeds,  # noqa: B023
                             sim_config_for(cfg.sim, cfg.model.obs), latency, method=method,
                             out_dir=root / "trials" / method, progress=False, profile_method=base_method(method),
@@ -320,16 +320,18 @@ def main(argv=None) -> int:
     return 0
 
 
-def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bool) -> Path:
+def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bool, latency=None) -> Path:
     """What a row is evaluated from: the committed weights folder of the run it is evaluated from (FA-RDP's for
     HF alone and HF-distilled alone), exported now if needed, or the run itself (no --weights, or a row whose
-    weights are not committed)."""
+    weights are not committed). ``latency``: the cells' latency model, recorded in the folder's manifest so
+    that ``fardp eval --policy`` on it charges the same by default."""
     from benchmarks import committed_policies as committed
 
     owner = shared_run(base_method(row)) or row
     if weights is None or owner not in committed.COMMITTED_ROWS:
         return run
-    dest = committed.export(run, committed.folder(weights, task, owner), base_method(owner), redo=redo)
+    dest = committed.export(run, committed.folder(weights, task, owner), base_method(owner), redo=redo,
+                           eval_latency=latency)
     if owner == "fardp":
         committed.retire_handover(weights, task)
     return dest

@@ -59,6 +59,21 @@ def config_differences(a: dict, b: dict) -> list[str]:
     return sorted(k for k in fa.keys() | fb.keys() if fa.get(k) != fb.get(k))
 
 
+def resolved(stored: dict, where: str = "the hand-over") -> dict:
+    """A checkpoint's stored config read by today's code: keys added since it was written take their defaults.
+
+    New keys come in at the default that keeps the old behaviour, so a hand-over trained before a key existed
+    is the same row as a run that leaves the key at its default (and a different one from a run that sets it).
+    A key today's code no longer knows raises HandoverConflict, naming it."""
+    from fardp.config import ConfigError, from_dict, merge, to_dict
+    from fardp.experiment import ExperimentConfig, upgrade_stored
+
+    try:
+        return to_dict(from_dict(ExperimentConfig, merge(to_dict(ExperimentConfig()), upgrade_stored(stored))))
+    except ConfigError as e:
+        raise HandoverConflict(f"{where} was trained under a config this code does not read ({e})") from None
+
+
 def in_training(run: Path) -> tuple[str, Path] | None:
     """(stage, checkpoint) of the stage of ``run`` that has a checkpoint but has not finished, if any. A linked
     stage (another row's Stage 1, shared) belongs to that row and is not handed over from here."""
@@ -124,7 +139,7 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
     if meta["demos_hash"] != demos_hash:
         raise HandoverConflict(f"{where} was trained on demos {meta['demos_hash'][:12]}, this run's are "
                                f"{demos_hash[:12]}: one task, one demo set")
-    differ = config_differences(load(src)["config"], config)
+    differ = config_differences(resolved(load(src)["config"], where), config)
     if differ:
         raise HandoverConflict(f"{where} was trained under another config ({', '.join(differ[:5])}"
                                f"{' ...' if len(differ) > 5 else ''}): a row is trained under one config")

@@ -5,6 +5,7 @@ evaluates its cell (and HF alone's) from the exported folder, so that `fardp eva
 committed cell's trials back. Tiny runs on a real sim task."""
 import json
 
+import numpy as np
 import pytest
 import torch
 
@@ -83,11 +84,16 @@ def test_a_committed_cell_is_reproduced_trial_for_trial_by_fardp_eval_on_its_fol
     assert cell["policy"].endswith(f"weights/{TASK}/fardp")
     assert results["hf_alone"][TASK]["policy"] == cell["policy"]  # evaluated from FA-RDP's folder too
     _, trials = read_cell(tmp / cell["trials_file"])
+    # the bare command of the issue: the folder's manifest says its cells were charged from the latency profile
+    assert json.loads((tmp / cell["policy"] / "manifest.json").read_text())["eval_latency"] == "profile"
     assert cli_main(["eval", "--policy", cell["policy"], "--task", TASK, "--trials", "2", "--seed-start", "30000",
-                     "--latency", "profile", "--out", str(tmp_path), "--quiet"]) == 0
+                     "--out", str(tmp_path), "--quiet"]) == 0
     again = sorted(load_trials(tmp_path), key=lambda t: t.seed)
     assert [(t.seed, t.outcome == "success", t.failure_category) for t in again] == \
         [(t["seed"], t["success"], t["failure_category"]) for t in trials]
+    # charged as the cell was (a draw from the profile per call), not this machine's wall clock
+    assert [float(np.median(t.traces["latency_s"].values)) * 1e3 for t in again] == \
+        pytest.approx([t["latency_charged_median_ms"] for t in trials])
 
 
 def test_a_folder_of_other_weights_is_never_overwritten(tmp_path):

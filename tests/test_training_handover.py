@@ -1,6 +1,7 @@
 """benchmarks/training_handover.py: a training stopped in one session, handed over, and resumed in the next by
 ``paper_tables.py --resume-from`` ends with the very network an uninterrupted run makes; a run on other demos
-or under another config is refused the hand-over. Tiny runs of a real baseline on a real sim task."""
+or under another config is refused the hand-over (a config key added since the hand-over was written counts
+at its default). Tiny runs of a real baseline on a real sim task."""
 import json
 
 import pytest
@@ -10,7 +11,7 @@ from benchmarks import paper_tables, training_handover as handover
 from fardp.config import to_dict
 from fardp.experiment import load_experiment
 from fardp.pipeline import JobSpec, StageHooks, Stopping, run_pipeline, stage_done
-from fardp.rundir import load
+from fardp.rundir import load, save_atomic, sha256
 
 TASK, ROW = "dual_button_press", "regression"
 TINY = ["stage1.optim.threads=1", "stage1.optim.steps=24", "stage1.optim.batch_size=8", "stage1.optim.lr=2e-3",
@@ -93,6 +94,22 @@ def test_a_hand_over_is_refused_by_a_run_on_other_demos_or_another_config(tmp_pa
     assert (tmp_path / "c" / "stage1" / f"{ROW}.pt").exists()
     # a run that has its own checkpoint of the stage keeps it
     assert handover.restore(tmp_path / "c", dest, TASK, ROW, meta["demos_hash"], cfg) is None
+    # a hand-over trained before a config key existed is the row that leaves the key at its default
+    ck_path = dest / TASK / ROW / meta["file"]
+    ck = load(ck_path)
+    del ck["config"]["data"]["end_at_retract"]
+    save_atomic(ck, ck_path)
+    (dest / TASK / ROW / handover.META).write_text(json.dumps({**meta, "sha256": sha256(ck_path)}))
+    assert handover.restore(tmp_path / "e", dest, TASK, ROW, meta["demos_hash"], cfg)["step"] == 6
+    new_key = to_dict(load_experiment("tiny", TINY + ["data.end_at_retract=true"]))
+    with pytest.raises(handover.HandoverConflict, match="data.end_at_retract"):
+        handover.restore(tmp_path / "f", dest, TASK, ROW, meta["demos_hash"], new_key)
+    # a key this code no longer reads is named, not ignored
+    ck["config"]["data"]["retired_option"] = 1
+    save_atomic(ck, ck_path)
+    (dest / TASK / ROW / handover.META).write_text(json.dumps({**meta, "sha256": sha256(ck_path)}))
+    with pytest.raises(handover.HandoverConflict, match="data.retired_option"):
+        handover.restore(tmp_path / "g", dest, TASK, ROW, meta["demos_hash"], cfg)
     # a damaged file is refused
     (dest / TASK / ROW / meta["file"]).write_bytes(b"not a checkpoint")
     with pytest.raises(handover.HandoverConflict, match="not the file"):

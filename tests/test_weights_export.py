@@ -152,6 +152,33 @@ def test_the_folder_holds_no_optimizer_state_and_is_much_smaller(runs):
     assert (exported / "config.yaml").read_bytes() == (root / "config.yaml").read_bytes()
 
 
+def test_a_folder_is_charged_by_default_as_its_committed_cells_were(runs, tmp_path, capsys):
+    """`fardp export weights --eval-latency` writes the cells' latency model into the manifest, and `fardp eval
+    --policy DIR` without --latency charges it (the run's own eval.latency is 'measured', the wall clock)."""
+    root, _ = runs["fardp"]
+    folder = tmp_path / "w"
+    assert cli_main(["export", "weights", str(root), "--out", str(folder), "--eval-latency", "0.0125"]) == 0
+    assert json.loads((folder / "manifest.json").read_text())["eval_latency"] == "0.0125"
+    capsys.readouterr()
+    assert cli_main(["eval", "--policy", str(folder), "--task", TASK, "--seeds", str(FINAL.start),
+                     "--out", str(tmp_path / "e"), "--quiet"]) == 0
+    assert "latency model: fixed 12.5 ms" in capsys.readouterr().out
+    (trial,) = load_trials(tmp_path / "e")
+    assert np.all(trial.traces["latency_s"].values == 0.0125)
+    # and τ's sweep on the folder is charged the same way
+    from fardp.commands.calibrate import _folder_latency
+    assert _folder_latency(folder) == 0.0125 and _folder_latency(root) is None  # a run: measured, as before
+    # --latency still wins over the folder's
+    assert cli_main(["eval", "--policy", str(folder), "--task", TASK, "--seeds", str(FINAL.start),
+                     "--latency", "0.02", "--out", str(tmp_path / "f"), "--quiet"]) == 0
+    (trial,) = load_trials(tmp_path / "f")
+    assert np.all(trial.traces["latency_s"].values == 0.02)
+    # a value that is no latency model is refused before anything is written
+    with pytest.raises(SystemExit, match="--eval-latency"):
+        cli_main(["export", "weights", str(root), "--out", str(tmp_path / "x"), "--eval-latency", "fast"])
+    assert not (tmp_path / "x").exists()
+
+
 def test_a_tampered_file_is_refused_naming_it(runs, tmp_path, capsys):
     _, exported = runs["fardp"]
     bad = tmp_path / "bad"
@@ -206,16 +233,19 @@ def test_every_method_names_the_checkpoints_its_policy_loads(method, tmp_path):
 
 
 def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
-    """benchmarks/checkpoints/ (issue 21): at most 25 MB in all, every folder intact (empty until the campaign)."""
+    """benchmarks/checkpoints/ and checkpoints_v3/ (issue 21): at most 25 MB each, every folder intact."""
     from pathlib import Path
 
     from fardp.rundir import verify_manifest
 
-    root = Path(__file__).resolve().parents[1] / "benchmarks" / "checkpoints"
-    assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
     from benchmarks.committed_policies import HANDOVER, HANDOVER_METHOD
 
-    for manifest in root.glob("*/*/manifest.json"):
+    bench = Path(__file__).resolve().parents[1] / "benchmarks"
+    manifests = []
+    for root in (bench / "checkpoints", bench / "checkpoints_v3"):  # v3: the tables of the new list, until complete
+        assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
+        manifests += root.glob("*/*/manifest.json")
+    for manifest in manifests:
         m = verify_manifest(manifest.parent)
         # a folder is named after its method; a Stage 1 hand-over holds Stage 1 alone (the HF alone policy)
         method = HANDOVER_METHOD if manifest.parent.name == HANDOVER else manifest.parent.name

@@ -32,7 +32,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--trials", type=int, default=60, help="trials per tau [60]")
     p.add_argument("--seed-start", type=int, default=SEED_START)
     p.add_argument("--latency", default=None,
-                   help="'measured', 'profile' (the committed latency profile, protocol v2) or seconds [measured]")
+                   help="'measured', 'profile' (the committed latency profile, protocol v2) or seconds [a weights "
+                        "folder's eval_latency (its manifest), else measured]")
     p.add_argument("--write", action="store_true", help="store the best tau in RUN/calibration.json")
     p.add_argument("--quiet", action="store_true")
 
@@ -89,6 +90,17 @@ def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[i
     return result
 
 
+def _folder_latency(run_dir: Path):
+    """Without --latency: a committed weights folder's latency model (its manifest's eval_latency), else
+    measured."""
+    from fardp.eval.latency import parse_latency
+    from fardp.policies.weights_export import committed_latency
+    from fardp.rundir import read_manifest
+
+    committed = committed_latency(read_manifest(run_dir))
+    return parse_latency(None) if committed is None else committed  # None: measured, as before
+
+
 def run(args) -> int:
     taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
@@ -98,7 +110,7 @@ def run(args) -> int:
     seeds = [args.seed_start + i for i in range(args.trials)]
     try:
         refuse_final(seeds, "fardp calibrate")  # tau is a setting: never chosen on the final tables' seeds
-        latency = parse_latency(args.latency)
+        latency = parse_latency(args.latency) if args.latency is not None else _folder_latency(run_dir)
     except ValueError as e:
         raise SystemExit(str(e)) from None
     rows = sweep(run_dir, args.task, taus, seeds, latency, progress=not args.quiet)

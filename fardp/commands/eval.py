@@ -16,7 +16,12 @@ DESCRIPTION = """Run closed-loop trials of a trained FA-RDP run through the late
 or, with --method NAME, a baseline's run folder (e.g. stage1/dp.pt): every method is evaluated by the
 same harness, the same 100 Hz command layer and the same seeds. A weights folder written by `fardp export
 weights` (benchmarks/checkpoints/<task>/<method>/) is evaluated the same way, its method read from its
-manifest.json (whose sha256s are checked first).
+manifest.json (whose sha256s are checked first). Without --latency such a folder is charged as its
+committed cells were (its manifest's eval_latency: the latency profile for the re-test's cells), so
+
+  fardp eval --policy benchmarks/checkpoints/dual_switch_toggle/fardp --task dual_switch_toggle --trials 20 --seed-start 30000
+
+gives back the first 20 trials of that committed cell, field for field.
 Each trial is written to --out as <name>.json + <name>.npz (outcome, failure category, pre-contact
 lane, per-step traces of sigma, mode, wrench, TCP pose, commanded pose, contact, latency), the format
 the lab service ingests. Seeds default to the development block 10000+ (fardp/seeds.py: calibration
@@ -36,7 +41,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--latency", default=None,
                    help="what each policy call costs in sim time: 'measured' (wall clock), 'profile' (drawn per "
                         "call from the method's committed latency profile, seeded per trial: protocol v2), or "
-                        "seconds [the run's eval.latency, else measured]")
+                        "seconds [a committed weights folder's: the model its cells were charged under "
+                        "(manifest eval_latency); else the run's eval.latency, else measured]")
     p.add_argument("--latency-profile", default=None, help="profile file [benchmarks/results/latency_profile.json]")
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
                    help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
@@ -58,6 +64,15 @@ def parse_seeds(args) -> list[int]:
         except ValueError as e:
             raise SystemExit(f"fardp eval: --seeds must be integers separated by commas ({e})")
     return [args.seed_start + i for i in range(args.trials)]
+
+
+def default_latency(manifest: dict | None, cfg):
+    """The latency model without --latency: a committed weights folder's, the one its cells were charged
+    under (manifest ``eval_latency``: the bare command reproduces them), else the run's ``eval.latency``."""
+    from fardp.policies.weights_export import committed_latency
+
+    committed = committed_latency(manifest)
+    return cfg.eval.latency_spec() if committed is None else committed
 
 
 def run(args) -> int:
@@ -110,7 +125,7 @@ def run(args) -> int:
     from fardp.eval.latency import check_profile_fits, describe, parse_latency
 
     try:
-        latency = parse_latency(args.latency) if args.latency is not None else cfg.eval.latency_spec()
+        latency = parse_latency(args.latency) if args.latency is not None else default_latency(manifest, cfg)
     except ValueError as e:
         raise SystemExit(f"fardp eval: --latency: {e}") from None
     try:

@@ -33,6 +33,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="new folder to write (must not exist or be empty)")
     p.add_argument("--method", default=None, help="weights: the run's registered method [from its checkpoints' "
                    "names: stage1/<method>.pt, else fardp]")
+    p.add_argument("--eval-latency", default=None, help="weights: the latency model ('profile', 'measured' or "
+                   "seconds) the folder's committed trials are charged under, written to its manifest; `fardp eval "
+                   "--policy DIR` then defaults to it [not recorded: the run's eval.latency]")
     p.add_argument("--robot-type", default=None, help="info.json robot_type [fardp_sim or fardp_real, from the dataset's source]")
 
 
@@ -57,13 +60,27 @@ def _progress(i: int, n: int) -> None:
         print(f"\repisode {i}/{n}", end="\n" if i == n else "", flush=True)
 
 
+def _checked_latency(text):
+    """--eval-latency as given (the manifest keeps what was written), after checking that it parses."""
+    from fardp.eval.latency import parse_latency
+
+    if text is None:
+        return None
+    try:
+        parse_latency(text)
+    except ValueError as e:
+        raise SystemExit(f"fardp export weights: --eval-latency: {e}") from None
+    return text
+
+
 def _export_weights(args) -> int:
     from fardp.policies.weights_export import ExportError, export_weights
 
     if args.run is None or args.data is not None:
         raise SystemExit("fardp export weights: usage: fardp export weights RUN --out DIR [--method M]")
     try:
-        m = export_weights(args.run, args.out, method=args.method)
+        m = export_weights(args.run, args.out, method=args.method,
+                           eval_latency=_checked_latency(args.eval_latency))
     except (ExportError, KeyError) as e:
         raise SystemExit(f"fardp export weights: {e.args[0] if e.args else e}") from None
     print(f"wrote the {m['method']} policy of {args.run} ({', '.join(m['stages'])}; {m['dtype']}) to {args.out}: "

@@ -6,7 +6,9 @@ loads (:func:`fardp.policies.registry.policy_files`) is rewritten with only what
 network's parameters in float16 (buffers, such as noise schedules, stay float32: float16 would round a schedule's
 values near 1 to 1), the resolved config, the normaliser statistics and the model kwargs. Optimiser, scheduler,
 RNG state, the raw (non-EMA) weights and Stage 3's distillation target are left out. ``manifest.json`` names
-the method, task, stages, dtype, each file's sha256, the source checkpoints' sha256 and the code's commit.
+the method, task, stages, dtype, each file's sha256, the source checkpoints' sha256 and the code's commit, and
+(``eval_latency``) the latency model the folder's committed cells were charged under, which ``fardp eval``
+defaults to.
 
 Torch's own format is used (a plain dict, read back with ``torch.load(weights_only=True)``, which unpickles
 no code) rather than safetensors: safetensors is not a dependency of the project, and a file of it holds
@@ -26,6 +28,7 @@ from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, WEIGHTS_FORMAT, RunDir, lo
 
 DTYPE = torch.float16
 CALIBRATION_FILE = "calibration.json"  # `fardp calibrate --write`: the tau FA-RDP's policy runs with
+EVAL_LATENCY = "eval_latency"  # manifest key: the latency model the folder's committed trials were charged under
 
 
 class ExportError(ValueError):
@@ -90,9 +93,12 @@ def folder_size(root: str | Path) -> int:
     return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
 
 
-def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None = None) -> dict:
+def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None = None,
+                   eval_latency: str | float | None = None) -> dict:
     """Write the weights folder of ``method``'s policy of a run to ``out_dir``; returns the manifest (with
-    ``bytes``, the folder's size). Raises ExportError for a run that lacks a checkpoint the policy loads."""
+    ``bytes``, the folder's size). Raises ExportError for a run that lacks a checkpoint the policy loads.
+    ``eval_latency``: the latency model the folder's committed trials were charged under (see
+    :func:`record_eval_latency`)."""
     from fardp.policies.registry import get_spec, policy_files
 
     run = RunDir(run_dir)
@@ -137,5 +143,34 @@ def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None 
                    "checkpoints": {rel: sha256(src) for rel, src in sources.items()}},
         "commit": _commit(),
     }
+    if eval_latency is not None:
+        manifest[EVAL_LATENCY] = eval_latency
     (out / MANIFEST_FILE).write_text(json.dumps(manifest, indent=1) + "\n")
     return {**manifest, "bytes": folder_size(out)}
+
+
+def committed_latency(manifest: dict | None):
+    """The parsed latency model a weights folder's manifest records for its committed cells, or None."""
+    from fardp.eval.latency import parse_latency
+
+    value = (manifest or {}).get(EVAL_LATENCY)
+    return None if value is None else parse_latency(value)
+
+
+def record_eval_latency(folder: str | Path, latency: str | float) -> dict:
+    """Write into a weights folder's manifest the latency model its committed trials were charged under
+    ("profile" for protocol v2's cells). ``fardp eval --policy DIR`` defaults to it, so that the bare command
+    gives back the folder's cell trial for trial; the run's own ``eval.latency`` (the config inside the
+    checkpoints, usually "measured") says how the run was set up, not how its cells were evaluated. Only the
+    manifest changes (it lists the other files' sha256s and is not listed itself). Returns the manifest."""
+    from fardp.eval.latency import parse_latency
+    from fardp.rundir import read_manifest
+
+    parse_latency(latency)  # a bad value fails here, not at the next evaluation
+    path = Path(folder) / MANIFEST_FILE
+    manifest = read_manifest(folder)
+    if manifest is None:
+        raise ExportError(f"{folder} has no {MANIFEST_FILE}: not a weights folder")
+    manifest[EVAL_LATENCY] = latency
+    path.write_text(json.dumps(manifest, indent=1) + "\n")
+    return manifest
