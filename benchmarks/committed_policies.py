@@ -56,8 +56,11 @@ def export(run: Path, dest: Path, method: str, redo: bool = False, eval_latency=
     checkpoints (same source sha256s) and the run's calibration. The same weights with another calibration are
     written again; a folder of other weights is refused unless ``redo``. ``eval_latency``: the latency model the
     folder's cells are charged under, recorded in its manifest (``fardp eval --policy`` defaults to it)."""
+    from fardp.eval.latency import parse_latency
     from fardp.policies.weights_export import EVAL_LATENCY, export_weights, record_eval_latency
 
+    if eval_latency is not None:
+        parse_latency(eval_latency)  # a bad value fails before anything is written
     have = read_manifest(dest)
     if have is not None:
         same = have.get("method") == method and have.get("source", {}).get("checkpoints") == _run_sources(run, method)

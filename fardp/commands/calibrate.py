@@ -94,7 +94,7 @@ def _folder_latency(run_dir: Path):
     """Without --latency: a committed weights folder's latency model (its manifest's eval_latency), else
     measured."""
     from fardp.eval.latency import parse_latency
-    from fardp.policies.weights_export import committed_latency
+    from fardp.commands.eval import committed_latency
     from fardp.rundir import read_manifest
 
     committed = committed_latency(read_manifest(run_dir))

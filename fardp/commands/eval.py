@@ -66,11 +66,18 @@ def parse_seeds(args) -> list[int]:
     return [args.seed_start + i for i in range(args.trials)]
 
 
+def committed_latency(manifest: dict | None):
+    """The parsed latency model a weights folder's manifest records for its committed cells, or None."""
+    from fardp.eval.latency import parse_latency
+    from fardp.policies.weights_export import EVAL_LATENCY
+
+    value = (manifest or {}).get(EVAL_LATENCY)
+    return None if value is None else parse_latency(value)
+
+
 def default_latency(manifest: dict | None, cfg):
     """The latency model without --latency: a committed weights folder's, the one its cells were charged
     under (manifest ``eval_latency``: the bare command reproduces them), else the run's ``eval.latency``."""
-    from fardp.policies.weights_export import committed_latency
-
     committed = committed_latency(manifest)
     return cfg.eval.latency_spec() if committed is None else committed
 

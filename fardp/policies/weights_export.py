@@ -149,24 +149,16 @@ def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None 
     return {**manifest, "bytes": folder_size(out)}
 
 
-def committed_latency(manifest: dict | None):
-    """The parsed latency model a weights folder's manifest records for its committed cells, or None."""
-    from fardp.eval.latency import parse_latency
-
-    value = (manifest or {}).get(EVAL_LATENCY)
-    return None if value is None else parse_latency(value)
-
-
 def record_eval_latency(folder: str | Path, latency: str | float) -> dict:
     """Write into a weights folder's manifest the latency model its committed trials were charged under
     ("profile" for protocol v2's cells). ``fardp eval --policy DIR`` defaults to it, so that the bare command
     gives back the folder's cell trial for trial; the run's own ``eval.latency`` (the config inside the
     checkpoints, usually "measured") says how the run was set up, not how its cells were evaluated. Only the
-    manifest changes (it lists the other files' sha256s and is not listed itself). Returns the manifest."""
-    from fardp.eval.latency import parse_latency
+    manifest changes (it lists the other files' sha256s and is not listed itself). Returns the manifest.
+    The value is stored as given: callers check it with ``fardp.eval.latency.parse_latency`` (policies sit
+    below the evaluation layer)."""
     from fardp.rundir import read_manifest
 
-    parse_latency(latency)  # a bad value fails here, not at the next evaluation
     path = Path(folder) / MANIFEST_FILE
     manifest = read_manifest(folder)
     if manifest is None:
