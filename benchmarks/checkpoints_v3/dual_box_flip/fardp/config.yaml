@@ -96,7 +96,7 @@ stage2:
     seed: 0
     ckpt_every: 100000
     log_every: 20
-    threads: 2
+    threads: 1
     device: cpu
 stage3:
   grid:
@@ -120,7 +120,7 @@ stage3:
     seed: 0
     ckpt_every: 250
     log_every: 25
-    threads: 2
+    threads: 1
     device: cpu
 eval:
   trials: 20
