@@ -65,11 +65,11 @@ def resolved(stored: dict, where: str = "the hand-over") -> dict:
     New keys come in at the default that keeps the old behaviour, so a hand-over trained before a key existed
     is the same row as a run that leaves the key at its default (and a different one from a run that sets it).
     A key today's code no longer knows raises HandoverConflict, naming it."""
-    from fardp.config import ConfigError, from_dict, merge, to_dict
-    from fardp.experiment import ExperimentConfig, upgrade_stored
+    from fardp.config import ConfigError, to_dict
+    from fardp.experiment import config_from_stored
 
     try:
-        return to_dict(from_dict(ExperimentConfig, merge(to_dict(ExperimentConfig()), upgrade_stored(stored))))
+        return to_dict(config_from_stored(stored))
     except ConfigError as e:
         raise HandoverConflict(f"{where} was trained under a config this code does not read ({e})") from None
 

@@ -91,14 +91,12 @@ def write_calibration(run_dir: Path, task: str, taus: list[float], seeds: list[i
 
 
 def _folder_latency(run_dir: Path):
-    """Without --latency: a committed weights folder's latency model (its manifest's eval_latency), else
-    measured."""
-    from fardp.eval.latency import parse_latency
+    """Without --latency: a committed weights folder's latency model (its manifest's eval_latency), else None
+    (measured, as before)."""
     from fardp.commands.eval import committed_latency
     from fardp.rundir import read_manifest
 
-    committed = committed_latency(read_manifest(run_dir))
-    return parse_latency(None) if committed is None else committed  # None: measured, as before
+    return committed_latency(read_manifest(run_dir))
 
 
 def run(args) -> int:
