@@ -26,6 +26,15 @@ one JSONL per cell (one line per trial) beside the results file, under ``<result
     python benchmarks/paper_tables.py --protocol v2 --trials 100 --tasks dual_switch_toggle \
         --methods fardp implicit_rdp --results benchmarks/results/protocol_v2_switch.json
     python benchmarks/paper_tables.py --results benchmarks/results/protocol_v2_switch.json --print-only --verdicts
+
+A data setting that belongs to one task (``data.end_at_retract`` for the box) is a task override: every row of
+that task trains under it, the results file records it per task and refuses rows made under another list.
+
+    python benchmarks/paper_tables.py --protocol v2 ... --task-override dual_box_flip data.end_at_retract=true -- ...
+
+A row already measured under exactly this file's protocol, in another results file, can be carried over instead of
+being made again (``--adopt-from OTHER.json``): it is taken only if its stored config, demos, seeds, latency
+profile and trial count are this file's, and any difference is named.
 """
 from __future__ import annotations
 
@@ -180,6 +189,13 @@ def main(argv=None) -> int:
                         "evaluated [v2: on, v1: off]")
     p.add_argument("--calib-taus", default="1.5,2.5,3.5,5,8", help="thresholds swept [1.5,2.5,3.5,5,8]")
     p.add_argument("--calib-trials", type=int, default=60, help="calibration trials per tau [60]")
+    p.add_argument("--task-override", action="append", nargs=2, default=[], metavar=("TASK", "KEY=VALUE"),
+                   help="an override for every row of one task only (repeatable), recorded per task in the results "
+                        "file: a data setting that belongs to a task, e.g. dual_box_flip data.end_at_retract=true")
+    p.add_argument("--adopt-from", action="append", default=[], metavar="FILE",
+                   help="carry the wanted rows of another results file into this one where they were made under "
+                        "exactly this file's protocol (config, demos, seeds, latency profile), instead of making "
+                        "them again; rows that differ are named and left (repeatable)")
     p.add_argument("overrides", nargs="*", metavar="key=value", help="config overrides for every method")
     args = p.parse_args(argv)
     os.environ.setdefault("MUJOCO_GL", "egl")
@@ -192,6 +208,7 @@ def main(argv=None) -> int:
         d = store.data
         print(f"{results_path}: protocol {d.get('protocol', 'v1')}, preset {d.get('preset')}, {d.get('trials')} trials, "
               f"overrides {' '.join(d.get('overrides') or []) or '(none)'}"
+              + "".join(f", {t} also {' '.join(o)}" for t, o in (d.get("task_overrides") or {}).items())
               + (f", seeds {d['block']} block, latency {d.get('latency')}" if d.get("block") else ""))
         print(format_tables(store.results, args.tasks))
         if args.verdicts:
@@ -213,7 +230,14 @@ def main(argv=None) -> int:
         raise SystemExit(f"--trials/--seed-start: {e}") from None
     latency_arg = args.latency or ("profile" if v2 else "preset")
     head_extra = {"protocol": "v2", "block": block.name, "latency": latency_arg} if v2 else {}
+    per_task = task_overrides(args.task_override)
+    if per_task:
+        head_extra["task_overrides"] = {t: protocol_overrides(o) for t, o in per_task.items()}
     store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides, **head_extra)
+
+    def row_overrides(task: str, row: str) -> list[str]:
+        """A row's overrides: the file's list, then its task's, then its variant's (each later one wins)."""
+        return list(args.overrides) + per_task.get(task, []) + VARIANTS.get(row, (None, []))[1]
 
     from fardp.config import to_dict
     from fardp.data.episodes import dataset_hash
@@ -237,6 +261,9 @@ def main(argv=None) -> int:
     latency = cfg.eval.latency_spec() if latency_arg == "preset" else parse_latency(latency_arg)
     profile = LatencyProfile.load(cfg.eval.latency_profile or None) if latency == "profile" else None
     wanted = args.methods or all_rows()
+    for source in args.adopt_from:
+        adopt_rows(store, Path(source), args.tasks, wanted, row_overrides, args.preset,
+                   profile.sha256() if profile else None)
     bases = base_runs(all_rows())  # first, trained only as far as the wanted rows need (hf_*/consistency: FA-RDP)
     order = bases + [m for m in wanted if m not in bases]
     t_all = time.perf_counter()
@@ -246,7 +273,8 @@ def main(argv=None) -> int:
             log(f"{task}: every wanted row is in {results_path} already (--redo to run them again)")
             continue
         root = out / task
-        demos = task_demos(task, root, cfg, args.demos or cfg.demos.episodes)
+        task_cfg = load_experiment(args.preset, row_overrides(task, ""))
+        demos = task_demos(task, root, task_cfg, args.demos or task_cfg.demos.episodes)
         demos_hash = dataset_hash(demos)
         if v2:
             store.check_demos(task, demos_hash)  # every row of a task's table trains on the same demos
@@ -255,7 +283,7 @@ def main(argv=None) -> int:
             if method not in todo and not (method in bases and stages):
                 continue
             t_train = time.perf_counter()
-            row_cfg = load_experiment(args.preset, list(args.overrides) + VARIANTS.get(method, (None, []))[1])
+            row_cfg = load_experiment(args.preset, row_overrides(task, method))
             resumed = None
             if args.resume_from:  # before --stage1-from: a hand-over is this row's own training, part-way
                 resumed = handover.restore(root / method, Path(args.resume_from), task, method, demos_hash,
@@ -268,9 +296,9 @@ def main(argv=None) -> int:
                 if src is not None:
                     log(f"{task} fardp: Stage 1 from the committed weights in {src}")
             if method == "fardp" and weights is not None and "stage1" in stages:
-                run = train_method(method, task, root, demos, args.preset, args.overrides, ["stage1"])
+                run = train_method(method, task, root, demos, args.preset, row_overrides(task, ""), ["stage1"])
                 committed.hand_over_stage1(run, weights, task, demos_hash)  # survives the session
-            run = train_method(method, task, root, demos, args.preset, args.overrides, stages)
+            run = train_method(method, task, root, demos, args.preset, row_overrides(task, ""), stages)
             train_s = time.perf_counter() - t_train
             if args.resume_from and handover.retire(run, Path(args.resume_from), task, method):
                 log(f"{task} {method}: the hand-over is finished and removed from {args.resume_from}")
@@ -308,7 +336,7 @@ def main(argv=None) -> int:
                           "protocol": "v2", "block": block.name, "seeds": [seeds[0], seeds[-1]],
                           "latency": latency_arg, "latency_profile_sha256": profile.sha256() if profile else None,
                           "demos_hash": demos_hash, "commit": git_commit(), "preset": args.preset,
-                          "overrides": list(args.overrides) + VARIANTS.get(method, (None, []))[1],
+                          "overrides": row_overrides(task, method),
                           "config": to_dict(row_cfg), "policy": s.get("policy"), "tau": s.get("tau"),
                           "calibration": s.get("calibration"), "resumed": s.get("resumed")}
                 s["trials_file"] = store.write_trials(task, method, header, [trial_row(r, method) for r in recs])
@@ -351,6 +379,75 @@ def git_commit() -> str | None:
         return None
 
 
+def task_overrides(pairs) -> dict[str, list[str]]:
+    """``--task-override TASK KEY=VALUE`` pairs as task -> overrides, checked (a known task, a key=value)."""
+    out: dict[str, list[str]] = {}
+    for task, override in pairs:
+        if task not in TASK_NAMES:
+            raise SystemExit(f"--task-override: unknown task {task!r}; tasks: {', '.join(TASK_NAMES)}")
+        if "=" not in override:
+            raise SystemExit(f"--task-override {task} {override!r}: expected KEY=VALUE")
+        out.setdefault(task, []).append(override)
+    return dict(sorted(out.items()))
+
+
+def adopt_rows(store: "ResultsFile", source: Path, tasks, wanted, row_overrides, preset: str,
+               profile_sha: str | None) -> list[tuple[str, str]]:
+    """Carry rows of another results file into ``store`` where they were made under exactly its protocol.
+
+    A row is taken only if the source file has the same preset, trials, seed block and latency model, the row
+    keeps its per-trial file, its trials ran under the same latency profile on the same demos as the task's rows
+    here, and its stored config, read by today's code, equals the one this file's lists give the row (thread and
+    worker counts aside). The row keeps its own commit and trials file, and records where it came from. Rows that
+    differ are named with the reason and left out; rows ``store`` has already are left alone."""
+    from benchmarks.training_handover import HandoverConflict, config_differences, resolved
+    from fardp.config import to_dict
+    from fardp.eval.trial_rows import read_cell
+    from fardp.experiment import load_experiment
+
+    if not source.exists():
+        raise SystemExit(f"--adopt-from {source}: no such results file")
+    src = ResultsFile.read(source)
+    for key in ("preset", "trials", "protocol", "block", "latency"):
+        if src.data.get(key) != store.data.get(key):
+            raise SystemExit(f"--adopt-from {source}: its {key} is {src.data.get(key)!r}, this file's "
+                             f"{store.data.get(key)!r}")
+    taken = []
+    for method, by_task in src.results.items():
+        for task, row in by_task.items():
+            if task not in tasks or method not in wanted or store.has(method, task):
+                continue
+            why = None
+            trials = source.parent / row["trials_file"] if row.get("trials_file") else None
+            if trials is None or not trials.exists():
+                why = "it keeps no per-trial file"
+            else:
+                header = read_cell(trials)[0]
+                known = store.data.get("demos", {}).get(task)
+                ours = to_dict(load_experiment(preset, row_overrides(task, method)))
+                try:
+                    diff = config_differences(resolved(header["config"], str(trials)), ours)
+                except HandoverConflict as e:
+                    why, diff = str(e), []
+                if why:
+                    pass
+                elif header.get("latency_profile_sha256") != profile_sha:
+                    why = "its trials ran under another latency profile"
+                elif known is not None and header.get("demos_hash") != known:
+                    why = f"it was trained on demos {str(header.get('demos_hash'))[:12]}, this task's are {known[:12]}"
+                elif diff:
+                    why = "its config differs in " + ", ".join(diff)
+            if why:
+                log(f"{task} {method}: not taken from {source} ({why})")
+                continue
+            store.check_demos(task, header["demos_hash"])
+            rel = os.path.relpath(trials, store.path.parent)
+            store.put(method, task, {**row, "trials_file": rel, "adopted_from": os.path.relpath(source, store.path.parent)})
+            taken.append((method, task))
+            log(f"{task} {method}: {row['k']}/{row['n']} taken from {source} (made at {row.get('commit')})")
+    return taken
+
+
 def protocol_overrides(overrides: list[str]) -> list[str]:
     """The overrides that change what is measured: thread and demo-worker counts only change how fast (one
     core per run when two share a machine), so rows trained with different ones belong in one table."""
@@ -378,7 +475,9 @@ class ResultsFile:
         if not path.exists():
             return cls(path, {**head, "results": {}})
         store = cls.read(path)
-        theirs = {k: store.data.get(k) for k in head}
+        keys = list(head) + [k for k in ("task_overrides",) if k in store.data and k not in head]
+        theirs = {k: store.data.get(k) for k in keys}
+        head = {k: head.get(k) for k in keys}
         if theirs != head:  # rows of another protocol would make one table of incomparable numbers
             raise SystemExit(f"{path} holds results for {theirs}, not {head}: pass another --results file")
         return store

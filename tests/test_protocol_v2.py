@@ -163,3 +163,62 @@ def test_verdicts_read_the_committed_four_lane_file_and_mark_its_paired_tests_un
     assert "paired tests unavailable" in out and "McNemar: unavailable" in out
     assert "UNDECIDED    Table I: FA-RDP > ImplicitRDP" in out  # 43.3% vs 41.7% at n = 20 per cell
     assert "NO DATA      Fig. 9" in out
+
+
+def test_a_task_override_is_refused_when_malformed(tmp_path):
+    with pytest.raises(SystemExit, match="unknown task 'dual_nothing'"):
+        _v2(tmp_path, "--task-override", "dual_nothing", "data.end_at_retract=true")
+    with pytest.raises(SystemExit, match="expected KEY=VALUE"):
+        _v2(tmp_path, "--task-override", "dual_button_press", "data.end_at_retract")
+    assert not (tmp_path / "v2.json").exists()
+
+
+@pytest.mark.slow
+def test_a_task_override_trains_only_its_task_is_recorded_and_its_rows_can_be_carried_over(tmp_path, capsys):
+    """A setting that belongs to one task: its rows train under it, the file records it per task and refuses a
+    run without it, and another file under the same lists takes the row over (same trials, no training) while a
+    file under other lists is told which key differs."""
+    from benchmarks import paper_tables
+    from fardp.eval.trial_rows import read_cell
+
+    override = ["--task-override", "dual_button_press", "data.end_at_retract=true"]
+    assert _v2(tmp_path, *override, "--task-override", "dual_box_flip", "data.end_at_success=true") == 0
+    data = json.loads((tmp_path / "v2.json").read_text())
+    assert data["task_overrides"] == {"dual_box_flip": ["data.end_at_success=true"],
+                                      "dual_button_press": ["data.end_at_retract=true"]}
+    row = data["results"]["regression"]["dual_button_press"]
+    header, trials = read_cell(tmp_path / row["trials_file"])
+    assert header["config"]["data"]["end_at_retract"] is True and header["config"]["data"]["end_at_success"] is False
+    assert "data.end_at_retract=true" in header["overrides"]
+    with pytest.raises(SystemExit, match="task_overrides"):  # the same file, without the task's setting
+        _v2(tmp_path)
+
+    # a second file under the same lists carries the row over from the first, without training it again
+    other = tmp_path / "other.json"
+    argv = ["--protocol", "v2", "--preset", "tiny", "--trials", "2", "--tasks", "dual_button_press", "--methods",
+            "regression", "--out", str(tmp_path / "out2"), "--results", str(other), "--adopt-from",
+            str(tmp_path / "v2.json"), *override]
+    assert paper_tables.main(argv) == 0
+    taken = json.loads(other.read_text())
+    got = taken["results"]["regression"]["dual_button_press"]
+    assert (got["k"], got["n"], got["commit"]) == (row["k"], row["n"], row["commit"])
+    assert got["adopted_from"] == "v2.json" and read_cell(tmp_path / got["trials_file"])[1] == trials
+    assert taken["demos"]["dual_button_press"] == data["demos"]["dual_button_press"]
+    assert not (tmp_path / "out2").exists()  # no demos recorded, nothing trained
+
+    # a file whose lists leave the button without the setting is told why, and takes nothing
+    capsys.readouterr()
+    store = paper_tables.ResultsFile.open(tmp_path / "plain.json", "tiny", 2, [], protocol="v2", block="final",
+                                          latency="profile")
+    sha = header["latency_profile_sha256"]
+    assert paper_tables.adopt_rows(store, tmp_path / "v2.json", ["dual_button_press"], ["regression"],
+                                   lambda task, row: [], "tiny", sha) == []
+    assert "its config differs in data.end_at_retract" in capsys.readouterr().out
+    assert paper_tables.adopt_rows(store, tmp_path / "v2.json", ["dual_button_press"], ["regression"],
+                                   lambda task, row: ["data.end_at_retract=true"], "tiny", "0" * 64) == []
+    assert "another latency profile" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="its trials is 2"):
+        paper_tables.adopt_rows(paper_tables.ResultsFile.open(tmp_path / "t20.json", "tiny", 20, [], protocol="v2",
+                                                              block="final", latency="profile"),
+                                tmp_path / "v2.json", ["dual_button_press"], ["regression"],
+                                lambda task, row: [], "tiny", sha)
