@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,3 +223,30 @@ def test_a_task_override_trains_only_its_task_is_recorded_and_its_rows_can_be_ca
                                                               block="final", latency="profile"),
                                 tmp_path / "v2.json", ["dual_button_press"], ["regression"],
                                 lambda task, row: [], "tiny", sha)
+
+
+def test_every_row_of_the_committed_per_task_file_is_under_its_protocol():
+    """retest_v4.json carries rows made at several commits (some taken over from the v2 and v3 files): each one's
+    stored config, read by today's code, is the one the file's lists give it, on the task's demos and the
+    file's seeds, so a default that changes later cannot turn a row into another protocol unnoticed."""
+    from benchmarks import paper_tables
+    from benchmarks.training_handover import config_differences, resolved
+    from fardp.config import to_dict
+    from fardp.eval.trial_rows import read_cell
+    from fardp.experiment import load_experiment
+
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "retest_v4.json"
+    data = json.loads(path.read_text())
+    assert data["task_overrides"] == {"dual_box_flip": ["data.end_at_retract=true"]}
+    assert "data.end_at_retract=true" not in data["overrides"]
+    checked = 0
+    for row, by_task in data["results"].items():
+        for task, cell in by_task.items():
+            header, trials = read_cell(path.parent / cell["trials_file"])
+            want = load_experiment(data["preset"], data["overrides"] + data["task_overrides"].get(task, [])
+                                   + paper_tables.VARIANTS.get(row, (None, []))[1])
+            assert config_differences(resolved(header["config"]), to_dict(want)) == [], (row, task)
+            assert header["demos_hash"] == data["demos"][task] and header["seeds"] == [30000, 30099]
+            assert len(trials) == cell["n"] == 100 and sum(t["success"] for t in trials) == cell["k"]
+            checked += 1
+    assert checked >= 13
