@@ -400,10 +400,7 @@ def adopt_rows(store: "ResultsFile", source: Path, tasks, wanted, row_overrides,
     here, and its stored config, read by today's code, equals the one this file's lists give the row (thread and
     worker counts aside). The row keeps its own commit and trials file, and records where it came from. Rows that
     differ are named with the reason and left out; rows ``store`` has already are left alone."""
-    from benchmarks.training_handover import HandoverConflict, config_differences, resolved
-    from fardp.config import to_dict
     from fardp.eval.trial_rows import read_cell
-    from fardp.experiment import load_experiment
 
     if not source.exists():
         raise SystemExit(f"--adopt-from {source}: no such results file")
@@ -417,26 +414,9 @@ def adopt_rows(store: "ResultsFile", source: Path, tasks, wanted, row_overrides,
         for task, row in by_task.items():
             if task not in tasks or method not in wanted or store.has(method, task):
                 continue
-            why = None
             trials = source.parent / row["trials_file"] if row.get("trials_file") else None
-            if trials is None or not trials.exists():
-                why = "it keeps no per-trial file"
-            else:
-                header = read_cell(trials)[0]
-                known = store.data.get("demos", {}).get(task)
-                ours = to_dict(load_experiment(preset, row_overrides(task, method)))
-                try:
-                    diff = config_differences(resolved(header["config"], str(trials)), ours)
-                except HandoverConflict as e:
-                    why, diff = str(e), []
-                if why:
-                    pass
-                elif header.get("latency_profile_sha256") != profile_sha:
-                    why = "its trials ran under another latency profile"
-                elif known is not None and header.get("demos_hash") != known:
-                    why = f"it was trained on demos {str(header.get('demos_hash'))[:12]}, this task's are {known[:12]}"
-                elif diff:
-                    why = "its config differs in " + ", ".join(diff)
+            header = read_cell(trials)[0] if trials is not None and trials.exists() else None
+            why = _adoption_refusal(store, task, header, row_overrides(task, method), preset, profile_sha)
             if why:
                 log(f"{task} {method}: not taken from {source} ({why})")
                 continue
@@ -446,6 +426,28 @@ def adopt_rows(store: "ResultsFile", source: Path, tasks, wanted, row_overrides,
             taken.append((method, task))
             log(f"{task} {method}: {row['k']}/{row['n']} taken from {source} (made at {row.get('commit')})")
     return taken
+
+
+def _adoption_refusal(store: "ResultsFile", task: str, header: dict | None, overrides: list[str], preset: str,
+                      profile_sha: str | None) -> str | None:
+    """Why a row whose per-trial file has ``header`` is not one of ``store``'s rows of ``task``; None if it is."""
+    from benchmarks.training_handover import HandoverConflict, config_differences, resolved
+    from fardp.config import to_dict
+    from fardp.experiment import load_experiment
+
+    if header is None:
+        return "it keeps no per-trial file"
+    if header.get("latency_profile_sha256") != profile_sha:
+        return "its trials ran under another latency profile"
+    known = store.data.get("demos", {}).get(task)
+    if known is not None and header.get("demos_hash") != known:
+        return f"it was trained on demos {str(header.get('demos_hash'))[:12]}, this task's are {known[:12]}"
+    try:
+        diff = config_differences(resolved(header["config"], "its stored config"),
+                                  to_dict(load_experiment(preset, overrides)))
+    except HandoverConflict as e:
+        return str(e)
+    return "its config differs in " + ", ".join(diff) if diff else None
 
 
 def protocol_overrides(overrides: list[str]) -> list[str]:
