@@ -236,8 +236,7 @@ def main(argv=None) -> int:
     store = ResultsFile.open(results_path, args.preset, args.trials, args.overrides, **head_extra)
 
     def row_overrides(task: str, row: str) -> list[str]:
-        """A row's overrides: the file's list, then its task's, then its variant's (each later one wins)."""
-        return list(args.overrides) + per_task.get(task, []) + VARIANTS.get(row, (None, []))[1]
+        return overrides_of_row(args.overrides, per_task, task, row)
 
     from fardp.config import to_dict
     from fardp.data.episodes import dataset_hash
@@ -389,6 +388,11 @@ def task_overrides(pairs) -> dict[str, list[str]]:
             raise SystemExit(f"--task-override {task} {override!r}: expected KEY=VALUE")
         out.setdefault(task, []).append(override)
     return dict(sorted(out.items()))
+
+
+def overrides_of_row(overrides: list[str], per_task: dict[str, list[str]], task: str, row: str) -> list[str]:
+    """A row's overrides: the file's list, then its task's, then its variant's (each later one wins)."""
+    return list(overrides) + per_task.get(task, []) + VARIANTS.get(row, (None, []))[1]
 
 
 def adopt_rows(store: "ResultsFile", source: Path, tasks, wanted, row_overrides, preset: str,

@@ -226,12 +226,12 @@ def test_a_task_override_trains_only_its_task_is_recorded_and_its_rows_can_be_ca
 
 
 def test_every_row_of_the_committed_per_task_file_is_under_its_protocol():
-    """retest_v4.json carries rows made at several commits (some taken over from the v2 and v3 files): each one's
-    stored config, read by today's code, is the one the file's lists give it, on the task's demos and the
-    file's seeds, so a default that changes later cannot turn a row into another protocol unnoticed."""
+    """retest_v4.json carries rows made at several commits (some taken over from the v2 and v3 files): each one
+    passes the file's own adoption rule under today's code (its stored config is the one the file's lists give
+    it, on the task's demos and the committed latency profile) and ran on the file's seeds, so a default that
+    changes later cannot turn a row into another protocol unnoticed."""
     from benchmarks import paper_tables
-    from benchmarks.training_handover import config_differences, resolved
-    from fardp.config import to_dict
+    from fardp.eval.latency import LatencyProfile
     from fardp.eval.trial_rows import read_cell
     from fardp.experiment import load_experiment
 
@@ -239,13 +239,16 @@ def test_every_row_of_the_committed_per_task_file_is_under_its_protocol():
     data = json.loads(path.read_text())
     assert data["task_overrides"] == {"dual_box_flip": ["data.end_at_retract=true"]}
     assert "data.end_at_retract=true" not in data["overrides"]
+    store = paper_tables.ResultsFile.read(path)
+    profile = load_experiment(data["preset"], data["overrides"]).eval.latency_profile or None
+    profile_sha = LatencyProfile.load(profile).sha256()
     checked = 0
     for row, by_task in data["results"].items():
         for task, cell in by_task.items():
             header, trials = read_cell(path.parent / cell["trials_file"])
-            want = load_experiment(data["preset"], data["overrides"] + data["task_overrides"].get(task, [])
-                                   + paper_tables.VARIANTS.get(row, (None, []))[1])
-            assert config_differences(resolved(header["config"]), to_dict(want)) == [], (row, task)
+            overrides = paper_tables.overrides_of_row(data["overrides"], data["task_overrides"], task, row)
+            assert paper_tables._adoption_refusal(store, task, header, overrides, data["preset"],
+                                                  profile_sha) is None, (row, task)
             assert header["demos_hash"] == data["demos"][task] and header["seeds"] == [30000, 30099]
             assert len(trials) == cell["n"] == 100 and sum(t["success"] for t in trials) == cell["k"]
             checked += 1
