@@ -1,0 +1,45 @@
+"""The committed re-test (benchmarks/results/retest_v4.json, issue 21): every row evaluated from a committed weights
+folder is given back, trial for trial, by the bare `fardp eval --policy FOLDER` on the final block's first seeds.
+This runs the real committed policies (not tiny ones), so it fails if a folder, its calibrated tau, the latency
+profile or the simulator drifts from what made the cells."""
+import json
+from pathlib import Path
+
+import pytest
+
+from fardp.cli import main as cli_main
+from fardp.eval.records import load_trials
+from fardp.eval.trial_rows import read_cell
+
+ROOT = Path(__file__).resolve().parent.parent
+RESULTS = ROOT / "benchmarks" / "results"
+TRIALS = 2  # per folder: enough to catch a drift, cheap enough for the default suite
+
+
+def _cells_of_their_own_folder():
+    """(method, task, row) for the rows whose policy folder is that method's own (HF alone and HF-distilled alone
+    are evaluated from FA-RDP's folder with another mode, which the bare command does not select)."""
+    rows = json.loads((RESULTS / "retest_v4.json").read_text())["results"]
+    for method, per_task in sorted(rows.items()):
+        for task, row in sorted(per_task.items()):
+            policy = row.get("policy")
+            if policy and json.loads((ROOT / policy / "manifest.json").read_text())["method"] == method:
+                yield pytest.param(method, task, row, id=f"{task}-{method}")
+
+
+def test_the_re_test_has_committed_folders_for_fardp_and_implicit_rdp():
+    own = {(p.values[0], p.values[1]) for p in _cells_of_their_own_folder()}
+    assert {m for m, _ in own} == {"fardp", "implicit_rdp"}
+    assert ("fardp", "dual_switch_toggle") in own  # the issue's named command
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method,task,row", list(_cells_of_their_own_folder()))
+def test_a_committed_cell_is_given_back_by_fardp_eval_on_its_committed_folder(method, task, row, tmp_path):
+    _, committed = read_cell(RESULTS / row["trials_file"])
+    assert cli_main(["eval", "--policy", str(ROOT / row["policy"]), "--task", task, "--trials", str(TRIALS),
+                     "--seed-start", "30000", "--out", str(tmp_path), "--quiet"]) == 0
+    again = sorted(load_trials(tmp_path), key=lambda t: t.seed)
+    fields = lambda t: (t["seed"], t["success"], t["failure_category"], t["lane"])  # noqa: E731
+    assert [(t.seed, t.outcome == "success", t.failure_category, t.lane) for t in again] == \
+        [fields(t) for t in committed[:TRIALS]]
