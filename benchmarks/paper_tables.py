@@ -39,8 +39,10 @@ profile and trial count are this file's, and any difference is named.
 from __future__ import annotations
 
 import argparse
+import fcntl
 import json
 import os
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -139,16 +141,21 @@ def task_demos(task: str, root: Path, cfg, episodes: int) -> Path:
     from fardp.eval.evaluate import sim_config_for
 
     demos = root / "demos.zarr"
-    if not demos.exists():
-        t0 = time.perf_counter()
-        partial = root / "demos.zarr.partial"  # an interrupted recording is started again, never half-used
-        if partial.exists():
-            import shutil
-            shutil.rmtree(partial)
-        record_demos(task, partial, episodes, sim_config_for(cfg.sim, cfg.model.obs), seed=cfg.demos.seed,
-                     demos_cfg=cfg.demos)
-        partial.rename(demos)
-        log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
+    root.mkdir(parents=True, exist_ok=True)
+    # Two tables started at once on one --out (one per core) would both record into the same partial folder,
+    # and one would delete the other's arrays half-way: the first takes the lock and records, the other waits
+    # and reuses its demos.
+    with open(root / "demos.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not demos.exists():
+            t0 = time.perf_counter()
+            partial = root / "demos.zarr.partial"  # an interrupted recording is started again, never half-used
+            if partial.exists():
+                shutil.rmtree(partial)
+            record_demos(task, partial, episodes, sim_config_for(cfg.sim, cfg.model.obs), seed=cfg.demos.seed,
+                         demos_cfg=cfg.demos)
+            partial.rename(demos)
+            log(f"{task}: demos in {time.perf_counter() - t0:.0f} s")
     return demos
 
 

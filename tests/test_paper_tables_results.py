@@ -90,6 +90,38 @@ def test_the_demos_follow_the_runs_demos_settings(tmp_path):
     assert paper_tables.task_demos("dual_button_press", tmp_path, cfg, episodes=2) == path  # reused, not redone
 
 
+def test_two_tables_started_at_once_on_one_out_record_the_demos_once(tmp_path, monkeypatch):
+    """One table per core on a shared --out: the second waits for the first's recording and reuses it, instead
+    of recording into the same partial folder and deleting the other's arrays half-way (seen in session 22)."""
+    import threading
+
+    from benchmarks import sim_demos
+    from fardp.data.episodes import EpisodeDataset
+    from fardp.experiment import load_experiment
+
+    cfg = load_experiment("tiny", [])
+    calls, real = [], sim_demos.record_demos
+
+    def recording(*args, **kw):
+        calls.append(threading.get_ident())
+        return real(*args, **kw)
+
+    monkeypatch.setattr(sim_demos, "record_demos", recording)
+    paths, errors = [], []
+
+    def table():
+        try:
+            paths.append(paper_tables.task_demos("dual_button_press", tmp_path, cfg, episodes=2))
+        except Exception as e:  # noqa: BLE001 - the race shows up as any error of the loser
+            errors.append(e)
+
+    threads = [threading.Thread(target=table) for _ in range(2)]
+    [t.start() for t in threads]
+    [t.join() for t in threads]
+    assert errors == [] and len(calls) == 1 and paths[0] == paths[1]
+    assert len(EpisodeDataset(paths[0]).names) == 2
+
+
 def test_consistency_alone_needs_only_fardps_stage1():
     """A task whose FA-RDP rows are done but whose Consistency row is not retrains FA-RDP's Stage 1 only (the
     network Consistency distils); FA-RDP or either hf_* row needs all three stages; other methods need none."""
