@@ -1,0 +1,220 @@
+"""The re-test's report as markdown, read off committed files only: a results file of paper_tables.py, the
+per-trial JSONL of its cells and its compute file. docs/results.md holds the report between two marker lines,
+and a test regenerates it, so every number in that block comes from a committed file.
+
+    python benchmarks/results_report.py                          # print the block (retest_v4.json)
+    python benchmarks/results_report.py --write docs/results.md  # replace the block in the doc
+    python benchmarks/results_report.py --check docs/results.md  # exit 1 when the doc's block is stale
+
+The block has Tables I-III and the ablations (k/n, Wilson 95%, median charged step), the verdicts of
+`paper_tables.py --verdicts`, failures and lanes per cell (Fig. 8), sigma before and in contact (Fig. 9), the
+compute per row, and the cells still missing.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from benchmarks.paper_tables import LABELS, TABLES, TASK_COLUMNS, ResultsFile, format_verdicts  # noqa: E402
+from fardp.eval.stats import wilson  # noqa: E402
+
+DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
+TASKS = ["dual_box_flip", "dual_switch_toggle", "dual_button_press"]  # the paper's column order
+FAILURES = {"overload": ("other", "excess_force"), "knocked": ("knocked_front_block", None),
+            "timeout": ("timeout", None), "lost contact": ("lost_contact", None)}
+LANES = ["left", "middle_left", "middle_right", "right"]
+
+
+def begin_marker(results: Path) -> str:
+    return f"<!-- report of {_rel(results)}: written by benchmarks/results_report.py, do not edit by hand -->"
+
+
+END_MARKER = "<!-- end of report -->"
+
+
+def _rel(path: Path) -> str:
+    try:
+        return str(Path(path).resolve().relative_to(REPO))
+    except ValueError:
+        return str(path)
+
+
+def _cell(s: dict | None) -> str:
+    if s is None:
+        return "–"
+    lo, hi = wilson(s["k"], s["n"])
+    return f"{s['k']}/{s['n']} ({100 * lo:.0f}–{100 * hi:.0f}%)"
+
+
+def _charged(s: dict) -> float | None:
+    return s.get("latency_charged_median_ms", s.get("latency_median_ms"))
+
+
+def tables(results: dict) -> list[str]:
+    out = []
+    for title, rows in TABLES.items():
+        out += ["", f"**{title}**", "",
+                "| row | " + " | ".join(TASK_COLUMNS[t] for t in TASKS) + " | pooled | median step (charged) |",
+                "| --- " * (len(TASKS) + 3) + "|"]
+        for m in rows:
+            per = [results.get(m, {}).get(t) for t in TASKS]
+            have = [s for s in per if s]
+            k, n = sum(s["k"] for s in have), sum(s["n"] for s in have)
+            pooled = "–" if not n else f"{100 * k / n:.1f}%" + ("" if len(have) == len(TASKS) else "*")
+            lat = [_charged(s) for s in have if _charged(s) is not None]
+            step = f"{np.mean(lat):.1f} ms" if lat else "–"
+            out.append(f"| {LABELS[m]} | " + " | ".join(_cell(s) for s in per) + f" | {pooled} | {step} |")
+    out += ["", "Cells: successes/trials (Wilson 95% interval). Pooled: over the tasks the row has; `*` where it "
+            "lacks a task, so not comparable with a full row. Median step: the median control-step latency "
+            "charged from the latency profile, averaged over the row's tasks."]
+    return out
+
+
+def _rows_of(store: ResultsFile, s: dict) -> list[dict] | None:
+    from fardp.eval.trial_rows import read_cell
+
+    f = s.get("trials_file")
+    return read_cell(store.path.parent / f)[1] if f and (store.path.parent / f).exists() else None
+
+
+def failures_and_lanes(store: ResultsFile) -> list[str]:
+    out = ["", "| task | row | successes | " + " | ".join(FAILURES) + " | lanes L / ML / MR / R | lanes covered |",
+           "| --- " * (5 + len(FAILURES)) + "|"]
+    for t in TASKS:
+        for m in _row_order(store.results):
+            s = store.results[m].get(t)
+            if s is None:
+                continue
+            trials = _rows_of(store, s) or []
+            counts = [sum((r["failure_category"], r.get("failure_detail") if key == "overload" else None) == want
+                          for r in trials if not r["success"]) for key, want in FAILURES.items()]
+            lanes = s.get("lanes") or {}
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | {s['k']}/{s['n']} | "
+                       + " | ".join(map(str, counts)) + " | " + " / ".join(str(lanes.get(x, 0)) for x in LANES)
+                       + f" | {sum(lanes.get(x, 0) > 0 for x in LANES)} |")
+    out += ["", "Failures are counted from the per-trial JSONL (overload: the harness's `other` with detail "
+            "`excess_force`). Lanes: the lane each trial took before contact, over all its trials (Fig. 8)."]
+    return out
+
+
+def sigma(store: ResultsFile) -> list[str]:
+    out = ["", "| task | row | trials with both | median σ before contact | median σ in contact | "
+               "median difference |", "| --- " * 6 + "|"]
+    for t in TASKS:
+        for m in _row_order(store.results):
+            s = store.results[m].get(t)
+            both = [r for r in ((_rows_of(store, s) if s else None) or [])
+                    if r.get("sigma_pre_contact_mean") is not None and r.get("sigma_in_contact_mean") is not None]
+            if not both:
+                continue
+            pre = np.array([r["sigma_pre_contact_mean"] for r in both])
+            con = np.array([r["sigma_in_contact_mean"] for r in both])
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | {len(both)} | {np.median(pre):.2f} | "
+                       f"{np.median(con):.2f} | {np.median(con - pre):+.2f} |")
+    out += ["", "σ is the disagreement of the sampled chunks that the indicator thresholds (Fig. 9), the mean "
+            "over the steps of one trial before and in contact."]
+    return out
+
+
+def compute(store: ResultsFile, extra: dict) -> list[str]:
+    out = ["", "| task | row | made at | trained (s) | earlier sessions (s) | not timed, estimated (s) | "
+               "evaluated (s) | core-hours | note |", "| --- " * 9 + "|"]
+    total = 0.0
+    for t in TASKS:
+        for m in _row_order(store.results):
+            s = store.results[m].get(t)
+            if s is None:
+                continue
+            x = (extra.get(t) or {}).get(m) or {}
+            parts = [float(s.get("train_s") or 0), float(x.get("earlier_s", 0)), float(x.get("estimated_s", 0)),
+                     float(s.get("eval_s") or 0)]
+            hours = sum(parts) / 3600
+            total += hours
+            note = x.get("note", "")
+            if x.get("shares"):
+                note = f"uses {LABELS[x['shares']]}'s training; " + note
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | `{s.get('commit')}` | "
+                       + " | ".join(f"{p:,.0f}" for p in parts) + f" | {hours:.2f} | {note} |")
+    out += ["", f"In all, {total:.1f} core-hours for these cells (one core each, one torch thread, the other core "
+            "busy). A row that uses another's training counts only its own work."]
+    return out
+
+
+def missing(results: dict) -> list[str]:
+    wanted = _row_order({m: None for rows in TABLES.values() for m in rows})
+    gaps = [f"{TASK_COLUMNS[t]} {LABELS[m]}" for t in TASKS for m in wanted if t not in results.get(m, {})]
+    return ["", "Cells still missing: " + ("; ".join(gaps) if gaps else "none") + "."]
+
+
+def _row_order(results: dict) -> list[str]:
+    order = [m for rows in TABLES.values() for m in rows]
+    return [m for m in dict.fromkeys(order) if m in results]
+
+
+def report(results_path: Path, compute_path: Path | None = None) -> str:
+    store = ResultsFile.read(results_path)
+    d = store.data
+    compute_path = compute_path or results_path.with_name(results_path.stem + "_compute.json")
+    extra = json.loads(compute_path.read_text()) if compute_path.exists() else {}
+    per_task = "".join(f"; {TASK_COLUMNS[t]} also `{' '.join(o)}`" for t, o in (d.get("task_overrides") or {}).items())
+    demos = ", ".join(f"{TASK_COLUMNS[t]} `{h[:8]}…`" for t, h in (d.get("demos") or {}).items())
+    lines = [begin_marker(results_path), "",
+             f"From `{_rel(results_path)}`: protocol {d.get('protocol')}, preset `{d.get('preset')}`, "
+             f"{d.get('trials')} trials per cell on the {d.get('block')} block, latency {d.get('latency')}, "
+             f"overrides `{' '.join(d.get('overrides') or [])}`{per_task}. Demos: {demos}."]
+    lines += tables(store.results)
+    lines += ["", "**Verdicts** (`paper_tables.py --print-only --verdicts`)", "", "```",
+              format_verdicts(store, TASKS).strip("\n"), "```"]
+    lines += ["", "**Failures and lanes per cell**"] + failures_and_lanes(store)
+    lines += ["", "**σ before and in contact**"] + sigma(store)
+    lines += ["", "**Compute per row**"] + compute(store, extra)
+    lines += missing(store.results) + ["", END_MARKER]
+    return "\n".join(lines) + "\n"
+
+
+def replace_block(doc: str, block: str, begin: str) -> str:
+    if begin not in doc or END_MARKER not in doc.split(begin, 1)[1]:
+        raise SystemExit(f"the document has no block opened by {begin!r} and closed by {END_MARKER!r}: add the "
+                         "two lines where the report goes")
+    head, rest = doc.split(begin, 1)
+    return head + block.rstrip("\n") + rest.split(END_MARKER, 1)[1]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("results", nargs="?", type=Path, default=DEFAULT_RESULTS,
+                   help=f"results file of paper_tables.py [{_rel(DEFAULT_RESULTS)}]")
+    p.add_argument("--compute", type=Path, help="compute file [RESULTS's stem + _compute.json, if it exists]")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--write", type=Path, metavar="DOC", help="replace the report's block in DOC")
+    g.add_argument("--check", type=Path, metavar="DOC", help="exit 1 if DOC's block differs from the report")
+    args = p.parse_args(argv)
+    if not args.results.exists():
+        raise SystemExit(f"{args.results}: no such results file")
+    block = report(args.results, args.compute)
+    if not (args.write or args.check):
+        print(block, end="")
+        return 0
+    doc_path = args.write or args.check
+    doc = doc_path.read_text()
+    new = replace_block(doc, block, begin_marker(args.results))
+    if args.check:
+        if new != doc:
+            print(f"{doc_path}: the report of {_rel(args.results)} is stale; run benchmarks/results_report.py "
+                  f"--write {doc_path}", file=sys.stderr)
+            return 1
+        return 0
+    doc_path.write_text(new)
+    print(f"{doc_path}: report of {_rel(args.results)} written")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
