@@ -28,6 +28,8 @@ data:
   start_window_s: 0.3
   wrench_noise_std: 0.0
   end_at_success: true
+  end_at_retract: true
+  retract_speed: 0.002
   wrench_deadband: 0.0
 model:
   obs: lowdim
