@@ -6,7 +6,8 @@ and a test regenerates it, so every number in that block comes from a committed 
     python benchmarks/results_report.py --write docs/results.md  # replace the block in the doc
     python benchmarks/results_report.py --check docs/results.md  # exit 1 when the doc's block is stale
 
-The block has Tables I-III and the ablations (k/n, Wilson 95%, median charged step), the verdicts of
+The block has a chart of every cell's success with its interval (docs/img/<results stem>_success.svg, written
+beside the doc), Tables I-III and the ablations (k/n, Wilson 95%, median charged step), the verdicts of
 `paper_tables.py --verdicts`, failures and lanes per cell (Fig. 8), sigma before and in contact (Fig. 9), the
 compute per row, and the cells still missing.
 """
@@ -23,6 +24,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from benchmarks.paper_tables import LABELS, TABLES, TASK_COLUMNS, ResultsFile, format_verdicts  # noqa: E402
+from benchmarks.success_chart import chart  # noqa: E402
 from fardp.eval.stats import wilson  # noqa: E402
 
 DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
@@ -158,6 +160,17 @@ def _row_order(results: dict) -> list[str]:
     return [m for m in dict.fromkeys(order) if m in results]
 
 
+def chart_name(results_path: Path) -> str:
+    """The chart's path relative to the doc: docs/img/<results stem>_success.svg beside docs/results.md."""
+    return f"img/{Path(results_path).stem}_success.svg"
+
+
+def success_chart(results_path: Path) -> str:
+    store = ResultsFile.read(results_path)
+    return chart(store.results, _row_order({m: None for rows in TABLES.values() for m in rows}), LABELS, TASKS,
+                 TASK_COLUMNS)
+
+
 def report(results_path: Path, compute_path: Path | None = None) -> str:
     store = ResultsFile.read(results_path)
     d = store.data
@@ -169,6 +182,7 @@ def report(results_path: Path, compute_path: Path | None = None) -> str:
              f"From `{_rel(results_path)}`: protocol {d.get('protocol')}, preset `{d.get('preset')}`, "
              f"{d.get('trials')} trials per cell on the {d.get('block')} block, latency {d.get('latency')}, "
              f"overrides `{' '.join(d.get('overrides') or [])}`{per_task}. Demos: {demos}."]
+    lines += ["", f"![Success per row and task, with Wilson 95% intervals]({chart_name(results_path)})"]
     lines += tables(store.results)
     lines += ["", "**Verdicts** (`paper_tables.py --print-only --verdicts`)", "", "```",
               format_verdicts(store, TASKS).strip("\n"), "```"]
@@ -205,14 +219,17 @@ def main(argv=None) -> int:
     doc_path = args.write or args.check
     doc = doc_path.read_text()
     new = replace_block(doc, block, begin_marker(args.results))
+    svg_path, svg = doc_path.parent / chart_name(args.results), success_chart(args.results)
     if args.check:
-        if new != doc:
-            print(f"{doc_path}: the report of {_rel(args.results)} is stale; run benchmarks/results_report.py "
-                  f"--write {doc_path}", file=sys.stderr)
+        if new != doc or not svg_path.exists() or svg_path.read_text() != svg:
+            print(f"{doc_path}: the report of {_rel(args.results)} (or its chart {svg_path}) is stale; run "
+                  f"benchmarks/results_report.py --write {doc_path}", file=sys.stderr)
             return 1
         return 0
+    svg_path.parent.mkdir(parents=True, exist_ok=True)
+    svg_path.write_text(svg)
     doc_path.write_text(new)
-    print(f"{doc_path}: report of {_rel(args.results)} written")
+    print(f"{doc_path}: report of {_rel(args.results)} written, chart {svg_path}")
     return 0
 
 

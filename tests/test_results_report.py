@@ -12,8 +12,9 @@ RESULTS = ROOT / "benchmarks" / "results"
 
 
 def test_the_docs_re_test_block_is_what_the_committed_files_give():
-    """Every number of the block comes from retest_v4.json, its JSONL and its compute file: a cell added to the
-    results file without `results_report.py --write docs/results.md` fails here."""
+    """Every number of the block (and of its chart, docs/img/retest_v4_success.svg) comes from retest_v4.json, its
+    JSONL and its compute file: a cell added to the results file without `results_report.py --write
+    docs/results.md` fails here."""
     assert results_report.main(["--check", str(ROOT / "docs" / "results.md")]) == 0
 
 
@@ -45,6 +46,15 @@ def test_the_block_follows_the_files_and_a_stale_doc_is_named(tmp_path, capsys):
     assert "| Switch | ImplicitRDP | 63/100 | 20 | 8 | 6 | 3 |" in text
     assert "SUPPORTED    Table I: ImplicitRDP > RDP" in text and "Cells still missing:" in text
     assert results_report.main([str(path), "--check", str(doc)]) == 0
+    # the chart beside the doc: a dot per cell at its success rate, and a row without cells says so
+    from benchmarks.success_chart import _x
+    svg = (tmp_path / "img" / "r_success.svg").read_text()
+    assert "![Success per row and task" in text and "(img/r_success.svg)" in text
+    assert f'<circle cx="{_x(0.63):.1f}"' in svg and "<title>ImplicitRDP, Switch: 63/100</title>" in svg
+    assert svg.count("<circle") == 2 + 3 and "no cells yet" in svg  # two cells plus the legend's three
+    (tmp_path / "img" / "r_success.svg").unlink()
+    assert results_report.main([str(path), "--check", str(doc)]) == 1
+    assert results_report.main([str(path), "--write", str(doc)]) == 0
     # one trial's outcome changes in the committed JSONL: the doc is now stale, and says how to fix it
     jsonl = tmp_path / data["results"]["implicit_rdp"]["dual_switch_toggle"]["trials_file"]
     lines = jsonl.read_text().splitlines()
