@@ -29,8 +29,7 @@ from fardp.eval.stats import wilson  # noqa: E402
 
 DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
 TASKS = ["dual_box_flip", "dual_switch_toggle", "dual_button_press"]  # the paper's column order
-FAILURES = {"overload": ("other", "excess_force"), "knocked": ("knocked_front_block", None),
-            "timeout": ("timeout", None), "lost contact": ("lost_contact", None)}
+FAILURES = ["overload", "knocked", "timeout", "lost contact", "other"]
 LANES = ["left", "middle_left", "middle_right", "right"]
 
 
@@ -80,10 +79,24 @@ def tables(results: dict) -> list[str]:
 
 
 def _rows_of(store: ResultsFile, s: dict) -> list[dict] | None:
+    """A cell's per-trial rows; None for a row that keeps k/n only (protocol v1). A trials file that the row
+    names but the folder lacks is an error: the report would otherwise print numbers no committed file holds."""
     from fardp.eval.trial_rows import read_cell
 
     f = s.get("trials_file")
-    return read_cell(store.path.parent / f)[1] if f and (store.path.parent / f).exists() else None
+    if not f:
+        return None
+    if not (store.path.parent / f).exists():
+        raise SystemExit(f"{store.path}: a row names {f}, which is not there")
+    return read_cell(store.path.parent / f)[1]
+
+
+def failure_kind(r: dict) -> str:
+    """The failure column of one failed trial (overload is the harness's `other` with detail `excess_force`)."""
+    cat = r["failure_category"]
+    if cat == "other":
+        return "overload" if r.get("failure_detail") == "excess_force" else "other"
+    return {"knocked_front_block": "knocked", "lost_contact": "lost contact"}.get(cat, cat)
 
 
 def failures_and_lanes(store: ResultsFile) -> list[str]:
@@ -94,15 +107,16 @@ def failures_and_lanes(store: ResultsFile) -> list[str]:
             s = store.results[m].get(t)
             if s is None:
                 continue
-            trials = _rows_of(store, s) or []
-            counts = [sum((r["failure_category"], r.get("failure_detail") if key == "overload" else None) == want
-                          for r in trials if not r["success"]) for key, want in FAILURES.items()]
+            trials = _rows_of(store, s)
+            kinds = None if trials is None else [failure_kind(r) for r in trials if not r["success"]]
+            counts = ["–"] * len(FAILURES) if kinds is None else [kinds.count(key) for key in FAILURES]
             lanes = s.get("lanes") or {}
-            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | {s['k']}/{s['n']} | "
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS.get(m, m)} | {s['k']}/{s['n']} | "
                        + " | ".join(map(str, counts)) + " | " + " / ".join(str(lanes.get(x, 0)) for x in LANES)
                        + f" | {sum(lanes.get(x, 0) > 0 for x in LANES)} |")
     out += ["", "Failures are counted from the per-trial JSONL (overload: the harness's `other` with detail "
-            "`excess_force`). Lanes: the lane each trial took before contact, over all its trials (Fig. 8)."]
+            "`excess_force`; other: any other `other`); – where the row keeps k/n only. Lanes: the lane each "
+            "trial took before contact, over the trials that reached contact (Fig. 8)."]
     return out
 
 
@@ -118,7 +132,7 @@ def sigma(store: ResultsFile) -> list[str]:
                 continue
             pre = np.array([r["sigma_pre_contact_mean"] for r in both])
             con = np.array([r["sigma_in_contact_mean"] for r in both])
-            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | {len(both)} | {np.median(pre):.2f} | "
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS.get(m, m)} | {len(both)} | {np.median(pre):.2f} | "
                        f"{np.median(con):.2f} | {np.median(con - pre):+.2f} |")
     out += ["", "σ is the disagreement of the sampled chunks that the indicator thresholds (Fig. 9), the mean "
             "over the steps of one trial before and in contact."]
@@ -142,7 +156,7 @@ def compute(store: ResultsFile, extra: dict) -> list[str]:
             note = x.get("note", "")
             if x.get("shares"):
                 note = f"uses {LABELS[x['shares']]}'s training; " + note
-            out.append(f"| {TASK_COLUMNS[t]} | {LABELS[m]} | `{s.get('commit')}` | "
+            out.append(f"| {TASK_COLUMNS[t]} | {LABELS.get(m, m)} | `{s.get('commit')}` | "
                        + " | ".join(f"{p:,.0f}" for p in parts) + f" | {hours:.2f} | {note} |")
     out += ["", f"In all, {total:.1f} core-hours for these cells (one core each, one torch thread, the other core "
             "busy). A row that uses another's training counts only its own work."]
@@ -156,7 +170,8 @@ def missing(results: dict) -> list[str]:
 
 
 def _row_order(results: dict) -> list[str]:
-    order = [m for rows in TABLES.values() for m in rows]
+    """The tables' rows in their order, then any other row of the file (so none is left out of the report)."""
+    order = [m for rows in TABLES.values() for m in rows] + sorted(results)
     return [m for m in dict.fromkeys(order) if m in results]
 
 

@@ -38,7 +38,7 @@ def chart(results: dict, rows: list[str], labels: dict[str, str], tasks: list[st
             out.append(f'<text x="{LEFT + 8}" y="{y0 + ROW / 2 + 4:.1f}" fill="#999">no cells yet</text>')
         for i, t in enumerate(tasks):
             s = results.get(m, {}).get(t)
-            if s is None:
+            if not s or not s["n"]:  # no cell, or one without trials: nothing to draw
                 continue
             y = y0 + 7 + i * (ROW - 14) / max(len(tasks) - 1, 1)
             lo, hi = wilson(s["k"], s["n"])

@@ -37,8 +37,11 @@ def test_the_re_test_has_committed_folders_for_fardp_and_implicit_rdp():
 @pytest.mark.parametrize("method,task,row", list(_cells_of_their_own_folder()))
 def test_a_committed_cell_is_given_back_by_fardp_eval_on_its_committed_folder(method, task, row, tmp_path):
     _, committed = read_cell(RESULTS / row["trials_file"])
+    committed = sorted(committed, key=lambda t: t["seed"])
+    first = row["seeds"][0]
+    assert committed[0]["seed"] == first
     assert cli_main(["eval", "--policy", str(ROOT / row["policy"]), "--task", task, "--trials", str(TRIALS),
-                     "--seed-start", "30000", "--out", str(tmp_path), "--quiet"]) == 0
+                     "--seed-start", str(first), "--out", str(tmp_path), "--quiet"]) == 0
     again = sorted(load_trials(tmp_path), key=lambda t: t.seed)
     fields = lambda t: (t["seed"], t["success"], t["failure_category"], t["lane"])  # noqa: E731
     assert [(t.seed, t.outcome == "success", t.failure_category, t.lane) for t in again] == \

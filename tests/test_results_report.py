@@ -80,3 +80,29 @@ def test_a_doc_without_the_markers_is_refused_and_left_as_it_was(tmp_path):
     with pytest.raises(SystemExit, match="no block opened by"):
         results_report.main([str(path), "--write", str(doc)])
     assert doc.read_text() == "# no block here\n"
+
+
+def test_failures_are_counted_by_kind_and_a_k_n_only_row_shows_none(tmp_path):
+    """Hand-made cells: each failure lands in its own column (an `other` that is not an overload in `other`), a
+    row that keeps k/n only gets dashes instead of zero failures, an empty cell draws nothing, and a row that
+    names a trials file the folder lacks is refused."""
+    header = {"header": {"task": "dual_switch_toggle", "method": "rdp"}}
+    trials = [{"seed": 30000 + i, "success": ok, "failure_category": cat, "failure_detail": det, "lane": "left"}
+              for i, (ok, cat, det) in enumerate([(True, None, None), (False, "other", "excess_force"),
+                                                  (False, "other", "joint_limit"), (False, "timeout", None),
+                                                  (False, "knocked_front_block", None)])]
+    (tmp_path / "t").mkdir()
+    (tmp_path / "t" / "rdp.jsonl").write_text("\n".join(json.dumps(r) for r in [header, *trials]) + "\n")
+    cell = {"k": 1, "n": 5, "lanes": {"left": 5}, "trials_file": "t/rdp.jsonl"}
+    results = {"rdp": {"dual_switch_toggle": cell}, "dp": {"dual_switch_toggle": {"k": 2, "n": 5}},
+               "regression": {"dual_box_flip": {"k": 0, "n": 0}}}
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"protocol": "v2", "results": results}))
+    text = results_report.report(path)
+    assert "| Switch | RDP | 1/5 | 1 | 1 | 1 | 0 | 1 | 5 / 0 / 0 / 0 | 1 |" in text
+    assert "| Switch | DP | 2/5 | – | – | – | – | – |" in text
+    assert results_report.success_chart(path).count("<circle") == 3 + 2  # the legend's three, RDP's and DP's cell
+    cell["trials_file"] = "t/missing.jsonl"
+    path.write_text(json.dumps({"protocol": "v2", "results": results}))
+    with pytest.raises(SystemExit, match="missing.jsonl, which is not there"):
+        results_report.report(path)
