@@ -2,7 +2,8 @@
 
 A campaign keeps one JSONL per table cell under ``<results stem>/<task>/<row>.jsonl``: a header line (task,
 method, config, demos hash, commit, latency model, seed block) and one line per trial
-(``fardp.eval.trial_rows``). Each line becomes a sim trial of the experiment, through the same ingest as an
+(``fardp.eval.trial_rows``). Rows it carried over from another results file (``--adopt-from``) keep their
+JSONL in that file's folder; importing the results .json follows each row's ``trials_file``, so they come too. Each line becomes a sim trial of the experiment, through the same ingest as an
 upload (validated, idempotent on ``uid``), with its outcome, failure category, lane, seed and duration and no
 traces. The cell's header is kept: its config as the trial's config (so the trial has the config key of the run
 that made it), the rest (demos hash, commit, latency model, protocol, seed block, ...) in ``info.campaign``;
@@ -16,6 +17,7 @@ different harnesses then stay apart in grouped results instead of pooling.
 from __future__ import annotations
 
 import hashlib
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -61,22 +63,45 @@ class ImportReport:
         return sum(c.n for c in self.cells)
 
 
-def cell_files(path: Path) -> tuple[str, Path, list[Path]]:
-    """(campaign name, campaign folder, its cell files) for a cell file, a campaign folder, or the results file
-    beside one. A cell is named by its path in the campaign folder (``<task>/<row>``)."""
+def cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
+    """(campaign name, its cells as (``<task>/<row>``, cell file)) for a cell file, a campaign folder, or its
+    results .json. A results file is read for its rows' ``trials_file``: rows carried over from another file
+    (``paper_tables.py --adopt-from``) keep their trials in that file's folder, and are cells of this campaign
+    all the same. A results file that names no trials files (protocol v1) falls back to the folder beside it."""
     path = Path(path)
-    if path.suffix == ".json" and path.with_suffix("").is_dir():
+    if path.suffix == ".json" and path.is_file():
+        cells = _results_cells(path)
+        if cells:
+            return path.stem, cells
         path = path.with_suffix("")  # results.json -> results/<task>/<row>.jsonl
     if path.is_file() and path.suffix == ".jsonl":
         root = path.parent.parent
-        return f"{root.name}/{path.parent.name}/{path.stem}", root, [path]
+        return f"{root.name}/{path.parent.name}/{path.stem}", [(f"{path.parent.name}/{path.stem}", path)]
     if path.is_dir():
         files = sorted(path.rglob("*.jsonl"))
         if files:
-            return path.name, path, files
+            return path.name, [(f.relative_to(path).with_suffix("").as_posix(), f) for f in files]
         raise AppError(f"{path}: no cell files (<task>/<row>.jsonl) under this folder", 422, "file")
     raise AppError(f"{path}: not a campaign cell (.jsonl), a campaign folder, or a results .json with its folder",
                    422, "file")
+
+
+def _results_cells(path: Path) -> list[tuple[str, Path]]:
+    try:
+        results = json.loads(path.read_text()).get("results") or {}
+    except (json.JSONDecodeError, AttributeError) as e:
+        raise AppError(f"{path}: not a results file of benchmarks/paper_tables.py ({e})", 422, "file") from e
+    cells = []
+    for row, per_task in sorted(results.items()):
+        for task, summary in sorted((per_task or {}).items()):
+            trials = (summary or {}).get("trials_file")
+            if not trials:
+                continue
+            file = path.parent / trials
+            if not file.is_file():
+                raise AppError(f"{path}: the row {row} on {task} names {trials}, which is not there", 422, "file")
+            cells.append((f"{task}/{row}", file))
+    return cells
 
 
 def _uid(experiment: str, cell: str, seed) -> str:
@@ -113,7 +138,7 @@ def import_campaign(session: Session, path: Path, experiment: str | None = None,
     created if new. Idempotent: a second import of the same files creates nothing."""
     from backend.trials import service as trials
 
-    name, root, files = cell_files(path)
+    name, cells = cell_files(path)
     name = experiment or name
     exp = session.scalar(select(Experiment).where(Experiment.name == name))
     if exp is None:
@@ -122,18 +147,18 @@ def import_campaign(session: Session, path: Path, experiment: str | None = None,
         session.add(exp)
         session.flush()
     report = ImportReport(experiment_id=exp.id, experiment=name)
-    for file in files:
+    for where, file in cells:
         header, lines = read_cell(file)
         if not lines:
             continue
-        where = file.relative_to(root).with_suffix("").as_posix()
-        body = [_trial(line, header, file.stem, name, exp.id, where) for line in lines]
+        row = where.rsplit("/", 1)[-1]
+        body = [_trial(line, header, row, name, exp.id, where) for line in lines]
         results = trials.ingest(session, body, user_id, field=where)
         header_key = None if header.get("config") else config_key({"campaign_header": header})
         for row, created in results:
             if created and row.config_key is None:
                 row.config_key = header_key
-        report.cells.append(CellReport(path=where, task=body[0].task, method=body[0].method, row=file.stem,
+        report.cells.append(CellReport(path=where, task=body[0].task, method=body[0].method, row=row,
                                        k=sum(t.outcome == "success" for t in body), n=len(body),
                                        created=sum(1 for _, c in results if c)))
     return report

@@ -90,3 +90,26 @@ def test_a_file_that_is_no_campaign_is_refused(tmp_path, capsys):
                     + json.dumps({"seed": 1, "success": True}) + "\n")
     assert main(["import-results", str(cell.parent.parent), "--data-dir", str(tmp_path / "lab")]) == 2
     assert "method" in capsys.readouterr().err
+
+
+def test_a_results_file_brings_the_rows_it_carried_over_from_other_files(tmp_path, capsys):
+    """retest_v4.json keeps the box's and the switch's FA-RDP rows in retest_v2/ and retest_v3/ (--adopt-from).
+    Imported by its results file, the experiment has every row of the file with the file's own k/n, FA-RDP's
+    included, not only the cells under retest_v4/."""
+    results = REPO / "benchmarks" / "results" / "retest_v4.json"
+    rows = json.loads(results.read_text())["results"]
+    want = {(t, m): (s["k"], s["n"]) for m, per in rows.items() for t, s in per.items() if s.get("trials_file")}
+    assert any(not rows[m][t]["trials_file"].startswith("retest_v4/") for t, m in want)  # the case under test
+    data = tmp_path / "lab"
+    assert main(["import-results", str(results), "--data-dir", str(data)]) == 0
+    assert "experiment 'retest_v4'" in capsys.readouterr().out
+    lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
+    groups = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
+    got = {(g["group"]["task"], g["group"]["method"]): (g["k"], g["n"]) for g in groups}
+    assert got == want
+    # a results file whose row names a trials file that is not there is refused, naming it
+    broken = tmp_path / "broken.json"
+    broken.write_text(json.dumps({"results": {"fardp": {"dual_box_flip": {"k": 1, "n": 2,
+                                                                           "trials_file": "gone/fardp.jsonl"}}}}))
+    assert main(["import-results", str(broken), "--data-dir", str(data)]) == 2
+    assert "gone/fardp.jsonl, which is not there" in capsys.readouterr().err
