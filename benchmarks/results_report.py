@@ -31,6 +31,7 @@ DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
 TASKS = ["dual_box_flip", "dual_switch_toggle", "dual_button_press"]  # the paper's column order
 FAILURES = ["overload", "knocked", "timeout", "lost contact", "other"]
 LANES = ["left", "middle_left", "middle_right", "right"]
+TABLE_ROWS = list(dict.fromkeys(m for rows in TABLES.values() for m in rows))  # every row of the tables, in order
 
 
 def begin_marker(results: Path) -> str:
@@ -99,7 +100,12 @@ def failure_kind(r: dict) -> str:
     return {"knocked_front_block": "knocked", "lost_contact": "lost contact"}.get(cat, cat)
 
 
-def failures_and_lanes(store: ResultsFile) -> list[str]:
+def trials_of(store: ResultsFile) -> dict[tuple[str, str], list[dict] | None]:
+    """(row, task) -> the cell's per-trial rows, each JSONL read once for every table that needs it."""
+    return {(m, t): _rows_of(store, s) for m, per in store.results.items() for t, s in per.items()}
+
+
+def failures_and_lanes(store: ResultsFile, trials_by_cell: dict) -> list[str]:
     out = ["", "| task | row | successes | " + " | ".join(FAILURES) + " | lanes L / ML / MR / R | lanes covered |",
            "| --- " * (5 + len(FAILURES)) + "|"]
     for t in TASKS:
@@ -107,7 +113,7 @@ def failures_and_lanes(store: ResultsFile) -> list[str]:
             s = store.results[m].get(t)
             if s is None:
                 continue
-            trials = _rows_of(store, s)
+            trials = trials_by_cell[(m, t)]
             kinds = None if trials is None else [failure_kind(r) for r in trials if not r["success"]]
             counts = ["–"] * len(FAILURES) if kinds is None else [kinds.count(key) for key in FAILURES]
             lanes = s.get("lanes") or {}
@@ -120,13 +126,12 @@ def failures_and_lanes(store: ResultsFile) -> list[str]:
     return out
 
 
-def sigma(store: ResultsFile) -> list[str]:
+def sigma(store: ResultsFile, trials_by_cell: dict) -> list[str]:
     out = ["", "| task | row | trials with both | median σ before contact | median σ in contact | "
                "median difference |", "| --- " * 6 + "|"]
     for t in TASKS:
         for m in _row_order(store.results):
-            s = store.results[m].get(t)
-            both = [r for r in ((_rows_of(store, s) if s else None) or [])
+            both = [r for r in (trials_by_cell.get((m, t)) or [])
                     if r.get("sigma_pre_contact_mean") is not None and r.get("sigma_in_contact_mean") is not None]
             if not both:
                 continue
@@ -164,15 +169,13 @@ def compute(store: ResultsFile, extra: dict) -> list[str]:
 
 
 def missing(results: dict) -> list[str]:
-    wanted = _row_order({m: None for rows in TABLES.values() for m in rows})
-    gaps = [f"{TASK_COLUMNS[t]} {LABELS[m]}" for t in TASKS for m in wanted if t not in results.get(m, {})]
+    gaps = [f"{TASK_COLUMNS[t]} {LABELS[m]}" for t in TASKS for m in TABLE_ROWS if t not in results.get(m, {})]
     return ["", "Cells still missing: " + ("; ".join(gaps) if gaps else "none") + "."]
 
 
 def _row_order(results: dict) -> list[str]:
     """The tables' rows in their order, then any other row of the file (so none is left out of the report)."""
-    order = [m for rows in TABLES.values() for m in rows] + sorted(results)
-    return [m for m in dict.fromkeys(order) if m in results]
+    return [m for m in dict.fromkeys(TABLE_ROWS + sorted(results)) if m in results]
 
 
 def chart_name(results_path: Path) -> str:
@@ -182,8 +185,7 @@ def chart_name(results_path: Path) -> str:
 
 def success_chart(results_path: Path) -> str:
     store = ResultsFile.read(results_path)
-    return chart(store.results, _row_order({m: None for rows in TABLES.values() for m in rows}), LABELS, TASKS,
-                 TASK_COLUMNS)
+    return chart(store.results, TABLE_ROWS, LABELS, TASKS, TASK_COLUMNS)
 
 
 def report(results_path: Path, compute_path: Path | None = None) -> str:
@@ -201,8 +203,9 @@ def report(results_path: Path, compute_path: Path | None = None) -> str:
     lines += tables(store.results)
     lines += ["", "**Verdicts** (`paper_tables.py --print-only --verdicts`)", "", "```",
               format_verdicts(store, TASKS).strip("\n"), "```"]
-    lines += ["", "**Failures and lanes per cell**"] + failures_and_lanes(store)
-    lines += ["", "**σ before and in contact**"] + sigma(store)
+    trials_by_cell = trials_of(store)
+    lines += ["", "**Failures and lanes per cell**"] + failures_and_lanes(store, trials_by_cell)
+    lines += ["", "**σ before and in contact**"] + sigma(store, trials_by_cell)
     lines += ["", "**Compute per row**"] + compute(store, extra)
     lines += missing(store.results) + ["", END_MARKER]
     return "\n".join(lines) + "\n"
