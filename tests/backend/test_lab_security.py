@@ -263,7 +263,11 @@ def test_a_big_authenticated_body_is_parsed_off_the_event_loop(tmp_path):
         worst = max(latencies)
         print(f"parse {parse_s:.2f} s here, upload {upload['s']:.2f} s, {len(latencies)} health checks meanwhile, "
               f"the slowest {worst:.3f} s")
-        assert worst < parse_s / 3, (worst, parse_s, upload)  # before: the loop waited the whole parse_s
+        # Bounded by the upload's own time, measured in the same run, not by parse_s: parse_s is timed in this
+        # process with the C decoder, and on a quiet machine it fell to 0.59 s while the loop's floor of
+        # unrelated work stayed at 0.24 s (CI, stop 34). Measured here with the parse put back on the loop:
+        # the slowest check waits 0.67 of the upload (2.5 of 3.75 s); off the loop it waits 0.07-0.11.
+        assert worst < upload["s"] / 3, (worst, parse_s, upload)
 
 
 def test_a_body_parsed_off_the_loop_keeps_its_schema_and_its_422s(lab):
