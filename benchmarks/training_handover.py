@@ -15,8 +15,10 @@ lab worker uses after a crash, so the finished network is the one an uninterrupt
 A hand-over is ``DIR/<task>/<row>/<stage>/<checkpoint>.pt`` plus ``DIR/<task>/<row>/handover.json`` (stage,
 step, sha256, the demos' hash and the commit it was trained at). A run on other demos, or under another config
 (thread counts aside), is refused it. Once the stage has finished, ``paper_tables`` removes the hand-over.
-A checkpoint is about 15 MB (four float32 copies of a 0.9 M-parameter network), so only stages still in
-training are handed over, never finished ones.
+A checkpoint is about 15 MB (four float32 copies of a 0.9 M-parameter network), so only runs with a stage still
+in training are handed over, never finished runs. A run stopped in a later stage (FA-RDP's Stage 3, say) hands
+over its finished earlier stages with it, whole (``finished`` in handover.json, each file with its sha256): the
+stage in training reads them, and without them the next session would train them again.
 """
 from __future__ import annotations
 
@@ -87,6 +89,24 @@ def in_training(run: Path) -> tuple[str, Path] | None:
     return None
 
 
+def finished_before(run: Path, stage: str) -> list[str]:
+    """The run's own finished training stages before ``stage`` (a linked one belongs to another row)."""
+    before = TRAINING_STAGES[:TRAINING_STAGES.index(stage)]
+    return [s for s in before if not (run / s).is_symlink() and (run / s / "DONE.json").exists()]
+
+
+def _copy_stage(src: Path, dst: Path) -> dict[str, str]:
+    """Copy a finished stage's files; returns {file name: sha256}."""
+    from fardp.rundir import sha256
+
+    dst.mkdir(parents=True)
+    files = {}
+    for f in sorted(p for p in src.iterdir() if p.is_file() and not p.name.startswith(".")):
+        shutil.copy2(f, dst / f.name)
+        files[f.name] = sha256(dst / f.name)
+    return files
+
+
 def save(out: Path, dest: Path = DEFAULT_ROOT, commit: str | None = None) -> list[dict]:
     """Copy every unfinished training stage under a paper_tables ``--out`` folder to ``dest``; returns the
     hand-overs written (an older hand-over of the same row is replaced)."""
@@ -105,10 +125,13 @@ def save(out: Path, dest: Path = DEFAULT_ROOT, commit: str | None = None) -> lis
             target = Path(dest) / task_dir.name / run.name
             if target.exists():
                 shutil.rmtree(target)
+            finished = [{"stage": done, "files": _copy_stage(run / done, target / done)}
+                        for done in finished_before(run, stage)]
             (target / stage).mkdir(parents=True)
             shutil.copy2(ck, target / stage / ck.name)
             meta = {"task": task_dir.name, "row": run.name, "stage": stage, "file": f"{stage}/{ck.name}",
                     "step": int(load(ck)["state"]["step"]), "sha256": sha256(target / stage / ck.name),
+                    "finished": finished,
                     "demos_hash": demos_hash, "commit": commit, "saved": time.strftime("%Y-%m-%d %H:%M")}
             (target / META).write_text(json.dumps(meta, indent=1) + "\n")
             written.append(meta)
@@ -124,7 +147,7 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
     """Put the hand-over of (task, row) into ``run`` so that its stage resumes from it. ``config``: the row's
     resolved config as a dict (``fardp.config.to_dict``). Returns the hand-over's metadata, or None when there
     is none, or the run has that stage's checkpoint already (it is as far, or further)."""
-    from fardp.rundir import load, sha256
+    from fardp.rundir import sha256
 
     meta = read(root, task, row)
     if meta is None:
@@ -139,13 +162,35 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
     if meta["demos_hash"] != demos_hash:
         raise HandoverConflict(f"{where} was trained on demos {meta['demos_hash'][:12]}, this run's are "
                                f"{demos_hash[:12]}: one task, one demo set")
-    differ = config_differences(resolved(load(src)["config"], where), config)
-    if differ:
-        raise HandoverConflict(f"{where} was trained under another config ({', '.join(differ[:5])}"
-                               f"{' ...' if len(differ) > 5 else ''}): a row is trained under one config")
+    _same_config(src, config, where)
+    restore_finished = []
+    for done in meta.get("finished", []):  # hand-overs written before finished stages travelled have none
+        if (Path(run) / done["stage"] / "DONE.json").exists():
+            continue
+        files = {name: Path(root) / task / row / done["stage"] / name for name in done["files"]}
+        for name, f in files.items():
+            if not f.exists() or sha256(f) != done["files"][name]:
+                raise HandoverConflict(f"{where}: the finished {done['stage']}'s {name} is missing or not the "
+                                       f"file that was handed over")
+            if f.suffix == ".pt":
+                _same_config(f, config, where)
+        restore_finished.append((done["stage"], files))
+    for stage, files in restore_finished:  # only once every file has passed: a refused hand-over leaves no trace
+        (Path(run) / stage).mkdir(parents=True, exist_ok=True)
+        for name, f in sorted(files.items(), key=lambda kv: kv[0] == "DONE.json"):  # DONE.json last
+            shutil.copy2(f, Path(run) / stage / name)
     stage_dir.mkdir(parents=True, exist_ok=True)
     shutil.copy2(src, stage_dir / src.name)
     return meta
+
+
+def _same_config(ck: Path, config: dict, where: str) -> None:
+    from fardp.rundir import load
+
+    differ = config_differences(resolved(load(ck)["config"], where), config)
+    if differ:
+        raise HandoverConflict(f"{where} was trained under another config ({', '.join(differ[:5])}"
+                               f"{' ...' if len(differ) > 5 else ''}): a row is trained under one config")
 
 
 def retire(run: Path, root: Path, task: str, row: str) -> bool:
@@ -176,14 +221,17 @@ def main(argv=None) -> int:
 
         written = save(Path(args.out), Path(args.to), args.commit or git_commit())
         for m in written:
-            print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']} -> {Path(args.to) / m['task'] / m['row']}")
+            done = "".join(f", {d['stage']} finished" for d in m["finished"])
+            print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']}{done} -> "
+                  f"{Path(args.to) / m['task'] / m['row']}")
         if not written:
             print(f"nothing in training under {args.out}")
         return 0
     metas = sorted(Path(args.to).glob(f"*/*/{META}")) if Path(args.to).is_dir() else []
     for path in metas:
         m = json.loads(path.read_text())
-        print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']}, demos {m['demos_hash'][:12]}, "
+        done = "".join(f", {d['stage']} finished" for d in m.get("finished", []))
+        print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']}{done}, demos {m['demos_hash'][:12]}, "
               f"commit {m['commit']}, saved {m['saved']}")
     if not metas:
         print(f"no hand-overs in {args.to}")

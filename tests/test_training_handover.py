@@ -114,3 +114,73 @@ def test_a_hand_over_is_refused_by_a_run_on_other_demos_or_another_config(tmp_pa
     (dest / TASK / ROW / meta["file"]).write_bytes(b"not a checkpoint")
     with pytest.raises(handover.HandoverConflict, match="not the file"):
         handover.restore(tmp_path / "d", dest, TASK, ROW, meta["demos_hash"], cfg)
+
+
+FA = "fardp"
+FA_TINY = ["stage1.optim.threads=1", "stage1.optim.steps=12", "stage1.optim.batch_size=8",
+           "stage2.optim.steps=8", "stage2.optim.batch_size=8", "stage3.optim.steps=16", "stage3.optim.batch_size=8",
+           "stage3.optim.ckpt_every=100"]
+FA_STAGES = ["stage1", "stage2", "stage3"]
+
+
+def _fa_run(root, demos, stop_in_stage3_at=None):
+    """FA-RDP's three stages in ``root/fardp``; stopped at Stage 3's step ``stop_in_stage3_at`` when given."""
+    run = root / FA
+    paper_tables.link(demos, run / "demos" / "demos.zarr")
+    spec = JobSpec(task=TASK, method=FA, preset="tiny", overrides=FA_TINY, stages=FA_STAGES)
+    if stop_in_stage3_at is None:
+        run_pipeline(spec, run)
+        return run
+    calls = {"n": 0}
+
+    def stop():
+        if stage_done(run, "stage2") is None:
+            return False
+        calls["n"] += 1
+        return calls["n"] > stop_in_stage3_at
+
+    with pytest.raises(Stopping):
+        run_pipeline(spec, run, StageHooks(should_cancel=stop, should_stop=lambda: True))
+    return run
+
+
+@pytest.mark.slow
+def test_a_run_stopped_in_a_later_stage_hands_over_its_finished_stages_and_resumes_exactly(tmp_path):
+    """A run stopped in Stage 3 (a session's end in FA-RDP's last stage) takes its finished Stage 1 and 2 to
+    the next session: they are not trained again there, and Stage 3 ends as an uninterrupted run's does.
+    Before, only the stage in training travelled, and the next session began again at Stage 1."""
+    cfg = load_experiment("tiny", FA_TINY)
+    demos = paper_tables.task_demos(TASK, tmp_path / "session1" / TASK, cfg, 4)  # where paper_tables keeps them
+    straight = _fa_run(tmp_path / "straight", demos)
+    run1 = _fa_run(tmp_path / "session1" / TASK, demos, stop_in_stage3_at=5)
+    assert stage_done(run1, "stage3") is None and load(run1 / "stage3" / "stage3.pt")["state"]["step"] == 5
+    dest = tmp_path / "handover"
+    (meta,) = handover.save(tmp_path / "session1", dest, commit="abc1234")
+    assert (meta["stage"], meta["step"]) == ("stage3", 5)
+    assert [d["stage"] for d in meta["finished"]] == ["stage1", "stage2"]
+    assert {"DONE.json", "stage1.pt"} <= set(meta["finished"][0]["files"])
+    full = to_dict(cfg)
+
+    # a damaged finished stage is refused before anything is put in the run
+    good = (dest / TASK / FA / "stage2" / "stage2.pt").read_bytes()
+    (dest / TASK / FA / "stage2" / "stage2.pt").write_bytes(b"damaged")
+    with pytest.raises(handover.HandoverConflict, match="finished stage2's stage2.pt"):
+        handover.restore(tmp_path / "refused", dest, TASK, FA, meta["demos_hash"], full)
+    assert not (tmp_path / "refused").exists()
+    (dest / TASK / FA / "stage2" / "stage2.pt").write_bytes(good)
+
+    run2 = tmp_path / "session2" / FA
+    assert handover.restore(run2, dest, TASK, FA, meta["demos_hash"], full)["step"] == 5
+    for stage in ("stage1", "stage2"):  # the finished stages, byte for byte, done
+        assert stage_done(run2, stage) is not None
+        assert sha256(run2 / stage / f"{stage}.pt") == sha256(run1 / stage / f"{stage}.pt")
+    paper_tables.link(demos, run2 / "demos" / "demos.zarr")
+    logs = []
+    run_pipeline(JobSpec(task=TASK, method=FA, preset="tiny", overrides=FA_TINY, stages=FA_STAGES), run2,
+                 StageHooks(on_log=logs.append))
+    assert "stage1: already done, skipping" in logs and "stage2: already done, skipping" in logs
+    a, b = load(straight / "stage3" / "stage3.pt")["state"], load(run2 / "stage3" / "stage3.pt")["state"]
+    assert a["step"] == b["step"] == 16
+    for wa, wb in ((a["model"], b["model"]), (a["ema"]["model"], b["ema"]["model"])):  # raw and EMA weights
+        assert wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
+    assert handover.retire(run2, dest, TASK, FA) and not (dest / TASK).exists()
