@@ -295,8 +295,8 @@ def main(argv=None) -> int:
                 resumed = handover.restore(root / method, Path(args.resume_from), task, method, demos_hash,
                                            to_dict(row_cfg))
                 if resumed is not None:
-                    log(f"{task} {method}: {resumed['stage']} resumes at step {resumed['step']} from the hand-over "
-                        f"trained at {resumed['commit']}")
+                    log(f"{task} {method}: {handover.describe(resumed)}, from the hand-over trained at "
+                        f"{resumed['commit']}")
             if method == "fardp" and args.stage1_from and not (resumed and resumed["stage"] == "stage1"):
                 src = committed.seed_stage1(root / method, Path(args.stage1_from), task, demos_hash)
                 if src is not None:

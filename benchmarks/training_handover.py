@@ -89,9 +89,10 @@ def in_training(run: Path) -> tuple[str, Path] | None:
     return None
 
 
-def finished_before(run: Path, stage: str) -> list[str]:
-    """The run's own finished training stages before ``stage`` (a linked one belongs to another row)."""
-    before = TRAINING_STAGES[:TRAINING_STAGES.index(stage)]
+def finished_before(run: Path, stage: str | None) -> list[str]:
+    """The run's own finished training stages before ``stage`` (all of them for None; a linked one belongs to
+    another row)."""
+    before = TRAINING_STAGES if stage is None else TRAINING_STAGES[:TRAINING_STAGES.index(stage)]
     return [s for s in before if not (run / s).is_symlink() and (run / s / "DONE.json").exists()]
 
 
@@ -107,9 +108,26 @@ def _copy_stage(src: Path, dst: Path) -> dict[str, str]:
     return files
 
 
-def save(out: Path, dest: Path = DEFAULT_ROOT, commit: str | None = None) -> list[dict]:
+def trained_through(run: Path) -> bool:
+    """Every training stage of the run has finished (its own, linked or skipped): what is left is evaluation."""
+    return all((run / s / "DONE.json").exists() for s in TRAINING_STAGES)
+
+
+def evaluated_rows(results: Path | None) -> set[tuple[str, str]] | None:
+    """(task, row) of every cell in a paper_tables results file; None without one."""
+    if results is None:
+        return None
+    cells = json.loads(Path(results).read_text()).get("results", {}) if Path(results).exists() else {}
+    return {(task, row) for row, by_task in cells.items() for task in by_task}
+
+
+def save(out: Path, dest: Path = DEFAULT_ROOT, commit: str | None = None,
+         evaluated: set[tuple[str, str]] | None = None) -> list[dict]:
     """Copy every unfinished training stage under a paper_tables ``--out`` folder to ``dest``; returns the
-    hand-overs written (an older hand-over of the same row is replaced)."""
+    hand-overs written (an older hand-over of the same row is replaced). ``evaluated``: the (task, row) cells the
+    campaign's results file holds (:func:`evaluated_rows`). When given, a run trained through whose row is not
+    among them (stopped in its tau sweep or its cell) is handed over too, its finished stages only
+    (``stage`` null): the next session evaluates it without training it again."""
     from fardp.data.episodes import dataset_hash
     from fardp.rundir import load, sha256
 
@@ -118,20 +136,25 @@ def save(out: Path, dest: Path = DEFAULT_ROOT, commit: str | None = None) -> lis
         demos_hash = None
         for run in sorted(p for p in task_dir.iterdir() if p.is_dir() and not p.is_symlink()):
             found = in_training(run)
-            if found is None:
+            unevaluated = (found is None and evaluated is not None and trained_through(run)
+                           and (task_dir.name, run.name) not in evaluated and finished_before(run, None))
+            if found is None and not unevaluated:
                 continue
-            stage, ck = found
+            stage, ck = found or (None, None)
             demos_hash = demos_hash or dataset_hash(task_dir / "demos.zarr")
             target = Path(dest) / task_dir.name / run.name
             if target.exists():
                 shutil.rmtree(target)
             finished = [{"stage": done, "files": _copy_stage(run / done, target / done)}
                         for done in finished_before(run, stage)]
-            (target / stage).mkdir(parents=True)
-            shutil.copy2(ck, target / stage / ck.name)
-            meta = {"task": task_dir.name, "row": run.name, "stage": stage, "file": f"{stage}/{ck.name}",
-                    "step": int(load(ck)["state"]["step"]), "sha256": sha256(target / stage / ck.name),
-                    "finished": finished,
+            meta = {"task": task_dir.name, "row": run.name, "stage": None, "file": None, "step": None,
+                    "sha256": None}
+            if ck is not None:
+                (target / stage).mkdir(parents=True)
+                shutil.copy2(ck, target / stage / ck.name)
+                meta = {**meta, "stage": stage, "file": f"{stage}/{ck.name}", "step": int(load(ck)["state"]["step"]),
+                        "sha256": sha256(target / stage / ck.name)}
+            meta = {**meta, "finished": finished,
                     "demos_hash": demos_hash, "commit": commit, "saved": time.strftime("%Y-%m-%d %H:%M")}
             (target / META).write_text(json.dumps(meta, indent=1) + "\n")
             written.append(meta)
@@ -152,17 +175,22 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
     meta = read(root, task, row)
     if meta is None:
         return None
-    stage_dir = Path(run) / meta["stage"]
-    if (stage_dir / "DONE.json").exists() or any(stage_dir.glob("*.pt")):
+    where = f"{Path(root) / task / row}"
+    src = None
+    if meta["stage"] is not None:  # else the row was trained through: only its finished stages travel
+        stage_dir = Path(run) / meta["stage"]
+        if (stage_dir / "DONE.json").exists() or any(stage_dir.glob("*.pt")):
+            return None
+        src = Path(root) / task / row / meta["file"]
+        if not src.exists() or sha256(src) != meta["sha256"]:
+            raise HandoverConflict(f"{where}: {meta['file']} is missing or not the file that was handed over")
+    elif all(stage_done_in(run, d["stage"]) for d in meta["finished"]):
         return None
-    src = Path(root) / task / row / meta["file"]
-    where = f"{src.parent.parent}"
-    if not src.exists() or sha256(src) != meta["sha256"]:
-        raise HandoverConflict(f"{where}: {meta['file']} is missing or not the file that was handed over")
     if meta["demos_hash"] != demos_hash:
         raise HandoverConflict(f"{where} was trained on demos {meta['demos_hash'][:12]}, this run's are "
                                f"{demos_hash[:12]}: one task, one demo set")
-    _same_config(src, config, where)
+    if src is not None:
+        _same_config(src, config, where)
     restore_finished = []
     for done in meta.get("finished", []):  # hand-overs written before finished stages travelled have none
         if (Path(run) / done["stage"] / "DONE.json").exists():
@@ -179,9 +207,14 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
         (Path(run) / stage).mkdir(parents=True, exist_ok=True)
         for name, f in sorted(files.items(), key=lambda kv: kv[0] == "DONE.json"):  # DONE.json last
             shutil.copy2(f, Path(run) / stage / name)
-    stage_dir.mkdir(parents=True, exist_ok=True)
-    shutil.copy2(src, stage_dir / src.name)
+    if src is not None:
+        stage_dir.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(src, stage_dir / src.name)
     return meta
+
+
+def stage_done_in(run: Path, stage: str) -> bool:
+    return (Path(run) / stage / "DONE.json").exists()
 
 
 def _same_config(ck: Path, config: dict, where: str) -> None:
@@ -196,12 +229,20 @@ def _same_config(ck: Path, config: dict, where: str) -> None:
 def retire(run: Path, root: Path, task: str, row: str) -> bool:
     """Remove the hand-over of (task, row) once its stage has finished in ``run``."""
     meta = read(root, task, row)
-    if meta is None or not (Path(run) / meta["stage"] / "DONE.json").exists():
+    stages = [meta["stage"]] if meta and meta["stage"] else [d["stage"] for d in (meta or {}).get("finished", [])]
+    if meta is None or not all(stage_done_in(run, s) for s in stages):
         return False
     shutil.rmtree(Path(root) / task / row)
     if not any((Path(root) / task).iterdir()):
         (Path(root) / task).rmdir()
     return True
+
+
+def describe(meta: dict) -> str:
+    done = [d["stage"] for d in meta.get("finished", [])]
+    if meta["stage"] is None:
+        return f"trained through ({', '.join(done)} finished), not evaluated"
+    return f"{meta['stage']} at step {meta['step']}" + "".join(f", {d} finished" for d in done)
 
 
 def main(argv=None) -> int:
@@ -211,6 +252,9 @@ def main(argv=None) -> int:
     s.add_argument("--out", required=True, help="the campaign's paper_tables --out folder")
     s.add_argument("--to", default=str(DEFAULT_ROOT), help=f"hand-over folder [{DEFAULT_ROOT.relative_to(REPO)}]")
     s.add_argument("--commit", default=None, help="the commit the runs were trained at [this checkout's]")
+    s.add_argument("--results", default=None,
+                   help="the campaign's results .json: a run trained through whose row it lacks (stopped in its tau "
+                        "sweep or cell) is handed over too, so the next session only evaluates it")
     ls = sub.add_parser("list", help="show the hand-overs in a folder")
     ls.add_argument("--to", default=str(DEFAULT_ROOT), help=f"hand-over folder [{DEFAULT_ROOT.relative_to(REPO)}]")
     args = p.parse_args(argv)
@@ -219,19 +263,16 @@ def main(argv=None) -> int:
             raise SystemExit(f"{args.out}: no such folder")
         from benchmarks.paper_tables import git_commit
 
-        written = save(Path(args.out), Path(args.to), args.commit or git_commit())
+        written = save(Path(args.out), Path(args.to), args.commit or git_commit(), evaluated_rows(args.results))
         for m in written:
-            done = "".join(f", {d['stage']} finished" for d in m["finished"])
-            print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']}{done} -> "
-                  f"{Path(args.to) / m['task'] / m['row']}")
+            print(f"{m['task']} {m['row']}: {describe(m)} -> {Path(args.to) / m['task'] / m['row']}")
         if not written:
             print(f"nothing in training under {args.out}")
         return 0
     metas = sorted(Path(args.to).glob(f"*/*/{META}")) if Path(args.to).is_dir() else []
     for path in metas:
         m = json.loads(path.read_text())
-        done = "".join(f", {d['stage']} finished" for d in m.get("finished", []))
-        print(f"{m['task']} {m['row']}: {m['stage']} at step {m['step']}{done}, demos {m['demos_hash'][:12]}, "
+        print(f"{m['task']} {m['row']}: {describe(m)}, demos {m['demos_hash'][:12]}, "
               f"commit {m['commit']}, saved {m['saved']}")
     if not metas:
         print(f"no hand-overs in {args.to}")

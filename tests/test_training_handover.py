@@ -184,3 +184,33 @@ def test_a_run_stopped_in_a_later_stage_hands_over_its_finished_stages_and_resum
     for wa, wb in ((a["model"], b["model"]), (a["ema"]["model"], b["ema"]["model"])):  # raw and EMA weights
         assert wa.keys() == wb.keys() and all(torch.equal(wa[k], wb[k]) for k in wa)
     assert handover.retire(run2, dest, TASK, FA) and not (dest / TASK).exists()
+
+
+@pytest.mark.slow
+def test_a_run_trained_through_but_not_evaluated_is_handed_over_when_its_row_is_missing(tmp_path):
+    """A session that ends in a row's tau sweep or cell has nothing in training, but three finished stages:
+    given the results file, ``save`` hands them over (``stage`` null) unless the row is in it, and the next
+    session's pipeline skips every stage."""
+    cfg = load_experiment("tiny", FA_TINY)
+    out = tmp_path / "session1"
+    demos = paper_tables.task_demos(TASK, out / TASK, cfg, 4)
+    run1 = _fa_run(out / TASK, demos)
+    dest = tmp_path / "handover"
+    assert handover.save(out, dest) == []  # without the results file: as before, nothing in training
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps({"results": {FA: {TASK: {"k": 1, "n": 2}}}}))
+    assert handover.save(out, dest, evaluated=handover.evaluated_rows(results)) == []  # evaluated: not wanted
+    results.write_text(json.dumps({"results": {"dp": {TASK: {"k": 1, "n": 2}}}}))
+    (meta,) = handover.save(out, dest, evaluated=handover.evaluated_rows(results))
+    assert meta["stage"] is None and [d["stage"] for d in meta["finished"]] == FA_STAGES
+    assert handover.describe(meta).startswith("trained through")
+    run2 = tmp_path / "session2" / FA
+    assert handover.restore(run2, dest, TASK, FA, meta["demos_hash"], to_dict(cfg)) == meta
+    assert handover.restore(run2, dest, TASK, FA, meta["demos_hash"], to_dict(cfg)) is None  # has it already
+    paper_tables.link(demos, run2 / "demos" / "demos.zarr")
+    logs = []
+    run_pipeline(JobSpec(task=TASK, method=FA, preset="tiny", overrides=FA_TINY, stages=FA_STAGES), run2,
+                 StageHooks(on_log=logs.append))
+    assert all(f"{s}: already done, skipping" in logs for s in FA_STAGES), logs
+    assert sha256(run2 / "stage3" / "stage3.pt") == sha256(run1 / "stage3" / "stage3.pt")
+    assert handover.retire(run2, dest, TASK, FA) and not (dest / TASK).exists()
