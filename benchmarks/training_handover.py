@@ -37,6 +37,7 @@ META = "handover.json"
 TRAINING_STAGES = ("stage1", "stage2", "stage3")
 
 
+from fardp.pipeline import stage_done  # noqa: E402
 from benchmarks.paper_tables import _speed_only  # noqa: E402  the protocol's rule: thread and worker counts only change speed
 
 
@@ -93,7 +94,7 @@ def finished_before(run: Path, stage: str | None) -> list[str]:
     """The run's own finished training stages before ``stage`` (all of them for None; a linked one belongs to
     another row)."""
     before = TRAINING_STAGES if stage is None else TRAINING_STAGES[:TRAINING_STAGES.index(stage)]
-    return [s for s in before if not (run / s).is_symlink() and (run / s / "DONE.json").exists()]
+    return [s for s in before if not (run / s).is_symlink() and stage_done(run, s) is not None]
 
 
 def _copy_stage(src: Path, dst: Path) -> dict[str, str]:
@@ -110,7 +111,7 @@ def _copy_stage(src: Path, dst: Path) -> dict[str, str]:
 
 def trained_through(run: Path) -> bool:
     """Every training stage of the run has finished (its own, linked or skipped): what is left is evaluation."""
-    return all((run / s / "DONE.json").exists() for s in TRAINING_STAGES)
+    return all(stage_done(run, s) is not None for s in TRAINING_STAGES)
 
 
 def evaluated_rows(results: Path | None) -> set[tuple[str, str]] | None:
@@ -184,7 +185,7 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
         src = Path(root) / task / row / meta["file"]
         if not src.exists() or sha256(src) != meta["sha256"]:
             raise HandoverConflict(f"{where}: {meta['file']} is missing or not the file that was handed over")
-    elif all(stage_done_in(run, d["stage"]) for d in meta["finished"]):
+    elif all(stage_done(run, d["stage"]) is not None for d in meta["finished"]):
         return None
     if meta["demos_hash"] != demos_hash:
         raise HandoverConflict(f"{where} was trained on demos {meta['demos_hash'][:12]}, this run's are "
@@ -193,7 +194,7 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
         _same_config(src, config, where)
     restore_finished = []
     for done in meta.get("finished", []):  # hand-overs written before finished stages travelled have none
-        if (Path(run) / done["stage"] / "DONE.json").exists():
+        if stage_done(run, done["stage"]) is not None:
             continue
         files = {name: Path(root) / task / row / done["stage"] / name for name in done["files"]}
         for name, f in files.items():
@@ -213,10 +214,6 @@ def restore(run: Path, root: Path, task: str, row: str, demos_hash: str, config:
     return meta
 
 
-def stage_done_in(run: Path, stage: str) -> bool:
-    return (Path(run) / stage / "DONE.json").exists()
-
-
 def _same_config(ck: Path, config: dict, where: str) -> None:
     from fardp.rundir import load
 
@@ -230,7 +227,7 @@ def retire(run: Path, root: Path, task: str, row: str) -> bool:
     """Remove the hand-over of (task, row) once its stage has finished in ``run``."""
     meta = read(root, task, row)
     stages = [meta["stage"]] if meta and meta["stage"] else [d["stage"] for d in (meta or {}).get("finished", [])]
-    if meta is None or not all(stage_done_in(run, s) for s in stages):
+    if meta is None or not all(stage_done(run, s) is not None for s in stages):
         return False
     shutil.rmtree(Path(root) / task / row)
     if not any((Path(root) / task).iterdir()):
