@@ -98,15 +98,28 @@ def test_a_results_file_brings_the_rows_it_carried_over_from_other_files(tmp_pat
     included, not only the cells under retest_v4/."""
     results = REPO / "benchmarks" / "results" / "retest_v4.json"
     rows = json.loads(results.read_text())["results"]
-    want = {(t, m): (s["k"], s["n"]) for m, per in rows.items() for t, s in per.items() if s.get("trials_file")}
-    assert any(not rows[m][t]["trials_file"].startswith("retest_v4/") for t, m in want)  # the case under test
+    cells = {(t, m): s for m, per in rows.items() for t, s in per.items() if s.get("trials_file")}
+    assert any(not s["trials_file"].startswith("retest_v4/") for s in cells.values())  # the case under test
+
+    def registered(s):  # a variant row (fardp_eq3) is its registered method with other overrides
+        header = json.loads((results.parent / s["trials_file"]).read_text().splitlines()[0])["header"]
+        return header.get("registered_method") or header["method"]
+    want = sorted((t, registered(s), s["k"], s["n"]) for (t, m), s in cells.items())
+    assert len({(t, m) for t, m, _, _ in want}) < len(want)  # a variant shares its method with its base row
     data = tmp_path / "lab"
     assert main(["import-results", str(results), "--data-dir", str(data)]) == 0
     assert "experiment 'retest_v4'" in capsys.readouterr().out
     lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
-    groups = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
-    got = {(g["group"]["task"], g["group"]["method"]): (g["k"], g["n"]) for g in groups}
-    assert got == want
+    # by config key each row of the file is its own group, with the file's k/n
+    groups = lab.get("/results/groups?group_by=method,task,config_key&source=sim").json()["rows"]
+    assert sorted((g["group"]["task"], g["group"]["method"], g["k"], g["n"]) for g in groups) == want
+    # by method alone a variant pools with its base row, and the group says so by its config keys
+    by_method = lab.get("/results/groups?group_by=method,task&source=sim").json()["rows"]
+    pooled = {(g["group"]["task"], g["group"]["method"]): g for g in by_method}
+    for t, m in {(t, m) for t, m, _, _ in want}:
+        mine = [(k, n) for tt, mm, k, n in want if (tt, mm) == (t, m)]
+        assert (pooled[(t, m)]["k"], pooled[(t, m)]["n"]) == tuple(map(sum, zip(*mine)))
+        assert len(pooled[(t, m)]["config_keys"]) == len(mine)
     # a results file whose row names a trials file that is not there is refused, naming it
     broken = tmp_path / "broken.json"
     broken.write_text(json.dumps({"results": {"fardp": {"dual_box_flip": {"k": 1, "n": 2,
