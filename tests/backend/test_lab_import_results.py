@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from backend.cli import main
+from benchmarks.paper_tables import base_method
 from fardp.config_key import config_key
 from fardp.eval.trial_rows import read_cell
 from lab_helpers import Lab
@@ -100,11 +101,8 @@ def test_a_results_file_brings_the_rows_it_carried_over_from_other_files(tmp_pat
     rows = json.loads(results.read_text())["results"]
     cells = {(t, m): s for m, per in rows.items() for t, s in per.items() if s.get("trials_file")}
     assert any(not s["trials_file"].startswith("retest_v4/") for s in cells.values())  # the case under test
-
-    def registered(s):  # a variant row (fardp_eq3) is its registered method with other overrides
-        header = json.loads((results.parent / s["trials_file"]).read_text().splitlines()[0])["header"]
-        return header.get("registered_method") or header["method"]
-    want = sorted((t, registered(s), s["k"], s["n"]) for (t, m), s in cells.items())
+    # a variant row (fardp_eq3) is its registered method with other overrides, and is stored under that method
+    want = sorted((t, base_method(m), s["k"], s["n"]) for (t, m), s in cells.items())
     assert len({(t, m) for t, m, _, _ in want}) < len(want)  # a variant shares its method with its base row
     data = tmp_path / "lab"
     assert main(["import-results", str(results), "--data-dir", str(data)]) == 0
