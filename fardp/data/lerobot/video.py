@@ -8,10 +8,16 @@ import numpy as np
 
 from fardp.data.lerobot.layout import (TIME_TOLERANCE_S, VIDEO_CODEC, VIDEO_CODEC_NAME, VIDEO_OPTIONS,
                                        VIDEO_PIX_FMT, LeRobotFormatError)
+from fardp.data.lerobot.no_realtime import call_without_realtime_priority
 
 
 def encode_video(frames: np.ndarray, path: Path, fps: int) -> None:
-    """(K, H, W, 3) uint8 frames, one per frame of the clock, to an mp4 at ``fps``."""
+    """(K, H, W, 3) uint8 frames, one per frame of the clock, to an mp4 at ``fps``. The encoder runs where it
+    cannot make threads real-time (SVT-AV1 does as root; see ``no_realtime``)."""
+    call_without_realtime_priority(_encode_video, frames, path, fps)
+
+
+def _encode_video(frames: np.ndarray, path: Path, fps: int) -> None:
     import av
 
     # SVT-AV1 prints its configuration banner to stderr for every file unless told otherwise.
