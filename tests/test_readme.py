@@ -57,8 +57,9 @@ def quick_start_commands() -> list[str]:
 
 
 def test_readme_is_short():
-    n = len(README.read_text(encoding="utf-8"))
-    assert n <= MAX_README_CHARS, f"README.md has {n} characters (at most {MAX_README_CHARS}); move detail to docs/"
+    # counted in bytes, as `wc -c` and the review count it: σ, – and → are two or three bytes each
+    n = len(README.read_bytes())
+    assert n <= MAX_README_CHARS, f"README.md has {n} bytes (at most {MAX_README_CHARS}); move detail to docs/"
 
 
 def test_readme_has_no_session_notes():
