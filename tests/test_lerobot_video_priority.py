@@ -51,9 +51,9 @@ def _can_raise_priority() -> bool:
     return bool(ok)
 
 
-def _probe(tmp_path, *prefix) -> dict:
+def _probe(tmp_path) -> dict:
     env = dict(os.environ, SVT_LOG="1")
-    proc = subprocess.run([*prefix, sys.executable, "-c", PROBE, str(tmp_path)], capture_output=True, text=True,
+    proc = subprocess.run([sys.executable, "-c", PROBE, str(tmp_path)], capture_output=True, text=True,
                           env=env, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout.strip().splitlines()[-1])

@@ -11,7 +11,7 @@ Linux, and threads it creates inherit the reduced set), so the codec's check fai
 from __future__ import annotations
 
 import ctypes
-import threading
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, TypeVar
 
 T = TypeVar("T")
@@ -46,22 +46,10 @@ def drop_sys_nice_in_this_thread() -> bool:
 
 
 def call_without_realtime_priority(fn: Callable[..., T], *args, **kwargs) -> T:
-    """``fn(*args, **kwargs)`` in a helper thread without CAP_SYS_NICE; its result, or its exception."""
-    outcome: dict = {}
-
-    def run() -> None:
-        drop_sys_nice_in_this_thread()
-        try:
-            outcome["value"] = fn(*args, **kwargs)
-        except BaseException as exc:  # handed back to the caller's thread below
-            outcome["error"] = exc
-
-    helper = threading.Thread(target=run, name="fardp-no-realtime", daemon=True)
-    helper.start()
-    helper.join()
-    if "error" in outcome:
-        raise outcome["error"]
-    return outcome["value"]
+    """``fn(*args, **kwargs)`` in a fresh helper thread without CAP_SYS_NICE; its result, or its exception."""
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="fardp-no-realtime",
+                            initializer=drop_sys_nice_in_this_thread) as helper:
+        return helper.submit(fn, *args, **kwargs).result()
 
 
 __all__ = ["call_without_realtime_priority", "drop_sys_nice_in_this_thread"]
