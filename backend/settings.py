@@ -44,9 +44,9 @@ class Settings(BaseSettings):
     heartbeat_interval_s: float = 5.0
     heartbeat_timeout_s: float = 60.0  # a running job with an older heartbeat belongs to a dead worker
     reaper_interval_s: float = 15.0
-    max_attempts: int = 3
+    max_attempts: int = 3  # deliveries of one job before the reaper marks it lost
     dispatch_retry_s: float = 10.0  # a queued job the broker did not take is sent again after this
-    resend_unclaimed_s: float = 900.0  # ... and one that no worker claimed for this long, too  # deliveries of one job before the reaper marks it lost
+    resend_unclaimed_s: float = 900.0  # ... and one that no worker claimed for this long, too
     visibility_timeout_s: int = 48 * 3600
     worker_max_tasks_per_child: int = 1  # a fresh process per job frees GPU memory
     progress_flush_s: float = 0.5  # throttle of progress/metrics/log writes to the job row
