@@ -36,6 +36,9 @@ class Settings(BaseSettings):
 
     # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
     preset_dirs: str = ""
+    # Folders (os.pathsep-separated) a job may read datasets and other named files from (demos.dataset,
+    # eval.latency_profile), besides the data directory and the artifact store (backend.jobs.paths).
+    dataset_dirs: str = ""
 
     queue: str = "fardp"  # the Celery queue jobs go to (one lab per queue on a shared broker)
 

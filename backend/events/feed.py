@@ -15,6 +15,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.jobs.models import Job
+from backend.jobs.redact import redact
 from backend.jsonsafe import finite
 from backend.trials.models import Trial
 
@@ -24,7 +25,7 @@ BATCH = 500
 
 def job_event(job: Job) -> dict:
     return {"id": job.id, "status": job.status, "progress": job.progress, "current_stage": job.current_stage,
-            "message": job.message, "metrics": finite(job.metrics), "attempt": job.attempt,
+            "message": redact(job.message), "metrics": finite(job.metrics), "attempt": job.attempt,
             "updated_at": job.updated_at.isoformat()}
 
 

@@ -10,6 +10,7 @@ from backend.artifacts.schemas import CheckpointOut
 from backend.deps import Annotator, SessionDep, Viewer
 from backend.experiments.schemas import JobMove
 from backend.jobs import service
+from backend.jobs.redact import for_reader
 from backend.jobs.schemas import JobCreate, JobDetail, JobOut
 from backend.pagination import Page, PageParams, page_params, paginate
 
@@ -19,35 +20,41 @@ Status = Literal["queued", "running", "succeeded", "failed", "cancelled", "lost"
 
 @router.post("", response_model=JobDetail, status_code=201)
 def create(body: JobCreate, request: Request, session: SessionDep, user: Annotator):
-    return service.create(session, body, user.id, request.app.state.dispatcher, request.app.state.settings)
+    job = service.create(session, body, user.id, request.app.state.dispatcher, request.app.state.settings)
+    return for_reader(job, user, JobDetail)
 
 
 @router.get("", response_model=Page[JobOut])
-def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(page_params)],
+def list_(session: SessionDep, user: Viewer, page: Annotated[PageParams, Depends(page_params)],
           status: Status | None = None, task: str | None = None, method: str | None = None,
           experiment_id: QueryId = None):
-    return paginate(session, service.list_stmt(status, task, method, experiment_id), page)
+    """Failures read in full by admins; others read each failure's last line, with server paths as <path>."""
+    out = paginate(session, service.list_stmt(status, task, method, experiment_id), page)
+    out.items = [for_reader(job, user, JobOut) for job in out.items]
+    return out
 
 
 @router.get("/{job_id}", response_model=JobDetail)
-def get(job_id: PathId, session: SessionDep, _: Viewer):
-    return service.get(session, job_id)
+def get(job_id: PathId, session: SessionDep, user: Viewer):
+    """``error`` (the traceback) and ``log_tail`` in full for admins; for other roles ``error`` is the failure's
+    last line and every absolute server path in ``message``, ``error`` and ``log_tail`` reads ``<path>``."""
+    return for_reader(service.get(session, job_id), user, JobDetail)
 
 
 @router.post("/{job_id}/cancel", response_model=JobDetail)
-def cancel(job_id: PathId, session: SessionDep, _: Annotator):
-    return service.cancel(session, job_id)
+def cancel(job_id: PathId, session: SessionDep, user: Annotator):
+    return for_reader(service.cancel(session, job_id), user, JobDetail)
 
 
 @router.post("/{job_id}/retry", response_model=JobDetail)
-def retry(job_id: PathId, request: Request, session: SessionDep, _: Annotator):
-    return service.retry(session, job_id, request.app.state.dispatcher)
+def retry(job_id: PathId, request: Request, session: SessionDep, user: Annotator):
+    return for_reader(service.retry(session, job_id, request.app.state.dispatcher), user, JobDetail)
 
 
 @router.post("/{job_id}/move", response_model=JobDetail)
-def move(job_id: PathId, body: JobMove, session: SessionDep, _: Annotator):
+def move(job_id: PathId, body: JobMove, session: SessionDep, user: Annotator):
     """Move a job, and the trials it stored, into an experiment (or out of any, with null)."""
-    return service.move(session, job_id, body.experiment_id)
+    return for_reader(service.move(session, job_id, body.experiment_id), user, JobDetail)
 
 
 @router.get("/{job_id}/checkpoints", response_model=list[CheckpointOut])

@@ -9,7 +9,7 @@ from backend.db import utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
 from backend.experiments import service as experiments
-from backend.jobs import overrides, reuse
+from backend.jobs import overrides, paths, reuse
 from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, STAGE_DONE, Job, JobStage
 from backend.jobs.schemas import JobCreate
@@ -40,6 +40,7 @@ def resolve_config(body: JobCreate, settings) -> tuple[str, dict]:
     bad = first_non_finite(config)
     if bad:
         raise AppError(f"overrides: {bad} = {_lookup(config, bad)} is not a finite number", 422, "overrides")
+    paths.check_paths(config, body.overrides, settings)  # nothing from the server's disk the lab did not put there
     return preset, config
 
 
