@@ -8,12 +8,12 @@
 - **τ on the calibration block, from the same weights.** FA-RDP's threshold is swept on a scratch export of the
   run (the same float16 weights), on seeds 20000+, and written to the run's ``calibration.json`` before the final
   export copies it into the folder (and its manifest).
-- **A Stage 1 hand-over between sessions.** Run folders do not survive a session, and one Transformer Stage 1
-  takes about as long as a session. When FA-RDP's Stage 1 finishes, its weights go to ``DIR/<task>/fardp_stage1/``
-  (float16 EMA, the same tensors the final folder will hold). A later session passes ``--stage1-from DIR``: the
-  task's FA-RDP run starts from those weights (its Stage 1 is marked done), so every row that builds on FA-RDP's
-  Stage 1, in any session, sees the same network. Once FA-RDP's own folder is written, the hand-over folder is
-  superseded (its stage1 is the same tensors) and removed, to keep the committed policies within their budget.
+- **A committed Stage 1 before the rest.** One Transformer Stage 1 takes hours, and a run folder may not outlive
+  the machine it ran on. When FA-RDP's Stage 1 finishes, its weights go to ``DIR/<task>/fardp_stage1/`` (float16
+  EMA, the same tensors the final folder will hold). A later run passes ``--stage1-from DIR``: the task's FA-RDP
+  run starts from those weights (its Stage 1 is marked done), so every row that builds on FA-RDP's Stage 1, on
+  any machine, sees the same network. Once FA-RDP's own folder is written, the Stage 1 folder is superseded (its
+  stage1 is the same tensors) and removed, to keep the committed policies within their budget.
 """
 from __future__ import annotations
 
@@ -26,8 +26,8 @@ from fardp.policies.weights_export import CALIBRATION_FILE  # the run's tau, cop
 from fardp.rundir import read_manifest
 
 COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task
-HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for the next session
-DEMOS_FILE = "demos.json"  # beside a hand-over's manifest: the sha256 of the demos its Stage 1 was trained on
+HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for a later run to start from
+DEMOS_FILE = "demos.json"  # beside that folder's manifest: the sha256 of the demos its Stage 1 was trained on
 HANDOVER_METHOD = "hf_alone"  # the registered method whose policy loads Stage 1 alone (stage1/stage1.pt)
 
 
@@ -145,15 +145,15 @@ def hand_over_stage1(run: Path, root: Path, task: str, demos_hash: str | None = 
 
 
 def retire_handover(root: Path, task: str) -> None:
-    """FA-RDP's folder now holds the same Stage 1: the hand-over folder is superseded."""
+    """FA-RDP's folder now holds the same Stage 1: the Stage 1 folder is superseded."""
     h = folder(root, task, HANDOVER)
     if h.exists() and read_manifest(folder(root, task, "fardp")) is not None:
         shutil.rmtree(h)
 
 
 def seed_stage1(run: Path, source_root: Path, task: str, demos_hash: str | None = None) -> Path | None:
-    """Start FA-RDP's run of ``task`` from committed Stage 1 weights: FA-RDP's folder, else the hand-over folder.
-    The file is checked against its manifest (and a hand-over's demos hash against ``demos_hash``), copied to
+    """Start FA-RDP's run of ``task`` from committed Stage 1 weights: FA-RDP's folder, else the Stage 1 folder.
+    The file is checked against its manifest (and a Stage 1 folder's demos hash against ``demos_hash``), copied to
     ``run/stage1/stage1.pt`` and the stage marked done.
     Returns the folder used, or None when ``run`` has its Stage 1 already or nothing is committed."""
     from fardp.pipeline import mark_done, stage_done

@@ -145,8 +145,12 @@ def sigma(store: ResultsFile, trials_by_cell: dict) -> list[str]:
 
 
 def compute(store: ResultsFile, extra: dict) -> list[str]:
-    out = ["", "| task | row | made at | trained (s) | earlier sessions (s) | not timed, estimated (s) | "
-               "evaluated (s) | core-hours | note |", "| --- " * 9 + "|"]
+    """What each cell cost and at which commit it was finished. Training is the measured time (the row's own
+    ``train_s`` plus the compute file's ``earlier_s``, steps timed on a run that was stopped and resumed); the parts
+    nobody timed are the compute file's ``estimated_s``, estimated at the pace measured on the same run. The
+    compute file's free-text notes stay in that file."""
+    out = ["", "| task | row | finished at | trained (s) | not timed, estimated (s) | evaluated (s) | core-hours | "
+               "how it was made |", "| --- " * 8 + "|"]
     total = 0.0
     for t in TASKS:
         for m in _row_order(store.results):
@@ -154,18 +158,28 @@ def compute(store: ResultsFile, extra: dict) -> list[str]:
             if s is None:
                 continue
             x = (extra.get(t) or {}).get(m) or {}
-            parts = [float(s.get("train_s") or 0), float(x.get("earlier_s", 0)), float(x.get("estimated_s", 0)),
+            parts = [float(s.get("train_s") or 0) + float(x.get("earlier_s", 0)), float(x.get("estimated_s", 0)),
                      float(s.get("eval_s") or 0)]
             hours = sum(parts) / 3600
             total += hours
-            note = x.get("note", "")
-            if x.get("shares"):
-                note = f"uses {LABELS[x['shares']]}'s training; " + note
             out.append(f"| {TASK_COLUMNS[t]} | {LABELS.get(m, m)} | `{s.get('commit')}` | "
-                       + " | ".join(f"{p:,.0f}" for p in parts) + f" | {hours:.2f} | {note} |")
+                       + " | ".join(f"{p:,.0f}" for p in parts) + f" | {hours:.2f} | {_how(s, x)} |")
     out += ["", f"In all, {total:.1f} core-hours for these cells (one core each, one torch thread, the other core "
-            "busy). A row that uses another's training counts only its own work."]
+            "busy). A row that uses another's training counts only its own work. Estimates and the parts of each "
+            "cell are in the compute file beside the results file."]
     return out
+
+
+def _how(cell: dict, extra: dict) -> str:
+    how = []
+    if extra.get("shares"):
+        how.append(f"uses {LABELS[extra['shares']]}'s training")
+    if r := cell.get("resumed"):
+        how.append(f"resumed from a {r['stage'].replace('stage', 'Stage ')} checkpoint at step {r['step']:,}, "
+                   f"trained at `{r['commit']}`")
+    if extra.get("earlier_s"):
+        how.append(f"trained includes {float(extra['earlier_s']):,.0f} s timed in an earlier run of its training")
+    return "; ".join(how) or "trained and evaluated in one run"
 
 
 def missing(results: dict) -> list[str]:

@@ -1,9 +1,9 @@
-"""benchmarks/box_contact_traces.py: box trials sorted by what their contact phase did, from constructed traces
+"""benchmarks/studies/box_contact_traces.py: box trials sorted by what their contact phase did, from constructed traces
 whose story is known (a push that stops short and retracts, a box that sinks under the tool, a hold)."""
 import numpy as np
 import pytest
 
-from benchmarks import box_contact_traces as bct
+from benchmarks.studies import box_contact_traces as bct
 from fardp.records import Trace, TrialRecord
 from fardp.sim.tasks.dual_box_flip import UP_ANGLE
 

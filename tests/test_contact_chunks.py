@@ -1,11 +1,11 @@
-"""benchmarks/contact_chunks.py: the open-loop comparison of a network's chunks with the demonstrated ones, per
+"""benchmarks/studies/contact_chunks.py: the open-loop comparison of a network's chunks with the demonstrated ones, per
 phase. A network that returns the demonstrated chunk must score zero, one that is off by a known offset must
 score that offset, and "hold the pose" must score the demonstrated motion: that pins the executed span, the
 normalisation and the phase split to the demonstrations' own arrays."""
 import numpy as np
 import pytest
 
-from benchmarks import contact_chunks as cc
+from benchmarks.studies import contact_chunks as cc
 from fardp.data.synthetic import write_two_condition_dataset
 from fardp.data.windows import ACTION_H, ACTION_L, WRENCH_H, build_windows
 from fardp.experiment import load_experiment

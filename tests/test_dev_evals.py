@@ -1,10 +1,10 @@
-"""benchmarks/dev_evals.py: saved development-seed evaluations of one policy become committed files (one JSONL
+"""benchmarks/studies/dev_evals.py: saved development-seed evaluations of one policy become committed files (one JSONL
 per evaluation in the tables' per-trial format, and a summary), so that a document can quote them."""
 import json
 
 import pytest
 
-from benchmarks import dev_evals
+from benchmarks.studies import dev_evals
 from fardp.config import to_dict
 from fardp.eval.trial_rows import read_cell
 from fardp.experiment import load_experiment

@@ -1,4 +1,4 @@
-"""The per-trial press facts (fardp/eval/press.py, benchmarks/press_facts.py) read off saved traces: a 10 Hz
+"""The per-trial press facts (fardp/eval/press.py, benchmarks/studies/press_facts.py) read off saved traces: a 10 Hz
 scripted press that overloads keeps pushing after the click, a 30 Hz one that succeeds stops."""
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from benchmarks import press_facts as bench
+from benchmarks.studies import press_facts as bench
 from fardp.eval.press import press_facts, summarize_press
 from fardp.eval.records import load_trials
 from fardp.sim.rollout import rollout

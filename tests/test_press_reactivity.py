@@ -1,9 +1,9 @@
 """The sim tasks need the high-frequency mode in contact: the scripted demonstrator itself, slowed to mode l's
-10 Hz action rate, presses past the rated force where at mode h's 30 Hz it succeeds (benchmarks/press_reactivity.py;
+10 Hz action rate, presses past the rated force where at mode h's 30 Hz it succeeds (benchmarks/studies/press_reactivity.py;
 the paper's Table III premise). A task change that made the press forgiving would break this."""
 from __future__ import annotations
 
-from benchmarks import press_reactivity
+from benchmarks.studies import press_reactivity
 
 SEEDS = [10000, 10003]  # eval seeds on which a 10 Hz press overshoots (of 10000-10007: these two)
 

@@ -2,7 +2,8 @@
 
 1. README.md is at most 10,000 characters (issue 24: findings go to docs/, not to the README).
 2. Every relative link (and image) in README.md and in every docs/**/*.md points to a file that exists,
-   and a link's #anchor into a Markdown file names one of its headings (GitHub's slugs).
+   and a link's #anchor, into another Markdown file or within the page, names one of its headings (GitHub's
+   slugs).
 3. The quick start's train-and-evaluate block (the first ``bash`` block under "## Quick start: train and
    evaluate") runs line by line, verbatim, in a temporary folder: the tiny preset end to end.
 """
@@ -39,8 +40,8 @@ def relative_links(path: Path) -> list[str]:
     text = INLINE_CODE.sub("", FENCE.sub("", path.read_text(encoding="utf-8")))
     out = []
     for target in LINK.findall(text):
-        if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.I) or target.startswith("#"):
-            continue  # http:, https:, mailto: ... and anchors within the page
+        if re.match(r"^[a-z][a-z0-9+.-]*:", target, re.I):
+            continue  # http:, https:, mailto: ...
         out.append(target)
     return out
 
@@ -85,7 +86,7 @@ def test_relative_links_resolve(path: Path):
     for target in relative_links(path):
         file_part, _, anchor = target.partition("#")
         file_part = unquote(file_part.split("?", 1)[0])
-        dest = path.parent / file_part
+        dest = path.parent / file_part if file_part else path  # "#anchor" alone: a heading of this page
         if file_part and not dest.exists():
             missing.append(target)
         elif anchor and dest.is_file() and dest.suffix == ".md" and anchor not in heading_slugs(dest):

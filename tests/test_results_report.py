@@ -64,13 +64,16 @@ def test_the_block_follows_the_files_and_a_stale_doc_is_named(tmp_path, capsys):
     jsonl.write_text("\n".join([lines[0], json.dumps(row), *lines[2:]]) + "\n")
     assert results_report.main([str(path), "--check", str(doc)]) == 1
     assert "stale" in capsys.readouterr().err
-    # the compute file adds what a row's entry does not hold
+    # the compute file adds what a row's entry does not hold: time measured before a resume joins the training,
+    # an estimate of untimed steps has its own column, and its free-text note stays in the file
     (tmp_path / "r_compute.json").write_text(json.dumps(
-        {"dual_switch_toggle": {"rdp": {"earlier_s": 3600, "note": "an earlier session"}}}))
+        {"dual_switch_toggle": {"rdp": {"earlier_s": 3600, "estimated_s": 1800, "note": "free text"}}}))
     assert results_report.main([str(path), "--write", str(doc)]) == 0
     rdp = data["results"]["rdp"]["dual_switch_toggle"]
-    hours = (rdp["train_s"] + 3600 + rdp["eval_s"]) / 3600
-    assert f"| 3,600 | 0 | {rdp['eval_s']:,.0f} | {hours:.2f} | an earlier session |" in doc.read_text()
+    hours = (rdp["train_s"] + 3600 + 1800 + rdp["eval_s"]) / 3600
+    row = next(ln for ln in doc.read_text().splitlines() if ln.startswith("| Switch | RDP | `"))
+    assert f"| {rdp['train_s'] + 3600:,.0f} | 1,800 | {rdp['eval_s']:,.0f} | {hours:.2f} |" in row
+    assert "3,600 s timed in an earlier run" in row and "free text" not in row
 
 
 def test_a_doc_without_the_markers_is_refused_and_left_as_it_was(tmp_path):

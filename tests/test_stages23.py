@@ -93,7 +93,7 @@ def test_stage3_resumes_and_records_parent(trained_stage1, tmp_path):
 def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1, capsys):
     import json
 
-    from benchmarks import first_chunk_modes
+    from benchmarks.studies import first_chunk_modes
 
     root, data = trained_stage1
     assert first_chunk_modes.main(["--ckpt", str(root / "stage1.pt"), "--data", str(data), "--layouts", "2",
@@ -111,7 +111,7 @@ def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1,
 
 def test_first_chunk_probe_groups_the_demos_of_one_layout(tmp_path):
     """With several lanes per layout the probe compares the samples with every lane of that layout."""
-    from benchmarks.first_chunk_modes import layout_groups
+    from benchmarks.studies.first_chunk_modes import layout_groups
     from fardp.data.windows import LOWDIM
 
     class W:  # three episodes, the first two in one scene

@@ -233,8 +233,7 @@ def test_every_method_names_the_checkpoints_its_policy_loads(method, tmp_path):
 
 
 def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
-    """benchmarks/checkpoints/ (the re-test's final policies, issue 21) and the records of the older lists,
-    checkpoints_v2/ and checkpoints_v3/: at most 25 MB each, every folder intact."""
+    """benchmarks/checkpoints/ (the re-test's final policies, issue 21): at most 25 MB, every folder intact."""
     from pathlib import Path
 
     from fardp.rundir import verify_manifest
@@ -243,12 +242,12 @@ def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
 
     bench = Path(__file__).resolve().parents[1] / "benchmarks"
     manifests = []
-    for root in (bench / "checkpoints", bench / "checkpoints_v2", bench / "checkpoints_v3"):
+    for root in (bench / "checkpoints",):
         assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
         manifests += root.glob("*/*/manifest.json")
     for manifest in manifests:
         m = verify_manifest(manifest.parent)
-        # a folder is named after its method; a Stage 1 hand-over holds Stage 1 alone (the HF alone policy)
+        # a folder is named after its method; a committed Stage 1 alone (fardp_stage1/) is the HF alone policy
         method = HANDOVER_METHOD if manifest.parent.name == HANDOVER else manifest.parent.name
         assert (m["task"], m["method"]) == (manifest.parent.parent.name, method)
 

@@ -68,7 +68,7 @@ class DataConfig:
     # to success_t hold the demonstrator's 30 mm retract: 35% of the box's training windows in contact have
     # more than 20 mm of it within the executed second. The box has to be held for 0.5 s, and two frames of
     # observation cannot tell how long it has been held, so the policy can sample the retract early
-    # (benchmarks/box_contact_traces.py: it backs off at 0.12-0.16 rad of the 0.26 the box needs).
+    # (benchmarks/studies/box_contact_traces.py: it backs off at 0.12-0.16 rad of the 0.26 the box needs).
     # The retract is the motion back along -x (every demonstrator pushes along +x) under way at success_t;
     # it starts at the last target before it that was not moving back faster than ``retract_speed`` m/s (the
     # box's demonstrator holds its target still before it retracts). With this on, no chunk holds a retract.

@@ -2,7 +2,7 @@
 **latency profile** measured once per method on a quiet machine (protocol v2).
 
 Wall-clock latency on a shared 2-core machine depends on the day's load (ImplicitRDP's median step was 20, 33
-and 23 ms in three sessions), so rows made on different days paid different delays. Under the profile, each
+and 23 ms on three runs), so rows made on different days paid different delays. Under the profile, each
 call is charged a draw from its method's committed distribution for its kind of call (a slow tick or a control
 step, per mode), with a generator seeded by the trial's seed: two runs of one policy on any machine pay the
 same delays. The wall-clock latency is still recorded beside the charged one.

@@ -14,8 +14,8 @@ from fardp.eval.trial_rows import read_cell
 from lab_helpers import Lab
 
 REPO = Path(__file__).resolve().parents[2]
-DEMO = REPO / "benchmarks" / "results" / "protocol_v2_switch_demo"
-HARNESS = REPO / "benchmarks" / "results" / "harness_compare_switch"
+DEMO = REPO / "benchmarks" / "studies" / "results" / "protocol_v2_switch_demo"
+HARNESS = REPO / "benchmarks" / "studies" / "results" / "harness_compare_switch"
 
 
 @pytest.fixture(autouse=True)

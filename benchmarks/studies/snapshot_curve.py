@@ -9,7 +9,7 @@ with the ordinary commands; a snapshot is a copy of the run's stage1.pt as the l
     # copy runs/box/stage1/stage1.pt to runs/box/snaps/<step>/stage1/stage1.pt after each checkpoint
     fardp eval --policy runs/box/snaps/<step> --task dual_box_flip --trials 40 --seed-start 10000 \\
         --latency profile --mode l --out runs/box/snaps/<step>/eval_l
-    python benchmarks/snapshot_curve.py runs/box --out benchmarks/results/box_stage1_curve/box60 \\
+    python benchmarks/studies/snapshot_curve.py runs/box --out benchmarks/studies/results/box_stage1_curve/box60 \\
         --note "60 four-lane demos, Stage 1 10000 steps"
 
 Each ``SNAPS/<step>/eval_<name>/`` folder of saved trials becomes ``OUT/<step>_<name>.jsonl``; ``OUT.json``
@@ -23,7 +23,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 
 def summarize(trials) -> dict:

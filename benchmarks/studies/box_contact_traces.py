@@ -21,7 +21,7 @@ target led the tool in x while in contact (the impedance lag that makes the push
 
     fardp eval --policy benchmarks/checkpoints/dual_box_flip/fardp --task dual_box_flip --trials 40 \\
         --latency profile --mode l --out runs/box_trace/eval_l
-    python benchmarks/box_contact_traces.py runs/box_trace/eval_* --out benchmarks/results/box_contact_traces.json
+    python benchmarks/studies/box_contact_traces.py runs/box_trace/eval_* --out benchmarks/studies/results/box_contact_traces.json
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 BOX_Q = 3  # index of the hinge angle in the box's low-dim observation (fixture x y z, then q)
 CLASSES = ("never_up", "sank_pressing", "let_go", "held", "overload")

@@ -19,8 +19,8 @@ the way the demonstrator did?), and, as the scale of each, the same errors of "h
 the action tokens attend causally (to their own and earlier force tokens and actions), sampling the whole
 chunk gives each action what the consistent control loop gives it at its own step.
 
-    python benchmarks/contact_chunks.py benchmarks/checkpoints/dual_box_flip/fardp \\
-        --data runs/retest/dual_box_flip/demos.zarr --out benchmarks/results/box_contact_chunks.json
+    python benchmarks/studies/contact_chunks.py benchmarks/checkpoints/dual_box_flip/fardp \\
+        --data runs/retest/dual_box_flip/demos.zarr --out benchmarks/studies/results/box_contact_chunks.json
 
 It also counts the demos' windows in contact whose executed span holds the demonstrator's retract (more than
 20 mm back from the furthest push), as the windows were trained and with ``data.end_at_retract``.
@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 MIN_MOTION_MM = 2.0  # below this the demonstrated motion has no direction worth comparing
 

@@ -4,11 +4,11 @@ how far the policy's target kept going after it, the peak load against the ratin
 touched, how far short they stopped. Then the medians per outcome (success, excess_force, timeout, ...).
 
 The contrast to look for: a 30 Hz scripted press pushes ~1.3 mm past the click and succeeds; at 10 Hz it
-pushes ~4 mm and overloads (benchmarks/press_reactivity.py). "onset s" is when the target first went 1 mm past
+pushes ~4 mm and overloads (benchmarks/studies/press_reactivity.py). "onset s" is when the target first went 1 mm past
 where it was at the event, "tick s" when the next chunk began (policies that report slow ticks): an onset at the
 tick says a freshly drawn chunk restarted the push, an onset before it that the running chunk carried on.
 
-    python benchmarks/press_facts.py runs/e2e/eval [more folders ...] [--json-only]
+    python benchmarks/studies/press_facts.py runs/e2e/eval [more folders ...] [--json-only]
 """
 from __future__ import annotations
 

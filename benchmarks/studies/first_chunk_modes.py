@@ -11,7 +11,7 @@ those samples has its own noise draw, so their near/hit figures say whether the 
 the wrench differs per sample: all samples of one window share its recorded noise, and a network that picks
 the lane from that noise sends them all one way.
 
-    python benchmarks/first_chunk_modes.py --ckpt runs/x/stage1/stage1.pt --data runs/x/demos/demos.zarr
+    python benchmarks/studies/first_chunk_modes.py --ckpt runs/x/stage1/stage1.pt --data runs/x/demos/demos.zarr
 """
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 NEAR_MM = 20.0  # a sample this close to a demonstrated value counts as on that demo's lane
 HIT_SHARE = 1 / 16  # a demonstrated value is hit if at least this share of the samples is near it

@@ -6,7 +6,7 @@ latency per call, through the same latency-faithful harness as every policy. Its
 (mode l's action rate) against 30 Hz (mode h's) says whether the task needs the high-frequency mode in
 contact, as the paper claims of its real tasks. Prints one JSON line per (rate, latency).
 
-    python benchmarks/press_reactivity.py [--task dual_button_press] [--trials 20] [--rates 30,10]
+    python benchmarks/studies/press_reactivity.py [--task dual_button_press] [--trials 20] [--rates 30,10]
         [--latencies 0,0.026]
 """
 from __future__ import annotations

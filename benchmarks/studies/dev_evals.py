@@ -6,8 +6,8 @@ document quote them. The evaluations are made with the ordinary command:
 
     fardp eval --policy runs/box_dev/weights --task dual_box_flip --trials 40 --seed-start 10000 \\
         --latency profile --mode adaptive --out runs/box_dev/eval_adaptive
-    python benchmarks/dev_evals.py runs/box_dev/weights runs/box_dev/eval_* \\
-        --out benchmarks/results/box_family_dev --demos runs/retest/dual_box_flip/demos.zarr --note "..."
+    python benchmarks/studies/dev_evals.py runs/box_dev/weights runs/box_dev/eval_* \\
+        --out benchmarks/studies/results/box_family_dev --demos runs/retest/dual_box_flip/demos.zarr --note "..."
 
 Each ``eval_<name>/`` folder of saved trials becomes ``OUT/<name>.jsonl``; ``OUT.json`` holds the summaries with
 the policy's config, its demos' hash and the commit.
@@ -19,7 +19,7 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 
 def main(argv=None) -> int:
@@ -33,7 +33,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     from benchmarks.paper_tables import git_commit
-    from benchmarks.snapshot_curve import summarize
+    from benchmarks.studies.snapshot_curve import summarize
     from fardp.config import to_dict
     from fardp.data.episodes import dataset_hash
     from fardp.eval.records import load_trials

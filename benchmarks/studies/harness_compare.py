@@ -1,8 +1,8 @@
 """Read folders of trial records (from ``fardp eval --out`` or ``paper_tables.py``) made by two harnesses on the
 same checkpoints and seeds, and report what each harness did to the slow loop and the outcome.
 
-    python benchmarks/harness_compare.py old=runs/old/trials_fardp new=runs/pv2/switch/trials/fardp \\
-        --jsonl-dir benchmarks/results/harness_compare
+    python benchmarks/studies/harness_compare.py old=runs/old/trials_fardp new=runs/pv2/switch/trials/fardp \\
+        --jsonl-dir benchmarks/studies/results/harness_compare
 
 Per folder: k/n with its Wilson interval, the sim time between slow ticks (median and 90th percentile), the share of
 control steps that repeated the chunk index of the step before (a slow loop driven by a count of calls, run
@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
 
 def slow_loop_facts(records) -> dict:
