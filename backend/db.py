@@ -69,3 +69,28 @@ def make_engine(url: str, busy_timeout_ms: int = 30_000) -> Engine:
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
     return sessionmaker(bind=engine, expire_on_commit=False)
+
+
+
+def _target(fk_column):
+    (fk,) = fk_column.property.columns[0].foreign_keys
+    return fk.column
+
+
+def referenced_row(session: Session, fk_column, value):
+    """The row that a foreign-key column's value points at, or None: a domain reads or checks a row of a domain
+    above it (a trial its job, a job its experiment) through the schema's foreign key, without importing that
+    domain (the backend's layer order, ``pyproject.toml``)."""
+    from sqlalchemy import select
+
+    target = _target(fk_column)
+    return session.execute(select(target.table).where(target == value)).first()
+
+
+def check_reference(session: Session, fk_column, value, field: str) -> None:
+    """Refuse (422, naming ``field``) a set foreign key whose row does not exist ("experiment 7 does not exist")."""
+    from backend.errors import AppError
+
+    if value is not None and referenced_row(session, fk_column, value) is None:
+        noun = _target(fk_column).table.name.removesuffix("s")
+        raise AppError(f"{field}: {noun} {value} does not exist", 422, field)

@@ -25,6 +25,7 @@ def test_the_layers_contract_is_kept():
     r = lint(ROOT)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "fardp layers KEPT" in r.stdout and "fardp never imports backend KEPT" in r.stdout
+    assert "backend layers KEPT" in r.stdout
 
 
 def copy_tree(tmp_path: Path) -> Path:
@@ -62,3 +63,27 @@ def test_fardp_importing_backend_breaks_the_contract(tmp_path):
     (dst / "fardp" / "geometry_extra.py").write_text("import backend\n")
     r = lint(dst)
     assert r.returncode != 0 and "fardp never imports backend BROKEN" in r.stdout, r.stdout
+
+
+def test_a_trial_reaching_up_to_its_job_breaks_the_backend_contract(tmp_path):
+    """Jobs make trials, so trials sit below jobs; a trial needing its job reads the row through the foreign
+    key (``backend.db.referenced_row``), and importing the jobs domain instead is caught."""
+    dst = copy_tree(tmp_path)
+    (dst / "backend" / "trials" / "sneaky.py").write_text(
+        "def f():\n    from backend.jobs.models import Job\n    return Job\n")
+    r = lint(dst)
+    assert r.returncode != 0 and "backend layers BROKEN" in r.stdout, r.stdout
+    assert "backend.trials.sneaky -> backend.jobs.models" in r.stdout
+
+
+@pytest.mark.parametrize("package", [pytest.param("fardp.policies", marks=pytest.mark.xfail(
+    strict=True, reason="the baselines still subclass FARDPModel (issue 44)")), "backend"])
+def test_no_package_cycle(package):
+    """No two sub-packages import each other, directly or round a longer loop, function-level imports included
+    (grimp, the graph import-linter builds, reads every import statement); the breakers grimp would nominate
+    are the imports to remove, so none may be left."""
+    grimp = pytest.importorskip("grimp")
+    graph = grimp.build_graph("fardp", "backend", include_external_packages=False, cache_dir=None)
+    # the graph holds the imports inside functions (this one is, in a method of the job dispatcher)
+    assert graph.direct_import_exists(importer="backend.jobs.dispatch", imported="backend.broker")
+    assert graph.nominate_cycle_breakers(package) == set()

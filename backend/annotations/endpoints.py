@@ -7,7 +7,8 @@ from fastapi import APIRouter, Depends
 from backend.bounds import PathId, QueryId
 from backend.annotations import service
 from backend.annotations.schemas import AnnotationIn, AnnotationOut
-from backend.deps import Annotator, SessionDep, Viewer
+from backend.auth.deps import Annotator, Viewer
+from backend.deps import SessionDep
 from backend.pagination import Page, PageParams, page_params, paginate
 from backend.trials.schemas import TrialOut
 

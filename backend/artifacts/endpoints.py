@@ -8,7 +8,8 @@ from fastapi.responses import FileResponse
 from backend.bounds import PathId, QueryId
 from backend.artifacts import service
 from backend.artifacts.schemas import CheckpointOut
-from backend.deps import SessionDep, SettingsDep, Viewer
+from backend.auth.deps import Viewer
+from backend.deps import SessionDep, SettingsDep
 from backend.errors import AppError
 from backend.pagination import Page, PageParams, page_params, paginate
 

@@ -8,7 +8,8 @@ from backend.bounds import PathId
 from backend.auth import service
 from backend.auth import session as web_session
 from backend.auth.schemas import IssuedToken, SessionOut, TokenCreate, TokenOut, UserCreate, UserOut
-from backend.deps import Admin, SessionDep, SettingsDep, Viewer
+from backend.auth.deps import Admin, Viewer
+from backend.deps import SessionDep, SettingsDep
 
 router = APIRouter(tags=["auth"])
 

@@ -2,7 +2,7 @@
 download) reach the API, which a token in the page's storage cannot do.
 
 The cookie is ``fardp_session``: ``s1.<token id>.<expiry>.<HMAC-SHA256>``, signed with the secret the API
-and the viewer share (``backend.viewer.tickets.secret``). It names the API token it was issued for and never
+and the viewer share (``backend.auth.tickets.secret``). It names the API token it was issued for and never
 holds the token itself; every request looks that token up, so revoking the token ends its sessions at once.
 ``HttpOnly`` (page scripts cannot read it), ``SameSite=Strict`` (another site's page never sends it), path
 ``/api/v1``. A cookie-authenticated unsafe request (POST/PUT/PATCH/DELETE) must also carry ``X-Fardp-CSRF``:
@@ -27,7 +27,7 @@ def _sign(key: bytes, payload: str) -> str:
 
 
 def _key(settings) -> bytes:
-    from backend.viewer.tickets import secret
+    from backend.auth.tickets import secret
 
     return secret(settings)
 

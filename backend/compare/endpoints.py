@@ -6,9 +6,10 @@ from fastapi import APIRouter, Query
 
 from backend.compare import service
 from backend.compare.schemas import CompareOut
-from backend.deps import SessionDep, Viewer
-from backend.results import export
-from backend.results.export import ExportFormat
+from backend.auth.deps import Viewer
+from backend.deps import SessionDep
+from backend import export
+from backend.export import ExportFormat
 
 router = APIRouter(tags=["compare"])
 IDS = r"^[0-9,]*$"

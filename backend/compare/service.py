@@ -168,7 +168,7 @@ COMPARE_TABLES = ("success", "tests", "config")
 
 
 def export_rows(out: CompareOut, table: str) -> tuple[list[dict], list[str]]:
-    """One of the compare view's tables as rows + columns for :mod:`backend.results.export`: ``success`` (a row per
+    """One of the compare view's tables as rows + columns for :mod:`backend.export`: ``success`` (a row per
     task and group), ``tests`` (a row per task and pair of groups) or ``config`` (a row per differing key)."""
     labels = [g.label for g in out.groups]
     if table == "success":

@@ -20,7 +20,7 @@ from starlette.concurrency import run_in_threadpool
 from backend.bounds import QueryId
 from backend.auth.models import ROLES
 from backend.auth.service import user_for_token_id
-from backend.deps import Viewer
+from backend.auth.deps import Viewer
 from backend.events.feed import ChangeFeed
 
 router = APIRouter(tags=["events"])

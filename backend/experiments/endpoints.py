@@ -5,7 +5,8 @@ from typing import Annotated
 from fastapi import APIRouter, Depends, Request
 
 from backend.bounds import PathId
-from backend.deps import Annotator, SessionDep, Viewer
+from backend.auth.deps import Annotator, Viewer
+from backend.deps import SessionDep
 from backend.experiments import grid as grids
 from backend.experiments import service
 from backend.experiments.schemas import ExperimentCreate, ExperimentOut, GridProgress

@@ -4,7 +4,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.bounds import Id, Text
+from backend.bounds import Text
 from fardp.interfaces import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
 from fardp.policies.registry import method_names
@@ -60,7 +60,3 @@ class GridProgress(BaseModel):
     cells: list[GridCell]
     counts: dict[str, int] = Field(description="cells per job status, most first (\"not launched\" before the launch, \"no job\" for a cell whose job was moved out)")
     other_jobs: list[int] = Field(description="jobs moved into this experiment that are no grid cell")
-
-
-class JobMove(BaseModel):
-    experiment_id: Id | None = Field(description="the experiment to move the job (and its trials) into; null: none")

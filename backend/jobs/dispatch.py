@@ -28,7 +28,7 @@ class Dispatcher:
 
     @cached_property
     def celery(self):
-        from backend.worker.celery_app import make_celery
+        from backend.broker import make_celery
 
         return make_celery(self.settings)
 

@@ -7,11 +7,11 @@ from fastapi import APIRouter, Depends, Request
 from backend.bounds import PathId, QueryId
 from backend.artifacts import service as artifacts
 from backend.artifacts.schemas import CheckpointOut
-from backend.deps import Annotator, SessionDep, Viewer
-from backend.experiments.schemas import JobMove
+from backend.auth.deps import Annotator, Viewer
+from backend.deps import SessionDep
 from backend.jobs import service
 from backend.jobs.redact import for_reader
-from backend.jobs.schemas import JobCreate, JobDetail, JobOut
+from backend.jobs.schemas import JobCreate, JobDetail, JobMove, JobOut
 from backend.pagination import Page, PageParams, page_params, paginate
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])

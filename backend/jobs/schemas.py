@@ -72,3 +72,7 @@ class JobDetail(JobOut):
     config: dict
     log_tail: str
     metrics_history: list[dict]
+
+
+class JobMove(BaseModel):
+    experiment_id: Id | None = Field(description="the experiment to move the job (and its trials) into; null: none")

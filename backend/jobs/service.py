@@ -5,10 +5,9 @@ from __future__ import annotations
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session, selectinload
 
-from backend.db import utcnow
+from backend.db import check_reference, utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
-from backend.experiments import service as experiments
 from backend.jobs import overrides, paths, reuse
 from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, STAGE_DONE, Job, JobStage
@@ -64,7 +63,7 @@ def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
     known = [s for s in body.stages if s in pipeline.STAGE_ORDER]
     if known != sorted(known, key=pipeline.STAGE_ORDER.index):
         raise AppError(f"stages: must follow the pipeline order {' -> '.join(pipeline.STAGE_ORDER)}", 422, "stages")
-    experiments.check_exists(session, body.experiment_id)
+    check_reference(session, Job.experiment_id, body.experiment_id, "experiment_id")
     return resolve_config(body, settings)
 
 
@@ -142,7 +141,7 @@ def move(session: Session, job_id: int, experiment_id: int | None) -> Job:
     """Its trials move with it, so that the experiment's results hold them. A job leaves its grid cell when it
     leaves the experiment of that grid."""
     job = get(session, job_id)
-    experiments.check_exists(session, experiment_id)
+    check_reference(session, Job.experiment_id, experiment_id, "experiment_id")
     if job.experiment_id != experiment_id:
         job.grid_cell = None
     job.experiment_id = experiment_id

@@ -3,7 +3,8 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from backend.bounds import PathId
-from backend.deps import SessionDep, Viewer
+from backend.auth.deps import Viewer
+from backend.deps import SessionDep
 from backend.lineage import service
 from backend.lineage.schemas import JobLineage, TrialLineage
 

@@ -5,7 +5,8 @@ from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 
 from backend.auth.models import ROLES
-from backend.deps import SettingsDep, Viewer
+from backend.auth.deps import Viewer
+from backend.deps import SettingsDep
 from backend.presets import check_preset, preset_names
 from fardp import pipeline
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES

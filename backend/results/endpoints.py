@@ -7,11 +7,12 @@ from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
 from backend.bounds import QueryId, QueryInstant
-from backend.deps import SessionDep, Viewer
+from backend.auth.deps import Viewer
+from backend.deps import SessionDep
 from backend.results import service
 from backend.results.schemas import ResultGroups, ResultsSummary
-from backend.results import export
-from backend.results.export import ExportFormat
+from backend import export
+from backend.export import ExportFormat
 from backend.results.tables import TABLE_EXPORT_COLUMNS, build_tables, table_rows
 from fardp.eval.records import SOURCES
 

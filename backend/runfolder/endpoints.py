@@ -4,7 +4,8 @@ from fastapi import APIRouter
 from fastapi.responses import StreamingResponse
 
 from backend.bounds import PathId
-from backend.deps import Annotator, SessionDep, SettingsDep
+from backend.auth.deps import Annotator
+from backend.deps import SessionDep, SettingsDep
 from backend.errors import AppError
 from backend.jobs import service as jobs
 from backend.runfolder.tarball import plan, stream_tar_gz

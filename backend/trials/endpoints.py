@@ -9,15 +9,16 @@ from fastapi import APIRouter, Depends, Query, Request, Response
 from backend.bodies import documented, json_body
 from backend.bounds import PathId, QueryId, QueryInstant
 from backend.errors import AppError
-from backend.deps import Annotator, SessionDep, SettingsDep, Viewer
+from backend.auth.deps import Annotator, Viewer
+from backend.deps import SessionDep, SettingsDep
 from backend.pagination import Page, PageParams, page_params, paginate
-from backend.results import export
-from backend.results.export import ExportFormat
+from backend import export
+from backend.export import ExportFormat
 from backend.trials import service
 from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
                                     TrialDetail, TrialIn, TrialOut, ViewerTicket)
-from backend.viewer import tickets
+from backend.auth import tickets
 from fardp.eval.records import SOURCES
 
 TrialId = PathId

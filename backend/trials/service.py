@@ -13,9 +13,8 @@ from sqlalchemy import func, insert, select
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
+from backend.db import check_reference, referenced_row
 from backend.errors import AppError, NotFound, get_or_404
-from backend.experiments import service as experiments
-from backend.jobs.models import Job
 from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
@@ -122,9 +121,8 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
     for i, trial in enumerate(trials):
         f = f"{field}[{i}]" if len(trials) > 1 or field == "trials" else field
         decoded.append(_decode_trial(trial, f))
-        experiments.check_exists(session, trial.experiment_id, f"{f}.experiment_id")
-        if trial.job_id is not None and session.get(Job, trial.job_id) is None:
-            raise AppError(f"{f}.job_id: job {trial.job_id} does not exist", 422, f"{f}.job_id")
+        check_reference(session, Trial.experiment_id, trial.experiment_id, f"{f}.experiment_id")
+        check_reference(session, Trial.job_id, trial.job_id, f"{f}.job_id")
     existing = {t.uid: t for t in session.scalars(select(Trial).where(Trial.uid.in_(uids)))}
     for i, (trial, channels) in enumerate(zip(trials, decoded)):
         if trial.uid in existing:
@@ -139,7 +137,8 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
             continue
         job_key = None
         if not trial.config and trial.job_id is not None:
-            job_key = session.scalar(select(Job.config_key).where(Job.id == trial.job_id))
+            job = referenced_row(session, Trial.job_id, trial.job_id)  # the job's key (jobs sit above trials)
+            job_key = None if job is None else job.config_key
         row = _trial_row(trial, user_id, job_key)
         session.add(row)
         new_rows.append((row, channels))

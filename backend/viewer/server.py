@@ -2,7 +2,7 @@
 
 Each browser client gets its own :class:`ClientSession`. The dashboard's iframe connects with
 ``?websocket=ws://HOST:PORT/trial/<id>?ticket=<ticket>``: viser's client opens its websocket on that
-path, and the server reads the trial id and the ticket from it (``backend.viewer.tickets``). A client
+path, and the server reads the trial id and the ticket from it (``backend.auth.tickets``). A client
 without a valid ticket gets a message and no trial data; one with a ticket replays its trial and may load
 others (its role reads every trial) while the token behind the ticket stays live.
 """
@@ -79,7 +79,7 @@ class Viewer:
 def serve(host: str, port: int, stop: threading.Event, settings=None) -> None:
     from backend.settings import get_settings
     from backend.viewer.source import TrialSource
-    from backend.viewer.tickets import TicketChecker
+    from backend.auth.tickets import TicketChecker
 
     settings = settings or get_settings()
     source = TrialSource.from_settings(settings)

@@ -66,7 +66,7 @@ def test_trial_export_follows_the_list_filters_and_sort(lab):
 
 
 def test_a_too_large_export_is_refused_with_a_hint(lab, monkeypatch):
-    from backend.results import export
+    from backend import export
 
     monkeypatch.setattr(export, "MAX_EXPORT_ROWS", 2)
     _upload(lab, "fardp", "dual_button_press", 1, 3)

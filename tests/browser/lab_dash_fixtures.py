@@ -50,7 +50,7 @@ def dash(sqlite_url, tmp_path):
 
     from backend.viewer.server import Viewer
     from backend.viewer.source import TrialSource
-    from backend.viewer.tickets import TicketChecker
+    from backend.auth.tickets import TicketChecker
 
     viewer_port = free_port()
     lab = Lab(sqlite_url, tmp_path, viewer_port=viewer_port, events_poll_s=0.1)

@@ -120,7 +120,7 @@ def main(out: Path, run_dir: Path | None = None, only: set[str] | None = None) -
     from backend.migrate import upgrade
     from backend.viewer.server import Viewer
     from backend.viewer.source import TrialSource
-    from backend.viewer.tickets import TicketChecker
+    from backend.auth.tickets import TicketChecker
 
     out.mkdir(parents=True, exist_ok=True)
     register_paper_methods()

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from backend.viewer import tickets
+from backend.auth import tickets
 from lab_dash import trial_payload
 
 
@@ -18,7 +18,7 @@ def viewer_lab(sqlite_url, tmp_path):
 
     from backend.viewer.server import Viewer
     from backend.viewer.source import TrialSource
-    from backend.viewer.tickets import TicketChecker
+    from backend.auth.tickets import TicketChecker
 
     lab = Lab(sqlite_url, tmp_path)
     viewer = Viewer("127.0.0.1", 0, TrialSource(lab.app.state.session_factory),

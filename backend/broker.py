@@ -1,0 +1,43 @@
+"""The Celery app's configuration, for the API (which sends jobs, ``backend.jobs.dispatch``) and the worker
+(``backend.worker.celery_app``, which runs them). Settings are for long GPU jobs: a message is acknowledged
+only after the job ends, a worker reserves one job at a time, a job whose worker process dies is rejected
+back to the queue, Redis does not redeliver a job that is still running, and each worker child runs one job
+and exits (freeing GPU memory)."""
+from __future__ import annotations
+
+from celery import Celery
+
+from backend.settings import Settings
+
+
+def transport_options(settings: Settings) -> dict:
+    url = settings.resolved_broker_url
+    if url.startswith("sqla+sqlite"):
+        # passed to create_engine: the broker file is shared by API and workers
+        return {"connect_args": {"timeout": settings.sqlite_busy_timeout_ms / 1000}}
+    if url.startswith(("redis", "rediss", "sentinel")):
+        return {"visibility_timeout": settings.visibility_timeout_s}
+    return {}
+
+
+def make_celery(settings: Settings) -> Celery:
+    app = Celery("fardp_lab", broker=settings.resolved_broker_url, include=["backend.worker.tasks"])
+    app.conf.update(
+        task_acks_late=True,
+        task_reject_on_worker_lost=True,
+        worker_prefetch_multiplier=1,
+        worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
+        task_ignore_result=True,  # the job row holds the outcome
+        task_default_queue=settings.queue,
+        broker_transport_options=transport_options(settings),
+        broker_connection_retry_on_startup=True,
+        # a send to a broker that is down fails within about a second (the job row is the outbox: the
+        # reaper sends it again), instead of retrying inside the request
+        broker_connection_timeout=1.0,
+        task_publish_retry_policy={"max_retries": 1, "interval_start": 0, "interval_step": 0.2, "interval_max": 0.2},
+        worker_hijack_root_logger=False,
+        worker_send_task_events=False,
+        task_serializer="json",
+        accept_content=["json"],
+    )
+    return app
