@@ -132,3 +132,18 @@ def test_quick_start_runs_as_written(tmp_path: Path):
     assert re.search(r"success \d+/2 .*Wilson 95%", outputs[-1]), outputs[-1]
     assert "runs/tiny/eval-dual_button_press/" in README.read_text(encoding="utf-8")
     assert list((tmp_path / "runs/tiny/eval-dual_button_press").glob("*.json"))
+
+
+def test_the_docs_index_lists_every_page():
+    """docs/index.md describes every page of docs/: a page added without an entry there fails here."""
+    index = ROOT / "docs" / "index.md"
+    linked = {(index.parent / t.split("#", 1)[0]).resolve() for t in relative_links(index)}
+    pages = {p.resolve() for p in (ROOT / "docs").rglob("*.md")} - {index.resolve()}
+    missing = sorted(str(p.relative_to(ROOT)) for p in pages - linked)
+    assert not missing, f"docs/index.md does not list: {missing}"
+
+
+def test_results_page_is_the_current_result_only():
+    # the current result (the generated block, the account, how to reproduce a cell); studies go to docs/notebook/
+    n = len((ROOT / "docs" / "results.md").read_bytes())
+    assert n <= 30_000, f"docs/results.md has {n} bytes (at most 30,000): move studies to docs/notebook/"
