@@ -15,6 +15,7 @@ from pydantic import AfterValidator, AwareDatetime, Field
 
 INT32_MAX = 2**31 - 1
 INT64_MIN, INT64_MAX = -(2**63), 2**63 - 1
+MAX_EVAL_TRIALS = 10_000  # a job's eval.trials and a grid's trials (backend.jobs.overrides.RANGES)
 
 
 def _text(value: str) -> str:

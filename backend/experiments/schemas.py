@@ -4,7 +4,7 @@ from datetime import datetime
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from backend.bounds import Text
+from backend.bounds import MAX_EVAL_TRIALS, Text
 from fardp.interfaces import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
 from fardp.policies.registry import method_names
@@ -21,7 +21,7 @@ class ExperimentGrid(BaseModel):
     tasks: list[Text] = Field(min_length=1, max_length=10, json_schema_extra={"items": {"enum": list(TASK_NAMES)}})
     override_sets: list[list[Text]] = Field(default_factory=lambda: [[]], min_length=1, max_length=20,
                                             description="each a list of key=value overrides; [[]] = the preset")
-    trials: int = Field(20, ge=1, le=10_000, description="eval trials per cell")
+    trials: int = Field(20, ge=1, le=MAX_EVAL_TRIALS, description="eval trials per cell")
     seed_block: Text = Field("development", json_schema_extra={"enum": list(BLOCKS)},
                              description="the protocol's seed block (fardp.seeds) the eval seeds come from")
     preset: Text = Field("tiny", max_length=200)
