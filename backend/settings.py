@@ -33,6 +33,11 @@ class Settings(BaseSettings):
     page_size_max: int = 500
     max_raw_points: int = 1_000_000  # samples one raw trace read returns at most (page beyond: offset, limit)
     sqlite_busy_timeout_ms: int = 30_000
+    # Downloads (CSV/JSON exports) and /events streams running at once in one API process: beyond, a 429.
+    export_max_per_user: int = Field(2, ge=1)
+    export_max_concurrent: int = Field(4, ge=1)
+    events_max_per_user: int = Field(10, ge=1)
+    events_max_concurrent: int = Field(100, ge=1)
 
     # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
     preset_dirs: str = ""

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 
 from backend.compare import service
 from backend.compare.schemas import CompareOut
@@ -24,7 +24,7 @@ def compare(session: SessionDep, _: Viewer,
 
 
 @router.get("/compare/export", response_class=export.Response, responses=export.responses("one table of a comparison"))
-def compare_export(session: SessionDep, _: Viewer,
+def compare_export(request: Request, session: SessionDep, user: Viewer,
                    jobs: str = Query("", max_length=200, pattern=IDS, description="comma-separated job ids"),
                    experiments: str = Query("", max_length=200, pattern=IDS, description="comma-separated experiment ids"),
                    table: Literal[service.COMPARE_TABLES] = Query("success", description="success, tests or config"),
@@ -33,4 +33,4 @@ def compare_export(session: SessionDep, _: Viewer,
     (Fisher's and McNemar's per pair of groups) or config (the keys whose values differ, one column per side)."""
     out = service.compare(session, service.parse_ids(jobs, "jobs"), service.parse_ids(experiments, "experiments"))
     rows, columns = service.export_rows(out, table)
-    return export.table_response(rows, columns, format, f"compare-{table}")
+    return export.table_response(request, user.id, rows, columns, format, f"compare-{table}")

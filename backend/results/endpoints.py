@@ -3,7 +3,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Query
+from fastapi import APIRouter, Query, Request
 from fastapi.responses import Response
 
 from backend.bounds import QueryId, QueryInstant
@@ -50,7 +50,7 @@ def tables(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim",
 
 @router.get("/tables/export", response_class=Response,
             responses=export.responses("one row per table, method and task (task avg: the row's Avg.)"))
-def tables_export(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim",
+def tables_export(request: Request, session: SessionDep, user: Viewer, source: Literal[SOURCES] = "sim",
                   experiment_id: QueryId = None, annotated_only: bool = False, job_id: QueryId = None,
                   format: ExportFormat = export.FORMAT_QUERY, verdict: Verdict = "annotated"):
     """The tables of ``GET /results/tables`` (same filters) as CSV or JSON: k, n, rate and the Wilson 95%
@@ -58,7 +58,7 @@ def tables_export(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "si
     k/n and its interval."""
     built = _tables(session, source, experiment_id, annotated_only, job_id, verdict)
     name = f"results-{source}" + ("-judged" if verdict == "judged" else "")
-    return export.table_response(table_rows(built, source), TABLE_EXPORT_COLUMNS, format, name)
+    return export.table_response(request, user.id, table_rows(built, source), TABLE_EXPORT_COLUMNS, format, name)
 
 
 GROUP_BY_QUERY = Query("method,task,config_key", max_length=200,
@@ -85,7 +85,7 @@ GROUP_COLUMNS = ("k", "n", "rate", "ci_low", "ci_high", "aborted", "mixed_config
 
 
 @router.get("/groups/export", response_class=Response, responses=export.responses("the rows of GET /results/groups"))
-def groups_export(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
+def groups_export(request: Request, session: SessionDep, user: Viewer, group_by: str = GROUP_BY_QUERY,
                   source: Literal[SOURCES] | None = None, experiment_id: QueryId = None,
                   annotated_only: bool = False, job_id: QueryId = None, task: str | None = None,
                   method: str | None = None, format: ExportFormat = export.FORMAT_QUERY,
@@ -93,4 +93,4 @@ def groups_export(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY
     """``GET /results/groups`` (same parameters) as CSV or JSON, the grouping columns first."""
     result = _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method, verdict)
     rows = [{**r.group, **r.model_dump(exclude={"group"})} for r in result.rows]
-    return export.table_response(rows, [*result.group_by, *GROUP_COLUMNS], format, "results-groups")
+    return export.table_response(request, user.id, rows, [*result.group_by, *GROUP_COLUMNS], format, "results-groups")

@@ -65,11 +65,14 @@ def list_(session: SessionDep, _: Viewer, page: Annotated[PageParams, Depends(pa
 
 
 @router.get("/export", response_class=Response, responses=export.responses("the trials that match the filters"))
-def export_(session: SessionDep, _: Viewer, stmt: TrialFilters, format: ExportFormat = export.FORMAT_QUERY):
+def export_(request: Request, session: SessionDep, user: Viewer, stmt: TrialFilters,
+            format: ExportFormat = export.FORMAT_QUERY):
     """Every trial that matches the list's filters, in its sort, as CSV or JSON (at most
-    ``MAX_EXPORT_ROWS``; ``info`` is a JSON string in CSV). The dashboard's download buttons link here."""
-    rows = service.export_rows(session, stmt, export.MAX_EXPORT_ROWS)
-    return export.table_response(rows, service.EXPORT_COLUMNS, format, "trials")
+    ``MAX_EXPORT_ROWS``; ``info`` is a JSON string in CSV), streamed from a database cursor. The dashboard's
+    download buttons link here."""
+    service.check_export_size(session, stmt, export.MAX_EXPORT_ROWS)
+    rows = service.export_rows(request.app.state.session_factory, stmt)
+    return export.table_response(request, user.id, rows, service.EXPORT_COLUMNS, format, "trials")
 
 
 @router.get("/by-uid/{uid}", response_model=TrialOut)

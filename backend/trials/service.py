@@ -6,6 +6,7 @@ idempotent: a retried upload returns the stored trial instead of a duplicate.
 """
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -318,12 +319,23 @@ EXPORT_COLUMNS = ("id", "uid", "experiment_id", "job_id", "config_key", "tau", "
                   "abort_reason", "annotation_count", "created_at", "info")
 
 
-def export_rows(session: Session, stmt, max_rows: int) -> list[dict]:
-    """The rows of ``stmt`` (a :func:`list_stmt`) as plain dicts; more than ``max_rows`` is a 422."""
-    from backend.trials.schemas import TrialOut
+EXPORT_BATCH = 50  # trials read from the cursor at a time: with 60 KB of info each, about 3 MB
 
+
+def check_export_size(session: Session, stmt, max_rows: int) -> None:
+    """More than ``max_rows`` trials matching ``stmt`` (a :func:`list_stmt`) is a 422, before anything is sent."""
     total = session.scalar(select(func.count()).select_from(stmt.order_by(None).subquery()))
     if total > max_rows:
         raise AppError(f"format: {total} trials match, more than the {max_rows} one export holds; narrow the "
                        f"filters (e.g. experiment_id, job_id, since/until)", 422, "format")
-    return [TrialOut.model_validate(t).model_dump(mode="json") for t in session.scalars(stmt)]
+
+
+def export_rows(session_factory, stmt) -> Iterator[dict]:
+    """The rows of ``stmt`` as plain dicts, read lazily in batches of ``EXPORT_BATCH`` (``yield_per``: a
+    server-side cursor on PostgreSQL) in a session of their own, which lives as long as the download."""
+    from backend.trials.schemas import TrialOut
+
+    with session_factory() as session:
+        for t in session.scalars(stmt.execution_options(yield_per=EXPORT_BATCH)):
+            yield TrialOut.model_validate(t).model_dump(mode="json")
+            session.expunge(t)  # the identity map would otherwise keep every trial read so far

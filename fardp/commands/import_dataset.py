@@ -27,6 +27,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", dest="mapping", action="extend", nargs="+", default=[], metavar="KEY=FIELD",
                    help="feature KEY is fardp stream FIELD (repeatable)")
     p.add_argument("--task", default=None, help="task name of the episode dataset [the dataset's own, else its first task]")
+    p.add_argument("--max-frames", type=int, default=None, metavar="N",
+                   help="refuse a dataset of more than N frames, counted from its parquet footers before any frame "
+                        "is decoded [1,000,000]")
+    p.add_argument("--max-data-mb", type=int, default=None, metavar="MB",
+                   help="... or whose frame columns take more than MB uncompressed [1,024]")
 
 
 def parse_mapping(items: list[str]) -> dict[str, str]:
@@ -42,8 +47,12 @@ def parse_mapping(items: list[str]) -> dict[str, str]:
 def run(args) -> int:
     from fardp.data.lerobot import import_lerobot
 
+    from fardp.data.lerobot.guard import MAX_DATA_BYTES, MAX_FRAMES, ImportLimits
+
+    limits = ImportLimits(max_frames=args.max_frames or MAX_FRAMES,
+                          max_data_bytes=args.max_data_mb * 2**20 if args.max_data_mb else MAX_DATA_BYTES)
     result = import_lerobot(args.src, args.out, mapping=parse_mapping(args.mapping), task=args.task,
-                            on_episode=_progress)
+                            on_episode=_progress, limits=limits)
     for w in result["warnings"]:
         print(f"fardp import: warning: {w}")
     fields = ", ".join(f"{k} -> {f}" for k, f in result["fields"].items())

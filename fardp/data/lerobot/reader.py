@@ -9,7 +9,6 @@ cameras and low-dim observations at fardp's 10 Hz observation rate (every third 
 from __future__ import annotations
 
 import io
-import json
 import shutil
 from pathlib import Path
 from typing import Callable
@@ -23,6 +22,8 @@ from fardp.data.lerobot.layout import (CODEBASE_VERSION, DATA_DIR, DEFAULT_KEYS,
                                        LeRobotFormatError,
                                        require_extra)
 from fardp.data.lerobot.frame_clock import hold_indices
+from fardp.data.lerobot.guard import (ImportLimits, check_fps, check_video_template, dataset_file, episode_name,
+                                      json_cell, parquet_rows, read_json, video_file)
 from fardp.data.lerobot.video import decode_video
 from fardp.interfaces import CAMERA_HZ, WRENCH_HZ
 
@@ -39,36 +40,42 @@ EXPECTED = {
 
 
 def import_lerobot(src: str | Path, out: str | Path, mapping: dict[str, str] | None = None, task: str | None = None,
-                   on_episode: Callable[[int, int], None] | None = None) -> dict:
-    """Write every episode of the LeRobot dataset in folder ``src`` to the new fardp dataset ``out``."""
+                   on_episode: Callable[[int, int], None] | None = None, limits: ImportLimits = ImportLimits()) -> dict:
+    """Write every episode of the LeRobot dataset in folder ``src`` to the new fardp dataset ``out``. A dataset
+    larger than ``limits`` (frames, episodes, uncompressed bytes: read from the parquet footers first) is
+    refused before its frames are decoded."""
     require_extra()
     src, out = Path(src), Path(out)
     info = load_info(src)
-    fardp_meta = json.loads((src / FARDP_META_PATH).read_text()) if (src / FARDP_META_PATH).exists() else {}
-    fields = resolve_fields(info["features"], fardp_meta.get("fields"), mapping or {}, src)
+    fardp_meta = read_json(src, src / FARDP_META_PATH, "fardp metadata") if (src / FARDP_META_PATH).exists() else {}
+    fields = resolve_fields(info["features"], _meta_dict(fardp_meta, "fields", src) or None, mapping or {}, src)
     if out.exists():
         raise LeRobotFormatError(f"{out} exists; import writes a new dataset (choose another --out or remove it)")
-    episodes = sorted(_read_rows(src / EPISODES_DIR), key=lambda r: r["episode_index"])
-    tasks = _read_tasks(src)
-    data = _read_frames(src, list(fields))
-    attrs = {k: v for k, v in fardp_meta.get("dataset_attrs", {}).items() if k not in ("fardp_format", "task")}
+    episodes = _read_episodes(src, limits)
+    tasks = _read_tasks(src, limits)
+    data = _read_frames(src, list(fields), limits)
+    dataset_attrs = _meta_dict(fardp_meta, "dataset_attrs", src)
+    attrs = {k: v for k, v in dataset_attrs.items() if k not in ("fardp_format", "task")}
     if not fardp_meta:
         attrs.update(source="lerobot", lerobot_robot_type=info.get("robot_type"))
-    task = task or fardp_meta.get("dataset_attrs", {}).get("task") or next(iter(tasks.values()), "lerobot")
+    task = task or dataset_attrs.get("task") or next(iter(tasks.values()), "lerobot")
     warnings = []
     if float(info["fps"]) < WRENCH_HZ:
         warnings.append(f"the dataset runs at {info['fps']} fps, below the {WRENCH_HZ:g} Hz of FA-RDP's force and action "
                         "tokens: training windows will repeat its wrench and pose samples")
     tmp = out.with_name(out.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
-    rates = fardp_meta.get("rates_hz", {})
+    rates = _meta_dict(fardp_meta, "rates_hz", src)
+    names: set[str] = set()
     try:
         writer = EpisodeDatasetWriter(tmp, task=task, **attrs)
         for i, row in enumerate(episodes):
             if row["episode_index"] not in data:
                 raise LeRobotFormatError(f"{src}: episode {row['episode_index']} has no frames in {DATA_DIR}/")
+            where = f"{src / EPISODES_DIR}: episode {row['episode_index']}"
+            name = episode_name(row.get(EPISODE_NAME_COLUMN), f"{where}, column {EPISODE_NAME_COLUMN}", names)
             streams = _episode_streams(src, info, row, data[row["episode_index"]], fields, rates)
-            writer.write_episode(streams, _episode_attrs(row, tasks), name=row.get(EPISODE_NAME_COLUMN))
+            writer.write_episode(streams, _episode_attrs(row, tasks, where), name=name)
             if on_episode:
                 on_episode(i + 1, len(episodes))
     except BaseException:
@@ -83,17 +90,33 @@ def load_info(src: Path) -> dict:
     if not path.exists():
         raise LeRobotFormatError(f"{src} is not a local LeRobot dataset (no {INFO_PATH}); import reads local "
                                  "folders only, so download a hub dataset first")
-    info = json.loads(path.read_text())
+    info = read_json(src, path, "info")
     version = info.get("codebase_version")
     if version != CODEBASE_VERSION:
         raise LeRobotFormatError(f"{src} is a LeRobot dataset of format {version}; this reads {CODEBASE_VERSION} "
                                  "(convert older ones with LeRobot's convert_dataset_v21_to_v30)")
+    if not isinstance(info.get("features"), dict) or not all(isinstance(v, dict) for v in info["features"].values()):
+        raise LeRobotFormatError(f"{path}: features is not an object of feature objects")
+    check_fps(info, path)
+    if any(ft.get("dtype") == "video" for ft in info["features"].values()):
+        check_video_template(info.get("video_path"), path)
     return info
+
+
+def _meta_dict(meta: dict, key: str, src: Path) -> dict:
+    value = meta.get(key, {})
+    if not isinstance(value, dict):
+        raise LeRobotFormatError(f"{src / FARDP_META_PATH}: {key} is {type(value).__name__}, not an object")
+    return value
 
 
 def resolve_fields(features: dict, recorded: dict | None, mapping: dict[str, str], src: Path) -> dict[str, str]:
     """{feature key: fardp stream}: the recorded or default names, then the user's mapping over them."""
     fields = dict(recorded) if recorded else {k: f for f, k in DEFAULT_KEYS.items() if k in features}
+    for key, field in (recorded or {}).items():
+        if key not in features or field not in STREAM_SHAPES:
+            raise LeRobotFormatError(f"{src / FARDP_META_PATH}: fields names {key!r} as {field!r}, but the dataset "
+                                     f"has no such feature or fardp no such stream")
     for key, field in mapping.items():
         if field not in STREAM_SHAPES:
             raise LeRobotFormatError(f"--map {key}={field}: {field!r} is not a fardp stream "
@@ -127,24 +150,36 @@ def _check_feature(key: str, field: str, ft: dict) -> None:
                                  f"that is {EXPECTED[field]}")
 
 
-def _read_rows(folder: Path) -> list[dict]:
-    import pyarrow.parquet as pq
-
-    paths = sorted(folder.glob("*/*.parquet"))
+def _parquet_files(src: Path, folder: Path, what: str) -> list[Path]:
+    paths = [dataset_file(src, p, what) for p in sorted(folder.glob("*/*.parquet"))]
     if not paths:
         raise LeRobotFormatError(f"{folder} holds no parquet files")
-    rows = []
-    for p in paths:
-        table = pq.read_table(p)
-        table = table.select([c for c in table.column_names if not c.startswith("stats/")])
-        rows.extend(table.to_pylist())
-    return rows
+    return paths
 
 
-def _read_tasks(src: Path) -> dict[int, str]:
+def _read_episodes(src: Path, limits: ImportLimits) -> list[dict]:
     import pyarrow.parquet as pq
 
-    table = pq.read_table(src / TASKS_PATH)
+    paths = _parquet_files(src, src / EPISODES_DIR, "episodes table")
+    parquet_rows(paths, None, limits.max_episodes, f"{src / EPISODES_DIR}")
+    rows = []
+    for p in paths:
+        names = pq.ParquetFile(p).schema_arrow.names
+        table = pq.read_table(p, columns=[c for c in names if not c.startswith("stats/")])
+        rows.extend(table.to_pylist())
+    for row in rows:
+        if isinstance(row.get("episode_index"), bool) or not isinstance(row.get("episode_index"), int):
+            raise LeRobotFormatError(f"{src / EPISODES_DIR}: episode_index {row.get('episode_index')!r} is not an "
+                                     "integer")
+    return sorted(rows, key=lambda r: r["episode_index"])
+
+
+def _read_tasks(src: Path, limits: ImportLimits) -> dict[int, str]:
+    import pyarrow.parquet as pq
+
+    path = dataset_file(src, src / TASKS_PATH, "tasks table")
+    parquet_rows([path], None, limits.max_episodes, str(path))
+    table = pq.read_table(path)
     # LeRobot writes the task strings as the pandas index (named or not); a plain "task" column also works.
     name = next((c for c in ("task", "__index_level_0__") if c in table.column_names), None)
     if name is None:
@@ -152,18 +187,18 @@ def _read_tasks(src: Path) -> dict[int, str]:
     return dict(zip(table.column("task_index").to_pylist(), table.column(name).to_pylist()))
 
 
-def _read_frames(src: Path, keys: list[str]) -> dict[int, dict[str, np.ndarray]]:
+def _read_frames(src: Path, keys: list[str], limits: ImportLimits) -> dict[int, dict[str, np.ndarray]]:
     """episode_index -> {column: (K, ...) values in frame order} of the non-video columns."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    paths = sorted((src / DATA_DIR).glob("*/*.parquet"))
-    if not paths:
-        raise LeRobotFormatError(f"{src / DATA_DIR} holds no parquet files")
+    paths = _parquet_files(src, src / DATA_DIR, "frames")
+    wanted = ["episode_index", "frame_index", "timestamp", *keys]
+    parquet_rows(paths, wanted, limits.max_frames, f"{src / DATA_DIR}", limits.max_data_bytes)
     tables = []
     for p in paths:
-        t = pq.read_table(p)
-        tables.append(t.select([c for c in ["episode_index", "frame_index", "timestamp", *keys] if c in t.column_names]))
+        names = pq.ParquetFile(p).schema_arrow.names
+        tables.append(pq.read_table(p, columns=[c for c in wanted if c in names]))
     table = pa.concat_tables(tables)
     cols = {c: _column(table.column(c)) for c in table.column_names}
     order = np.lexsort((cols["frame_index"], cols["episode_index"]))
@@ -191,8 +226,7 @@ def _episode_streams(src: Path, info: dict, row: dict, frames: dict, fields: dic
     streams = {}
     for key, field in fields.items():
         if info["features"][key]["dtype"] == "video":
-            video = src / info["video_path"].format(video_key=key, chunk_index=row[f"videos/{key}/chunk_index"],
-                                                     file_index=row[f"videos/{key}/file_index"])
+            video = video_file(src, info["video_path"], key, row, f"{src / EPISODES_DIR}: episode {row['episode_index']}")
             values = decode_video(video, float(row[f"videos/{key}/from_timestamp"]), len(frame_t), fps)
         else:
             values = frames[key]
@@ -235,9 +269,9 @@ def _decode_image(data: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(data)).convert("RGB"))
 
 
-def _episode_attrs(row: dict, tasks: dict[int, str]) -> dict:
+def _episode_attrs(row: dict, tasks: dict[int, str], where: str) -> dict:
     if row.get(EPISODE_ATTRS_COLUMN):
-        return json.loads(row[EPISODE_ATTRS_COLUMN])
+        return json_cell(row[EPISODE_ATTRS_COLUMN], f"{where}, column {EPISODE_ATTRS_COLUMN}")
     attrs = {"source": "lerobot", "lerobot_episode_index": int(row["episode_index"])}
     if row.get("tasks"):
         attrs["task"] = row["tasks"][0]
