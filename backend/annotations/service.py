@@ -1,8 +1,12 @@
-"""Annotations are an append-only history. Each new one also becomes the trial's effective
-outcome/failure/lane (``Trial.eff_*``), in the same transaction, so the newest always counts."""
+"""Annotations are an append-only history. The newest one, by id, is the trial's effective
+outcome/failure/lane (``Trial.eff_*``), and the history lists them by id, newest first: one key for both, so the
+history's first entry is always the verdict that counts. Timestamps are taken in Python before the write and can
+come out of order between concurrent writers; ids cannot, because a writer locks the trial row before its
+annotation takes an id (``SELECT ... FOR UPDATE`` on PostgreSQL; SQLite serialises writers anyway), and the
+effective columns are then copied from the newest row, whoever wrote it."""
 from __future__ import annotations
 
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.orm import Session
 
 from backend.annotations.models import Annotation
@@ -35,12 +39,17 @@ def add(session: Session, trial_id: int, body: AnnotationIn, user: User) -> Anno
         raise AppError(f"confirm_override: the simulator judged trial {trial_id} ({trial.source}) {trial.outcome!r}; "
                        f"to record {body.outcome!r} instead, send confirm_override=true", 409, "confirm_override",
                        extra={"judged": trial.outcome})
+    session.execute(select(Trial.id).where(Trial.id == trial_id).with_for_update())  # before the id is taken
     row = Annotation(trial_id=trial_id, user_id=user.id, created_at=utcnow(), outcome=body.outcome,
                      failure_category=body.failure_category, lane=body.lane, note=body.note)
     session.add(row)
+    session.flush()
+    newest = session.execute(select(Annotation.outcome, Annotation.failure_category, Annotation.lane)
+                             .where(Annotation.trial_id == trial_id).order_by(Annotation.id.desc()).limit(1)).one()
+    count = select(func.count()).select_from(Annotation).where(Annotation.trial_id == trial_id).scalar_subquery()
     session.execute(update(Trial).where(Trial.id == trial_id).values(
-        eff_outcome=body.outcome, eff_failure_category=body.failure_category, eff_lane=body.lane,
-        annotation_count=Trial.annotation_count + 1))
+        eff_outcome=newest.outcome, eff_failure_category=newest.failure_category, eff_lane=newest.lane,
+        annotation_count=count))
     session.flush()
     return row
 
