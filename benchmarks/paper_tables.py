@@ -54,19 +54,8 @@ sys.path.insert(0, str(REPO))
 from fardp.seeds import BLOCKS, FINAL  # noqa: E402
 from fardp.interfaces import TASK_NAMES  # noqa: E402
 
-TABLES = {
-    "Table I. Main success rates": ["dp", "rdp", "implicit_rdp", "regression", "fardp"],
-    "Table II. Indicator-guided switching": ["hf_distilled", "fardp"],
-    "Table III. High-frequency distillation": ["hf_alone", "meanflow", "consistency", "hf_distilled"],
-    "Ablations (force input; the paper's Eq. 3 loss)": ["implicit_rdp", "wrench_blind", "fardp", "fardp_eq3"],
-}
-# rows that are a registered method under extra settings: (method, overrides). Each trains its own run.
-VARIANTS = {"fardp_eq3": ("fardp", ["model.diffusion.loss_weighting=eps"])}  # Eq. 3 as written (no Min-SNR)
-LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression Policy w/ Force",
-          "fardp": "FA-RDP (Ours)", "hf_alone": "High-frequency alone policy", "meanflow": "MeanFlow Policy",
-          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy",
-          "wrench_blind": "ImplicitRDP, wrench-blind", "fardp_eq3": "FA-RDP, Eq. 3 loss (no Min-SNR)"}
-TASK_COLUMNS = {"dual_box_flip": "Box", "dual_button_press": "Button", "dual_switch_toggle": "Switch"}
+# the tables' rows, variants and labels are the project's one vocabulary (fardp.eval.tables)
+from fardp.eval.tables import LABELS, TABLES, TASK_COLUMNS, VARIANTS, all_rows, base_method  # noqa: E402,F401
 TRAIN_STAGES = ["stage1", "stage2", "stage3"]
 
 
@@ -78,11 +67,6 @@ def link(src: Path, dst: Path) -> None:
     if not dst.exists():
         dst.parent.mkdir(parents=True, exist_ok=True)
         dst.symlink_to(src.resolve(), target_is_directory=src.is_dir())
-
-
-def base_method(row: str) -> str:
-    """The registered method a table row runs (a variant row names its method in VARIANTS)."""
-    return VARIANTS[row][0] if row in VARIANTS else row
 
 
 def shared_run(method: str) -> str | None:
@@ -371,10 +355,6 @@ def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bo
     return dest
 
 
-def all_rows() -> list[str]:
-    return list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
-
-
 def git_commit() -> str | None:
     import subprocess
 
@@ -595,14 +575,9 @@ def format_tables(results: dict, tasks: list[str]) -> str:
 
 def format_verdicts(store: "ResultsFile", tasks: list[str]) -> str:
     """One line per claim of the paper (and the two ablations), from the file's cells."""
-    from fardp.eval.verdicts import verdicts
+    from fardp.eval.tables import verdict_report
 
-    cells = store.cells(tasks)
-    paired = any(c.rows is not None for c in cells.values())
-    lines = ["", "Verdicts (alpha 0.05; success pooled over tasks by Cochran-Mantel-Haenszel, McNemar per task on "
-             "shared seeds" + ("" if paired else "; paired tests unavailable: this file keeps k/n only") + ")"]
-    lines += [v.line() for v in verdicts(cells)]
-    return "\n".join(lines)
+    return verdict_report(store.cells(tasks))
 
 
 if __name__ == "__main__":

@@ -23,15 +23,14 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchmarks.paper_tables import LABELS, TABLES, TASK_COLUMNS, ResultsFile, format_verdicts  # noqa: E402
+from benchmarks.paper_tables import ResultsFile, format_verdicts  # noqa: E402
 from benchmarks.success_chart import chart  # noqa: E402
-from fardp.eval.stats import wilson  # noqa: E402
+from fardp.eval.tables import LABELS, TABLES, TASK_COLUMNS, TASKS, all_rows, cell_text  # noqa: E402
 
 DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
-TASKS = ["dual_box_flip", "dual_switch_toggle", "dual_button_press"]  # the paper's column order
 FAILURES = ["overload", "knocked", "timeout", "lost contact", "other"]
 LANES = ["left", "middle_left", "middle_right", "right"]
-TABLE_ROWS = list(dict.fromkeys(m for rows in TABLES.values() for m in rows))  # every row of the tables, in order
+TABLE_ROWS = all_rows()  # every row of the tables, in order
 
 
 def begin_marker(results: Path) -> str:
@@ -49,10 +48,7 @@ def _rel(path: Path) -> str:
 
 
 def _cell(s: dict | None) -> str:
-    if s is None:
-        return "–"
-    lo, hi = wilson(s["k"], s["n"])
-    return f"{s['k']}/{s['n']} ({100 * lo:.0f}–{100 * hi:.0f}%)"
+    return "–" if s is None else cell_text(s["k"], s["n"])
 
 
 def _charged(s: dict) -> float | None:

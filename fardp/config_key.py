@@ -66,3 +66,22 @@ def tau_of(config: dict | None, info: dict | None = None) -> float | None:
             if math.isfinite(tau):
                 return tau
     return None
+
+
+def train_seed_of(config: dict | None, info: dict | None = None) -> int | None:
+    """The training seed of the network a trial ran: the one it recorded (``info.train_seed``), else its config's
+    Stage 1 optimiser seed. The config key leaves seeds out (replicates of one config share a key), so results
+    key cells by this too: two networks of one config are two replicates, never one cell silently."""
+    stage1 = (config or {}).get("stage1")
+    optim = stage1.get("optim") if isinstance(stage1, dict) else None
+    for value in ((info or {}).get("train_seed"), optim.get("seed") if isinstance(optim, dict) else None):
+        if isinstance(value, int) and not isinstance(value, bool) and -2**63 <= value < 2**63:
+            return value
+    return None
+
+
+def row_of(method: str, info: dict | None = None) -> str:
+    """The table row a trial belongs to: the row it recorded (``info.row``, e.g. the variant ``fardp_eq3`` of
+    the method ``fardp``), else its method."""
+    row = (info or {}).get("row")
+    return row if isinstance(row, str) and 0 < len(row) <= 100 else method

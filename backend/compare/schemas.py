@@ -12,12 +12,16 @@ class Side(BaseModel):
 
 
 class Group(BaseModel):
-    """A column of the success tables: a job's trials, or an experiment's trials of one method and override set
-    (never pooled across methods or override sets)."""
+    """A column of the success tables: a side's trials of one row (a method or a named variant), one config key
+    and one training seed (and, for an experiment's grid, one override set): never pooled across rows, configs,
+    trained networks or override sets, so McNemar pairs each seed with its own trial."""
 
     side: int = Field(description="index into sides")
     label: str
     method: str | None
+    row: str | None = Field(None, description="the table row (e.g. fardp_eq3, a variant of fardp)")
+    config_key: str | None = None
+    train_seed: int | None = Field(None, description="the training seed of the network that ran these trials")
     override_set: int | None = None
 
 
@@ -49,7 +53,7 @@ class SuccessRow(BaseModel):
 
 
 class McNemar(BaseModel):
-    n: int = Field(description="seeds both groups ran")
+    n: int = Field(description="the pairs used: seeds of this task that both groups ran")
     both: int
     only_a: int
     only_b: int

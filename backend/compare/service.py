@@ -8,7 +8,7 @@ import math
 from collections import defaultdict
 from itertools import combinations
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.compare.schemas import (Cell, CompareOut, ConfigDifference, Group, LaneCount, LossCurve, McNemar,
@@ -75,8 +75,47 @@ def loss_curves(side: int, history: list[dict]) -> list[LossCurve]:
 
 
 def _trials(session: Session, where) -> list:
-    return session.execute(select(Trial.id, Trial.task, Trial.method, Trial.seed, Trial.eff_outcome, Trial.eff_lane,
-                                  Trial.job_id).where(where).order_by(Trial.id).limit(MAX_TRIALS_PER_SIDE)).all()
+    return session.execute(select(Trial.id, Trial.task, Trial.method, func.coalesce(Trial.row, Trial.method)
+                                  .label("row"), Trial.config_key, Trial.train_seed, Trial.seed, Trial.eff_outcome,
+                                  Trial.eff_lane, Trial.job_id).where(where).order_by(Trial.id)
+                           .limit(MAX_TRIALS_PER_SIDE)).all()
+
+
+def _split(trials) -> list[tuple[tuple, list]]:
+    """A side's trials per (row, config key, training seed), in that order: one group is one row run by one
+    trained network under one config per task, so a seed appears in it once per task and McNemar pairs the right
+    trials. A row whose tasks each have one config (per-task overrides give each task its own) is one group, its
+    config key None; a row with two configs on one task is split by config key."""
+    by: dict[tuple, list] = defaultdict(list)
+    for t in trials:
+        by[(t.row, t.train_seed)].append(t)
+    out = []
+    for (row, tseed), group in by.items():
+        keys_per_task: dict[str, set] = defaultdict(set)
+        for t in group:
+            keys_per_task[t.task].add(t.config_key)
+        if all(len(k) == 1 for k in keys_per_task.values()):
+            keys = {k for ks in keys_per_task.values() for k in ks}
+            out.append(((row, keys.pop() if len(keys) == 1 else None, tseed), group))
+            continue
+        per_key: dict[str | None, list] = defaultdict(list)
+        for t in group:
+            per_key[t.config_key].append(t)
+        out += [((row, key, tseed), ts) for key, ts in per_key.items()]
+    return sorted(out, key=lambda kv: tuple((v is None, v if v is not None else 0) for v in kv[0]))
+
+
+def _suffix(key: tuple, keys: list[tuple]) -> str:
+    """What tells a group apart from the side's other groups of its row: its config key and training seed,
+    shown only where the row has several."""
+    row, ckey, tseed = key
+    same_row = [k for k in keys if k[0] == row]
+    out = ""
+    if len({k[1] for k in same_row}) > 1:
+        out += f" · config {ckey or '?'}"
+    if len({k[2] for k in same_row}) > 1:
+        out += f" · train seed {tseed if tseed is not None else '?'}"
+    return out
 
 
 def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
@@ -88,7 +127,11 @@ def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
             raise AppError(f"jobs: job {job_id} does not exist", 422, "jobs")
         side = len(out)
         label = f"job {job.id} · {job.method} · {job.task}"
-        groups = [(Group(side=side, label=label, method=job.method), _trials(session, Trial.job_id == job.id))]
+        split = _split(_trials(session, Trial.job_id == job.id)) or [((job.method, job.config_key, None), [])]
+        keys = [k for k, _ in split]
+        groups = [(Group(side=side, label=label + ("" if k[0] == job.method else f" · {k[0]}") + _suffix(k, keys),
+                         method=job.method, row=k[0], config_key=k[1], train_seed=k[2]), trials)
+                  for k, trials in split]
         out.append((Side(kind="job", id=job.id, label=label), job.config or {}, job.metrics_history or [], groups))
     for exp_id in experiment_ids:
         exp = session.get(Experiment, exp_id)
@@ -97,13 +140,18 @@ def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
         side = len(out)
         cell_of = {job_id: (cell or {}).get("override_set") for job_id, cell in session.execute(
             select(Job.id, Job.grid_cell).where(Job.experiment_id == exp.id))}
-        by_group: dict[tuple, list] = defaultdict(list)
+        by_set: dict[int | None, list] = defaultdict(list)
         for t in _trials(session, Trial.experiment_id == exp.id):
-            by_group[(t.method, cell_of.get(t.job_id))].append(t)
+            by_set[cell_of.get(t.job_id)].append(t)
         groups = []
-        for (method, oset), trials in sorted(by_group.items(), key=lambda kv: (kv[0][0], kv[0][1] is None, kv[0][1] or 0)):
-            label = f"{exp.name} · {method}" + (f" · set #{oset + 1}" if oset is not None else "")
-            groups.append((Group(side=side, label=label, method=method, override_set=oset), trials))
+        for oset, set_trials in sorted(by_set.items(), key=lambda kv: (kv[0] is None, kv[0] or 0)):
+            split = _split(set_trials)
+            keys = [k for k, _ in split]
+            for k, trials in split:
+                label = f"{exp.name} · {k[0]}" + (f" · set #{oset + 1}" if oset is not None else "") + _suffix(k, keys)
+                groups.append((Group(side=side, label=label, method=trials[0].method, row=k[0], config_key=k[1],
+                                     train_seed=k[2], override_set=oset), trials))
+        groups.sort(key=lambda g: (g[0].row or "", g[0].override_set is None, g[0].override_set or 0))
         out.append((Side(kind="experiment", id=exp.id, label=exp.name), exp.grid or {}, [], groups))
     return out
 
@@ -116,9 +164,9 @@ def _cell(trials) -> Cell:
 
 
 def compare(session: Session, job_ids: list[int], experiment_ids: list[int]) -> CompareOut:
-    if len(job_ids) + len(experiment_ids) < 2:
-        raise AppError("jobs: name two or more jobs or experiments to compare (jobs=3,7 or experiments=1,2)",
-                       422, "jobs")
+    if len(job_ids) + len(experiment_ids) < 2 and not experiment_ids:
+        raise AppError("jobs: name two or more jobs or experiments to compare (jobs=3,7 or experiments=1,2), or "
+                       "one experiment (its rows side by side)", 422, "jobs")
     if len(job_ids) + len(experiment_ids) > MAX_SIDES:
         raise AppError(f"jobs: at most {MAX_SIDES} jobs and experiments in one comparison", 422, "jobs")
     sides = _sides(session, job_ids, experiment_ids)
@@ -172,9 +220,12 @@ def export_rows(out: CompareOut, table: str) -> tuple[list[dict], list[str]]:
     task and group), ``tests`` (a row per task and pair of groups) or ``config`` (a row per differing key)."""
     labels = [g.label for g in out.groups]
     if table == "success":
-        rows = [{"task": r.task, "group": i, "label": labels[i], "method": out.groups[i].method, **c.model_dump()}
+        rows = [{"task": r.task, "group": i, "label": labels[i], "row": out.groups[i].row,
+                 "method": out.groups[i].method, "config_key": out.groups[i].config_key,
+                 "train_seed": out.groups[i].train_seed, **c.model_dump()}
                 for r in out.success for i, c in enumerate(r.cells)]
-        return rows, ["task", "group", "label", "method", "k", "n", "rate", "ci_low", "ci_high", "aborted"]
+        return rows, ["task", "group", "label", "row", "method", "config_key", "train_seed", "k", "n", "rate", "ci_low",
+                      "ci_high", "aborted"]
     if table == "tests":
         rows = [{"task": t.task, "a": labels[t.a], "b": labels[t.b], "fisher_p": t.fisher_p,
                  **({f"mcnemar_{k}": v for k, v in t.mcnemar.model_dump().items()} if t.mcnemar else {})}

@@ -61,7 +61,23 @@ def tables_export(request: Request, session: SessionDep, user: Viewer, source: L
     return export.table_response(request, user.id, table_rows(built, source), TABLE_EXPORT_COLUMNS, format, name)
 
 
-GROUP_BY_QUERY = Query("method,task,config_key", max_length=200,
+@router.get("/verdicts")
+def claim_verdicts(session: SessionDep, _: Viewer, source: Literal[SOURCES] = "sim", experiment_id: QueryId = None,
+                   job_id: QueryId = None, train_seed: int | None = Query(None, ge=-2**63, lt=2**63),
+                   verdict: Verdict = "annotated"):
+    """The verdict of each claim of the paper (supported / contradicted / undecided with the n that would decide
+    it / no data) on the filtered trials, per row (a variant is its own row): CMH over tasks, exact McNemar per
+    task on the seeds both rows ran, by the project's one statistics module (``fardp.eval.verdicts``). ``text``
+    is the report docs/results.md's generated block holds. ``replicates``: cells that pool several trained
+    networks (pass ``train_seed`` to take one)."""
+    from backend.results import verdicts
+
+    return {"source": source, "experiment_id": experiment_id, "verdict": verdict,
+            **verdicts.report(session, source=source, experiment_id=experiment_id, job_id=job_id,
+                              train_seed=train_seed, verdict=verdict)}
+
+
+GROUP_BY_QUERY = Query("row,task,config_key", max_length=200,
                        description="comma-separated, any of: " + ", ".join(service.GROUP_KEYS))
 
 
@@ -75,13 +91,16 @@ def groups(session: SessionDep, _: Viewer, group_by: str = GROUP_BY_QUERY,
            source: Literal[SOURCES] | None = None, experiment_id: QueryId = None, annotated_only: bool = False,
            job_id: QueryId = None, task: str | None = None, method: str | None = None,
            verdict: Verdict = "annotated"):
-    """Success k/n (Wilson 95%) per combination of the chosen keys (method, task, experiment, config_key,
-    source, tau). Each row lists the config keys it pools, and ``mixed_configs`` is true when there are
-    several: a result over trials of different configs is flagged, never pooled silently."""
+    """Success k/n (Wilson 95%) per combination of the chosen keys (row, method, task, experiment, config_key,
+    train_seed, source, tau). Each row lists the config keys and training seeds it pools, and ``mixed_configs`` /
+    ``mixed_train_seeds`` are true when there are several: a result over trials of different configs or of
+    different trained networks is flagged, never pooled silently. A variant row (``fardp_eq3``) is its own
+    ``row``; grouped by ``method`` it pools with its base method, flagged by its config keys."""
     return _grouped(session, group_by, source, experiment_id, annotated_only, job_id, task, method, verdict)
 
 
-GROUP_COLUMNS = ("k", "n", "rate", "ci_low", "ci_high", "aborted", "mixed_configs", "config_keys")
+GROUP_COLUMNS = ("k", "n", "rate", "ci_low", "ci_high", "aborted", "mixed_configs", "config_keys", "mixed_train_seeds",
+                 "train_seeds")
 
 
 @router.get("/groups/export", response_class=Response, responses=export.responses("the rows of GET /results/groups"))

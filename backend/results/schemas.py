@@ -4,7 +4,9 @@ from pydantic import BaseModel, Field
 
 
 class SuccessRate(BaseModel):
-    method: str
+    row: str = Field(description="the table row (a method, or a named variant such as fardp_eq3): never pooled "
+                     "with another row")
+    method: str = Field(description="the registered method the row runs")
     task: str
     k: int = Field(description="successes")
     n: int = Field(description="trials that finished (aborted trials are not counted)")
@@ -16,12 +18,14 @@ class SuccessRate(BaseModel):
     failures: dict[str, int] = Field(description="failure category counts")
     config_keys: list[str | None] = Field(default_factory=list, description="the distinct config keys pooled here "
                                           "(null: trials without a known config); more than one: a mixed cell")
+    train_seeds: list[int | None] = Field(default_factory=list, description="the training seeds of the networks "
+                                          "pooled here; more than one: replicates, flagged")
 
 
 class PairwiseTest(BaseModel):
     task: str
-    method_a: str
-    method_b: str
+    row_a: str
+    row_b: str
     p_value: float = Field(description="two-sided Fisher exact test of the success rates")
 
 
@@ -43,6 +47,10 @@ class ResultGroup(BaseModel):
     aborted: int
     config_keys: dict[str, int] = Field(description="trials per config key in this cell ('' = no config known)")
     mixed_configs: bool = Field(description="the cell pools trials of more than one config key")
+    train_seeds: dict[str, int] = Field(default_factory=dict, description="trials per training seed in this cell "
+                                        "('' = not known)")
+    mixed_train_seeds: bool = Field(False, description="the cell pools trials of more than one trained network "
+                                    "(replicates): group by train_seed to split them")
 
 
 class ResultGroups(BaseModel):

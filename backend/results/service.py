@@ -47,25 +47,34 @@ def verdict_columns(verdict: str = "annotated"):
 
 
 def summary(session: Session, verdict: str = "annotated", **filters) -> ResultsSummary:
+    """Success per (row, task): a variant is its own row, with the config keys and training seeds it pools."""
     outcome_col, lane_col, failure_col = verdict_columns(verdict)
+    row_col = func.coalesce(Trial.row, Trial.method)
     outcome_counts = session.execute(_filtered(
-        select(Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key, func.count())
-        .group_by(Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key), **filters)).all()
+        select(row_col, Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key,
+               Trial.train_seed, func.count())
+        .group_by(row_col, Trial.method, Trial.task, outcome_col, lane_col, failure_col, Trial.config_key,
+                  Trial.train_seed), **filters)).all()
     groups: dict[tuple[str, str], dict] = defaultdict(
-        lambda: {"tally": Tally(), "lanes": defaultdict(int), "failures": defaultdict(int), "keys": set()})
+        lambda: {"tally": Tally(), "lanes": defaultdict(int), "failures": defaultdict(int), "keys": set(),
+                 "seeds": set(), "methods": set()})
     total = 0
-    for method, task, outcome, lane, failure, key, count in outcome_counts:
-        g = groups[(method, task)]
+    for row, method, task, outcome, lane, failure, key, train_seed, count in outcome_counts:
+        g = groups[(row, task)]
         g["keys"].add(key)
+        g["seeds"].add(train_seed)
+        g["methods"].add(method)
         total += count
         if not g["tally"].add(outcome, count):
             continue
         g["lanes"][lane or "none"] += count
         if failure:
             g["failures"][failure] += count
-    rates = [SuccessRate(method=method, task=task, **g["tally"].fields(), lanes=dict(g["lanes"]),
-                         failures=dict(g["failures"]), config_keys=sorted(g["keys"], key=lambda k: k or ""))
-             for (method, task), g in sorted(groups.items())]
+    rates = [SuccessRate(row=row, method=sorted(g["methods"])[0], task=task, **g["tally"].fields(),
+                         lanes=dict(g["lanes"]), failures=dict(g["failures"]),
+                         config_keys=sorted(g["keys"], key=lambda k: k or ""),
+                         train_seeds=sorted(g["seeds"], key=lambda x: (x is None, x or 0)))
+             for (row, task), g in sorted(groups.items())]
     pairwise = []
     by_task: dict[str, list[SuccessRate]] = defaultdict(list)
     for r in rates:
@@ -73,14 +82,15 @@ def summary(session: Session, verdict: str = "annotated", **filters) -> ResultsS
             by_task[r.task].append(r)
     for task, rs in sorted(by_task.items()):
         for a, b in combinations(rs, 2):
-            pairwise.append(PairwiseTest(task=task, method_a=a.method, method_b=b.method,
+            pairwise.append(PairwiseTest(task=task, row_a=a.row, row_b=b.row,
                                          p_value=fisher_exact(a.k, a.n, b.k, b.n)))
     return ResultsSummary(rates=rates, pairwise=pairwise, trials=total)
 
 
 # What results can be grouped by (the API's names), and the column each one reads.
-GROUP_KEYS = {"method": Trial.method, "task": Trial.task, "experiment": Trial.experiment_id,
-              "config_key": Trial.config_key, "source": Trial.source, "tau": Trial.tau}
+GROUP_KEYS = {"row": func.coalesce(Trial.row, Trial.method), "method": Trial.method, "task": Trial.task,
+              "experiment": Trial.experiment_id, "config_key": Trial.config_key, "train_seed": Trial.train_seed,
+              "source": Trial.source, "tau": Trial.tau}
 
 
 def parse_group_by(text: str) -> list[str]:
@@ -101,18 +111,21 @@ def grouped(session: Session, group_by: list[str], verdict: str = "annotated", *
     cols = [GROUP_KEYS[k] for k in group_by]
     outcome_col = verdict_columns(verdict)[0]
     counts = session.execute(_filtered(
-        select(*cols, Trial.config_key, outcome_col, func.count())
-        .group_by(*cols, Trial.config_key, outcome_col), **filters)).all()
-    cells: dict[tuple, dict] = defaultdict(lambda: {"tally": Tally(), "keys": defaultdict(int)})
+        select(*cols, Trial.config_key, Trial.train_seed, outcome_col, func.count())
+        .group_by(*cols, Trial.config_key, Trial.train_seed, outcome_col), **filters)).all()
+    cells: dict[tuple, dict] = defaultdict(lambda: {"tally": Tally(), "keys": defaultdict(int),
+                                                    "seeds": defaultdict(int)})
     total = 0
-    for *values, key, outcome, count in counts:
+    for *values, key, train_seed, outcome, count in counts:
         c = cells[tuple(values[:len(cols)])]
         total += count
         c["keys"][key or ""] += count
+        c["seeds"]["" if train_seed is None else str(train_seed)] += count
         c["tally"].add(outcome, count)
     rows = []
     # nulls last within each key; each position holds one column's type, so the pairs always compare
     for values, c in sorted(cells.items(), key=lambda kv: tuple((v is None, 0 if v is None else v) for v in kv[0])):
         rows.append(ResultGroup(group=dict(zip(group_by, values)), **c["tally"].fields(), config_keys=dict(c["keys"]),
-                                mixed_configs=len(c["keys"]) > 1))
+                                mixed_configs=len(c["keys"]) > 1, train_seeds=dict(c["seeds"]),
+                                mixed_train_seeds=len(c["seeds"]) > 1))
     return ResultGroups(group_by=group_by, rows=rows, trials=total)

@@ -14,7 +14,7 @@ class Trial(Base):
     in step with the append-only annotation history so that results are one GROUP BY."""
 
     __tablename__ = "trials"
-    __table_args__ = (Index("ix_trials_results", "method", "task", "source"),)
+    __table_args__ = (Index("ix_trials_results", "method", "task", "source"), Index("ix_trials_row", "row", "task", "source"))
     id: Mapped[int] = mapped_column(Integer, primary_key=True)
     uid: Mapped[str] = mapped_column(String(64), unique=True)
     experiment_id: Mapped[int | None] = mapped_column(
@@ -22,6 +22,11 @@ class Trial(Base):
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True)
     task: Mapped[str] = mapped_column(String(100))
     method: Mapped[str] = mapped_column(String(100))
+    # the table row (fardp.config_key.row_of): a variant such as fardp_eq3 has its base method in ``method`` and
+    # its own name here; results group by it, so a variant is never pooled with its base method
+    row: Mapped[str | None] = mapped_column(String(100), nullable=True)
+    # the training seed of the network that ran it (fardp.config_key.train_seed_of): replicates stay apart
+    train_seed: Mapped[int | None] = mapped_column(SEED, nullable=True)
     source: Mapped[str] = mapped_column(String(10))
     seed: Mapped[int | None] = mapped_column(SEED, nullable=True)
     outcome: Mapped[str] = mapped_column(String(20))

@@ -20,7 +20,7 @@ from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
-from fardp.config_key import config_key, tau_of
+from fardp.config_key import config_key, row_of, tau_of, train_seed_of
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
@@ -87,10 +87,14 @@ def _decode_trial(trial: TrialIn, field: str) -> list[_Channel]:
     return channels
 
 
-def _trial_row(trial: TrialIn, user_id: int | None, job_key: str | None = None) -> Trial:
-    """``job_key``: the config key of the trial's job, which a trial uploaded without a config takes."""
+def _trial_row(trial: TrialIn, user_id: int | None, job_key: str | None = None,
+               job_config: dict | None = None) -> Trial:
+    """``job_key``/``job_config``: the config key and config of the trial's job, which a trial uploaded without a
+    config takes."""
     return Trial(
-        config_key=config_key(trial.config) or job_key, tau=tau_of(trial.config, trial.info), uid=trial.uid, experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
+        config_key=config_key(trial.config) or job_key, tau=tau_of(trial.config, trial.info), uid=trial.uid,
+        row=row_of(trial.method, trial.info), train_seed=train_seed_of(trial.config or job_config, trial.info),
+        experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
         method=trial.method, source=trial.source, seed=trial.seed, outcome=trial.outcome,
         failure_category=trial.failure_category, lane=trial.lane, duration_s=trial.duration_s,
         abort_reason=trial.abort_reason, info=trial.info, config=trial.config,
@@ -136,11 +140,11 @@ def ingest(session: Session, trials: list[TrialIn], user_id: int | None,
         if trial.uid in existing:
             out.append((existing[trial.uid], False))
             continue
-        job_key = None
+        job_key = job_config = None
         if not trial.config and trial.job_id is not None:
             job = referenced_row(session, Trial.job_id, trial.job_id)  # the job's key (jobs sit above trials)
-            job_key = None if job is None else job.config_key
-        row = _trial_row(trial, user_id, job_key)
+            job_key, job_config = (None, None) if job is None else (job.config_key, job.config)
+        row = _trial_row(trial, user_id, job_key, job_config)
         session.add(row)
         new_rows.append((row, channels))
         out.append((row, True))

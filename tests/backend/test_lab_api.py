@@ -240,7 +240,7 @@ def test_results_pairwise_fisher(lab, monkeypatch):
         assert lab.post("/trials/bulk", {"trials": body}).status_code == 201
     s = lab.get("/results/summary").json()
     (p,) = s["pairwise"]
-    assert {p["method_a"], p["method_b"]} == {"fardp", "dp"}
+    assert {p["row_a"], p["row_b"]} == {"fardp", "dp"}
     assert p["p_value"] == pytest.approx(0.0138141, abs=1e-6)  # Fisher exact, [[18, 2], [10, 10]]
 
 

@@ -11,7 +11,7 @@ pytestmark = pytest.mark.browser
 
 def _button_cell(page) -> str:
     page.wait_for_selector("#table-I")
-    return page.text_content('#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn')
+    return page.text_content('#table-I tr[data-method="fardp"] td[data-task="dual_button_press"] .kn')
 
 
 def test_annotate_with_the_keyboard_updates_results_and_history(dash, page):

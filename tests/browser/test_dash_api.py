@@ -28,7 +28,7 @@ def test_tables_follow_the_paper_layout_and_never_pool_sources(lab):
     _upload(lab, "hf_distilled", "dual_button_press", 14, 20)
     _upload(lab, "fardp", "dual_button_press", 0, 5, source="real")
     sim = lab.get("/results/tables").json()
-    assert sim["source"] == "sim" and [t["label"] for t in sim["tasks"]] == ["Box", "Button", "Switch"]
+    assert sim["source"] == "sim" and [t["label"] for t in sim["tasks"]] == ["Box", "Switch", "Button"]
     tables = {t["id"]: t for t in sim["tables"]}
     assert set(tables) == {"I", "II"}  # Table III needs two of its methods
     assert [r["method"] for r in tables["I"]["rows"]] == ["dp", "fardp"]  # baselines first, ours last

@@ -22,7 +22,7 @@ def test_a_mixed_config_cell_is_flagged_and_grouping_splits_it(dash, page):
     page.wait_for_selector(cell)
     assert "mixes 2 configs" in page.text_content(cell)  # the pooled 3/8 says what it pools
     assert page.query_selector('#table-I tr[data-method="dp"] .mixed-flag') is None
-    # the grouped table (method, task, config key by default) has one row per config, none flagged
+    # the grouped table (row, task, config key by default) has one row per config, none flagged
     page.wait_for_function("() => document.querySelectorAll('#group-table tbody tr').length === 3")
     assert page.query_selector_all("#group-table tbody tr.mixed") == []
     kn = sorted(page.eval_on_selector_all("#group-table tbody td.kn", "tds => tds.map(t => t.textContent)"))
@@ -32,7 +32,7 @@ def test_a_mixed_config_cell_is_flagged_and_grouping_splits_it(dash, page):
     page.wait_for_function("() => document.querySelectorAll('#group-table tbody tr').length === 2")
     flagged = page.eval_on_selector_all("#group-table tbody tr.mixed", "trs => trs.map(t => t.textContent)")
     assert len(flagged) == 1 and "3/8" in flagged[0] and "mixes 2 configs" in flagged[0]
-    assert "group_by=method%2Ctask" in page.url or "group_by=method,task" in page.url
+    assert "group_by=row%2Ctask" in page.url or "group_by=row,task" in page.url
     # group by τ instead: two fardp rows again
     page.check('#group-by input[value="tau"]')
     page.wait_for_function("() => document.querySelectorAll('#group-table tbody tr').length === 3")

@@ -96,8 +96,8 @@ def test_rehearsals_have_their_own_results_table(dash, page):
     dash.sign_in(page, "viewer")
     page.goto(f"{dash.url}/results?source=rehearsal")
     page.wait_for_function("() => document.querySelector('#table-I .badge')?.textContent === 'rehearsal'")
-    assert page.text_content('#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn') == "0/1"
+    assert page.text_content('#table-I tr[data-method="fardp"] td[data-task="dual_button_press"] .kn') == "0/1"
     page.goto(f"{dash.url}/results?source=real")
     page.wait_for_function("() => document.querySelector('#table-I .badge')?.textContent === 'real'")
-    assert page.text_content('#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn') == "1/1"
+    assert page.text_content('#table-I tr[data-method="fardp"] td[data-task="dual_button_press"] .kn') == "1/1"
     assert page.js_errors == []

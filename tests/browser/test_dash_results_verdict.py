@@ -8,7 +8,7 @@ from lab_dash import trial_payload
 
 pytestmark = pytest.mark.browser
 
-CELL = '#table-I tr[data-method="fardp"] td:nth-of-type(2) .kn'
+CELL = '#table-I tr[data-method="fardp"] td[data-task="dual_button_press"] .kn'
 
 
 def test_the_toggle_switches_between_the_judged_and_the_annotated_outcome(dash, page):

@@ -21,17 +21,20 @@ function mixedFlag(nKeys) {
     ` ⚠ mixes ${nKeys} configs`);
 }
 
-function cell(c) {
-  if (!c || c.n === 0) return el("td", { class: "empty" }, "–");
+function cell(c, task) {
+  if (!c || c.n === 0) return el("td", { class: "empty", dataset: { task } }, "–");
   const ci = c.ci ? `[${(100 * c.ci[0]).toFixed(0)}–${(100 * c.ci[1]).toFixed(0)}%]` : "";
-  return el("td", { class: c.mixed_configs ? "mixed" : undefined, dataset: { k: c.k, n: c.n, mixed: c.mixed_configs } },
+  return el("td", { class: c.mixed_configs ? "mixed" : undefined, dataset: { task, k: c.k, n: c.n, mixed: c.mixed_configs } },
     el("span", { class: "kn" }, `${c.k}/${c.n}`),
     el("span", { class: "rate" }, ` ${pct(c.rate)} `), el("span", { class: "ci" }, ci),
-    c.mixed_configs ? mixedFlag(c.config_keys.length) : null);
+    c.mixed_configs ? mixedFlag(c.config_keys.length) : null,
+    c.mixed_train_seeds ? el("span", { class: "flag", title: "trials of several trained networks (training seeds "
+      + c.train_seeds.join(", ") + "): group by training seed to split them" }, ` ${c.train_seeds.length} networks`) : null);
 }
 
 const groupForm = document.getElementById("group-by");
-const GROUP_LABELS = { method: "method", task: "task", experiment: "experiment", config_key: "config key", source: "source", tau: "τ" };
+const GROUP_LABELS = { row: "row", method: "method", task: "task", experiment: "experiment", config_key: "config key",
+  train_seed: "training seed", source: "source", tau: "τ" };
 
 function groupBy() {
   return [...groupForm.querySelectorAll("input[name=group]:checked")].map((i) => i.value);
@@ -69,12 +72,12 @@ async function loadGroups(s) {
 function renderTable(table, tasks, source) {
   const head = el("tr", {}, el("th", {}, "Method"), tasks.map((t) => el("th", { title: t.name }, t.label)),
     el("th", {}, "Avg."));
-  const rows = table.rows.map((r) => el("tr", { dataset: { method: r.method } },
-    el("th", { scope: "row", title: r.method }, r.label),
-    tasks.map((t) => cell(r.cells[t.name])),
+  const rows = table.rows.map((r) => el("tr", { dataset: { row: r.row, method: r.method } },
+    el("th", { scope: "row", title: r.row === r.method ? r.row : `${r.row} (method ${r.method})` }, r.label),
+    tasks.map((t) => cell(r.cells[t.name], t.name)),
     el("td", { class: "avg", title: r.pooled.n ? `pooled ${r.pooled.k}/${r.pooled.n}` : "" }, pct(r.average))));
   return el("section", { class: "card", id: `table-${table.id}`, dataset: { table: table.id } },
-    el("h2", {}, `Table ${table.id}. ${table.title} `, el("span", { class: `badge source-${source}` }, source)),
+    el("h2", {}, `${table.title} `, el("span", { class: `badge source-${source}` }, source)),
     el("table", { class: "grid results" }, el("thead", {}, head), el("tbody", {}, rows)));
 }
 
@@ -92,7 +95,7 @@ function renderLanes(lanes, tasks) {
   }
   for (const [div, task, rows] of charts) {
     const traces = rows.map((r) => ({
-      type: "bar", name: r.method, x: LANE_ORDER,
+      type: "bar", name: r.row, x: LANE_ORDER,
       y: LANE_ORDER.map((lane) => r.lanes[lane] || 0),
     }));
     Plotly.newPlot(div, traces, {

@@ -1,0 +1,79 @@
+"""The re-test's tables, one vocabulary for every place that shows them: the rows of Tables I-III and the
+ablations in the docs' order, the variant rows (a registered method under extra overrides), the row and task
+labels, the text of a cell, and the verdict report. ``benchmarks/results_report.py`` (docs/results.md's
+generated block), ``benchmarks/paper_tables.py``, the lab's results tables, its campaign page and
+``fardp-lab campaign`` all read them here, so a row is labelled and ordered the same everywhere.
+
+A row is a name: a registered method (``fardp``) or a variant (``fardp_eq3`` = ``fardp`` with the paper's Eq. 3
+loss). A variant is its own row everywhere, never pooled with its base method.
+"""
+from __future__ import annotations
+
+# the docs' column order (box, switch, button), with each task's column label
+TASK_COLUMNS = {"dual_box_flip": "Box", "dual_switch_toggle": "Switch", "dual_button_press": "Button"}
+TASKS = list(TASK_COLUMNS)
+
+# title -> rows, in the docs' order; the id is what the lab's API names a table by
+TABLES = {
+    "Table I. Main success rates": ["dp", "rdp", "implicit_rdp", "regression", "fardp"],
+    "Table II. Indicator-guided switching": ["hf_distilled", "fardp"],
+    "Table III. High-frequency distillation": ["hf_alone", "meanflow", "consistency", "hf_distilled"],
+    "Ablations (force input; the paper's Eq. 3 loss)": ["implicit_rdp", "wrench_blind", "fardp", "fardp_eq3"],
+}
+TABLE_IDS = dict(zip(TABLES, ("I", "II", "III", "ablations")))
+
+# rows that are a registered method under extra settings: (method, overrides). Each trains its own run.
+VARIANTS = {"fardp_eq3": ("fardp", ["model.diffusion.loss_weighting=eps"])}  # Eq. 3 as written (no Min-SNR)
+
+LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression Policy w/ Force",
+          "fardp": "FA-RDP (Ours)", "hf_alone": "High-frequency alone policy", "meanflow": "MeanFlow Policy",
+          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy",
+          "wrench_blind": "ImplicitRDP, wrench-blind", "fardp_eq3": "FA-RDP, Eq. 3 loss (no Min-SNR)"}
+
+
+def all_rows() -> list[str]:
+    """Every row of the tables, in their order (a row in two tables once)."""
+    return list(dict.fromkeys(m for ms in TABLES.values() for m in ms))
+
+
+def base_method(row: str) -> str:
+    """The registered method a row runs (a variant names its method in :data:`VARIANTS`)."""
+    return VARIANTS[row][0] if row in VARIANTS else row
+
+
+def variant_overrides(row: str) -> list[str]:
+    return list(VARIANTS[row][1]) if row in VARIANTS else []
+
+
+def label(row: str) -> str:
+    return LABELS.get(row, row)
+
+
+def task_label(task: str) -> str:
+    return TASK_COLUMNS.get(task, task)
+
+
+def ordered_tasks(tasks) -> list[str]:
+    """The tasks in the docs' column order, any other task after them (sorted)."""
+    tasks = set(tasks)
+    return [t for t in TASKS if t in tasks] + sorted(tasks - set(TASKS))
+
+
+def cell_text(k: int, n: int) -> str:
+    """A cell as the docs write it: ``k/n (lo–hi%)`` with the Wilson 95% interval."""
+    from fardp.eval.stats import wilson
+
+    lo, hi = wilson(k, n)
+    return f"{k}/{n} ({100 * lo:.0f}–{100 * hi:.0f}%)"
+
+
+def verdict_report(cells: dict) -> str:
+    """The verdict of every claim of the paper (and the ablations) from (row, task) -> ``verdicts.Cell``: the
+    text of docs/results.md's block, of ``paper_tables.py --verdicts`` and of the lab's campaign verdicts."""
+    from fardp.eval.verdicts import verdicts
+
+    paired = any(c.rows is not None for c in cells.values())
+    lines = ["", "Verdicts (alpha 0.05; success pooled over tasks by Cochran-Mantel-Haenszel, McNemar per task on "
+             "shared seeds" + ("" if paired else "; paired tests unavailable: this file keeps k/n only") + ")"]
+    lines += [v.line() for v in verdicts(cells)]
+    return "\n".join(lines)
