@@ -1,7 +1,10 @@
 """Stream a folder as a .tar.gz without building it in memory or on disk: tar headers from ``tarfile.TarInfo``,
 file bytes read in chunks, the stream compressed by ``zlib`` in gzip framing. Nothing outside the folder gets in:
 the walk does not follow symlinks, a symlink is kept (as a link) only when its target stays inside the folder,
-and files are opened with ``O_NOFOLLOW``, so a file swapped for a link during the download is not read either."""
+and each file is opened one path level at a time, every folder relative to its parent's descriptor and with
+``O_NOFOLLOW | O_DIRECTORY``, the file itself with ``O_NOFOLLOW``. So a file, or any folder above it, swapped
+for a link during the download is not read: replacing ``RUN/stage1`` by a link to ``/etc`` after the walk makes
+``stage1/passwd`` unopenable (ELOOP / ENOTDIR), not the server's ``/etc/passwd``."""
 from __future__ import annotations
 
 import os
@@ -23,6 +26,8 @@ class Member:
     name: str  # in the archive
     kind: str  # "dir", "file" or "link"
     linkname: str = ""
+    root: Path | None = None  # the archived folder; a file is opened level by level from it
+    parts: tuple[str, ...] = ()  # the path's levels below root
 
 
 def plan(root: Path, prefix: str) -> tuple[list[Member], list[str]]:
@@ -52,7 +57,8 @@ def plan(root: Path, prefix: str) -> tuple[list[Member], list[str]]:
             elif stat.S_ISDIR(st.st_mode):
                 members.append(Member(path, f"{prefix}/{rel}", "dir"))
             elif stat.S_ISREG(st.st_mode):
-                members.append(Member(path, f"{prefix}/{rel}", "file"))
+                members.append(Member(path, f"{prefix}/{rel}", "file", root=root,
+                                      parts=tuple(path.relative_to(root).parts)))
             else:
                 left_out.append(rel)
     return members, left_out
@@ -71,12 +77,34 @@ def _header(m: Member, st: os.stat_result, size: int = 0) -> bytes:
     return info.tobuf(tarfile.PAX_FORMAT, "utf-8", "surrogateescape")
 
 
+NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+DIRECTORY = getattr(os, "O_DIRECTORY", 0)
+
+
+def open_beneath(root: Path, parts: tuple[str, ...]) -> int:
+    """A read descriptor of ``root/parts...``, opened level by level: ``root`` and each folder below it with
+    ``O_NOFOLLOW | O_DIRECTORY`` relative to its parent's descriptor, the file with ``O_NOFOLLOW | O_NONBLOCK`` (a
+    FIFO swapped in does not block the download). Raises OSError when any level is a link or not a folder."""
+    fd = os.open(root, os.O_RDONLY | DIRECTORY | NOFOLLOW)
+    try:
+        for part in parts[:-1]:
+            child = os.open(part, os.O_RDONLY | DIRECTORY | NOFOLLOW, dir_fd=fd)
+            os.close(fd)
+            fd = child
+        return os.open(parts[-1], os.O_RDONLY | NOFOLLOW | getattr(os, "O_NONBLOCK", 0), dir_fd=fd)
+    finally:
+        os.close(fd)
+
+
 def _file_blocks(m: Member) -> Iterator[bytes]:
     """Header and content of one regular file. The header's size is the size when opened; a file that grows
     meanwhile is cut there and one that shrinks is padded with zeros, so the archive stays well-formed."""
     try:
-        fd = os.open(m.path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
-    except (FileNotFoundError, OSError):  # gone, or replaced by a symlink (ELOOP) since the walk
+        if m.root is not None and m.parts:
+            fd = open_beneath(m.root, m.parts)
+        else:
+            fd = os.open(m.path, os.O_RDONLY | NOFOLLOW | getattr(os, "O_NONBLOCK", 0))
+    except OSError:  # gone, or it or a folder above it replaced by a symlink (ELOOP, ENOTDIR) since the walk
         return
     with os.fdopen(fd, "rb") as f:
         st = os.fstat(f.fileno())

@@ -85,3 +85,63 @@ def test_the_archive_is_streamed_in_chunks(tmp_path):
     assert max(len(c) for c in chunks) <= 2 * CHUNK  # never the whole archive at once
     with tarfile.open(fileobj=io.BytesIO(b"".join(chunks)), mode="r:gz") as tar:
         assert tar.extractfile("job-1/big.bin").read() == (tmp_path / "run" / "big.bin").read_bytes()
+
+
+def _swap_for_a_link(folder, outside):
+    """What a racing writer does between the walk and the read: the folder becomes a link to ``outside``."""
+    folder.rename(folder.with_name(folder.name + ".moved"))
+    folder.symlink_to(outside, target_is_directory=True)
+
+
+def test_a_parent_folder_swapped_for_a_link_after_the_walk_is_not_followed(tmp_path):
+    """Issue 43: O_NOFOLLOW on the last component alone let RUN/sub -> /elsewhere put /elsewhere/file in."""
+    from backend.runfolder.tarball import plan, stream_tar_gz
+
+    run = tmp_path / "run"
+    (run / "stage1" / "deep").mkdir(parents=True)
+    (run / "stage1" / "deep" / "passwd").write_text("the run's own file")
+    (run / "top.txt").write_text("top")
+    outside = tmp_path / "etc"
+    (outside / "deep").mkdir(parents=True)
+    (outside / "deep" / "passwd").write_text("root:hunter2-not-for-you")
+    members, _ = plan(run, "job-1")
+    _swap_for_a_link(run / "stage1", outside)  # a parent of the file, not the file
+    data = b"".join(stream_tar_gz(members))
+    assert b"hunter2" not in data
+    with tarfile.open(fileobj=io.BytesIO(data), mode="r:gz") as tar:
+        names = tar.getnames()
+        assert "job-1/top.txt" in names and "job-1/stage1/deep/passwd" not in names
+        assert tar.extractfile("job-1/top.txt").read() == b"top"
+    # the deeper level too: RUN/stage1/deep swapped while RUN/stage1 stays a real folder
+    (run / "stage1").unlink()
+    (run / "stage1.moved").rename(run / "stage1")
+    members, _ = plan(run, "job-1")
+    _swap_for_a_link(run / "stage1" / "deep", outside / "deep")
+    assert b"hunter2" not in b"".join(stream_tar_gz(members))
+
+
+def test_the_download_does_not_follow_a_folder_swapped_during_it(lab, monkeypatch, tmp_path):
+    from backend.runfolder import endpoints
+    from backend.runfolder.tarball import plan as real_plan
+
+    job_id = run_lineage_job(lab, monkeypatch)
+    folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+    stage = folder / "train_test"
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    for f in stage.iterdir():  # the same names, foreign bytes
+        if f.is_file():
+            (outside / f.name).write_text("root:hunter2-not-for-you")
+
+    def plan_then_swap(root, prefix):
+        planned = real_plan(root, prefix)
+        _swap_for_a_link(stage, outside)  # between the walk and the streamed reads
+        return planned
+
+    monkeypatch.setattr(endpoints, "plan", plan_then_swap)
+    r = _download(lab, job_id)
+    assert r.status_code == 200, r.text
+    assert b"hunter2" not in r.content
+    with tarfile.open(fileobj=io.BytesIO(r.content), mode="r:gz") as tar:
+        assert not [n for n in tar.getnames() if n.startswith(f"job-{job_id}/train_test/") and
+                    tar.getmember(n).isfile()]
