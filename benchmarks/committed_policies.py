@@ -22,7 +22,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from fardp.policies.weights_export import CALIBRATION_FILE  # the run's tau, copied into the folder by the export
+from fardp.vocabulary.runtime import CALIBRATION_FILE  # the run's tau, copied into the folder by the export
 from fardp.rundir import read_manifest
 
 COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task

@@ -127,7 +127,8 @@ def calibrate_tau(run_dir: Path, task: str, taus: list[float], trials: int) -> d
     RUN/calibration.json as `fardp calibrate --write` does, and set aside an evaluation made with another tau."""
     import shutil
 
-    from fardp.commands.calibrate import CALIBRATION_FILE, SEED_START, sweep, write_calibration
+    from fardp.commands.calibrate import SEED_START, sweep, write_calibration
+    from fardp.vocabulary.runtime import CALIBRATION_FILE
     from fardp.pipeline import stage_done
     from fardp.experiment import load_run_config
 

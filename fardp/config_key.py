@@ -52,20 +52,45 @@ def config_key(config: dict | None) -> str | None:
     return hashlib.sha256(canonical.encode()).hexdigest()[:KEY_LENGTH]
 
 
-def tau_of(config: dict | None, info: dict | None = None) -> float | None:
-    """FA-RDP's switching threshold τ a trial ran with: the one it recorded (``info.tau``, e.g. after a
-    calibration), else its config's ``stage2.tau``."""
-    stage2 = (config or {}).get("stage2")
-    for value in ((info or {}).get("tau"), stage2.get("tau") if isinstance(stage2, dict) else None):
-        # uploads are free-form JSON: anything but a finite number (a string, a list, 10**400) is no τ
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            try:
-                tau = float(value)
-            except OverflowError:
-                continue
-            if math.isfinite(tau):
-                return tau
+def _number(value) -> float | None:
+    # uploads are free-form JSON: anything but a finite number (a string, a list, 10**400) is no τ
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        try:
+            number = float(value)
+        except OverflowError:
+            return None
+        if math.isfinite(number):
+            return number
     return None
+
+
+def _section(config: dict | None, name: str) -> dict:
+    section = (config or {}).get(name)
+    return section if isinstance(section, dict) else {}
+
+
+def tau_of(config: dict | None, info: dict | None = None) -> float | None:
+    """FA-RDP's switching threshold τ a trial ran with: the one it recorded (``info.tau``), else its config's
+    settled ``runtime.tau``, else (configs stored before the runtime section was settled) ``stage2.tau``."""
+    for value in ((info or {}).get("tau"), _section(config, "runtime").get("tau"), _section(config, "stage2").get("tau")):
+        if (tau := _number(value)) is not None:
+            return tau
+    return None
+
+
+def ran_config(config: dict | None, info: dict | None = None) -> dict | None:
+    """A trial's config as it ran: the τ the trial recorded (``info.tau``) stands in ``runtime.tau``. A trial
+    made since the run-time options are settled records that τ there already; one made before may hold another
+    (``runtime.tau`` unset, or set and ignored by ``fardp eval``), and its key then follows what ran."""
+    tau = _number((info or {}).get("tau"))
+    if not config or tau is None or _section(config, "runtime").get("tau") == tau:
+        return config
+    return {**config, "runtime": {**_section(config, "runtime"), "tau": tau}}
+
+
+def trial_config_key(config: dict | None, info: dict | None = None) -> str | None:
+    """The key of what a trial ran (:func:`ran_config`): trials pool by it."""
+    return config_key(ran_config(config, info))
 
 
 def train_seed_of(config: dict | None, info: dict | None = None) -> int | None:

@@ -93,10 +93,11 @@ def checkpoint_config(path, overrides=()) -> ExperimentConfig:
 
 
 def load_run_config(run_dir) -> ExperimentConfig:
-    """The experiment config stored with a run's checkpoints (any method's, Stage 1 first)."""
+    """The run's config: ``RUN/config.yaml`` (every command and job writes it), else, for a folder written before
+    that, the config stored with its checkpoints (any method's, Stage 1 first)."""
     from fardp.rundir import RunDir
 
-    return config_from_stored(RunDir(run_dir).stored_config())
+    return config_from_stored(RunDir(run_dir).run_config())
 
 
 def load_stage1(path, use_ema: bool = True):

@@ -28,6 +28,27 @@ STAGES: dict[str, str] = {
 }
 
 
+# key -> (the stage that stores it, the key its evaluation reads instead): an evaluation that does not run that
+# stage reads the run's stored value, so the override would be accepted and never read (stage2.tau on an
+# eval-only job: its trials run with runtime.tau, else the run's calibration or Stage 2 checkpoint)
+STORED_BY_STAGE: dict[str, tuple[str, str]] = {"stage2.tau": ("stage2", "runtime.tau")}
+
+
+def unread_override(stages, overrides) -> tuple[str, str] | None:
+    """(key, why) of the first override that a job running ``stages`` evaluates without reading, or None."""
+    from fardp.experiment import upgrade_overrides
+
+    if "eval" not in stages:
+        return None
+    for text in upgrade_overrides(overrides):
+        key = text.split("=", 1)[0].strip()
+        if key in STORED_BY_STAGE and STORED_BY_STAGE[key][0] not in stages:
+            stage, instead = STORED_BY_STAGE[key]
+            return key, (f"{key} is stored by {stage}, which this job does not run, so its evaluation would never "
+                         f"read it: set {instead} for the value the evaluation runs with")
+    return None
+
+
 from fardp.interfaces import Cancelled  # noqa: E402,F401  (the stages below this layer raise it)
 
 from fardp.rundir import CONFIG_FILE  # noqa: E402,F401  (the run's resolved experiment config)

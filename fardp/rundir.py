@@ -170,6 +170,21 @@ class RunDir:
         """The experiment config (a dict) stored with the run's checkpoints."""
         return load(self.any_checkpoint())["config"]
 
+    def run_config(self) -> dict:
+        """The run's one config (a dict): ``RUN/config.yaml``, as the last command or job on the run resolved it.
+        A folder without one (written before every command wrote it) falls back to its checkpoints' copy. A
+        weights folder's files are checked against its manifest first, as a checkpoint's load would."""
+        import yaml
+
+        if not self.config_path.exists():
+            return self.stored_config()
+        if weights_root(self.config_path) is not None:
+            verify_manifest(self.root)
+        data = yaml.safe_load(self.config_path.read_text())
+        if not isinstance(data, dict):
+            raise ValueError(f"{self.config_path} is not a config mapping")
+        return data
+
 
 def method_checkpoint_name(method: str) -> str:
     """The file a method trained by the shared network trainer saves in its stage's folder (``stage1/dp.pt``)."""

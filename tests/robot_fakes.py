@@ -116,10 +116,11 @@ class HoldPolicy:
                           info={"sigma": 1.0, "mode": "h", "inference_s": self.latency})
 
 
-def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.002):
+def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.002, overrides=()):
     """A run folder with a Stage 1 checkpoint of random weights, in the format training writes, so the
     deploy command loads it like a trained run. A small action scale keeps its targets near the TCP
-    (the runtime is under test, not the policy)."""
+    (the runtime is under test, not the policy). ``overrides``: the run's config (its checkpoints' copy
+    and ``RUN/config.yaml``, as a command writes it)."""
     from pathlib import Path
 
     import torch
@@ -130,7 +131,7 @@ def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.00
     from fardp.policies.fardp.model import FARDPModel
     from fardp.training import checkpoint
 
-    cfg = load_experiment(preset)
+    cfg = load_experiment(preset, list(overrides))
     torch.manual_seed(0)
     model = FARDPModel(cfg.model, lowdim_dim=13, n_cameras=len(cfg.data.cameras))
     z9, o9 = np.zeros(9), np.ones(9)
@@ -152,4 +153,8 @@ def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.00
     p2.parent.mkdir(parents=True, exist_ok=True)
     checkpoint.save_atomic({"stage": "stage2", "method": "fardp", "config": to_dict(cfg),
                             "head": IndicatorHead(**kw).state_dict(), "head_kwargs": kw}, p2)
+    if overrides:
+        from fardp.experiment import write_run_config
+
+        write_run_config(cfg, folder)
     return Path(folder)

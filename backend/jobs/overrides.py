@@ -18,6 +18,7 @@ from fnmatch import fnmatchcase
 from backend.bounds import INT64_MAX, INT64_MIN, MAX_EVAL_TRIALS
 from fardp.config import ConfigError, apply_overrides, from_dict, load_yaml, merge, parse_override, to_dict
 from fardp.experiment import ExperimentConfig, upgrade_overrides, upgrade_stored
+from fardp.vocabulary.runtime import TAU_ABOVE
 
 INF = math.inf
 
@@ -66,7 +67,7 @@ RANGES = (
     Range("*.steps", 0, 10_000_000, why="optimiser steps of one stage"),
     Range("*.ckpt_every", 1), Range("*.log_every", 1), Range("*.lr", 0, low_open=True),
     Range("*.weight_decay", 0), Range("*.ema_decay", 0, 1), Range("*.target_ema", 0, 1), Range("*.grad_clip", 0),
-    Range("*.tau", 0, low_open=True, why="sigma = 1 + exp(s) is compared with it"),
+    Range("*.tau", TAU_ABOVE, low_open=True, why="sigma = 1 + exp(s) is compared with it"),  # stage2, runtime
     Range("stage2.num_samples", 1, 1_024), Range("stage2.gamma", 0, low_open=True),
     Range("stage2.alpha", 0, low_open=True), Range("stage3.lambda_*", 0),
     Range("*.d_model", 1, 8_192), Range("*.n_layers", 1, 128), Range("*.n_heads", 1, 128),

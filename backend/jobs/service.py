@@ -63,6 +63,9 @@ def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
     known = [s for s in body.stages if s in pipeline.STAGE_ORDER]
     if known != sorted(known, key=pipeline.STAGE_ORDER.index):
         raise AppError(f"stages: must follow the pipeline order {' -> '.join(pipeline.STAGE_ORDER)}", 422, "stages")
+    if unread := pipeline.unread_override(body.stages, body.overrides):  # accepted, it would be silently ignored
+        raise AppError(f"overrides: {unread[1]}", 422, "overrides",
+                       extra={"errors": [{"override": None, "key": unread[0], "msg": unread[1]}]})
     check_reference(session, Job.experiment_id, body.experiment_id, "experiment_id")
     return resolve_config(body, settings)
 

@@ -20,7 +20,7 @@ from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
-from fardp.config_key import config_key, row_of, tau_of, train_seed_of
+from fardp.config_key import row_of, tau_of, train_seed_of, trial_config_key
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
 from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
@@ -92,7 +92,7 @@ def _trial_row(trial: TrialIn, user_id: int | None, job_key: str | None = None,
     """``job_key``/``job_config``: the config key and config of the trial's job, which a trial uploaded without a
     config takes."""
     return Trial(
-        config_key=config_key(trial.config) or job_key, tau=tau_of(trial.config, trial.info), uid=trial.uid,
+        config_key=trial_config_key(trial.config, trial.info) or job_key, tau=tau_of(trial.config, trial.info), uid=trial.uid,
         row=row_of(trial.method, trial.info), train_seed=train_seed_of(trial.config or job_config, trial.info),
         experiment_id=trial.experiment_id, job_id=trial.job_id, task=trial.task,
         method=trial.method, source=trial.source, seed=trial.seed, outcome=trial.outcome,

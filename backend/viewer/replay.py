@@ -47,6 +47,7 @@ class Replay:
     sigma_t: np.ndarray = field(default_factory=lambda: np.zeros(0))
     sigma: np.ndarray = field(default_factory=lambda: np.zeros(0))
     layout: dict = field(default_factory=dict)
+    tau: float | None = None  # the threshold the trial ran with (the lab's trials.tau), drawn against σ
 
     @property
     def duration(self) -> float:
@@ -104,7 +105,8 @@ def static_boxes(layout: dict) -> list[tuple[str, np.ndarray, tuple[float, float
     return boxes
 
 
-def build(trial_id: int, title: str, channels: dict[str, tuple[np.ndarray, np.ndarray]], layout: dict) -> Replay:
+def build(trial_id: int, title: str, channels: dict[str, tuple[np.ndarray, np.ndarray]], layout: dict,
+          tau: float | None = None) -> Replay:
     """A replay from ``channel -> (t, values)``; the path channels are required."""
     missing = [c for c in PATH_CHANNELS if c not in channels]
     if missing:
@@ -119,4 +121,4 @@ def build(trial_id: int, title: str, channels: dict[str, tuple[np.ndarray, np.nd
         force = np.zeros_like(path)
     mode = hold_mode(t, *channels["mode"]) if "mode" in channels else np.full(len(t), -1, dtype=int)
     sigma_t, sigma = channels.get("sigma", (np.zeros(0), np.zeros(0)))
-    return Replay(trial_id, title, t, path, mode, force, sigma_t, sigma, dict(layout or {}))
+    return Replay(trial_id, title, t, path, mode, force, sigma_t, sigma, dict(layout or {}), tau)

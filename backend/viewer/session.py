@@ -172,6 +172,9 @@ class ClientSession:
         if len(r.sigma):
             s = max(1, len(r.sigma) // PANEL_POINTS)
             fig.add_scatter(x=r.sigma_t[::s], y=r.sigma[::s], name="σ", line=dict(color="#1f4e9c"))
+            if r.tau is not None:  # the threshold the trial ran with, as the trial page draws it
+                fig.add_scatter(x=[r.sigma_t[0], r.sigma_t[-1]], y=[r.tau, r.tau], name=f"τ = {r.tau:g}",
+                                mode="lines", line=dict(color="#b03030", dash="dash"))
         fig.update_layout(margin=dict(l=30, r=30, t=10, b=30), height=220, showlegend=True,
                           legend=dict(orientation="h"), yaxis=dict(title="σ"),
                           yaxis2=dict(title="|F|", overlaying="y", side="right"))

@@ -29,7 +29,8 @@ class TrialSource:
                     channels[name] = (t, v)
             title = f"trial {trial.id}: {trial.method} on {trial.task} ({trial.source}, {trial.eff_outcome})"
             layout = (trial.info or {}).get("layout") or {}
-        return build(trial_id, title, channels, layout)
+            tau = trial.tau  # settled at ingest (fardp.config_key.tau_of): the τ the trial ran with
+        return build(trial_id, title, channels, layout, tau)
 
     @classmethod
     def from_settings(cls, settings) -> "TrialSource":

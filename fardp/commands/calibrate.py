@@ -12,7 +12,8 @@ DESCRIPTION = """Calibrate FA-RDP's mode threshold tau for one task.
 
 Each tau runs the same held-out seeds (20000+, disjoint from demos and from `fardp eval`'s default
 seeds). The best success rate wins (ties: the larger share of control steps in the high-frequency mode).
---write saves {"tau": ...} to RUN/calibration.json, which FARDPPolicy.from_run then uses.
+--write saves {"tau": ...} to RUN/calibration.json, which a later evaluation then uses (unless a --tau
+flag or the run's runtime.tau is set).
 
 Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 seeds in five evaluations
 (the measured latency alone differs), and 20-trial sweeps picked thresholds that did worse over 100 seeds.
@@ -20,9 +21,9 @@ Use many trials per tau: one policy on the button scored 9 to 13 of the same 20 
 
 
 from fardp.seeds import CALIBRATION
+from fardp.vocabulary.runtime import CALIBRATION_FILE  # read back by settle_runtime as a τ source
 
 SEED_START = CALIBRATION.start  # the calibration block: disjoint from the demos (0+), development and final blocks
-CALIBRATION_FILE = "calibration.json"  # read by FARDPPolicy.from_run
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -41,18 +42,22 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def sweep(run_dir: Path, task: str, taus: list[float], seeds: list[int], latency, progress=True) -> list[dict]:
     import numpy as np
 
+    from fardp.config import to_dict
     from fardp.eval.evaluate import evaluate, sim_config_for, summarize
+    from fardp.experiment import load_run_config
     from fardp.policies.fardp.model import FARDPModel
     from fardp.policies.registry import build_policy
-    from fardp.experiment import checkpoint_config
-    from fardp.rundir import RunDir
+    from fardp.policies.runtime_config import settle_runtime, with_runtime
 
-    cfg = checkpoint_config(RunDir(run_dir).find("stage1"))
+    cfg = load_run_config(run_dir)
+    method = FARDPModel.METHOD
     rows = []
     for tau in taus:
-        recs = evaluate(lambda: build_policy(FARDPModel.METHOD, run_dir, tau=tau), task, seeds,  # noqa: B023
-                        sim_config_for(cfg.sim, cfg.model.obs), latency, method=f"{FARDPModel.METHOD}-tau{tau}",
-                        progress=progress, profile_method=FARDPModel.METHOD)
+        # each τ as a flag over the run's other runtime options, on one thread as `fardp eval` runs it
+        settled = settle_runtime(method, run_dir, cfg, {"tau": tau, "threads": 1})
+        recs = evaluate(lambda: build_policy(method, run_dir, cfg, **settled.options()), task, seeds,  # noqa: B023
+                        sim_config_for(cfg.sim, cfg.model.obs), latency, method=f"{method}-tau{tau}",
+                        config=to_dict(with_runtime(cfg, settled)), progress=progress, profile_method=method)
         s = summarize(recs)
         h_share = [float(np.mean(r.traces["mode"].values)) for r in recs if "mode" in r.traces]
         rows.append({"tau": tau, "k": s["k"], "n": s["n"], "success_rate": s["success_rate"],

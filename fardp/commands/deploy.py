@@ -32,7 +32,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", help="run folder with the stage checkpoints (as for fardp eval)")
     p.add_argument("--task", help="dual_box_flip | dual_switch_toggle | dual_button_press")
     p.add_argument("--method", default="fardp", help="registered method of the run [fardp]")
-    p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive", help="FA-RDP mode policy [adaptive]")
+    p.add_argument("--mode", choices=["adaptive", "l", "h"], default=None,
+                   help="FA-RDP mode policy [the run's runtime.mode_policy, else adaptive where it has Stage 2]")
+    p.add_argument("--tau", type=float, default=None,
+                   help="FA-RDP's indicator threshold [the run's runtime.tau, else its calibration.json, else Stage 2's]")
     p.add_argument("--label", default=None,
                    help="method name stored with the trials; the lab accepts registered method names [METHOD]")
     p.add_argument("--trials", type=int, default=10, help="trials to run [10]")
@@ -72,17 +75,31 @@ def _flush(queue, client, experiment_id, say) -> None:
 
 
 def load_policy(args, cfg, run_dir: Path):
+    """(policy, label, settled runtime section): the options settled as for ``fardp eval`` (flag > the run's
+    runtime config > its calibration > Stage 2), so that a trial's config records the τ the robot ran with."""
     from fardp.policies.registry import build_policy, method_names, runtime_options
+    from fardp.policies.runtime_config import settle_runtime
+    from fardp.vocabulary.runtime import tau_problem
 
     if args.method not in method_names():
         raise SystemExit(f"fardp deploy: unknown method {args.method!r} (methods: {', '.join(method_names())})")
+    options = runtime_options(args.method)
+    if args.mode not in (None, "adaptive") and "mode_policy" not in options:
+        raise SystemExit(f"fardp deploy: method {args.method!r} has no --mode (it runs as trained)")
+    if args.tau is not None and (why := tau_problem(args.tau)):
+        raise SystemExit(f"fardp deploy: --tau {why}")
     # the lab knows methods by their registered names, so a forced mode is recorded in info, not the name;
     # adaptive: the run decides (a run without Stage 2 falls back to its one mode)
-    runtime = {"mode_policy": None if args.mode == "adaptive" else args.mode,
-               "threads": 1 if "threads" in runtime_options(args.method) else None}  # as before: one thread
-    if args.mode != "adaptive" and "mode_policy" not in runtime_options(args.method):
-        raise SystemExit(f"fardp deploy: method {args.method!r} has no --mode (it runs as trained)")
-    return build_policy(args.method, run_dir, cfg, **runtime), args.method
+    flags = {"mode_policy": None if args.mode == "adaptive" else args.mode, "tau": args.tau,
+             "threads": 1 if "threads" in options else None}  # as before: one thread
+    try:
+        settled = settle_runtime(args.method, run_dir, cfg, flags)
+    except ValueError as e:
+        raise SystemExit(f"fardp deploy: {e}") from None
+    runtime = settled.options()
+    if "mode_policy" in options:
+        runtime.setdefault("mode_policy", None)  # unset: the run decides, not eval.mode_policy
+    return build_policy(args.method, run_dir, cfg, **runtime), args.method, settled
 
 
 def sim_verdict(robot) -> dict:
@@ -113,12 +130,14 @@ def run(args) -> int:
     from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.experiment import load_run_config
+    from fardp.policies.runtime_config import with_runtime
 
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp deploy: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
     run_dir = Path(args.policy)
     cfg = load_run_config(run_dir)
-    policy, default_label = load_policy(args, cfg, run_dir)
+    policy, default_label, settled = load_policy(args, cfg, run_dir)
+    ran = to_dict(with_runtime(cfg, settled))  # the config each trial records: the options it ran with
     out = Path(args.out or f"runs/deploy/{args.task}-{time.strftime('%Y%m%d-%H%M%S')}")
     queue = TrialQueue(out / "trials")
     writer = EpisodeDatasetWriter(out / "episodes.zarr", task=args.task, source="real", robot=args.robot)
@@ -141,7 +160,7 @@ def run(args) -> int:
             op.arm_stop_key()
             judge = (lambda: sim_verdict(robot)) if sim else op.judge
             res = run_trial(robot, policy, tcfg, seed=seed, should_stop=op.stop_requested, judge=judge,
-                            config=to_dict(cfg))
+                            config=ran)
             rec = res.record
             rec.info["mode_policy"] = getattr(policy, "mode_policy", None)
             try:

@@ -44,9 +44,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "seconds [a committed weights folder's: the model its cells were charged under "
                         "(manifest eval_latency); else the run's eval.latency, else measured]")
     p.add_argument("--latency-profile", default=None, help="profile file [benchmarks/results/latency_profile.json]")
-    p.add_argument("--mode", choices=["adaptive", "l", "h"], default="adaptive",
-                   help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) [adaptive]")
-    p.add_argument("--tau", type=float, default=None, help="indicator threshold [from calibration or stage 2 config]")
+    p.add_argument("--mode", choices=["adaptive", "l", "h"], default=None,
+                   help="adaptive (FA-RDP), l (low-frequency only), h (high-frequency only) "
+                        "[the run's runtime.mode_policy, else eval.mode_policy: adaptive]")
+    p.add_argument("--tau", type=float, default=None,
+                   help="indicator threshold [the run's runtime.tau, else its calibration.json, else Stage 2's]")
     p.add_argument("--h-steps", type=int, default=None,
                    help="network calls per high-frequency control step, for the methods that take it (fardp, "
                         "hf_alone): 1 = one call at k = K, more = DDIM in mode h at every step [the run's]")
@@ -89,7 +91,9 @@ def run(args) -> int:
     from fardp.interfaces import TASK_NAMES
     if args.task not in TASK_NAMES:
         raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
-    from fardp.policies.registry import build_policy, check_runtime, get_spec, method_names, runtime_options
+    from fardp.policies.registry import build_policy, get_spec, method_names, runtime_options
+    from fardp.policies.runtime_config import settle_runtime, with_runtime
+    from fardp.vocabulary.runtime import tau_problem
     from fardp.experiment import load_run_config
     from fardp.rundir import ManifestError, RunDir
 
@@ -109,24 +113,26 @@ def run(args) -> int:
         cfg = load_run_config(run_dir)
     except ManifestError as e:  # a weights folder whose files changed since export: evaluate nothing
         raise SystemExit(f"fardp eval: {e}") from None
-    # the run-time switches (--mode, --tau) go to the methods that declare them in the registry
+    # the run-time switches (--mode, --tau) go to the methods that declare them in the registry; each option is
+    # settled once, flag > the run's runtime config > its calibration > Stage 2, and the trials record what ran
     options = runtime_options(args.method)
-    runtime = {"tau": args.tau,
-               "mode_policy": args.mode if "mode_policy" in options or args.mode != "adaptive" else None,
-               # the command has run FA-RDP's policy on one intra-op thread; it keeps doing so (measured latency)
-               "threads": 1 if "threads" in options else None,
-               "h_steps": args.h_steps}
-    try:
-        check_runtime(args.method, runtime)
-    except ValueError as e:
-        raise SystemExit(f"fardp eval: {e}") from None
+    if args.tau is not None and (why := tau_problem(args.tau)):
+        raise SystemExit(f"fardp eval: --tau {why}")
     if args.h_steps is not None and args.h_steps < 1:
         raise SystemExit(f"fardp eval: --h-steps must be at least 1, got {args.h_steps}")
+    flags = {"tau": args.tau, "mode_policy": args.mode, "h_steps": args.h_steps,
+             # the command has run FA-RDP's policy on one intra-op thread; it keeps doing so (measured latency)
+             "threads": 1 if "threads" in options else None}
+    try:
+        settled = settle_runtime(args.method, run_dir, cfg, flags)
+    except ValueError as e:
+        raise SystemExit(f"fardp eval: {e}") from None
+    runtime = settled.options()
     make_policy = lambda: build_policy(args.method, run_dir, cfg, **runtime)  # noqa: E731
-    default_label = args.method if "mode_policy" not in options or args.mode == "adaptive" else f"{args.method}-{args.mode}"
-    if args.h_steps is not None:  # a variant of the method: named so, and its trials' config says what ran
-        default_label += f"-h{args.h_steps}"
-        cfg.runtime.h_steps = args.h_steps
+    mode = settled.mode_policy or "adaptive"
+    default_label = args.method if "mode_policy" not in options or mode == "adaptive" else f"{args.method}-{mode}"
+    if settled.h_steps is not None:  # a variant of the method: named so
+        default_label += f"-h{settled.h_steps}"
     method = args.label or default_label
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
     from fardp.eval.latency import check_profile_fits, describe, parse_latency
@@ -141,7 +147,8 @@ def run(args) -> int:
         raise SystemExit(f"fardp eval: --h-steps: {e}") from None
     try:
         records = evaluate(make_policy, args.task, parse_seeds(args),
-                           sim_config_for(cfg.sim, cfg.model.obs), latency, method=method, config=to_dict(cfg),
+                           sim_config_for(cfg.sim, cfg.model.obs), latency, method=method,
+                           config=to_dict(with_runtime(cfg, settled)),
                            out_dir=out, progress=not args.quiet, profile_method=args.method,
                            latency_profile=args.latency_profile or cfg.eval.latency_profile or None)
     except (FileNotFoundError, KeyError) as e:  # no profile, or none for this method: say so, run nothing

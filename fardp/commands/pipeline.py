@@ -56,6 +56,10 @@ def run(args) -> int:
     if args.demos:
         # absolute, so that the spec stored in OUT/spec.json still names it from another directory
         args.overrides = list(args.overrides) + [f"demos.dataset={Path(args.demos).resolve()}"]
+    from fardp.pipeline import unread_override
+
+    if unread := unread_override(stages, args.overrides):
+        raise SystemExit(f"fardp pipeline: {unread[1]}")
     cfg = load_experiment(args.config, args.overrides)  # resolved once, and validated before any work starts
     spec = JobSpec(task=args.task, method=args.method, preset=args.config, overrides=list(args.overrides),
                    stages=stages, seed=args.seed)

@@ -83,6 +83,7 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     ``cfg``: the run's resolved config."""
     from fardp.config import to_dict
     from fardp.policies.registry import build_policy
+    from fardp.policies.runtime_config import settle_runtime, with_runtime
 
     workdir = Path(workdir)
     seeds = [cfg.eval.seed_start + i for i in range(cfg.eval.trials)]
@@ -94,13 +95,13 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
         hooks.on_trial(p)
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
-    runtime = cfg.runtime.options()  # the runtime section's settings reach the policy here, and only here
-    check_profile_fits(cfg.eval.latency_spec(), runtime)  # a changed call count would be charged as configured
-    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **runtime), spec.task, seeds,
-                       sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
-                       config=to_dict(cfg), out_dir=workdir / "eval" / "trials", on_trial=trial,
+    settled = settle_runtime(spec.method, workdir, cfg)  # the runtime section, then the run's calibration / Stage 2
+    check_profile_fits(cfg.eval.latency_spec(), settled.options())  # a changed call count would be charged as configured
+    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **settled.options()), spec.task,
+                       seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
+                       config=to_dict(with_runtime(cfg, settled)), out_dir=workdir / "eval" / "trials", on_trial=trial,
                        check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None)
-    # the threshold FA-RDP ran with (stage 2's config or RUN/calibration.json), as each trial records it: a later
+    # the threshold FA-RDP ran with (runtime.tau, RUN/calibration.json or Stage 2's), as each trial records it: a later
     # calibration can tell whether this evaluation still holds
     tau = records[0].info.get("tau") if records else None
     return {**summarize(records), "wall_s": time.perf_counter() - t0, "tau": tau}

@@ -25,9 +25,9 @@ import torch
 import yaml
 
 from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, WEIGHTS_FORMAT, RunDir, load, sha256)
+from fardp.vocabulary.runtime import CALIBRATION_FILE  # the run's τ, copied into the folder with the weights
 
 DTYPE = torch.float16
-CALIBRATION_FILE = "calibration.json"  # `fardp calibrate --write`: the tau FA-RDP's policy runs with
 EVAL_LATENCY = "eval_latency"  # manifest key: the latency model the folder's committed trials were charged under
 
 

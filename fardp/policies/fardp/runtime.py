@@ -10,7 +10,6 @@ observation), which equals Alg. 1's ``h_o + i + l`` when the loop keeps its rate
 """
 from __future__ import annotations
 
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,7 +23,9 @@ from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.policies.fardp.model import FARDPModel, ForceContext, SlowContext
 from fardp.policies.fardp.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
+from fardp.policies.runtime_config import run_tau
 from fardp.rundir import as_rundir
+from fardp.vocabulary.runtime import DEFAULT_TAU
 
 ModePolicy = Literal["adaptive", "l", "h"]
 
@@ -46,7 +47,7 @@ class Chunk:
 
 class FARDPPolicy:
     def __init__(self, teacher: FARDPModel, normalizer, cameras=("rgb_wrist", "rgb_third"), indicator=None,
-                 student: FARDPModel | None = None, tau: float = 3.5, mode_policy: ModePolicy = "adaptive",
+                 student: FARDPModel | None = None, tau: float = DEFAULT_TAU, mode_policy: ModePolicy = "adaptive",
                  ddim_steps: int | None = None, h_steps: int = 1, seed: int = 0, threads: int = 1):
         if mode_policy == "adaptive" and indicator is None:
             raise ValueError("adaptive mode selection needs the Stage 2 indicator")
@@ -64,18 +65,17 @@ class FARDPPolicy:
     # ----- construction from a run folder -----------------------------------------------------------
     @classmethod
     def from_run(cls, run: str | Path, **kwargs) -> "FARDPPolicy":
-        """Load ``stage1/stage1.pt``, ``stage2/stage2.pt`` and ``stage3/stage3.pt`` (or flat files) from a run."""
+        """Load ``stage1/stage1.pt``, ``stage2/stage2.pt`` and ``stage3/stage3.pt`` (or flat files) from a run.
+        Without ``tau`` the run's own (``fardp.policies.runtime_config.run_tau``)."""
         from fardp.policies.weights import load_fardp_network, load_indicator
 
         rd = as_rundir(run)
-        run = rd.root
         teacher, nz, cfg, _ = load_fardp_network(rd.find("stage1"))
         indicator, student = None, None
-        if (run / "calibration.json").exists():  # written by `fardp calibrate --write`
-            kwargs.setdefault("tau", json.loads((run / "calibration.json").read_text())["tau"])
         if (p := rd.find_optional("stage2")) is not None:
-            indicator, ck2 = load_indicator(p)
-            kwargs.setdefault("tau", ck2["config"]["stage2"]["tau"])
+            indicator, _ = load_indicator(p)
+        if kwargs.get("tau") is None:  # not settled by the caller: what the run decides (calibration, Stage 2)
+            kwargs["tau"] = run_tau(rd)
         if (p := rd.find_optional("stage3")) is not None:
             student, _, _, _ = load_fardp_network(p)
         if indicator is None:

@@ -10,16 +10,16 @@ const form = document.getElementById("annotation-form");
 const WRENCH = ["fx", "fy", "fz", "tx", "ty", "tz"];
 const OBJECT = ["load", "load_limit", "event"]; // sim trials: the load the overload rule checks, and the give
 const LANE_KEYS = { q: "right", w: "middle_right", e: "middle_left", r: "left", x: "" };
-const DEFAULT_TAU = 3.5; // FARDPPolicy's default when a trial's config stores none
 const SIM_JUDGED = ["sim", "rehearsal"]; // the simulator decided the outcome (the API asks to confirm an override)
 const QUEUE_FILTERS = ["task", "method", "experiment_id"];
 let trial;
 
-// τ as the run used it: what the trial's info recorded (a calibrated τ), else its config's stage 2 threshold.
+// τ as the trial ran it, as the API settles it (trial.tau: what the trial recorded, else its config's); none for
+// a trial that never compared σ with a τ (a method without one, a mode held fixed), and then no τ line.
 function threshold(t) {
-  if (t.info && typeof t.info.tau === "number") return { tau: t.info.tau, from: "the trial's info" };
-  const tau = t.config && t.config.stage2 && t.config.stage2.tau;
-  return typeof tau === "number" ? { tau, from: "the trial's config" } : { tau: DEFAULT_TAU, from: "runtime default" };
+  if (typeof t.tau !== "number") return null;
+  const recorded = t.info && typeof t.info.tau === "number";
+  return { tau: t.tau, from: recorded ? "recorded by the trial" : "the trial's config" };
 }
 
 // Intervals where the mode trace says h (1): [[t_start, t_end], ...]
@@ -64,14 +64,17 @@ async function plotTraces(t) {
     return;
   }
   const series = await api(`/trials/${trialId}/traces`, { params: { channels: wanted.join(","), points: 1500 } });
-  const { tau, from } = threshold(t);
+  const tauLine = threshold(t);
   const data = [];
   if (series.sigma) {
     data.push({ name: "sigma", x: series.sigma.t, y: series.sigma.values, xaxis: "x", yaxis: "y", line: { color: "#1f4e9c" } });
     const t0 = series.sigma.t[0];
     const t1 = series.sigma.t[series.sigma.t.length - 1];
-    data.push({ name: "tau", x: [t0, t1], y: [tau, tau], xaxis: "x", yaxis: "y", mode: "lines",
-      line: { dash: "dash", color: "#b03030" }, hovertemplate: `τ = ${tau} (${from})<extra></extra>` });
+    if (tauLine) {
+      const { tau, from } = tauLine;
+      data.push({ name: "tau", x: [t0, t1], y: [tau, tau], xaxis: "x", yaxis: "y", mode: "lines",
+        line: { dash: "dash", color: "#b03030" }, hovertemplate: `τ = ${tau} (${from})<extra></extra>` });
+    }
   }
   for (const ch of [...WRENCH, "contact_force"]) {
     if (!series[ch]) continue;
