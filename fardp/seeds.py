@@ -4,6 +4,7 @@
 - ``calibration`` 20000+: tau and other run-time settings are calibrated here (``fardp calibrate``).
 - ``final`` 30000-30099: the tables. Nothing is ever chosen on this block, and a final table takes its seeds
   from it and from nowhere else.
+- ``confirmation`` 40000-40099: a second final block, evaluated once per frozen campaign spec.
 
 Demonstrations use seeds below 10000 (``fardp.rigs.demos.episode_seed``), so no block overlaps the demos.
 """
@@ -38,7 +39,8 @@ class SeedBlock:
 DEVELOPMENT = SeedBlock("development", 10_000, 10_000)
 CALIBRATION = SeedBlock("calibration", 20_000, 10_000)
 FINAL = SeedBlock("final", 30_000, 100)
-BLOCKS = {b.name: b for b in (DEVELOPMENT, CALIBRATION, FINAL)}
+CONFIRMATION = SeedBlock("confirmation", 40_000, 100)  # a second final block, evaluated once per frozen spec
+BLOCKS = {b.name: b for b in (DEVELOPMENT, CALIBRATION, FINAL, CONFIRMATION)}
 
 
 def block_of(seed: int) -> str | None:
@@ -47,8 +49,9 @@ def block_of(seed: int) -> str | None:
 
 
 def refuse_final(seeds, purpose: str) -> None:
-    """Choosing a setting (a tau sweep, a tuning run) must never look at the final block."""
-    bad = [s for s in seeds if s in FINAL]
+    """Choosing a setting (a tau sweep, a tuning run) must never look at the final or the confirmation block."""
+    bad = [s for s in seeds if s in FINAL or s in CONFIRMATION]
     if bad:
-        raise ValueError(f"{purpose} may not use the final block {FINAL.start}..{FINAL.stop - 1} "
+        block = FINAL if bad[0] in FINAL else CONFIRMATION
+        raise ValueError(f"{purpose} may not use the {block.name} block {block.start}..{block.stop - 1} "
                          f"(seed {bad[0]}): choose settings on the development or calibration block")
