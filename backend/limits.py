@@ -26,13 +26,12 @@ class BodySizeLimit:
 
     def _token_ok(self, token: str | None, cookie: str | None) -> bool:
         from backend.auth import session as web_session
-        from backend.auth.service import user_for_token, user_for_token_id
+        from backend.auth.service import user_for_token
 
         with self.session_factory() as s:
             if token:
                 return user_for_token(s, token) is not None
-            token_id = web_session.token_id(self.settings, cookie)
-            return token_id is not None and user_for_token_id(s, token_id) is not None
+            return web_session.lookup(s, self.settings, cookie) is not None
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":

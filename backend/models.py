@@ -1,11 +1,11 @@
 """Every domain's models, imported so that ``Base.metadata`` is complete (Alembic, tests)."""
 from backend.annotations.models import Annotation
 from backend.artifacts.models import Checkpoint
-from backend.auth.models import ApiToken, User
+from backend.auth.models import ApiToken, User, WebSession
 from backend.db import Base
 from backend.experiments.models import Experiment
 from backend.jobs.models import Job, JobStage
 from backend.trials.models import TraceChannel, Trial
 
 __all__ = ["Annotation", "ApiToken", "Base", "Checkpoint", "Experiment", "Job", "JobStage", "TraceChannel",
-           "Trial", "User"]
+           "Trial", "User", "WebSession"]

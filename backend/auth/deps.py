@@ -36,10 +36,10 @@ def _authenticate(request: Request, session: Session) -> User:
     cookie = request.cookies.get(web_session.COOKIE)
     if not cookie:
         raise AppError("missing API token (Authorization: Bearer <token>)", 401)
-    token_id = web_session.token_id(request.app.state.settings, cookie)
-    user = None if token_id is None else auth_service.user_for_token_id(session, token_id)
-    if user is None:
-        raise AppError("expired or revoked session: sign in again", 401)
+    found = web_session.lookup(session, request.app.state.settings, cookie)
+    if found is None:
+        raise AppError("expired, signed-out or revoked session: sign in again", 401)
+    user, token_id = found
     if request.method not in web_session.SAFE_METHODS and not request.headers.get(web_session.CSRF_HEADER):
         raise AppError(f"a request authenticated by the session cookie must send the {web_session.CSRF_HEADER} "
                        f"header to {request.method} (or use Authorization: Bearer)", 403)

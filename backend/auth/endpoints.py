@@ -20,17 +20,21 @@ def me(user: Viewer):
 
 
 @router.post("/session", response_model=SessionOut)
-def start_session(request: Request, response: Response, settings: SettingsDep, user: Viewer):
+def start_session(request: Request, response: Response, session: SessionDep, settings: SettingsDep, user: Viewer):
     """Set the dashboard's session cookie for this token (``HttpOnly``, ``SameSite=Strict``, path ``/api/v1``),
-    so that links the browser opens itself (JSON twins, CSV downloads) are authenticated. The cookie names the
-    token and ends with it: revoking the token ends the session. Returns the signed-in user."""
-    expires = web_session.set_cookie(response, settings, request.state.token_id, request.url.scheme == "https")
+    so that links the browser opens itself (JSON twins, CSV downloads) are authenticated. The cookie carries a
+    random session id the server keeps (a live cookie of the same token is renewed, not replaced); the session ends
+    with the token, or at sign-out. Returns the signed-in user."""
+    sid = web_session.start(session, settings, request.state.token_id, request.cookies.get(web_session.COOKIE))
+    expires = web_session.set_cookie(response, settings, sid, request.url.scheme == "https")
     return SessionOut(user=UserOut.model_validate(user), expires_at=datetime.fromtimestamp(expires, timezone.utc))
 
 
 @router.delete("/session", status_code=204, response_class=Response)
-def end_session(request: Request):
-    """Clear the session cookie (sign out in this browser). Needs no token: clearing a cookie harms no one."""
+def end_session(request: Request, session: SessionDep, settings: SettingsDep):
+    """Sign out: the session the cookie names is revoked on the server (a copy of the cookie then authenticates
+    nothing) and the cookie is cleared. Needs no token: the cookie is the credential it ends."""
+    web_session.end(session, settings, request.cookies.get(web_session.COOKIE))
     response = Response(status_code=204)
     web_session.clear_cookie(response, request.url.scheme == "https")
     return response

@@ -7,6 +7,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.auth.models import ROLES, ApiToken, User
+from backend.auth.session import revoke_for_token
 from backend.db import utcnow
 from backend.errors import AppError, get_or_404
 
@@ -74,6 +75,7 @@ def revoke_token(session: Session, token_id: int, actor: User) -> ApiToken:
     if actor.role != "admin" and row.user_id != actor.id:
         raise AppError("only an admin can revoke another user's token", 403)
     row.revoked_at = row.revoked_at or utcnow()
+    revoke_for_token(session, row.id)  # the sessions it signed in end with it
     return row
 
 

@@ -1,5 +1,6 @@
-"""Issue 22: the dashboard's session cookie. Set at sign-in, HttpOnly and SameSite=Strict, it names the token
-(never holds it), ends when the token is revoked, and a cookie-only unsafe request needs the CSRF header."""
+"""Issue 22: the dashboard's session cookie. Set at sign-in, HttpOnly and SameSite=Strict, it names a
+server-side session (never the token), ends when the token is revoked or at sign-out (issue 43: for every copy
+of the cookie), and a cookie-only unsafe request needs the CSRF header."""
 from __future__ import annotations
 
 import pytest
@@ -56,11 +57,11 @@ def test_revoking_the_token_ends_its_session(lab):
 
 def test_forged_expired_and_cleared_cookies_do_not_authenticate(lab):
     value = _sign_in(lab, "admin")
-    version, token_id, expires, sig = value.split(".")
+    version, sid, expires, sig = value.split(".")
     lab.client.cookies.clear()
-    forged = f"{version}.{int(token_id) + 1}.{expires}.{sig}"  # another token id under the same signature
+    forged = f"{version}.{sid}x.{expires}.{sig}"  # another session id under the same signature
     assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: forged}).status_code == 401
-    old, _ = web_session.issue(lab.settings, int(token_id), now=1_000_000.0)  # expired decades ago
+    old, _ = web_session.issue(lab.settings, sid, now=1_000_000.0)  # expired decades ago
     assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: old}).status_code == 401
     # the old raw-token cookie is gone: a cookie holding the token itself authenticates nothing
     assert lab.client.get("/api/v1/me", cookies={"fardp_token": lab.tokens["admin"]}).status_code == 401
@@ -80,3 +81,56 @@ def test_the_body_gate_accepts_the_cookie(lab):
     r = lab.client.post("/api/v1/experiments", json={"name": "gate 2"}, headers={web_session.CSRF_HEADER: "1"},
                         cookies={web_session.COOKIE: "s1.1.99999999999.bad"})
     assert r.status_code == 401
+
+
+def test_signing_out_ends_the_session_for_a_copied_cookie_too(lab):
+    """Issue 43: DELETE /session revokes the session on the server; before, it only cleared the cookie, and a
+    copy of it kept working for the cookie's 7 days."""
+    copied = _sign_in(lab, "annotator")
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: copied}).status_code == 200
+    assert lab.client.delete("/api/v1/session").status_code == 204
+    lab.client.cookies.clear()
+    r = lab.client.get("/api/v1/me", cookies={web_session.COOKIE: copied})
+    assert r.status_code == 401 and "session" in r.json()["detail"]
+    # the body gate refuses it too, before reading a byte
+    r = lab.client.post("/api/v1/experiments", json={"name": "after sign-out"},
+                        headers={web_session.CSRF_HEADER: "1"}, cookies={web_session.COOKIE: copied})
+    assert r.status_code == 401
+    # signing in again makes a new session; the old copy stays dead
+    fresh = _sign_in(lab, "annotator")
+    assert fresh.split(".")[1] != copied.split(".")[1]
+    lab.client.cookies.clear()
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: fresh}).status_code == 200
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: copied}).status_code == 401
+
+
+def test_each_browser_is_its_own_session_and_a_page_load_renews_it(lab):
+    first = _sign_in(lab, "viewer")
+    again = _sign_in(lab, "viewer")  # the next page of the same browser: the same session, renewed
+    assert again.split(".")[1] == first.split(".")[1]
+    lab.client.cookies.clear()
+    other = _sign_in(lab, "viewer")  # another browser with the same token
+    assert other.split(".")[1] != first.split(".")[1]
+    lab.client.cookies.clear()
+    assert lab.client.delete("/api/v1/session", cookies={web_session.COOKIE: other}).status_code == 204
+    lab.client.cookies.clear()
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: other}).status_code == 401
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: first}).status_code == 200  # untouched
+    from backend.auth.models import WebSession
+
+    with lab.app.state.session_factory() as s:
+        assert s.query(WebSession).count() == 2  # page loads do not pile up rows
+
+
+def test_revoking_the_token_revokes_its_sessions_rows(lab):
+    value = _sign_in(lab, "viewer")
+    from backend.auth.models import ApiToken, WebSession
+
+    with lab.app.state.session_factory() as s:
+        token_id = s.query(WebSession).one().token_id
+        assert s.get(ApiToken, token_id).revoked_at is None
+    assert lab.client.delete(f"/api/v1/tokens/{token_id}", headers=lab.h("admin")).status_code == 200
+    with lab.app.state.session_factory() as s:
+        assert s.query(WebSession).one().revoked_at is not None
+    lab.client.cookies.clear()
+    assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: value}).status_code == 401
