@@ -151,8 +151,12 @@ def import_results(args) -> int:
         with make_session_factory(engine)() as s:
             try:
                 report = import_campaign(s, Path(args.file), args.experiment)
-            except AppError as e:
+            except AppError as e:  # nothing was committed: the import is all or nothing
                 print(f"fardp-lab import-results: {e.message}", file=sys.stderr)
+                return 2
+            except OSError as e:  # a file that cannot be read (permissions, a folder named as a file)
+                print(f"fardp-lab import-results: {e.filename or args.file}: cannot be read ({e.strerror})",
+                      file=sys.stderr)
                 return 2
             s.commit()
     finally:

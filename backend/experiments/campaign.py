@@ -13,24 +13,37 @@ contact, latency medians) in ``info``.
 A trial's uid is derived from the experiment, the cell (task and row) and the seed, so importing the same file
 again adds nothing. A cell whose header holds no config takes the key of the header itself: cells made under
 different harnesses then stay apart in grouped results instead of pooling.
+
+Strict, and all or nothing (the caller commits once, after every cell is in):
+
+- every line is checked before anything is stored (``fardp.eval.trial_rows.check_row``): ``success`` must be a
+  JSON boolean (``"false"`` and ``0`` are refused, not counted), ``seed`` a 64-bit integer, and so on; a bad
+  line is a one-line error naming the file, the line and the field;
+- a results file's ``trials_file`` must be a relative ``.jsonl`` path that stays inside the results file's
+  folder (no ``..``, no absolute path, no link out of it);
+- the same trials are never imported twice under two experiment names: a cell whose trials (same task, row,
+  seed and config key, uids of an import) are already in another experiment is refused, naming that experiment,
+  so a summary never counts them twice. Importing into the experiment that holds them is a no-op.
 """
 from __future__ import annotations
 
 import hashlib
 import json
+import re
 from dataclasses import dataclass, field
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
-from sqlalchemy import select
+from pydantic import ValidationError
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.errors import AppError
 from backend.experiments.models import Experiment
 from backend.trials.models import Trial
 from backend.trials.schemas import TrialIn
-from fardp.config_key import config_key
+from fardp.config_key import config_key, row_of, trial_config_key
 from fardp.eval.records import FAILURE_CATEGORIES, LANES
-from fardp.eval.trial_rows import read_cell
+from fardp.eval.trial_rows import CellFormatError, check_row, read_cell_lines
 
 # per-trial summaries of a campaign line that the trial keeps in info (the outcome fields have columns)
 SUMMARY_FIELDS = ("failure_detail", "first_mode", "pre_contact_l_share", "sigma_pre_contact_mean",
@@ -88,16 +101,37 @@ def cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
 
 def _results_cells(path: Path) -> list[tuple[str, Path]]:
     try:
-        results = json.loads(path.read_text()).get("results") or {}
-    except (json.JSONDecodeError, AttributeError) as e:
-        raise AppError(f"{path}: not a results file of benchmarks/paper_tables.py ({e})", 422, "file") from e
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as e:
+        raise AppError(f"{path}, line {e.lineno}: not a results file of benchmarks/paper_tables.py ({e.msg})",
+                       422, "file") from None
+    except (UnicodeDecodeError, ValueError, RecursionError):
+        raise AppError(f"{path}: not a results file of benchmarks/paper_tables.py (not JSON text)", 422,
+                       "file") from None
+    results = data.get("results") if isinstance(data, dict) else None
+    if not isinstance(results, dict):
+        raise AppError(f"{path}, field 'results': not a results file of benchmarks/paper_tables.py (no results "
+                       "object)", 422, "file")
+    folder = path.parent.resolve()
     cells = []
     for row, per_task in sorted(results.items()):
-        for task, summary in sorted((per_task or {}).items()):
-            trials = (summary or {}).get("trials_file")
+        if not isinstance(per_task, dict):
+            raise AppError(f"{path}, field 'results.{row}': an object of tasks, not {type(per_task).__name__}",
+                           422, "file")
+        for task, summary in sorted(per_task.items()):
+            trials = summary.get("trials_file") if isinstance(summary, dict) else None
             if not trials:
                 continue
-            file = path.parent / trials
+            where = f"{path}, field 'results.{row}.{task}.trials_file'"
+            if not isinstance(trials, str):
+                raise AppError(f"{where}: a relative path, not {type(trials).__name__}", 422, "file")
+            rel = PurePosixPath(trials)
+            if rel.is_absolute() or ".." in rel.parts or "\\" in trials or rel.suffix != ".jsonl":
+                raise AppError(f"{where}: {trials[:200]!r} must be a relative .jsonl path inside the results "
+                               "file's folder (no '..', not absolute)", 422, "file")
+            file = path.parent / rel
+            if not file.resolve().is_relative_to(folder):
+                raise AppError(f"{where}: {trials[:200]!r} leads out of the results file's folder", 422, "file")
             if not file.is_file():
                 raise AppError(f"{path}: the row {row} on {task} names {trials}, which is not there", 422, "file")
             cells.append((f"{task}/{row}", file))
@@ -110,15 +144,14 @@ def _uid(experiment: str, cell: str, seed) -> str:
 
 
 def _trial(line: dict, header: dict, row: str, experiment: str, experiment_id: int, where: str) -> TrialIn:
-    """``where``: the cell's path in its campaign (``<task>/<row>``), which names it in the uid."""
+    """``where``: the cell's path in its campaign (``<task>/<row>``), which names it in the uid. ``line`` has
+    passed :func:`check_row`."""
     task = line.get("task") or header.get("task")
     if not task:
         raise AppError(f"{where}: neither the trial line nor the header names a task", 422, "file")
     method = header.get("registered_method") or header.get("method") or line.get("method")
-    if "success" not in line or "seed" not in line:
-        raise AppError(f"{where}: a trial line needs success and seed", 422, "file")
     failure = line.get("failure_category")
-    success = bool(line["success"])
+    success = line["success"]  # a JSON boolean (check_row)
     info = {"row": row, "cell": where, "campaign": {k: v for k, v in header.items() if k != "config"}}
     info.update({k: line[k] for k in SUMMARY_FIELDS if line.get(k) is not None})
     if failure is not None and failure not in FAILURE_CATEGORIES:
@@ -130,6 +163,60 @@ def _trial(line: dict, header: dict, row: str, experiment: str, experiment_id: i
                    failure_category=None if success else failure, lane=lane,
                    duration_s=float(line.get("duration_s") or 0.0), info=info, config=header.get("config") or {},
                    experiment_id=experiment_id)
+
+
+def _cell_trials(file: Path, header: dict, lines: list[tuple[int, dict]], row: str, name: str, exp_id: int,
+                 where: str) -> list[TrialIn]:
+    """Every line of a cell as a trial, or an AppError naming the file, the line and the field."""
+    if not isinstance(header.get("config") or {}, dict):
+        raise AppError(f"{file}, field 'header.config': an object, not {type(header['config']).__name__}",
+                       422, "file")
+    for key in ("task", "method", "registered_method"):
+        if header.get(key) is not None and not isinstance(header[key], str):
+            raise AppError(f"{file}, field 'header.{key}': text, not {type(header[key]).__name__}", 422, "file")
+    body = []
+    for number, line in lines:
+        try:
+            body.append(_trial(check_row(line, file, number), header, row, name, exp_id, where))
+        except CellFormatError as e:
+            raise AppError(str(e), 422, "file") from None
+        except ValidationError as e:
+            err = e.errors()[0]
+            field_ = ".".join(str(x) for x in err["loc"]) or "line"
+            raise AppError(f"{file}, line {number}, field {field_!r}: {err['msg']}", 422, "file") from None
+        except AppError as e:
+            raise AppError(f"{file}, line {number}: {e.message}", e.status, "file") from None
+    return body
+
+
+def _imported_elsewhere(session: Session, body: list[TrialIn], exp_id: int, header_key: str | None):
+    """(experiment name, how many) of an import's trials that are these same trials (task, row, seed, config key)
+    in another experiment, or None."""
+    first = body[0]
+    key = trial_config_key(first.config, first.info) or header_key
+    seeds = [t.seed for t in body]
+    hit = session.execute(
+        select(Experiment.name, func.count(Trial.id)).join(Experiment, Experiment.id == Trial.experiment_id)
+        .where(Trial.uid.like("campaign\\_%", escape="\\"), Trial.task == first.task,
+               Trial.row == row_of(first.method, first.info), Trial.config_key == key, Trial.seed.in_(seeds),
+               Trial.experiment_id != exp_id)
+        .group_by(Experiment.name).order_by(func.count(Trial.id).desc()).limit(1)).first()
+    return (hit[0], hit[1]) if hit else None
+
+
+_INDEXED = re.compile(r"^(?P<where>[^\[]+)\[(?P<i>\d+)\]")
+
+
+def _ingest_error(e: AppError, file: Path, lines: list[tuple[int, dict]], where: str) -> AppError:
+    """The ingest names a trial as ``<cell>[i]`` (``<cell>`` when it is the only one); the message names the
+    file and the line instead."""
+    m = _INDEXED.match(e.message)
+    if m and m["where"] == where and int(m["i"]) < len(lines):
+        return AppError(f"{file}, line {lines[int(m['i'])][0]}: {e.message[m.end():].lstrip('.:')}", e.status,
+                        "file")
+    if len(lines) == 1 and e.message.startswith(where):
+        return AppError(f"{file}, line {lines[0][0]}: {e.message[len(where):].lstrip('.:')}", e.status, "file")
+    return AppError(f"{file}: {e.message}", e.status, "file")
 
 
 def import_campaign(session: Session, path: Path, experiment: str | None = None,
@@ -148,16 +235,27 @@ def import_campaign(session: Session, path: Path, experiment: str | None = None,
         session.flush()
     report = ImportReport(experiment_id=exp.id, experiment=name)
     for where, file in cells:
-        header, lines = read_cell(file)
+        try:
+            header, lines = read_cell_lines(file)
+        except CellFormatError as e:
+            raise AppError(str(e), 422, "file") from None
         if not lines:
             continue
         row = where.rsplit("/", 1)[-1]
-        body = [_trial(line, header, row, name, exp.id, where) for line in lines]
-        results = trials.ingest(session, body, user_id, field=where)
+        body = _cell_trials(file, header, lines, row, name, exp.id, where)
         header_key = None if header.get("config") else config_key({"campaign_header": header})
-        for row, created in results:
-            if created and row.config_key is None:
-                row.config_key = header_key
+        elsewhere = _imported_elsewhere(session, body, exp.id, header_key)
+        if elsewhere:
+            raise AppError(f"{file}: {elsewhere[1]} of its trials are already imported, in experiment "
+                           f"{elsewhere[0]!r}; importing them again as {name!r} would count them twice "
+                           f"(import into {elsewhere[0]!r} with --experiment, where it adds nothing)", 409, "file")
+        try:
+            results = trials.ingest(session, body, user_id, field=where)
+        except AppError as e:
+            raise _ingest_error(e, file, lines, where) from None
+        for stored, created in results:
+            if created and stored.config_key is None:
+                stored.config_key = header_key
         report.cells.append(CellReport(path=where, task=body[0].task, method=body[0].method, row=row,
                                        k=sum(t.outcome == "success" for t in body), n=len(body),
                                        created=sum(1 for _, c in results if c)))

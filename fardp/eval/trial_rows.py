@@ -79,18 +79,91 @@ def write_cell(path: str | Path, header: dict, rows: list[dict]) -> Path:
     return path
 
 
-def read_cell(path: str | Path) -> tuple[dict, list[dict]]:
-    """(header, trial rows) of a cell's JSONL."""
+class CellFormatError(ValueError):
+    """A cell file that cannot be read as one: the message names the file, the line (1-based) and the field."""
+
+    def __init__(self, path, line: int | None, field: str | None, message: str):
+        self.path, self.line, self.field = str(path), line, field
+        where = str(path) + (f", line {line}" if line else "") + (f", field {field!r}" if field else "")
+        super().__init__(f"{where}: {message}")
+
+
+def read_cell_lines(path: str | Path) -> tuple[dict, list[tuple[int, dict]]]:
+    """(header, [(line number, trial row)]) of a cell's JSONL; a line that is not a JSON object, or a header that
+    is not one, is a :class:`CellFormatError` naming its line."""
     header, rows = {}, []
-    for line in Path(path).read_text().splitlines():
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise CellFormatError(path, None, None, "not UTF-8 text, so not a cell file") from None
+    for number, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
-        d = json.loads(line)
+        try:
+            d = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise CellFormatError(path, number, None, f"not a JSON line ({e.msg} at column {e.colno})") from None
+        except ValueError:  # an integer of more than 4,300 digits
+            raise CellFormatError(path, number, None, "a number too long to be a trial's") from None
+        except RecursionError:
+            raise CellFormatError(path, number, None, "nested too deeply to be a trial line") from None
+        if not isinstance(d, dict):
+            raise CellFormatError(path, number, None, f"a trial line is a JSON object, not a {type(d).__name__}")
         if "header" in d and len(d) == 1:
+            if not isinstance(d["header"], dict):
+                raise CellFormatError(path, number, "header", "the header is a JSON object")
             header = d["header"]
         else:
-            rows.append(d)
+            rows.append((number, d))
     return header, rows
+
+
+def read_cell(path: str | Path) -> tuple[dict, list[dict]]:
+    """(header, trial rows) of a cell's JSONL."""
+    header, rows = read_cell_lines(path)
+    return header, [row for _, row in rows]
+
+
+TEXT_FIELDS = ("task", "method", "failure_category", "failure_detail", "lane", "first_mode")
+NUMBER_FIELDS = ("pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean",
+                 "latency_charged_median_ms", "latency_measured_median_ms", "duration_s", "tau")
+
+
+def check_row(row: dict, path, line: int) -> dict:
+    """``row`` if its fields have the types :func:`trial_row` writes, strictly: ``success`` a JSON boolean (never
+    the string "false" or the number 0, which ``bool()`` would call true or false by accident), ``seed`` an integer
+    of 64 bits, text fields strings or null, the summaries finite numbers or null. Else a CellFormatError naming
+    the file, line and field."""
+    def bad(field, message):
+        return CellFormatError(path, line, field, message)
+
+    for field in ("success", "seed"):
+        if field not in row:
+            raise bad(field, "missing (every trial line has success and seed)")
+    if not isinstance(row["success"], bool):
+        raise bad("success", f"must be true or false, not {_shown(row['success'])}")
+    seed = row["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or not -(2**63) <= seed < 2**63:
+        raise bad("seed", f"must be an integer of 64 bits, not {_shown(seed)}")
+    for field in TEXT_FIELDS:
+        if row.get(field) is not None and not isinstance(row[field], str):
+            raise bad(field, f"must be text or null, not {_shown(row[field])}")
+    for field in NUMBER_FIELDS:
+        v = row.get(field)
+        if v is None:
+            continue
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(float(v)):
+            raise bad(field, f"must be a finite number or null, not {_shown(v)}")
+    if row.get("duration_s") is not None and row["duration_s"] < 0:
+        raise bad("duration_s", f"must not be negative, not {_shown(row['duration_s'])}")
+    return row
+
+
+def _shown(value) -> str:
+    text = json.dumps(value) if not isinstance(value, float) or np.isfinite(value) else str(value)
+    kind = {str: "a string", bool: "a boolean", int: "an integer", float: "a number", list: "a list",
+            dict: "an object", type(None): "null"}.get(type(value), type(value).__name__)
+    return (text if len(text) <= 40 else text[:37] + "...") + f" ({kind})"
 
 
 def _plain(o):
