@@ -8,7 +8,7 @@ guards:
   cursor), and what is sent is produced a chunk at a time, so a 200 MB export takes no more memory than one
   chunk and one batch of rows.
 - Spreadsheet formulas are defused as OWASP recommends (:func:`csv_cell`).
-- Exports running at once are capped per user and in all (:class:`ExportSlots`); beyond, a 429.
+- Exports running at once are capped per user and in all (:mod:`backend.slots`); beyond, a 429.
 """
 from __future__ import annotations
 
@@ -16,14 +16,13 @@ import csv
 import io
 import json
 import re
-import threading
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Literal
 
 from fastapi import Query, Request
 from fastapi.responses import Response, StreamingResponse
 
-from backend.errors import AppError
+from backend import slots
 
 ExportFormat = Literal["csv", "json"]
 MAX_EXPORT_ROWS = 100_000  # a larger export is refused (narrow the filters)
@@ -111,54 +110,11 @@ def _close(rows) -> None:
         close()
 
 
-class ExportSlots:
-    """How many exports run at once, per user and in all (in this API process). A stream holds its slot
-    until its last byte is sent or its client goes away."""
-
-    def __init__(self, per_user: int, total: int):
-        self.per_user, self.total = per_user, total
-        self._lock = threading.Lock()
-        self._running: dict[int, int] = {}
-
-    def take(self, user_id: int) -> Callable[[], None]:
-        """Reserve a slot for ``user_id`` (a 429 when none is free); returns the function that frees it."""
-        with self._lock:
-            mine, everyone = self._running.get(user_id, 0), sum(self._running.values())
-            if mine >= self.per_user:
-                raise AppError(f"export: {mine} exports of this user are still running (at most {self.per_user} "
-                               f"at once, FARDP_EXPORT_MAX_PER_USER); wait for one to finish", 429, "export")
-            if everyone >= self.total:
-                raise AppError(f"export: {everyone} exports are running on this server (at most {self.total} at "
-                               f"once, FARDP_EXPORT_MAX_CONCURRENT); try again shortly", 429, "export")
-            self._running[user_id] = mine + 1
-        released = False
-
-        def release() -> None:
-            nonlocal released
-            with self._lock:
-                if not released:
-                    released = True
-                    self._running[user_id] -= 1
-                    if not self._running[user_id]:
-                        del self._running[user_id]
-        return release
-
-    def running(self) -> int:
-        with self._lock:
-            return sum(self._running.values())
-
-
-_slots_lock = threading.Lock()
-
-
-def slots_of(app) -> ExportSlots:
-    """The app's export slots, made on first use from its settings."""
-    state = app.state
-    with _slots_lock:
-        if getattr(state, "export_slots", None) is None:
-            settings = state.settings
-            state.export_slots = ExportSlots(settings.export_max_per_user, settings.export_max_concurrent)
-        return state.export_slots
+def slots_of(app) -> slots.Slots:
+    """The app's export slots (``FARDP_EXPORT_MAX_PER_USER``, ``FARDP_EXPORT_MAX_CONCURRENT``)."""
+    return slots.of(app, "export", lambda settings: slots.Slots(
+        "export", settings.export_max_per_user, settings.export_max_concurrent, "FARDP_EXPORT_MAX_PER_USER",
+        "FARDP_EXPORT_MAX_CONCURRENT"))
 
 
 class ExportResponse(StreamingResponse):

@@ -38,6 +38,7 @@ class Settings(BaseSettings):
     export_max_concurrent: int = Field(4, ge=1)
     events_max_per_user: int = Field(10, ge=1)
     events_max_concurrent: int = Field(100, ge=1)
+    events_db_threads: int = Field(4, ge=1)  # threads the open /events streams share for their database reads
 
     # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
     preset_dirs: str = ""
