@@ -23,6 +23,7 @@ import torch
 from fardp.interfaces import CAMERA_HZ, PolicyStep
 from fardp.robot.base import Frame, RobotState, now
 from fardp.robot.trial import TrialConfig, run_trial
+from fardp.vocabulary.tasks import BUTTON_PRESS
 
 HOME = np.array([0.4, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0])
 
@@ -91,7 +92,7 @@ def cpu_small_policy(preset: str, mode: str, run: str | None):
 
 
 def phase(policy, seconds: float) -> dict:
-    res = run_trial(LoopbackRobot(), policy, TrialConfig(task="dual_button_press", max_seconds=seconds))
+    res = run_trial(LoopbackRobot(), policy, TrialConfig(task=BUTTON_PRESS, max_seconds=seconds))
     r = res.record
     loop = r.info["command_loop"]
     return {"err_median_ms": round(loop["err_median_s"] * 1e3, 3), "err_p99_ms": round(loop["err_p99_s"] * 1e3, 3),

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from fardp.eval.trial_rows import first_contact_time
+from fardp.vocabulary.tasks import BUTTON_PRESS
 
 
 def sigma_by_contact(records) -> dict:
@@ -66,7 +67,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
     ap.add_argument("--preset", default="cpu-small")
-    ap.add_argument("--task", default="dual_button_press")
+    ap.add_argument("--task", default=BUTTON_PRESS)
     ap.add_argument("--trials", type=int, default=40, help="held-out trials; success is reported over the first 20 too")
     ap.add_argument("--contrasts", type=int, default=20, help="trials of mode l and of mode h alone (0: none) [20]")
     ap.add_argument("--calibrate", metavar="TAUS", default=None,

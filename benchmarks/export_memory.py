@@ -30,6 +30,7 @@ import httpx
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from fardp.vocabulary.tasks import BUTTON_PRESS  # noqa: E402
 
 
 def _free_port() -> int:
@@ -48,7 +49,7 @@ def _seed(url: str, trials: int, info_kb: int) -> str:
 
     engine = make_engine(url)
     for start in range(0, trials, 250):  # batches keep this process's own memory small
-        rows = [dict(uid=f"export{i:08d}", task="dual_button_press", method="fardp", source="sim",
+        rows = [dict(uid=f"export{i:08d}", task=BUTTON_PRESS, method="fardp", source="sim",
                      outcome="success", eff_outcome="success", duration_s=10.0, annotation_count=0,
                      info={"log": uuid.uuid4().hex * (info_kb * 1024 // 32)}, config={}, created_at=utcnow())
                 for i in range(start, min(start + 250, trials))]

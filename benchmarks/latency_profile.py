@@ -26,8 +26,9 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from fardp.vocabulary.tasks import SWITCH_TOGGLE  # noqa: E402
 
-TASK = "dual_switch_toggle"
+TASK = SWITCH_TOGGLE
 ONE_STEP = ["stage1.steps=1", "stage2.optim.steps=1", "stage3.optim.steps=1", "stage1.warmup_steps=0",
             "stage3.optim.warmup_steps=0", "demos.episodes=4", "demos.workers=1", "stage1.threads=1",
             "stage2.optim.threads=1", "stage3.optim.threads=1", "stage1.ckpt_every=1000000",

@@ -52,11 +52,13 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from fardp.seeds import BLOCKS, FINAL  # noqa: E402
-from fardp.interfaces import TASK_NAMES  # noqa: E402
+from fardp.vocabulary.config_keys import SPEED_ONLY_KEYS, matches  # noqa: E402
+from fardp.vocabulary.stages import TRAINING_STAGES  # noqa: E402
+from fardp.vocabulary.tasks import TASK_NAMES  # noqa: E402
 
 # the tables' rows, variants and labels are the project's one vocabulary (fardp.eval.tables)
 from fardp.eval.tables import LABELS, TABLES, TASK_COLUMNS, VARIANTS, all_rows, base_method  # noqa: E402,F401
-TRAIN_STAGES = ["stage1", "stage2", "stage3"]
+TRAIN_STAGES = list(TRAINING_STAGES)
 
 
 def log(msg: str) -> None:
@@ -448,7 +450,7 @@ def protocol_overrides(overrides: list[str]) -> list[str]:
 
 
 def _speed_only(key: str) -> bool:
-    return key.endswith("threads") or key == "demos.workers"
+    return matches(key.strip(), SPEED_ONLY_KEYS)  # the config key's list: threads, workers, device, intervals
 
 
 class ResultsFile:

@@ -24,6 +24,7 @@ import mujoco  # noqa: E402
 from fardp.eval import rollout  # noqa: E402
 from fardp.sim.config import SimConfig  # noqa: E402
 from fardp.sim.demonstrator import ScriptedDemonstrator  # noqa: E402
+from fardp.vocabulary.tasks import BUTTON_PRESS  # noqa: E402
 from fardp.rigs.demos import collect_demos  # noqa: E402
 from fardp.sim.env import make_env  # noqa: E402
 
@@ -59,7 +60,7 @@ def demo_rate(task: str, episodes: int, workers: int) -> float:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--task", default="dual_button_press")
+    p.add_argument("--task", default=BUTTON_PRESS)
     p.add_argument("--episodes", type=int, default=8, help="episodes per measurement")
     a = p.parse_args()
     out = {

@@ -4,8 +4,9 @@ byte. Written by benchmarks/results_report.py next to the report."""
 from __future__ import annotations
 
 from fardp.eval.stats import wilson
+from fardp.vocabulary.tasks import TASK_NAMES
 
-COLOURS = {"dual_box_flip": "#1f77b4", "dual_switch_toggle": "#d62728", "dual_button_press": "#2ca02c"}
+COLOURS = dict(zip(TASK_NAMES, ("#1f77b4", "#d62728", "#2ca02c")))  # box, switch, button
 LEFT, RIGHT, TOP, ROW = 250, 30, 56, 30  # px: label column, right margin, header, height of one method's row
 WIDTH = 760
 

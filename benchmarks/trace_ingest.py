@@ -36,6 +36,7 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+from fardp.vocabulary.tasks import BUTTON_PRESS, TASK_NAMES  # noqa: E402
 
 TRIALS, CHANNELS, SAMPLES = 20, 20, 900
 ROUNDS = 3  # ingest rounds; the median is reported
@@ -55,7 +56,7 @@ def _payloads() -> list[dict]:
         traces = [{"channel": f"ch{c:02d}", "dtype": "f8", "rate_hz": 30.0,
                    "values": base64.b64encode(rng.normal(size=SAMPLES).astype("<f8").tobytes()).decode()}
                   for c in range(CHANNELS)]
-        out.append({"uid": uuid.uuid4().hex, "task": "dual_button_press", "method": "fardp",
+        out.append({"uid": uuid.uuid4().hex, "task": BUTTON_PRESS, "method": "fardp",
                     "outcome": "success", "source": "real", "lane": "left", "traces": traces})
     return out
 
@@ -73,8 +74,7 @@ def _seed_trials(url: str) -> None:
     for i in range(SUMMARY_TRIALS):
         outcome = "success" if rnd.random() < 0.7 else "failure"
         annotated = rnd.random() < 0.2
-        rows.append(dict(uid=f"bench{i:08d}", task=rnd.choice(["dual_box_flip", "dual_switch_toggle",
-                                                               "dual_button_press"]),
+        rows.append(dict(uid=f"bench{i:08d}", task=rnd.choice(TASK_NAMES),
                          method=rnd.choice(["fardp", "dp", "rdp"]), source=rnd.choice(["sim", "real"]),
                          outcome=outcome, failure_category=None if outcome == "success" else "timeout",
                          lane=rnd.choice(lanes), duration_s=10.0, info={}, config={},

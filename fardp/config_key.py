@@ -12,25 +12,13 @@ import hashlib
 import json
 import math
 
-# THE list of keys that do not change behaviour (the one place: the lab's grouping and its migration use it).
-# A bare name matches that key at any depth (``stage1.threads``, ``stage2.optim.threads``); a dotted name
-# matches that one path.
-NON_BEHAVIOURAL_KEYS = (
-    "threads",       # intra-op CPU threads of a training stage
-    "workers",       # parallel demo-collection processes
-    "device",        # cpu / cuda: where it runs, not what it computes
-    "log_every",     # logging interval
-    "ckpt_every",    # checkpoint interval
-    "seed",          # the realisation, not the config: replicates under other seeds pool
-    "eval.seed_start",  # the evaluation's seed block, likewise
-    "eval.trials",   # how many trials, not how each one runs
-)
+from fardp.vocabulary.config_keys import NON_BEHAVIOURAL_KEYS, matches  # THE list (the lab's grouping, its migrations)
 
 KEY_LENGTH = 12  # hex digits: 48 bits, no collision in any lab's number of configs
 
 
 def _ignored(path: tuple[str, ...]) -> bool:
-    return path[-1] in NON_BEHAVIOURAL_KEYS or ".".join(path) in NON_BEHAVIOURAL_KEYS
+    return matches(path, NON_BEHAVIOURAL_KEYS)
 
 
 def behavioural(config: dict, _path: tuple[str, ...] = ()) -> dict:

@@ -20,6 +20,7 @@ from fardp.policies.fardp.config import FARDPConfig
 from fardp.policies.runtime_config import RuntimeConfig
 from fardp.sim.config import DemosConfig, SimConfig
 from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig, Stage1Config
+from fardp.vocabulary.stages import TRAINING_STAGES
 
 
 @dataclass
@@ -36,7 +37,6 @@ class ExperimentConfig:
     runtime: RuntimeConfig = field(default_factory=RuntimeConfig)  # how the trained policy runs (build_policy)
 
 
-TRAINING_STAGES = ("stage1", "stage2", "stage3")
 OPTIM_KEYS = frozenset(f.name for f in fields(OptimConfig))
 
 

@@ -55,9 +55,6 @@ class Policy(Protocol):
 
     def act(self, obs: dict) -> PolicyStep: ...
 
-# The three contact-rich tasks (paper §V-A); fardp.sim.tasks implements them.
-TASK_NAMES = ("dual_box_flip", "dual_switch_toggle", "dual_button_press")
-
 
 class Cancelled(Exception):
     """Raised inside a stage when its hooks' ``should_cancel()`` turns true (cooperative cancel); the demos,

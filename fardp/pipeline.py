@@ -15,8 +15,8 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
 
-STAGE_ORDER = ("demos", "stage1", "stage2", "stage3", "eval")
-TRAINING_STAGES = ("stage1", "stage2", "stage3")  # what these train depends on the method (its registry entry)
+from fardp.vocabulary.stages import STAGE_ORDER, TRAINING_STAGES  # noqa: F401  (re-exported: the pipeline's)
+from fardp.vocabulary.tasks import DEFAULT_TASK
 
 # stage name -> "module:function"; the modules are written by the parts that own them.
 STAGES: dict[str, str] = {
@@ -65,7 +65,7 @@ class Stopping(Cancelled):
 
 @dataclass
 class JobSpec:
-    task: str = "dual_button_press"
+    task: str = DEFAULT_TASK
     method: str = "fardp"
     preset: str = "tiny"
     overrides: list[str] = field(default_factory=list)

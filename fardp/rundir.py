@@ -26,9 +26,11 @@ from pathlib import Path
 
 import torch
 
+from fardp.vocabulary.stages import TRAINING_STAGES
+
 FORMAT = "fardp-ckpt-1"
 CONFIG_FILE = "config.yaml"
-STAGES = ("stage1", "stage2", "stage3")
+STAGES = TRAINING_STAGES  # the folders a run's checkpoints live in
 WEIGHTS_FORMAT = "fardp-weights-1"
 MANIFEST_FILE = "manifest.json"
 

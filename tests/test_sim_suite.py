@@ -5,7 +5,8 @@ import pytest
 from fardp.interfaces import CAMERA_HISTORY, HISTORY, PolicyStep
 from fardp.sim.config import SimConfig
 from fardp.sim.env import make_env
-from fardp.sim.tasks import TASK_NAMES, get_task
+from fardp.sim.tasks import get_task
+from fardp.vocabulary.tasks import TASK_NAMES
 from sim_helpers import TASKS, lowdim_env
 
 assert set(TASKS) == set(TASK_NAMES)

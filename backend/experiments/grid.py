@@ -16,7 +16,7 @@ from backend.jobs import reuse
 from backend.jobs import service as jobs
 from backend.jobs.models import Job
 from backend.jobs.schemas import JobCreate
-from fardp.interfaces import TASK_NAMES
+from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 from fardp.seeds import BLOCKS
 

@@ -5,7 +5,7 @@ from datetime import datetime
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.bounds import MAX_EVAL_TRIALS, Text
-from fardp.interfaces import TASK_NAMES
+from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
 from fardp.policies.registry import method_names
 from fardp.seeds import BLOCKS

@@ -19,7 +19,7 @@ from backend.presets import check_preset
 from fardp.config import ConfigError, preset_path, to_dict
 from fardp.config_key import config_key
 from fardp.experiment import load_experiment
-from fardp.interfaces import TASK_NAMES
+from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 
 

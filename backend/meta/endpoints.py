@@ -8,11 +8,13 @@ from backend.auth.models import ROLES
 from backend.auth.deps import Viewer
 from backend.deps import SettingsDep
 from backend.presets import check_preset, preset_names
-from fardp import pipeline
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
-from fardp.interfaces import TASK_NAMES
 from fardp.policies.registry import method_names
 from fardp.seeds import BLOCKS
+from fardp.vocabulary.config_keys import NON_BEHAVIOURAL_KEYS
+from fardp.vocabulary.runtime import CALIBRATION_FILE, DEFAULT_TAU
+from fardp.vocabulary.stages import STAGE_ORDER, TRAINING_STAGES
+from fardp.vocabulary.tasks import ALIASES, TASK_LABELS, TASK_NAMES
 
 router = APIRouter(tags=["meta"])
 
@@ -28,14 +30,23 @@ class Vocabulary(BaseModel):
     sources: list[str]
     roles: list[str]
     seed_blocks: list[str] = Field(default_factory=list, description="the protocol's seed blocks (fardp.seeds)")
+    task_aliases: dict[str, str] = Field(default_factory=dict, description="short name -> task (fardp.vocabulary.tasks)")
+    task_labels: dict[str, str] = Field(default_factory=dict, description="task -> the tables' column label")
+    training_stages: list[str] = Field(default_factory=list, description="the stages that train (fardp.vocabulary.stages)")
+    default_tau: float = Field(DEFAULT_TAU, description="FA-RDP's τ when neither the run nor a flag sets one")
+    calibration_file: str = Field(CALIBRATION_FILE, description="RUN/<this>: the τ `fardp calibrate --write` stores")
+    non_behavioural_keys: list[str] = Field(default_factory=list,
+                                            description="config keys the config key leaves out (fardp.vocabulary.config_keys)")
 
 
 @router.get("/meta", response_model=Vocabulary)
 def vocabulary(_: Viewer):
     return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(),
-                      presets=preset_names(), stages=list(pipeline.STAGE_ORDER),
+                      presets=preset_names(), stages=list(STAGE_ORDER),
                       outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
-                      sources=list(SOURCES), roles=list(ROLES), seed_blocks=list(BLOCKS))
+                      sources=list(SOURCES), roles=list(ROLES), seed_blocks=list(BLOCKS),
+                      task_aliases=dict(ALIASES), task_labels=dict(TASK_LABELS), training_stages=list(TRAINING_STAGES),
+                      non_behavioural_keys=list(NON_BEHAVIOURAL_KEYS))
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:

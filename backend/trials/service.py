@@ -22,7 +22,7 @@ from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
 from fardp.config_key import row_of, tau_of, train_seed_of, trial_config_key
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
-from fardp.interfaces import TASK_NAMES
+from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 
 MAX_SAMPLES_PER_CHANNEL = 10_000_000

@@ -33,9 +33,10 @@ def run(task: str, hz: float, latency: float, seeds: list[int], env=None) -> Cou
 
 def main(argv=None) -> None:
     from fardp.seeds import DEVELOPMENT
+    from fardp.vocabulary.tasks import BUTTON_PRESS
 
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--task", default="dual_button_press")
+    ap.add_argument("--task", default=BUTTON_PRESS)
     ap.add_argument("--trials", type=int, default=20, help="trials per setting [20]")
     ap.add_argument("--seed-start", type=int, default=DEVELOPMENT.start,
                     help=f"first trial seed [{DEVELOPMENT.start}, the development block]")

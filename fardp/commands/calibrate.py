@@ -5,6 +5,8 @@ import argparse
 import json
 from pathlib import Path
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "sweep the indicator threshold tau on held-out sim episodes; --write stores the best for the run"
 DESCRIPTION = """Calibrate FA-RDP's mode threshold tau for one task.
 
@@ -28,7 +30,7 @@ SEED_START = CALIBRATION.start  # the calibration block: disjoint from the demos
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", required=True, help="run folder with stage1/stage2/stage3 checkpoints")
-    p.add_argument("--task", required=True)
+    add_task_argument(p)
     p.add_argument("--taus", default="1.5,2.5,3.5,5,8", help="comma-separated thresholds [1.5,2.5,3.5,5,8]")
     p.add_argument("--trials", type=int, default=60, help="trials per tau [60]")
     p.add_argument("--seed-start", type=int, default=SEED_START)
@@ -105,6 +107,7 @@ def _folder_latency(run_dir: Path):
 
 
 def run(args) -> int:
+    task_of(args, "calibrate")
     taus = parse_taus(args.taus, "fardp calibrate: --taus")
     run_dir = Path(args.policy)
     from fardp.eval.latency import parse_latency

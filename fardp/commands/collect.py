@@ -4,6 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "record kinesthetic (or, on --robot sim, scripted) demonstrations into an episode dataset"
 DESCRIPTION = """Collect demonstrations through the real-robot runtime and its multi-rate recorder: cameras at
 10 Hz, wrench, TCP pose and commanded target at 30 Hz, all stamped on one clock, written in the episode
@@ -21,7 +23,7 @@ The safety limits of `fardp deploy` apply (a violation discards the episode and 
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", required=True, help="dual_box_flip | dual_switch_toggle | dual_button_press")
+    add_task_argument(p)
     p.add_argument("--out", required=True, help="episode dataset to create or append to (zarr)")
     p.add_argument("--episodes", type=int, default=10, help="episodes to keep [10]")
     p.add_argument("--seconds", type=float, default=15.0, help="longest episode [15]")
@@ -38,15 +40,13 @@ def run(args) -> int:
     import dataclasses
 
     from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
-    from fardp.interfaces import TASK_NAMES
     from fardp.robot.operator import Operator
     from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.teach import KINESTHETIC_STIFFNESS, Kinesthetic
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.sim.config import SimConfig
 
-    if args.task not in TASK_NAMES:
-        raise SystemExit(f"fardp collect: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    task_of(args, "collect")
     if args.robot is None:
         raise SystemExit("fardp collect: --robot is required: flexiv (with --serial) or sim")
     source = args.source or ("scripted" if args.robot == "sim" else "kinesthetic")

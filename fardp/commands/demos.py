@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "collect scripted demonstrations of a sim task into an episode dataset (zarr)"
 DESCRIPTION = """Run the scripted multimodal demonstrator on a simulated contact task and write the successful
 episodes to an episode dataset (one zarr group per episode; wrench/TCP pose/targets at 30 Hz, cameras
@@ -14,7 +16,7 @@ example:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", required=True, help="dual_box_flip, dual_switch_toggle, dual_button_press (or box/switch/button)")
+    add_task_argument(p)
     p.add_argument("--episodes", type=int, default=60, help="number of successful episodes to write (default 60)")
     p.add_argument("--out", required=True, help="dataset directory to create or append to (e.g. data/button.zarr)")
     p.add_argument("--workers", type=int, default=2, help="simulation worker processes (default 2)")
@@ -35,12 +37,7 @@ def run(args) -> int:
 
     from fardp.sim.config import SimConfig
     from fardp.rigs.demos import collect_demos
-    from fardp.sim.tasks import get_task
-
-    try:
-        get_task(args.task)
-    except KeyError as e:
-        raise SystemExit(f"fardp demos: error: {e.args[0]}")
+    task_of(args, "demos")
     from fardp.records import LANES
 
     if args.lane is not None and args.lane not in LANES:

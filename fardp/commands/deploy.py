@@ -6,6 +6,8 @@ import os
 import time
 from pathlib import Path
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "run a trained policy on the robot (flexiv or sim), record each trial, upload it for annotation"
 DESCRIPTION = """Deploy a trained run on a robot through the real-robot runtime: the policy runs in one thread,
 the 100 Hz command layer (interpolation + p_cmd = p_policy - lambda f_ext, the simulator's own code) in
@@ -30,7 +32,7 @@ The lab URL and token may also come from FARDP_LAB_URL / FARDP_LAB_TOKEN."""
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", help="run folder with the stage checkpoints (as for fardp eval)")
-    p.add_argument("--task", help="dual_box_flip | dual_switch_toggle | dual_button_press")
+    add_task_argument(p, required=False)
     p.add_argument("--method", default="fardp", help="registered method of the run [fardp]")
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default=None,
                    help="FA-RDP mode policy [the run's runtime.mode_policy, else adaptive where it has Stage 2]")
@@ -126,14 +128,12 @@ def run(args) -> int:
     from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
     from fardp.eval.evaluate import sim_config_for
     from fardp.eval.records import REHEARSAL
-    from fardp.interfaces import TASK_NAMES
     from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.experiment import load_run_config
     from fardp.policies.runtime_config import with_runtime
 
-    if args.task not in TASK_NAMES:
-        raise SystemExit(f"fardp deploy: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    task_of(args, "deploy")
     run_dir = Path(args.policy)
     cfg = load_run_config(run_dir)
     policy, default_label, settled = load_policy(args, cfg, run_dir)

@@ -5,6 +5,7 @@ import argparse
 import json
 from pathlib import Path
 
+from fardp.commands.tasks import add_task_argument, task_of
 from fardp.seeds import DEVELOPMENT, FINAL
 
 HELP = "evaluate a trained run closed-loop in simulation (success, lanes, traces)"
@@ -33,7 +34,7 @@ the lab service ingests. Seeds default to the development block 10000+ (fardp/se
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", "--run", dest="policy", required=True,
                    help="run folder with the stage checkpoints, or a weights folder (fardp export weights)")
-    p.add_argument("--task", required=True, help="dual_box_flip | dual_switch_toggle | dual_button_press")
+    add_task_argument(p)
     p.add_argument("--trials", type=int, default=20, help="number of trials [20]")
     p.add_argument("--seeds", default=None, help="comma-separated seeds (overrides --trials/--seed-start)")
     p.add_argument("--seed-start", type=int, default=DEVELOPMENT.start,
@@ -88,9 +89,7 @@ def run(args) -> int:
     from fardp.config import to_dict
     from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
     from fardp.records import SUMMARY_FILE
-    from fardp.interfaces import TASK_NAMES
-    if args.task not in TASK_NAMES:
-        raise SystemExit(f"fardp eval: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    task_of(args, "eval")
     from fardp.policies.registry import build_policy, get_spec, method_names, runtime_options
     from fardp.policies.runtime_config import settle_runtime, with_runtime
     from fardp.vocabulary.runtime import tau_problem

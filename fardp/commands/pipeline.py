@@ -6,6 +6,8 @@ import json
 import time
 from pathlib import Path
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "run demos -> stage1 -> stage2 -> stage3 -> eval for one task (finished stages are not redone)"
 DESCRIPTION = """Run the whole FA-RDP pipeline on one simulated task.
 
@@ -24,7 +26,7 @@ command skips finished stages and resumes an interrupted one from its last check
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from fardp.pipeline import STAGE_ORDER
 
-    p.add_argument("--task", required=True)
+    add_task_argument(p)
     p.add_argument("--config", default="cpu-small", help="preset name or YAML path [cpu-small]")
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--stages", default=",".join(STAGE_ORDER), help=f"comma-separated subset [{','.join(STAGE_ORDER)}]")
@@ -40,11 +42,9 @@ def run(args) -> int:
     from tqdm.auto import tqdm
 
     from fardp.experiment import load_experiment, write_run_config
-    from fardp.interfaces import TASK_NAMES
     from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
 
-    if args.task not in TASK_NAMES:
-        raise SystemExit(f"fardp pipeline: unknown task {args.task!r} (tasks: {', '.join(TASK_NAMES)})")
+    task_of(args, "pipeline")
     stages = [s.strip() for s in args.stages.split(",") if s.strip()]
     unknown = [s for s in stages if s not in STAGE_ORDER]
     if unknown:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from fardp.commands.tasks import add_task_argument, task_of
+
 HELP = "write a PNG contact sheet of a scripted sim episode (wrist camera row, third-view row)"
 DESCRIPTION = """Run the scripted demonstrator on one seed of a sim task with both cameras on and write a grid
 of frames, evenly spaced over the episode: the wrist camera on the top row, the third view below.
@@ -13,7 +15,7 @@ example:
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--task", required=True, help="dual_box_flip, dual_switch_toggle, dual_button_press (or box/switch/button)")
+    add_task_argument(p)
     p.add_argument("--seed", type=int, default=0, help="episode seed (layout, hidden parameters, lane)")
     p.add_argument("--out", required=True, help="PNG file to write")
     p.add_argument("--frames", type=int, default=8, help="columns: instants of the episode (default 8)")
@@ -23,12 +25,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> int:
     from fardp.sim.render import render_episode
-    from fardp.sim.tasks import get_task
-
-    try:
-        get_task(args.task)
-    except KeyError as e:
-        raise SystemExit(f"fardp render: error: {e.args[0]}")
+    task_of(args, "render")
     from fardp.records import LANES
 
     if args.lane is not None and args.lane not in LANES:

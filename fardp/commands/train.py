@@ -27,7 +27,7 @@ Overrides are dotted config keys, e.g. stage1.optim.steps=2000 model.d_model=64 
 threads=1 sets every stage's optim.threads (older keys such as stage1.steps still work).
 A run resumes from the checkpoint in --out if one exists (same optimizer, EMA and RNG state)."""
 
-STAGES = ("stage1", "stage2", "stage3")
+from fardp.vocabulary.stages import TRAINING_STAGES as STAGES  # noqa: E402  (the stages `fardp train` runs)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

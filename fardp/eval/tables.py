@@ -9,8 +9,10 @@ loss). A variant is its own row everywhere, never pooled with its base method.
 """
 from __future__ import annotations
 
+from fardp.vocabulary.tasks import TASK_LABELS
+
 # the docs' column order (box, switch, button), with each task's column label
-TASK_COLUMNS = {"dual_box_flip": "Box", "dual_switch_toggle": "Switch", "dual_button_press": "Button"}
+TASK_COLUMNS = dict(TASK_LABELS)
 TASKS = list(TASK_COLUMNS)
 
 # title -> rows, in the docs' order; the id is what the lab's API names a table by

@@ -24,7 +24,7 @@ from pathlib import Path
 import torch
 import yaml
 
-from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, WEIGHTS_FORMAT, RunDir, load, sha256)
+from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, STAGES, WEIGHTS_FORMAT, RunDir, load, sha256)
 from fardp.vocabulary.runtime import CALIBRATION_FILE  # the run's τ, copied into the folder with the weights
 
 DTYPE = torch.float16
@@ -41,7 +41,7 @@ def detect_method(run: RunDir) -> str:
     from fardp.policies.registry import method_names
 
     for m in method_names():
-        if any((run.stage_dir(s) / f"{m}.pt").exists() for s in ("stage1", "stage2", "stage3")):
+        if any((run.stage_dir(s) / f"{m}.pt").exists() for s in STAGES):
             return m
     return "fardp"
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from fardp.vocabulary.runtime import DEFAULT_TAU
+
 
 @dataclass
 class OptimConfig:
@@ -42,7 +44,7 @@ class IndicatorConfig:
     # average" on every task. "none": Eq. 6 literally; then sigma scales with 1 / e in normalised action units
     # (on the button task sigma came out at ~500 before and ~4,000 in contact, and tau = 3.5 never chose l).
     e_reference: Literal["mean", "none"] = "mean"
-    tau: float = 3.5  # mode threshold: sigma > tau -> high-frequency sampler (calibrate per task)
+    tau: float = DEFAULT_TAU  # mode threshold: sigma > tau -> high-frequency sampler (calibrate per task)
     d_model: int = 64
     n_layers: int = 1
     n_heads: int = 4

@@ -10,6 +10,7 @@ import mujoco
 import numpy as np
 
 from fardp.sim.tasks.base import ContactTask, JointRef, TaskState, body_id, geom_id
+from fardp.vocabulary.tasks import BOX_FLIP
 
 TIP_RADIUS = 0.01
 BOX_X = 0.08  # m depth along x (pivot edge to back face)
@@ -24,8 +25,8 @@ BACKSTOP_LIMIT = 2.5  # N (at the push point) the backstop takes before it gives
 
 
 class DualBoxFlip(ContactTask):
-    name = "dual_box_flip"
-    xml_name = "dual_box_flip.xml"
+    name = BOX_FLIP
+    xml_name = f"{BOX_FLIP}.xml"
     correct_geoms = ("box",)
     wrong_geoms = ("box_stopper",)
     param_ranges = {"box_mass": (0.2, 0.6), "box_com_offset": (-0.01, 0.01), "box_friction": (0.05, 0.15)}

@@ -8,6 +8,7 @@ import mujoco
 import numpy as np
 
 from fardp.sim.tasks.base import LANE_HEIGHT, ContactTask, JointRef, TaskState, body_id
+from fardp.vocabulary.tasks import BUTTON_PRESS
 
 TIP_RADIUS = 0.01
 PRELOAD = 0.002  # m of spring preload at rest: the cap sits firmly on its lower stop
@@ -16,8 +17,8 @@ POST_CLICK_TRAVEL = 0.0025  # m from the click to the hard stop
 
 
 class DualButtonPress(ContactTask):
-    name = "dual_button_press"
-    xml_name = "dual_button_press.xml"
+    name = BUTTON_PRESS
+    xml_name = f"{BUTTON_PRESS}.xml"
     correct_geoms = ("button_cap",)
     wrong_geoms = ("button_panel", "button_bezel")
     param_ranges = {"button_stiffness": (400.0, 1200.0), "button_threshold": (0.003, 0.007)}

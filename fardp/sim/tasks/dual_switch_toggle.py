@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from fardp.sim.tasks.base import LANE_HEIGHT, ContactTask, JointRef, TaskState, body_id
+from fardp.vocabulary.tasks import SWITCH_TOGGLE
 
 TIP_RADIUS = 0.01
 THROW = 0.02  # m between the two detent positions
@@ -17,8 +18,8 @@ STOP_AFTER_CENTRE = 0.002  # m: the toggled handle rests against its end stop th
 
 
 class DualSwitchToggle(ContactTask):
-    name = "dual_switch_toggle"
-    xml_name = "dual_switch_toggle.xml"
+    name = SWITCH_TOGGLE
+    xml_name = f"{SWITCH_TOGGLE}.xml"
     correct_geoms = ("switch_handle", "switch_cap")
     wrong_geoms = ("switch_base", "switch_rail_l", "switch_rail_r")
     param_ranges = {"switch_force": (1.5, 10.0)}  # N peak detent force, just before centre

@@ -1,0 +1,27 @@
+"""THE list of config keys that do not change what a run computes: the lab's config key leaves them out
+(``fardp.config_key``), and so does a paper-tables results file's protocol header (``benchmarks/paper_tables.py``:
+its speed-only part). A bare name matches that key at any depth (``stage1.optim.threads``), a dotted name that
+one path."""
+from __future__ import annotations
+
+# how fast, where or how verbosely a run goes: rows trained with different ones belong in one table
+SPEED_ONLY_KEYS = (
+    "threads",       # intra-op CPU threads of a training stage or a policy
+    "workers",       # parallel demo-collection processes
+    "device",        # cpu / cuda: where it runs, not what it computes
+    "log_every",     # logging interval
+    "ckpt_every",    # checkpoint interval
+)
+# the realisation, not the config: trials of one config under other seeds are replicates of one result
+REPLICATE_KEYS = (
+    "seed",
+    "eval.seed_start",  # the evaluation's seed block
+    "eval.trials",      # how many trials, not how each one runs
+)
+NON_BEHAVIOURAL_KEYS = SPEED_ONLY_KEYS + REPLICATE_KEYS
+
+
+def matches(path: tuple[str, ...] | str, keys: tuple[str, ...]) -> bool:
+    """Whether the config key at ``path`` (parts, or dotted) is one of ``keys``."""
+    parts = tuple(path.split(".")) if isinstance(path, str) else path
+    return parts[-1] in keys or ".".join(parts) in keys
