@@ -5,7 +5,6 @@ endpoint hands the vocabularies to the dashboard."""
 from __future__ import annotations
 
 import ast
-import io
 import re
 import sys
 import tokenize
@@ -28,13 +27,22 @@ def _python_files():
                 yield path
 
 
+def _default_taus(path: Path):
+    """Lines where the number DEFAULT_TAU stands alone (a default, an assignment, an argument); one inside a list
+    or tuple is a point of a grid (a τ sweep), not the default."""
+    tree = ast.parse(path.read_text())
+    grids = {id(c) for node in ast.walk(tree) if isinstance(node, (ast.List, ast.Tuple, ast.Set)) for c in node.elts}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and type(node.value) is float and node.value == DEFAULT_TAU \
+                and id(node) not in grids:
+            yield node.lineno
+
+
 def _literals(path: Path):
-    """(line, value) of every string and number literal of a Python file (f-string parts included)."""
+    """(line, value) of every string literal of a Python file (f-string parts included)."""
     with open(path, "rb") as f:
         for tok in tokenize.tokenize(f.readline):
-            if tok.type == tokenize.NUMBER:
-                yield tok.start[0], tok.string
-            elif tok.type == tokenize.STRING:
+            if tok.type == tokenize.STRING:
                 try:
                     yield tok.start[0], ast.literal_eval(tok.string)
                 except (ValueError, SyntaxError):  # an f-string: its text between the fields
@@ -48,8 +56,9 @@ def test_no_task_name_or_default_tau_literal_outside_the_vocabulary():
     found = []
     for path in _python_files():
         for line, value in _literals(path):
-            if value in TASK_NAMES or value == CALIBRATION_FILE or value == repr(DEFAULT_TAU):
+            if value in TASK_NAMES or value == CALIBRATION_FILE:
                 found.append(f"{path.relative_to(ROOT)}:{line}: {value!r}")
+        found += [f"{path.relative_to(ROOT)}:{line}: {DEFAULT_TAU} (the default τ)" for line in _default_taus(path)]
     assert not found, "literal copies of fardp.vocabulary:\n" + "\n".join(found)
 
 
@@ -73,7 +82,7 @@ def test_the_alias_map_is_spelled_once():
 def test_aliases_resolve_and_an_unknown_task_has_one_message():
     assert [resolve_task(a) for a in ALIASES] == [ALIASES[a] for a in ALIASES]
     assert resolve_task(TASK_NAMES[0]) == TASK_NAMES[0]
-    with pytest.raises(UnknownTask, match=r"unknown task 'cup' \(tasks: .*aliases: box=") as e:
+    with pytest.raises(UnknownTask, match=r"unknown task 'cup'; known tasks: .*\(aliases: box=") as e:
         resolve_task("cup")
     assert isinstance(e.value, KeyError) and isinstance(e.value, ValueError)
 
@@ -102,17 +111,17 @@ def _unknown(name):
 
 
 def test_every_command_takes_an_alias(tmp_path):
-    """`fardp pipeline --task button` runs the button task (the demos stage of a tiny run, one episode)."""
+    """`fardp pipeline --task button` runs the button task (the demos stage of a tiny run, one episode): the
+    run records the full name, as every command stores it."""
+    import json
+
     from fardp.cli import main
 
     out = tmp_path / "run"
     assert main(["pipeline", "--task", "button", "--out", str(out), "--stages", "demos", "demos.episodes=1",
                  "demos.workers=1"]) == 0
-    import yaml
-
-    assert yaml.safe_load((out / "config.yaml").read_text())["demos"]["episodes"] == 1
-    done = (out / "demos" / "DONE.json").read_text()
-    assert TASK_NAMES[2] in done or "episodes" in done
+    assert json.loads((out / "demos" / "DONE.json").read_text())["task"] == ALIASES["button"]
+    assert json.loads((out / "spec.json").read_text())["task"] == ALIASES["button"]
 
 
 def test_the_meta_endpoint_hands_the_vocabularies_to_the_dashboard(tmp_path):

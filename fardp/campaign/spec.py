@@ -22,7 +22,7 @@ from pathlib import Path
 
 from fardp.config import ConfigError, from_dict, load_yaml, parse_override, to_dict
 from fardp.eval.tables import label as default_label
-from fardp.interfaces import TASK_NAMES
+from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.seeds import BLOCKS, CALIBRATION
 
 PROTOCOLS = ("v2",)

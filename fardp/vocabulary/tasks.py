@@ -25,6 +25,6 @@ def resolve_task(name: str) -> str:
     """The full task name of ``name`` (a full name or an alias); :class:`UnknownTask` names the valid ones."""
     full = ALIASES.get(name, name)
     if full not in TASK_NAMES:
-        raise UnknownTask(f"unknown task {name!r} (tasks: {', '.join(TASK_NAMES)}; "
-                          f"aliases: {', '.join(f'{k}={v}' for k, v in ALIASES.items())})")
+        raise UnknownTask(f"unknown task {name!r}; known tasks: {', '.join(TASK_NAMES)} "
+                          f"(aliases: {', '.join(f'{k}={v}' for k, v in ALIASES.items())})")
     return full
