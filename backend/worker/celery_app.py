@@ -6,15 +6,20 @@ from celery import signals
 
 from backend.broker import make_celery
 from backend.settings import get_settings
+from fardp import threads
 
+# Before anything loads torch: its OpenMP threads wait passively (fardp.threads), also in the pool's children.
+threads.set_wait_policy()
 app = make_celery(get_settings())
 
 
 @signals.worker_init.connect
-def _fresh_start(**_):
+def _fresh_start(sender=None, **_):
     from backend.worker import stopflag
 
     stopflag.clear(get_settings())  # a flag left by an earlier process with our pid
+    # the pool's processes (forked after this) share the cores: each job's stages get their share of threads
+    threads.configure_process(concurrency=getattr(sender, "concurrency", None))
 
 
 @signals.worker_shutting_down.connect

@@ -1,6 +1,7 @@
 """What a stage ran on, recorded beside its result so that a trial can be traced back to its code and demos:
 the git commit of the code the worker imported, and for the demos stage the sha256 of the dataset it wrote
-(``fardp.data.episodes.dataset_hash``: two runs share demos exactly when the hashes match)."""
+(``fardp.data.episodes.dataset_hash``: two runs share demos exactly when the hashes match); and the torch
+threads and OpenMP wait policy it ran with (``fardp.threads``; the job page's stage table shows the threads)."""
 from __future__ import annotations
 
 import os
@@ -9,6 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 
 import fardp
+from fardp import threads
 
 DEMOS_DATASET = Path("demos") / "demos.zarr"  # where the demos stage writes and the training stages read
 
@@ -39,7 +41,7 @@ def demos_sha256(workdir: Path) -> str | None:
 
 def for_stage(stage: str, workdir: Path) -> dict:
     """The ``provenance`` entry of a stage's stored result."""
-    out = {"commit": code_commit()}
+    out = {"commit": code_commit(), **threads.report()}  # called as the stage ends: the threads it ran with
     if stage == "demos":
         out["demos_sha256"] = demos_sha256(workdir)
     return out

@@ -11,6 +11,7 @@ import torch
 
 from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
+from fardp.threads import threads_for
 from fardp.timing import TimingConfig
 from fardp.policies.fardp.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
@@ -33,7 +34,7 @@ class ChunkedPolicy:
         self.model = model.eval()
         self.tm = model.cfg.timing
         self.adapter = ObsAdapter(model.cfg, normalizer, tuple(cameras))
-        self.nz, self.seed, self.threads = normalizer, seed, threads
+        self.nz, self.seed, self.threads = normalizer, seed, threads_for(threads)
         self.reset()
 
     def reset(self, seed: int | None = None) -> None:

@@ -15,6 +15,7 @@ import torch
 import torch.nn as nn
 from tqdm.auto import tqdm
 
+from fardp import threads
 from fardp.training.config import OptimConfig
 
 
@@ -100,7 +101,7 @@ def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], 
              check_cancel: Callable[[], None] = lambda: None, batch_size: int | None = None,
              desc: str = "train", show_progress: bool = True, stop_at: int | None = None) -> dict:
     """Optimise from ``state.step`` to ``cfg.steps`` (or ``stop_at``); returns the last metrics."""
-    torch.set_num_threads(cfg.threads)
+    n_threads = threads.apply(cfg.threads)  # the config's threads, at most this process's share of the cores
     end = cfg.steps if stop_at is None else min(stop_at, cfg.steps)
     bs = batch_size or cfg.batch_size
     state.model.train()
@@ -133,7 +134,7 @@ def run_loop(state: LoopState, cfg: OptimConfig, loss_fn: Callable[[LoopState], 
             sps = (state.step - n_last) * bs / max(now - t_last, 1e-9)
             t_last, n_last = now, state.step
             last = {"step": state.step, **info, "grad_norm": float(gn), "lr": state.scheduler.get_last_lr()[0],
-                    "samples_per_s": sps}
+                    "samples_per_s": sps, "threads": n_threads}
             bar.set_postfix(loss=f"{info.get('loss', float('nan')):.4f}")
             on_metrics(last)
         if state.step % cfg.ckpt_every == 0 or state.step == end:

@@ -128,6 +128,32 @@ def run_loop_stage(spec, workdir: Path, hooks, cfg=None) -> dict:
     return {"started_at": started_at, "steps": state.step}
 
 
+THREADS_STAGE = "threads_test"
+THREADS_REF = "lab_stages:run_threads_stage"
+
+
+def run_threads_stage(spec, workdir: Path, hooks, cfg=None) -> dict:
+    """A few steps of the real training loop asking for ``LAB_TEST_THREADS`` threads; reports what torch ran
+    with and the OpenMP environment the pool process had."""
+    import torch
+
+    from fardp.training.config import OptimConfig
+    from fardp.training.loop import make_state, run_loop
+
+    cfg = OptimConfig(steps=3, batch_size=8, lr=1e-2, warmup_steps=0, log_every=1, ckpt_every=1000,
+                      threads=int(os.environ.get("LAB_TEST_THREADS", "2")))
+    model = torch.nn.Linear(4, 1)
+    state = make_state(model, cfg, params=[{"params": list(model.parameters())}])
+
+    def loss_fn(st):
+        loss = ((st.model(torch.randn(8, 4, generator=st.torch_gen)) - 1.0) ** 2).mean()
+        return loss, {"loss": float(loss)}
+
+    run_loop(state, cfg, loss_fn, lambda st: None, hooks.on_metrics, hooks.check_cancel, show_progress=False)
+    return {"num_threads": torch.get_num_threads(), "omp_wait_policy": os.environ.get("OMP_WAIT_POLICY"),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS")}
+
+
 DEMOS_REF = "lab_stages:run_demos"
 
 

@@ -4,16 +4,17 @@ from __future__ import annotations
 import os
 
 from fardp import pipeline
-from lab_stages import LOOP_REF, LOOP_STAGE, REF, STAGE
+from lab_stages import LOOP_REF, LOOP_STAGE, REF, STAGE, THREADS_REF, THREADS_STAGE
 
 pipeline.STAGES.setdefault(STAGE, REF)
 pipeline.STAGES.setdefault(LOOP_STAGE, LOOP_REF)
+pipeline.STAGES.setdefault(THREADS_STAGE, THREADS_REF)
 
 from backend.settings import get_settings  # noqa: E402
 from backend.worker.celery_app import app  # noqa: E402
 
 if __name__ == "__main__":
-    # LAB_TEST_POOL=prefork: one pool child, as `fardp-lab worker` runs it (backend/cli.py)
-    pool = ["--pool=prefork", "-c", "1"] if os.environ.get("LAB_TEST_POOL") == "prefork" else ["--pool=solo"]
+    # LAB_TEST_POOL=prefork: one pool child (LAB_TEST_CONCURRENCY), as `fardp-lab worker` runs it (backend/cli.py)
+    pool = ["--pool=prefork", "-c", os.environ.get("LAB_TEST_CONCURRENCY", "1")] if os.environ.get("LAB_TEST_POOL") == "prefork" else ["--pool=solo"]
     app.worker_main(["worker", *pool, "--loglevel=INFO", "-Q", get_settings().queue,
                      "--without-heartbeat", "--without-gossip", "--without-mingle", "-n", f"lab-test-{os.getpid()}@%h"])

@@ -279,3 +279,29 @@ def test_a_graceful_stop_checkpoints_the_current_step_and_the_next_attempt_resum
     result = {k: v for k, v in job["stages"][0]["result"].items() if k != "provenance"}  # the lineage's
     assert result == {"started_at": stopped_at, "steps": 1000}, job["stages"]
     print(f"SIGTERM at step >= 520: checkpoint at step {stopped_at}, worker exited in {exit_s:.1f} s")
+
+
+@pytest.mark.parametrize("concurrency", [1, 2])
+def test_a_worker_stage_runs_its_share_of_the_cores_with_passive_openmp_threads(lab, workers, monkeypatch,
+                                                                                  concurrency):
+    """Issue 46: a prefork worker's pool processes share the usable cores (fardp.threads); a stage asking for 2
+    threads gets at most its share, libgomp waits passively, and the job row says what the stage ran with."""
+    from lab_stages import THREADS_REF, THREADS_STAGE
+
+    from fardp import threads
+
+    if concurrency == 2 and lab.settings.resolved_broker_url.startswith("redis"):
+        pytest.skip("one broker suffices for the concurrency case")
+    monkeypatch.setitem(pipeline.STAGES, THREADS_STAGE, THREADS_REF)
+    for key in ("OMP_WAIT_POLICY", "OMP_NUM_THREADS", threads.THREADS_ENV, threads.CONCURRENCY_ENV):
+        monkeypatch.delenv(key, raising=False)  # the worker starts from a plain environment
+    workers(LAB_TEST_POOL="prefork", LAB_TEST_CONCURRENCY=str(concurrency), LAB_TEST_THREADS="2")
+    r = lab.post("/jobs", {"task": "dual_button_press", "stages": [THREADS_STAGE]})
+    assert r.status_code == 201, r.text
+    job = wait_for(lab, r.json()["id"], lambda j: j["status"] in ("succeeded", "failed", "lost"), what="success")
+    assert job["status"] == "succeeded", job
+    expected = max(1, min(2, threads.usable_cores() // concurrency))
+    result = job["stages"][0]["result"]
+    assert result["num_threads"] == expected and result["omp_wait_policy"] == "PASSIVE", result
+    assert result["provenance"]["threads"] == expected and result["provenance"]["omp_wait_policy"] == "PASSIVE"
+    assert job["metrics"]["threads"] == expected  # shown on the job page while the stage runs

@@ -25,6 +25,7 @@ from fardp.policies.fardp.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
 from fardp.policies.runtime_config import run_tau
 from fardp.rundir import as_rundir
+from fardp.threads import threads_for
 from fardp.vocabulary.runtime import DEFAULT_TAU
 
 ModePolicy = Literal["adaptive", "l", "h"]
@@ -59,7 +60,7 @@ class FARDPPolicy:
         self.tau, self.mode_policy = tau, mode_policy
         self.ddim_steps = ddim_steps or self.cfg.diffusion.ddim_steps
         self.h_steps = h_steps  # 1 = one call at k = K (distilled); >1 = DDIM at every step (ImplicitRDP-style)
-        self.seed, self.threads = seed, threads
+        self.seed, self.threads = seed, threads_for(threads)
         self.reset()
 
     # ----- construction from a run folder -----------------------------------------------------------

@@ -23,7 +23,8 @@ function renderJob(j) {
   document.getElementById("job-message").textContent = `${pct(j.progress)} · ${j.message}`;
   document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", { dataset: { stage: s.name } },
     el("td", {}, s.name), el("td", { class: "stage-status" }, stageBadge(s)),
-    el("td", {}, pct(s.progress)), el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
+    el("td", {}, pct(s.progress)), el("td", { class: "stage-threads" }, stageThreads(s, j.metrics_history || [])),
+    el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
   document.getElementById("log-tail").textContent = j.log_tail || "";
   document.getElementById("job-error").textContent = j.error || "none";
   document.getElementById("cancel").disabled = FINAL.includes(j.status);
@@ -37,6 +38,14 @@ function stageBadge(s) {
   const skipped = s.status === "skipped" || (s.status === "succeeded" && s.result && s.result.skipped);
   const status = skipped ? "skipped" : s.status;
   return el("span", { class: `badge status-${status}`, title: skipped && s.result ? s.result.reason || "" : "" }, status);
+}
+
+// The threads a stage ran with: a finished stage's provenance says; a running one's latest metrics do.
+function stageThreads(s, history) {
+  const ran = s.result && s.result.provenance ? s.result.provenance.threads : null;
+  if (ran != null) return String(ran);
+  const last = history.filter((m) => m.stage === s.name && m.threads != null).pop();
+  return last ? String(last.threads) : "–";
 }
 
 // One curve per (stage, loss key): metrics_history entries look like {stage, step, loss, loss_l, ...}.
