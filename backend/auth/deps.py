@@ -44,6 +44,7 @@ def _authenticate(request: Request, session: Session) -> User:
         raise AppError(f"a request authenticated by the session cookie must send the {web_session.CSRF_HEADER} "
                        f"header to {request.method} (or use Authorization: Bearer)", 403)
     request.state.token_id = token_id
+    request.state.session_cookie = cookie  # a long-lived stream re-checks the session, not only its token
     return user
 
 

@@ -27,6 +27,7 @@ from sse_starlette.sse import EventSourceResponse
 from starlette.concurrency import run_in_threadpool
 
 from backend.bounds import QueryId
+from backend.auth import session as web_session
 from backend.auth.models import ROLES
 from backend.auth.service import user_for_token_id
 from backend.auth.deps import Viewer
@@ -86,9 +87,15 @@ async def events(request: Request, user: Viewer, session: SessionDep, job_id: Qu
     poll = settings.events_poll_s
     token_id = request.state.token_id  # the bearer token's, or the one the session cookie names
 
+    cookie = getattr(request.state, "session_cookie", None)  # set when the session cookie signed it in
+
     def still_allowed() -> bool:
         with factory() as s:
-            user = user_for_token_id(s, token_id)
+            if cookie:  # signing out (or revoking the token) ends the stream too
+                found = web_session.lookup(s, settings, cookie)
+                user = found[0] if found else None
+            else:
+                user = user_for_token_id(s, token_id)
             return user is not None and ROLES.index(user.role) >= ROLES.index("viewer")
 
     def news_if_allowed(recheck: bool):

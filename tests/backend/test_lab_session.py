@@ -134,3 +134,28 @@ def test_revoking_the_token_revokes_its_sessions_rows(lab):
         assert s.query(WebSession).one().revoked_at is not None
     lab.client.cookies.clear()
     assert lab.client.get("/api/v1/me", cookies={web_session.COOKIE: value}).status_code == 401
+
+
+def test_signing_out_closes_an_event_stream_the_cookie_opened(lab):
+    import threading
+    import time
+
+    value = _sign_in(lab, "viewer")
+    lab.client.cookies.clear()
+    opened, signed_out = threading.Event(), {}
+
+    def sign_out_once_open():
+        assert opened.wait(20), "the event stream never opened"
+        time.sleep(0.3)
+        signed_out["at"] = time.monotonic()
+        r = lab.client.delete("/api/v1/session", cookies={web_session.COOKIE: value})
+        assert r.status_code == 204
+
+    threading.Thread(target=sign_out_once_open).start()
+    with lab.client.stream("GET", "/api/v1/events", params={"timeout_s": 30},
+                           cookies={web_session.COOKIE: value}) as resp:
+        assert resp.status_code == 200
+        opened.set()
+        text = "".join(resp.iter_text())
+    assert time.monotonic() - signed_out["at"] < 5, "the stream outlived its session"
+    assert "event: error" in text
