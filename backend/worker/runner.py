@@ -26,11 +26,13 @@ from backend.artifacts import retention
 from backend.artifacts import service as artifacts
 from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import STAGE_DONE, Job, JobStage
+from backend.jobs.paths import check_paths
 from backend.jsonsafe import finite
 from backend.settings import Settings
 from backend.trials import service as trials
 from backend.worker import provenance, reuse, stopflag
 from fardp import pipeline
+from fardp.config import to_dict
 from fardp.eval.records import TrialRecord
 
 log = logging.getLogger(__name__)
@@ -373,6 +375,9 @@ class JobRunner:
         try:
             # once per job, from the config stored at submit (a preset edited since does not change it)
             cfg = pipeline.resolve_run_config(self.spec, self.workdir, self.config)
+            # the submit check again, under this worker's settings: a job queued before a folder was delisted
+            # (or written to the database by hand) reads no path the lab does not allow
+            check_paths(to_dict(cfg), [], self.settings)
             self._link_reused()
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos

@@ -132,3 +132,16 @@ def test_the_copied_dataset_keeps_no_link_even_when_one_appears_during_the_copy(
         given_demos.run_stage(SimpleNamespace(task="dual_button_press"), tmp_path / "run", hooks, cfg)
     for path in (tmp_path / "run").rglob("*"):
         assert not (path.is_file() and SECRET in path.read_text(errors="ignore")), path
+
+
+def test_the_worker_checks_the_paths_again_under_its_own_settings(lab, allowed):
+    """A job queued while a folder was allowed, run after an admin delisted it: it fails before reading it."""
+    from backend.worker.runner import run_job_attempt
+
+    dataset = write_two_mode_dataset(allowed / "arm.zarr", episodes=2, seconds=1.0)
+    job_id = _submit(lab, f"demos.dataset={dataset}").json()["id"]
+    delisted = lab.settings.model_copy(update={"dataset_dirs": ""})
+    assert run_job_attempt(delisted, job_id, 1) == "failed"
+    job = lab.get(f"/jobs/{job_id}", role="admin").json()
+    assert "FARDP_DATASET_DIRS" in job["message"] and job["stages"][0]["status"] != "succeeded"
+    assert not list(lab.settings.resolved_artifact_root.rglob("demos.zarr"))
