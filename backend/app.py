@@ -10,7 +10,7 @@ from fastapi.responses import JSONResponse, RedirectResponse
 from fastapi_offline import FastAPIOffline
 
 from backend.db import make_engine, make_session_factory
-from backend.errors import install_error_handler
+from backend.errors import install_error_handler, validation_body
 from backend.jobs.dispatch import Dispatcher
 from backend.limits import BodySizeLimit
 from backend.settings import Settings, get_settings
@@ -111,16 +111,7 @@ def create_app(settings: Settings | None = None, dispatcher=None, run_reaper: bo
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_request: Request, exc: RequestValidationError):
-        # Name the field in the message itself, e.g. "body.traces[0].values: Input should be ..."
-        errors = exc.errors()
-        parts = []
-        for e in errors[:5]:
-            loc = ".".join(str(x) if not isinstance(x, int) else f"[{x}]" for x in e["loc"]).replace(".[", "[")
-            parts.append(f"{loc}: {e['msg']}")
-        first = errors[0]["loc"] if errors else ()
-        return JSONResponse({"detail": "; ".join(parts), "field": ".".join(map(str, first)),
-                             "errors": [{"loc": list(e["loc"]), "msg": e["msg"]} for e in errors[:20]]},
-                            status_code=422)
+        return JSONResponse(validation_body(exc.errors()), status_code=422)  # fields named in words
 
     api = APIRouter(prefix=API_PREFIX)
     for r in _routers():

@@ -1,11 +1,15 @@
 """``fardp-lab``: run the lab service.
 
-    fardp-lab up [--data-dir DIR]   migrations, admin token on first start, then API + worker + viewer
+    fardp-lab up [--data-dir DIR] [--viewer-port N]  migrations, admin token on first start, then API + worker + viewer
     fardp-lab migrate               apply Alembic revisions to FARDP_DATABASE_URL
     fardp-lab token NAME [--role R [--set-role]]  create a user (if new) and print a fresh token
     fardp-lab api | worker | viewer one process (what docker-compose runs)
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
-    fardp-lab import-results FILE [--experiment NAME]  a benchmarks/paper_tables.py campaign as an experiment
+    fardp-lab import-results FILE [--experiment NAME] [--create]  a benchmarks/paper_tables.py campaign as an
+                                    experiment of the lab (a new lab only with --create)
+
+token and import-results find the lab as up does (--data-dir, else FARDP_DATA_DIR, else ./.lab) and, where
+there is none, say in one line which folder they looked in.
 """
 from __future__ import annotations
 
@@ -70,11 +74,28 @@ def _children(settings: Settings, with_worker: bool, with_viewer: bool) -> dict[
     return cmds
 
 
+def _existing_lab(args, command: str, hint: str = "") -> Settings | None:
+    """The settings of the lab ``up`` would run (same data folder), or None after one line on stderr naming
+    where no lab was found."""
+    from backend import labdir
+
+    source = labdir.data_dir_source(getattr(args, "data_dir", None))
+    settings = _settings(args)
+    try:
+        labdir.check(settings, source)
+    except labdir.NoLab as e:
+        print(f"fardp-lab {command}: {e}{hint}", file=sys.stderr)
+        return None
+    return settings
+
+
 def up(args) -> int:
     if args.host:
         os.environ["FARDP_API_HOST"] = args.host
     if args.port:
         os.environ["FARDP_API_PORT"] = str(args.port)
+    if args.viewer_port:
+        os.environ["FARDP_VIEWER_PORT"] = str(args.viewer_port)  # the viewer child and the pages read it
     settings = _settings(args)
     token = prepare(settings)
     from backend.supervisor import Supervisor
@@ -112,7 +133,9 @@ def token(args) -> int:
     from backend.auth.models import User
     from backend.db import make_engine, make_session_factory
 
-    settings = _settings(args)
+    settings = _existing_lab(args, "token")
+    if settings is None:
+        return 2
     engine = make_engine(settings.resolved_database_url)
     with make_session_factory(engine)() as s:
         user = s.scalar(select(User).where(User.name == args.name))
@@ -137,12 +160,16 @@ def token(args) -> int:
 
 
 def import_results(args) -> int:
-    """Migrate if needed, then import the campaign (``backend.experiments.campaign``) in one transaction."""
+    """Into the lab ``up`` runs (a new one only with ``--create``): migrate if needed, then import the campaign
+    (``backend.experiments.campaign``) in one transaction."""
     from backend.db import make_engine, make_session_factory
     from backend.errors import AppError
     from backend.experiments.campaign import import_campaign
 
-    settings = _settings(args)
+    settings = _settings(args) if args.create else _existing_lab(args, "import-results",
+                                                                 " (or add --create to make a new lab there)")
+    if settings is None:
+        return 2
     token_ = prepare(settings)
     if token_:
         print(f"admin token (shown once): {token_}", file=sys.stderr)
@@ -177,6 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data-dir", help="database, broker and artifacts live here (default ./.lab)")
     p.add_argument("--host")
     p.add_argument("--port", type=int)
+    p.add_argument("--viewer-port", type=int, help="the 3D viewer's port (default 8766, or FARDP_VIEWER_PORT)")
     p.add_argument("--no-worker", action="store_true")
     p.add_argument("--no-viewer", action="store_true")
     for name in ("migrate", "api", "worker", "viewer", "reap"):
@@ -187,11 +215,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--role", choices=["viewer", "annotator", "admin"],
                    help="a new user's role (default viewer); for an existing user it must match, unless --set-role")
     p.add_argument("--set-role", action="store_true", help="change an existing user's role to --role")
-    p.add_argument("--data-dir")
+    p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
     p = sub.add_parser("import-results", help="import a benchmarks/paper_tables.py campaign as an experiment")
     p.add_argument("file", help="a cell file (<task>/<row>.jsonl), a campaign folder, or its results .json")
     p.add_argument("--experiment", help="the experiment's name (default: the campaign's folder name)")
-    p.add_argument("--data-dir")
+    p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
+    p.add_argument("--create", action="store_true", help="make a new lab in the data folder if there is none")
     args = parser.parse_args(argv)
     if args.cmd == "up":
         return up(args)

@@ -9,6 +9,9 @@ class Side(BaseModel):
     kind: str = Field(description="job | experiment")
     id: int
     label: str
+    reused: list[str] = Field(default_factory=list, description="a job's stages reused from its source job (they "
+                              "trained there: their loss curves are the source job's)")
+    from_job: int | None = Field(None, description="the job those stages were reused from")
 
 
 class Group(BaseModel):

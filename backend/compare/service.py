@@ -118,6 +118,16 @@ def _suffix(key: tuple, keys: list[tuple]) -> str:
     return out
 
 
+# The diff's rows that are no config key: what a side is (method, task) and the τ its trials ran with, which
+# its config may not hold (runtime.tau unset: Stage 2's or a calibration's τ ran, as each trial records it).
+TAU_RAN = "τ that ran (trials)"
+
+
+def _tau_ran(session: Session, where):
+    taus = sorted(t for t in session.scalars(select(Trial.tau).where(where).distinct()) if t is not None)
+    return None if not taus else taus[0] if len(taus) == 1 else taus
+
+
 def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
     """(Side, config, loss history, [(Group, trials)]) per side."""
     out = []
@@ -132,7 +142,11 @@ def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
         groups = [(Group(side=side, label=label + ("" if k[0] == job.method else f" · {k[0]}") + _suffix(k, keys),
                          method=job.method, row=k[0], config_key=k[1], train_seed=k[2]), trials)
                   for k, trials in split]
-        out.append((Side(kind="job", id=job.id, label=label), job.config or {}, job.metrics_history or [], groups))
+        config = {"method": job.method, "task": job.task, TAU_RAN: _tau_ran(session, Trial.job_id == job.id),
+                  **(job.config or {})}
+        reused = [st.name for st in sorted(job.stages, key=lambda st: st.position) if st.status == "reused"]
+        out.append((Side(kind="job", id=job.id, label=label, reused=reused, from_job=job.from_job_id if reused else None),
+                    config, job.metrics_history or [], groups))
     for exp_id in experiment_ids:
         exp = session.get(Experiment, exp_id)
         if exp is None:
@@ -152,7 +166,8 @@ def _sides(session: Session, job_ids: list[int], experiment_ids: list[int]):
                 groups.append((Group(side=side, label=label, method=trials[0].method, row=k[0], config_key=k[1],
                                      train_seed=k[2], override_set=oset), trials))
         groups.sort(key=lambda g: (g[0].row or "", g[0].override_set is None, g[0].override_set or 0))
-        out.append((Side(kind="experiment", id=exp.id, label=exp.name), exp.grid or {}, [], groups))
+        out.append((Side(kind="experiment", id=exp.id, label=exp.name),
+                    {TAU_RAN: _tau_ran(session, Trial.experiment_id == exp.id), **(exp.grid or {})}, [], groups))
     return out
 
 

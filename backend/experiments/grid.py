@@ -5,17 +5,19 @@ from __future__ import annotations
 from collections import Counter
 from itertools import product
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.db import utcnow
 from backend.errors import AppError
 from backend.experiments.models import Experiment
-from backend.experiments.schemas import MAX_CELLS, ExperimentGrid, GridCell, GridProgress
+from backend.experiments.schemas import MAX_CELLS, CellResult, ExperimentGrid, GridCell, GridProgress
 from backend.jobs import reuse
 from backend.jobs import service as jobs
 from backend.jobs.models import Job
 from backend.jobs.schemas import JobCreate
+from backend.results.tally import Tally
+from backend.trials.models import Trial
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 from fardp.seeds import BLOCKS
@@ -59,15 +61,20 @@ def validate(session: Session, grid: ExperimentGrid, settings) -> dict:
     if n > MAX_CELLS:
         raise AppError(f"grid: {n} cells, more than the {MAX_CELLS} one experiment may launch", 422, "grid")
     data = grid.model_dump()
+    bad_sets, errors = [], []
     for i in range(len(grid.override_sets)):
         body = _job_body(data, {"method": grid.methods[0], "task": grid.tasks[0], "override_set": i}, None)
         try:
             preset, _ = jobs.validate(session, body, settings)
         except AppError as e:  # a job field of the grid: overrides come from the set, the rest from the grid
-            if e.field == "overrides":
-                raise AppError(f"grid.override_sets[{i}]: {e.message}", e.status, "grid.override_sets",
-                               extra=e.extra) from None
-            raise AppError(f"grid.{e.message}", e.status, f"grid.{(e.field or 'preset').split('[')[0]}") from None
+            if e.field != "overrides":
+                raise AppError(f"grid.{e.message}", e.status, f"grid.{(e.field or 'preset').split('[')[0]}") from None
+            # every bad set is reported, not only the first: a form shows each beside its line
+            bad_sets.append(f"grid.override_sets[{i}]: {e.message}")
+            errors += [{**err, "set": i} for err in e.extra.get("errors") or [{"override": None, "key": "overrides",
+                                                                                  "msg": e.message}]]
+    if bad_sets:
+        raise AppError("; ".join(bad_sets), 422, "grid.override_sets", extra={"errors": errors})
     for method in grid.methods:  # every cell's job runs these stages with no source job to reuse from
         try:
             reuse.check_runnable(grid.stages, method, [], None)
@@ -103,13 +110,27 @@ def progress(session: Session, exp: Experiment) -> GridProgress:
             others.append(job_id)
         else:
             by_cell[key] = (job_id, status, prog)
+    tallies = _results(session, [job_id for job_id, *_ in by_cell.values()])
     out = []
     for cell in (cells(exp.grid) if exp.grid else []):
         job_id, status, prog = by_cell.get((cell["method"], cell["task"], cell["override_set"]), (None, None, None))
+        tally = tallies.get(job_id)
         out.append(GridCell(**cell, overrides=exp.grid["override_sets"][cell["override_set"]], job_id=job_id,
-                            status=status, progress=prog))
+                            status=status, progress=prog, result=CellResult(**tally.fields()) if tally else None))
     # a launched cell without a job: its job was moved out of the experiment
     counts = Counter(c.status or ("no job" if exp.launched_at else "not launched") for c in out)
     return GridProgress(experiment_id=exp.id, launched_at=exp.launched_at, cells=out,
                         counts=dict(counts.most_common()),
                         other_jobs=others)
+
+
+def _results(session: Session, job_ids: list[int]) -> dict[int, Tally]:
+    """Success k/n (aborted apart) of each job's trials, as annotated: one GROUP BY for the whole grid."""
+    tallies: dict[int, Tally] = {}
+    if not job_ids:
+        return tallies
+    for job_id, outcome, count in session.execute(
+            select(Trial.job_id, Trial.eff_outcome, func.count()).where(Trial.job_id.in_(job_ids))
+            .group_by(Trial.job_id, Trial.eff_outcome)):
+        tallies.setdefault(job_id, Tally()).add(outcome, count)
+    return tallies

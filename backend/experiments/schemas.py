@@ -44,6 +44,15 @@ class ExperimentOut(BaseModel):
     launched_at: datetime | None = None
 
 
+class CellResult(BaseModel):
+    k: int
+    n: int = Field(description="trials that ended (aborted ones are not counted)")
+    rate: float | None
+    ci_low: float
+    ci_high: float
+    aborted: int
+
+
 class GridCell(BaseModel):
     method: str
     task: str
@@ -52,6 +61,8 @@ class GridCell(BaseModel):
     job_id: int | None
     status: str | None = Field(description="the job's status; null before the grid is launched")
     progress: float | None
+    result: CellResult | None = Field(None, description="success k/n of the job's trials (as annotated), with "
+                                        "the Wilson 95% interval; null before the job has a trial")
 
 
 class GridProgress(BaseModel):

@@ -36,7 +36,7 @@ def _tables(session, source, experiment_id, annotated_only, job_id, verdict="ann
     s = service.summary(session, experiment_id=experiment_id, source=source, annotated_only=annotated_only,
                         job_id=job_id, verdict=verdict)
     return {"source": source, "experiment_id": experiment_id, "verdict": verdict, "trials": s.trials,
-            **build_tables(s.rates)}
+            "aborted": sum(r.aborted for r in s.rates), **build_tables(s.rates)}
 
 
 @router.get("/tables")

@@ -15,11 +15,13 @@ from fardp.eval.stats import wilson
 
 
 def _cell(rate: SuccessRate | None) -> dict:
+    # the aborted trials are named beside k/n ("3 aborted, not counted"), never dropped without a word
     if rate is None or rate.n == 0:
-        return {"k": 0, "n": 0, "rate": None, "ci": None, "config_keys": [], "mixed_configs": False,
-                "train_seeds": [], "mixed_train_seeds": False}
+        return {"k": 0, "n": 0, "rate": None, "ci": None, "aborted": rate.aborted if rate else 0,
+                "config_keys": rate.config_keys if rate else [], "mixed_configs": False,
+                "train_seeds": rate.train_seeds if rate else [], "mixed_train_seeds": False}
     # a cell that pools trials of more than one config or trained network is flagged, never shown as one silently
-    return {"k": rate.k, "n": rate.n, "rate": rate.rate, "ci": [rate.ci_low, rate.ci_high],
+    return {"k": rate.k, "n": rate.n, "rate": rate.rate, "ci": [rate.ci_low, rate.ci_high], "aborted": rate.aborted,
             "config_keys": rate.config_keys, "mixed_configs": len(rate.config_keys) > 1,
             "train_seeds": rate.train_seeds, "mixed_train_seeds": len(rate.train_seeds) > 1}
 
@@ -38,8 +40,9 @@ def _row(row: str, by_key: dict[tuple[str, str], SuccessRate], tasks: list[str])
 
 
 def build_tables(rates: list[SuccessRate]) -> dict:
-    """``{"tasks": [...], "tables": [{id, title, rows}], "lanes": [...]}`` for the rows present."""
-    by_key = {(r.row, r.task): r for r in rates if r.n > 0}
+    """``{"tasks": [...], "tables": [{id, title, rows}], "lanes": [...]}`` for the rows present: those with a
+    trial, also one whose trials were all aborted (its cells say so: a table never reads "no trials" over them)."""
+    by_key = {(r.row, r.task): r for r in rates if r.n > 0 or r.aborted > 0}
     present = sorted({m for m, _ in by_key})
     tasks = vocabulary.ordered_tasks({t for _, t in by_key} | set(vocabulary.TASKS))
     tables = []

@@ -85,6 +85,13 @@ def compare(request: Request):
     return _page(request, "compare.html", "compare")
 
 
+@router.get("/favicon.ico")
+def favicon():
+    # browsers ask for it on every page; without it each page logs a 404
+    return FileResponse(FRONTEND / "static" / "favicon.ico", media_type="image/x-icon",
+                        headers={"Cache-Control": "public, max-age=86400"})
+
+
 @router.get("/vendor/plotly-{version}.min.js")
 def plotly_js(version: str):
     path, installed = _plotly_js()

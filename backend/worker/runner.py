@@ -389,6 +389,8 @@ class JobRunner:
                 self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks, cfg)
                 self._maybe_flush(force=True)
+                with self.lock:  # the stage is done: no later flush may write its last reported fraction back
+                    self._stage_progress = None
                 skipped = bool((result or {}).get("skipped"))
                 # the lineage (backend.lineage) reads the commit and the demos hash from here
                 result = {**(result or {}), "provenance": provenance.for_stage(stage, self.workdir)}

@@ -39,7 +39,7 @@ def _expected(folder: Path) -> dict[str, tuple[int, int]]:
 
 def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
     data = tmp_path / "lab"
-    assert main(["import-results", str(DEMO), "--data-dir", str(data)]) == 0
+    assert main(["import-results", str(DEMO), "--data-dir", str(data), "--create"]) == 0
     out = capsys.readouterr().out
     assert "experiment 'protocol_v2_switch_demo'" in out and "200 new" in out
     lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
@@ -61,7 +61,7 @@ def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
     assert (camp["demos_hash"], camp["commit"], camp["latency"]) == (header["demos_hash"], header["commit"],
                                                                      header["latency"])
     assert detail["channels"] == [] and detail["seed"] == rows[0]["seed"] and detail["tau"] == rows[0]["tau"]
-    # idempotent: the same file again adds nothing
+    # idempotent: the same file again adds nothing (into the lab that is there now: no --create)
     assert main(["import-results", str(DEMO), "--data-dir", str(data)]) == 0
     assert "0 new" in capsys.readouterr().out
     assert lab.get(f"/trials?experiment_id={exp['id']}").json()["total"] == 200
@@ -69,7 +69,7 @@ def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
 
 def test_cells_without_a_config_stay_apart_and_same_named_rows_do_not_collide(tmp_path, capsys):
     data = tmp_path / "lab"
-    assert main(["import-results", str(HARNESS), "--data-dir", str(data), "--experiment", "harness"]) == 0
+    assert main(["import-results", str(HARNESS), "--data-dir", str(data), "--experiment", "harness", "--create"]) == 0
     lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
     want = _expected(HARNESS)
     assert lab.get("/trials?limit=1").json()["total"] == sum(n for _, n in want.values())  # 6 cells, no uid clash
@@ -83,13 +83,13 @@ def test_cells_without_a_config_stay_apart_and_same_named_rows_do_not_collide(tm
 def test_a_file_that_is_no_campaign_is_refused(tmp_path, capsys):
     bad = tmp_path / "notes.txt"
     bad.write_text("hello")
-    assert main(["import-results", str(bad), "--data-dir", str(tmp_path / "lab")]) == 2
+    assert main(["import-results", str(bad), "--data-dir", str(tmp_path / "lab"), "--create"]) == 2
     assert "not a campaign cell" in capsys.readouterr().err
     cell = tmp_path / "camp" / "dual_switch_toggle" / "fardp.jsonl"
     cell.parent.mkdir(parents=True)
     cell.write_text(json.dumps({"header": {"task": "dual_switch_toggle", "method": "not_a_method"}}) + "\n"
                     + json.dumps({"seed": 1, "success": True}) + "\n")
-    assert main(["import-results", str(cell.parent.parent), "--data-dir", str(tmp_path / "lab")]) == 2
+    assert main(["import-results", str(cell.parent.parent), "--data-dir", str(tmp_path / "lab"), "--create"]) == 2
     assert "method" in capsys.readouterr().err
 
 
@@ -105,7 +105,7 @@ def test_a_results_file_brings_the_rows_it_carried_over_from_other_files(tmp_pat
     want = sorted((t, base_method(m), s["k"], s["n"]) for (t, m), s in cells.items())
     assert len({(t, m) for t, m, _, _ in want}) < len(want)  # a variant shares its method with its base row
     data = tmp_path / "lab"
-    assert main(["import-results", str(results), "--data-dir", str(data)]) == 0
+    assert main(["import-results", str(results), "--data-dir", str(data), "--create"]) == 0
     assert "experiment 'retest_v4'" in capsys.readouterr().out
     lab = Lab(f"sqlite:///{data / 'lab.sqlite'}", tmp_path / "api")
     # by config key each row of the file is its own group, with the file's k/n

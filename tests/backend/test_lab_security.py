@@ -286,7 +286,7 @@ def test_a_body_parsed_off_the_loop_keeps_its_schema_and_its_422s(lab):
     bad["traces"][0]["rate_hz"] = -1.0
     r = lab.post("/trials", bad)
     assert r.status_code == 422 and r.json()["field"] == "body.traces.0.rate_hz", r.text
-    assert r.json()["detail"].startswith("body.traces[0].rate_hz: "), r.text
+    assert r.json()["detail"].startswith("traces[0].rate_hz: must be "), r.text
     r = lab.post("/trials/bulk", {"trials": [trial(), {**trial(), "uid": "x"}]})
     assert r.status_code == 422 and r.json()["field"] == "body.trials.1.uid", r.text
     headers = {"Authorization": f"Bearer {lab.tokens['admin']}"}

@@ -195,3 +195,14 @@ export function clearFieldErrors(form) {
 
 export const pct = (x) => (x === null || x === undefined ? "–" : `${(100 * x).toFixed(1)}%`);
 export const when = (iso) => (iso ? new Date(iso).toLocaleString() : "");
+
+// A success count where the work is shown (a job, a grid cell): "3/5 · 60% [23–88%]" with the Wilson 95%
+// interval, and the aborted trials named, never dropped silently. `r`: {k, n, rate, ci_low, ci_high, aborted}.
+export function successBadge(r) {
+  if (!r) return el("span", { class: "success empty" }, "no trials yet");
+  const ci = r.n ? ` [${(100 * r.ci_low).toFixed(0)}–${(100 * r.ci_high).toFixed(0)}%]` : "";
+  return el("span", { class: "success", title: "successes / trials that ended, Wilson 95% interval",
+    dataset: { k: r.k, n: r.n, aborted: r.aborted } },
+  el("span", { class: "kn" }, `${r.k}/${r.n}`), r.n ? ` · ${pct(r.rate)}` : "", el("span", { class: "ci" }, ci),
+  r.aborted ? el("span", { class: "aborted" }, ` · ${r.aborted} aborted, not counted`) : "");
+}

@@ -29,11 +29,20 @@ function renderDiff(data) {
 function plotLosses(data) {
   const div = document.getElementById("loss-compare");
   const stages = [...new Set(data.losses.map((c) => c.stage))];
+  // a side without curves says why: its training stages were reused from another job (whose page has them)
+  const note = document.getElementById("loss-notes");
+  note.replaceChildren(...data.sides.map((s, i) => [s, i]).filter(([s, i]) => s.reused.length
+    && !data.losses.some((c) => c.side === i)).map(([s]) => el("li", { dataset: { side: s.id } },
+    `${s.label}: no loss curves, it reused ${s.reused.join(", ")} from `,
+    s.from_job ? el("a", { href: `/jobs/${s.from_job}` }, `job ${s.from_job}`) : "its source job",
+    ", which trained them (compare that job for its curves).")));
   if (!stages.length) {
-    div.textContent = "No loss curves: the sides are not jobs, or reported none yet.";
+    div.textContent = note.children.length ? "" : "No loss curves: the sides are not jobs, or reported none yet.";
     return;
   }
-  const layout = { height: 220 * stages.length + 60, margin: { t: 10, r: 10, b: 40, l: 60 }, legend: { orientation: "h" },
+  // the legend above the panels: below them it sat on the last x axis's title
+  const layout = { height: 220 * stages.length + 60, margin: { t: 10, r: 10, b: 40, l: 60 },
+    legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom" },
     grid: { rows: stages.length, columns: 1, pattern: "independent", roworder: "top to bottom" } };
   const traces = data.losses.map((c) => {
     const n = stages.indexOf(c.stage) + 1;
@@ -100,8 +109,8 @@ async function plotPair(data, index) {
         line: { ...line, dash: ch === "fx" ? "solid" : "dot" } });
     }
   });
-  await Plotly.newPlot(div, traces, {
-    height: 560, margin: { t: 20, r: 20, b: 40, l: 60 }, legend: { orientation: "h" },
+  await Plotly.newPlot(div, traces, { // the legend above the plot: below it, it sat on the t (s) axis title
+    height: 560, margin: { t: 20, r: 20, b: 40, l: 60 }, legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom" },
     grid: { rows: 3, columns: 1, pattern: "coupled", roworder: "top to bottom" }, xaxis: { title: { text: "t (s)" } },
     yaxis: { title: { text: "σ" }, domain: [0.62, 1] },
     yaxis2: { title: { text: "mode" }, domain: [0.42, 0.56], tickvals: [0, 1], ticktext: ["l", "h"], range: [-0.2, 1.2] },
@@ -142,6 +151,21 @@ async function load(query) {
   await setUpPairs(data);
 }
 
+// A comparison needs two sides: with fewer, say so in place of the (empty) tables, not as an error banner.
+function loadOrExplain(query) {
+  const ids = (text) => text.split(",").filter((x) => x.trim());
+  const n = new Set(ids(query.jobs)).size + new Set(ids(query.experiments)).size;
+  const body = document.getElementById("compare-body");
+  const hint = document.getElementById("compare-need-two");
+  body.hidden = n < 2;
+  hint.hidden = n >= 2;
+  if (n >= 2) return load(query);
+  hint.textContent = `A comparison needs two or more sides; this names ${n === 1 ? "one" : "none"}. `
+    + "Add another job or experiment above (e.g. Jobs 3,7 or Experiments 1,2), or both kinds together.";
+  setJsonTwin("/compare", query);
+  return Promise.resolve();
+}
+
 async function main() {
   await startPage();
   const query = { jobs: readQuery().jobs || "", experiments: readQuery().experiments || "" };
@@ -152,9 +176,9 @@ async function main() {
     const q = { jobs: form.jobs.value.replaceAll(" ", ""), experiments: form.experiments.value.replaceAll(" ", "") };
     writeQuery(q);
     root.dataset.ready = "false";
-    load(q).then(() => { root.dataset.ready = "true"; }).catch(showPageError);
+    loadOrExplain(q).then(() => { root.dataset.ready = "true"; }).catch(showPageError);
   });
-  if (query.jobs || query.experiments) await load(query);
+  if (query.jobs || query.experiments) await loadOrExplain(query);
   root.dataset.ready = "true";
 }
 

@@ -1,6 +1,6 @@
 // One experiment: its grid as a table (method, task) × override set, each cell its job's live status; the
 // launch button queues one job per cell.
-import { api, el, events, pct, setJsonTwin, showPageError, startPage, streamOpened, when } from "./api.js";
+import { api, el, events, pct, setJsonTwin, showPageError, startPage, streamOpened, successBadge, when } from "./api.js";
 
 const root = document.getElementById("experiment-root");
 const experimentId = Number(root.dataset.experimentId);
@@ -9,7 +9,8 @@ let timer = null;
 function cellView(c) {
   if (!c.job_id) return el("span", { class: "empty" }, "not launched");
   return el("span", {}, el("a", { href: `/jobs/${c.job_id}` }, `job ${c.job_id}`), " ",
-    el("span", { class: `badge status-${c.status}` }, c.status), " ", el("span", { class: "hint" }, pct(c.progress)));
+    el("span", { class: `badge status-${c.status}` }, c.status), " ", el("span", { class: "hint" }, pct(c.progress)),
+    c.result ? el("div", { class: "cell-result" }, successBadge(c.result)) : "");
 }
 
 function renderGrid(exp, g) {

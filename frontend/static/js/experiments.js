@@ -25,11 +25,23 @@ function checkboxes(box, name, values, checked) {
 
 const checkedValues = (name) => [...form.querySelectorAll(`input[name="${name}"]:checked`)].map((i) => i.value);
 
-// one set per line, "a=1; b=2"; a line "-" is the preset as it is; no line at all: one set, the preset
+// one set per line, "a=1; b=2"; a line "-" is the preset as it is; no line at all: one set, the preset.
+// setLines[i]: the textarea line (from 1) set i came from, so that an error names the line the user wrote.
+let setLines = [];
 function overrideSets(text) {
-  const lines = text.split("\n").map((l) => l.trim()).filter(Boolean);
-  const sets = lines.map((l) => (l === "-" ? [] : l.split(";").map((s) => s.trim()).filter(Boolean)));
+  const lines = text.split("\n").map((l, i) => [l.trim(), i + 1]).filter(([l]) => l);
+  setLines = lines.map(([, n]) => n);
+  const sets = lines.map(([l]) => (l === "-" ? [] : l.split(";").map((s) => s.trim()).filter(Boolean)));
   return sets.length ? sets : [[]];
+}
+
+// Every bad override set, each under the line it came from ("line 3: stage1.optim.lr=-1 must be > 0").
+function showSetErrors(err) {
+  const slot = form.querySelector('[data-error-for="grid"]');
+  const line = (set) => setLines[set] ?? set + 1;
+  slot.replaceChildren(el("ul", { class: "errors" }, ...err.errors.map((e) =>
+    el("li", { dataset: { line: line(e.set), key: e.key } }, `line ${line(e.set)}: ${e.msg}`))));
+  form.override_sets.setAttribute("aria-invalid", "true");
 }
 
 function formBody() {
@@ -52,7 +64,12 @@ async function create(ev) {
     const exp = await api("/experiments", { method: "POST", body: formBody() });
     location.href = `/experiments/${exp.id}`;
   } catch (err) {
-    showFieldError(form, err);
+    if (err.field === "grid.override_sets" && err.errors && err.errors.every((e) => Number.isInteger(e.set))) {
+      clearFieldErrors(form);
+      showSetErrors(err);
+    } else {
+      showFieldError(form, err);
+    }
   }
 }
 

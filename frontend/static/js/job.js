@@ -1,6 +1,6 @@
 // One job: live progress (server-sent events), loss curves, log tail, checkpoints, cancel and retry.
 import { API, api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showPageError, startPage,
-  streamOpened, token, when } from "./api.js";
+  streamOpened, successBadge, token, when } from "./api.js";
 import { renderLineage } from "./lineage.js";
 
 const root = document.getElementById("job-root");
@@ -9,6 +9,9 @@ const FINAL = ["succeeded", "failed", "cancelled", "lost"];
 let refreshing = null;
 let again = false; // an event came during the refresh in flight
 
+// The job's eval outcome where the work is: k/n of its trials (as annotated) with the Wilson 95% interval.
+let evalResult = null;
+
 function renderJob(j) {
   root.dataset.status = j.status;
   const badge = document.getElementById("job-status");
@@ -16,7 +19,7 @@ function renderJob(j) {
   badge.className = `badge status-${j.status}`;
   const experiment = j.experiment_id ? el("a", { href: `/experiments/${j.experiment_id}` }, j.experiment_id) : "–";
   const facts = [["launched by", j.launched_by || "–"], ["experiment", experiment], ["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
-    ["seed", j.seed], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
+    ["seed", j.seed], ["eval result", successBadge(evalResult)], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
     ["created", when(j.created_at)], ["started", when(j.started_at)], ["finished", when(j.finished_at)]];
   document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
   document.getElementById("job-progress-bar").style.width = `${(100 * j.progress).toFixed(1)}%`;
@@ -29,7 +32,7 @@ function renderJob(j) {
   document.getElementById("job-error").textContent = j.error || "none";
   document.getElementById("cancel").disabled = FINAL.includes(j.status);
   document.getElementById("retry").disabled = !["queued", "failed", "cancelled", "lost"].includes(j.status);
-  plotLosses(j.metrics_history || []);
+  plotLosses(j.metrics_history || [], j);
 }
 
 // A stage with nothing to do for the method (stage 2 of a baseline) is "skipped", with its reason; rows written
@@ -49,7 +52,7 @@ function stageThreads(s, history) {
 }
 
 // One curve per (stage, loss key): metrics_history entries look like {stage, step, loss, loss_l, ...}.
-function plotLosses(history) {
+function plotLosses(history, j) {
   const curves = new Map();
   history.forEach((m, i) => {
     for (const [k, v] of Object.entries(m)) {
@@ -62,7 +65,7 @@ function plotLosses(history) {
   });
   const div = document.getElementById("loss-plot");
   if (!curves.size) {
-    div.textContent = "No loss reported yet.";
+    div.replaceChildren(noLossReason(j));
     return;
   }
   if (!div.dataset.plotted) div.textContent = "";
@@ -71,8 +74,20 @@ function plotLosses(history) {
   const positive = [...curves.values()].every((c) => c.y.every((v) => v > 0));
   Plotly.react(div, [...curves.values()], {
     height: 320, margin: { t: 10, r: 10, b: 40, l: 60 }, xaxis: { title: { text: "step" } },
-    yaxis: { title: { text: "loss" }, type: positive ? "log" : "linear" }, legend: { orientation: "h" },
+    // the legend above the plot: below it, it sat on the x axis's title
+    yaxis: { title: { text: "loss" }, type: positive ? "log" : "linear" },
+    legend: { orientation: "h", x: 0, y: 1.02, yanchor: "bottom" },
   }, { displaylogo: false, responsive: true });
+}
+
+// Why there is no curve: the stages that train were reused from the source job (their curves are there), or none
+// reported a loss yet.
+function noLossReason(j) {
+  const reused = j.stages.filter((s) => s.status === "reused").map((s) => s.name);
+  if (!reused.length) return "No loss reported yet.";
+  const source = j.from_job ? el("a", { href: `/jobs/${j.from_job}` }, `job ${j.from_job}`) : "its source job";
+  return el("span", { class: "no-loss reused" }, `No loss curves here: ${reused.join(", ")} were reused from `, source,
+    ", which trained them (its loss curves are on its page).");
 }
 
 async function renderCheckpoints() {
@@ -84,7 +99,10 @@ async function renderCheckpoints() {
 }
 
 async function refresh() {
-  const j = await api(`/jobs/${jobId}`);
+  const [j, summary] = await Promise.all([api(`/jobs/${jobId}`), api("/results/summary", { params: { job_id: jobId } })]);
+  // a job's trials are of its one method and task (rates of several: "its results" link has them apart)
+  const mine = summary.rates.filter((r) => r.n || r.aborted);
+  evalResult = mine.length === 1 ? mine[0] : null;
   renderJob(j);
   await renderCheckpoints();
   renderLineage(document.getElementById("lineage"), await api(`/jobs/${jobId}/lineage`));

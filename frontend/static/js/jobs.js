@@ -9,10 +9,22 @@ const rows = new Map(); // job id -> <tr>
 function jobRow(j) {
   return el("tr", { dataset: { jobId: j.id, status: j.status } },
     el("td", {}, el("a", { href: `/jobs/${j.id}` }, j.id)), el("td", {}, j.task), el("td", {}, j.method),
-    el("td", {}, j.preset), el("td", {}, j.stages.map((s) => s.name).join(" → ")),
+    el("td", {}, j.preset), el("td", { class: "stages" }, stagesView(j)),
     el("td", { class: "status" }, el("span", { class: `badge status-${j.status}` }, j.status)),
     el("td", { class: "progress-cell" }, pct(j.progress)), el("td", { class: "message" }, j.message),
     el("td", {}, when(j.created_at)));
+}
+
+// The stages a job runs, and apart from them those it reused from its source job (from_job): an eval-only job
+// does not read "demos → … → eval" as if it had run them all.
+function stagesView(j) {
+  const reused = j.stages.filter((s) => s.status === "reused").map((s) => s.name);
+  const ran = j.stages.filter((s) => s.status !== "reused").map((s) => s.name);
+  if (!reused.length) return ran.join(" → ");
+  const source = j.from_job ? el("a", { href: `/jobs/${j.from_job}` }, `job ${j.from_job}`) : "its source job";
+  return [el("span", { class: "runs" }, ran.join(" → ")), " ",
+    el("span", { class: "reused", title: "read-only from the source job's run folder, not run again" },
+      "(reused from ", source, `: ${reused.join(", ")})`)];
 }
 
 function updateRow(ev) {

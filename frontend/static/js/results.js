@@ -22,11 +22,13 @@ function mixedFlag(nKeys) {
 }
 
 function cell(c, task) {
-  if (!c || c.n === 0) return el("td", { class: "empty", dataset: { task } }, "–");
+  if (!c || (c.n === 0 && !c.aborted)) return el("td", { class: "empty", dataset: { task } }, "–");
   const ci = c.ci ? `[${(100 * c.ci[0]).toFixed(0)}–${(100 * c.ci[1]).toFixed(0)}%]` : "";
-  return el("td", { class: c.mixed_configs ? "mixed" : undefined, dataset: { task, k: c.k, n: c.n, mixed: c.mixed_configs } },
+  return el("td", { class: c.mixed_configs ? "mixed" : undefined, dataset: { task, k: c.k, n: c.n, aborted: c.aborted || 0, mixed: c.mixed_configs } },
     el("span", { class: "kn" }, `${c.k}/${c.n}`),
     el("span", { class: "rate" }, ` ${pct(c.rate)} `), el("span", { class: "ci" }, ci),
+    c.aborted ? el("div", { class: "aborted", title: "stopped before the run judged them: not in k/n" },
+      `${c.aborted} aborted, not counted`) : null,
     c.mixed_configs ? mixedFlag(c.config_keys.length) : null,
     c.mixed_train_seeds ? el("span", { class: "flag", title: "trials of several trained networks (training seeds "
       + c.train_seeds.join(", ") + "): group by training seed to split them" }, ` ${c.train_seeds.length} networks`) : null);
@@ -62,7 +64,8 @@ async function loadGroups(s) {
         return el("td", { class: k === "config_key" ? "mono" : undefined }, v === null || v === undefined ? "–" : v);
       }),
       el("td", { class: "kn" }, `${r.k}/${r.n}`), el("td", {}, pct(r.rate)),
-      el("td", { class: "ci" }, r.n ? `[${(100 * r.ci_low).toFixed(0)}–${(100 * r.ci_high).toFixed(0)}%]` : ""),
+      el("td", { class: "ci" }, r.n ? `[${(100 * r.ci_low).toFixed(0)}–${(100 * r.ci_high).toFixed(0)}%]` : "",
+        r.aborted ? el("div", { class: "aborted" }, `${r.aborted} aborted, not counted`) : ""),
       el("td", { title: Object.entries(r.config_keys).map(([k, n]) => `${k || "no config"}: ${n}`).join("\n") },
         r.mixed_configs ? mixedFlag(nKeys) : (Object.keys(r.config_keys)[0] || "no config")));
   }));
@@ -118,6 +121,11 @@ async function load() {
     const box = document.getElementById("tables");
     box.replaceChildren(...data.tables.map((t) => renderTable(t, data.tasks, data.source)));
     if (!data.tables.length) box.append(el("p", { class: "hint" }, `No ${s.source} trials yet.`));
+    const banner = document.getElementById("source-banner");
+    if (data.trials) {
+      banner.append(` ${data.trials} ${s.source} trial${data.trials === 1 ? "" : "s"}`,
+        data.aborted ? el("span", { class: "aborted" }, `, ${data.aborted} of them aborted, not counted`) : "", ".");
+    }
     renderLanes(data.lanes, data.tasks);
     await loadGroups(s);
   } catch (err) {
