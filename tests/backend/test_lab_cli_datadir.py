@@ -10,7 +10,7 @@ import pytest
 from backend.cli import main
 
 REPO = Path(__file__).resolve().parents[2]
-DEMO = REPO / "benchmarks" / "results" / "protocol_v2_switch_demo" / "dual_switch_toggle" / "fardp.jsonl"
+DEMO = REPO / "benchmarks" / "studies" / "results" / "protocol_v2_switch_demo" / "dual_switch_toggle" / "fardp.jsonl"
 
 
 @pytest.fixture(autouse=True)
