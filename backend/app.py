@@ -24,6 +24,7 @@ def _routers() -> list[APIRouter]:
     from backend.annotations.endpoints import router as annotations
     from backend.artifacts.endpoints import router as checkpoints
     from backend.auth.endpoints import router as auth
+    from backend.campaigns.endpoints import router as campaigns
     from backend.compare.endpoints import router as compare
     from backend.events.endpoints import router as events
     from backend.experiments.endpoints import router as experiments
@@ -34,7 +35,8 @@ def _routers() -> list[APIRouter]:
     from backend.runfolder.endpoints import router as runfolder
     from backend.trials.endpoints import router as trials
 
-    return [meta, auth, experiments, jobs, checkpoints, trials, lineage, runfolder, annotations, results, compare, events]
+    return [meta, auth, experiments, jobs, checkpoints, trials, lineage, runfolder, annotations, results, compare, events,
+            campaigns]
 
 
 def _openapi(app: FastAPI) -> dict:

@@ -7,6 +7,8 @@
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
     fardp-lab import-results FILE [--experiment NAME] [--create]  a benchmarks/paper_tables.py campaign as an
                                     experiment of the lab (a new lab only with --create)
+    fardp-lab campaign submit FILE   a campaign spec (campaigns/*.yaml): its jobs go to the workers
+    fardp-lab campaign status|tables|verdicts|export|pause|resume NAME [--json]
 
 token and import-results find the lab as up does (--data-dir, else FARDP_DATA_DIR, else ./.lab) and, where
 there is none, say in one line which folder they looked in.
@@ -164,6 +166,7 @@ def import_results(args) -> int:
     (``backend.experiments.campaign``) in one transaction."""
     from backend.db import make_engine, make_session_factory
     from backend.errors import AppError
+    from backend.campaigns.imports import import_into_campaign, spec_for
     from backend.experiments.campaign import import_campaign
 
     settings = _settings(args) if args.create else _existing_lab(args, "import-results",
@@ -177,7 +180,12 @@ def import_results(args) -> int:
     try:
         with make_session_factory(engine)() as s:
             try:
-                report = import_campaign(s, Path(args.file), args.experiment)
+                spec = Path(args.spec) if args.spec else (None if args.experiment else spec_for(Path(args.file)))
+                if spec is not None:  # a committed campaign spec: the cells become that campaign's
+                    report, camp = import_into_campaign(s, Path(args.file), spec)
+                    print(f"fardp-lab import-results: campaign {camp.name!r} (id {camp.id}) from {spec}")
+                else:
+                    report = import_campaign(s, Path(args.file), args.experiment)
             except AppError as e:  # nothing was committed: the import is all or nothing
                 print(f"fardp-lab import-results: {e.message}", file=sys.stderr)
                 return 2
@@ -193,6 +201,84 @@ def import_results(args) -> int:
     print(f"fardp-lab import-results: experiment {report.experiment!r} (id {report.experiment_id}): "
           f"{len(report.cells)} cells, {report.trials} trials, {report.created} new "
           f"(/results?experiment_id={report.experiment_id})")
+    return 0
+
+
+def campaign(args) -> int:
+    """``fardp-lab campaign ...`` on the lab's database (as the API's reaper does, it queues what can run)."""
+    import json
+
+    from backend.campaigns import report, service
+    from backend.db import make_engine, make_session_factory
+    from backend.errors import AppError
+    from backend.jobs.dispatch import Dispatcher
+
+    settings = _settings(args)
+    prepare(settings)
+    engine = make_engine(settings.resolved_database_url)
+    dispatcher = Dispatcher(settings)
+    out = sys.stdout
+    try:
+        with make_session_factory(engine)() as s:
+            try:
+                if args.action == "submit":
+                    camp, created = service.submit(s, Path(args.target).read_text(), None, dispatcher, settings)
+                    service.commit(s)
+                    print(f"fardp-lab campaign: {camp.name!r} (id {camp.id}, experiment {camp.experiment_id}): "
+                          f"{len(created)} job(s) queued", file=out)
+                    return 0
+                camp = service.get(s, args.target)
+                if args.action == "pause":
+                    n = service.pause(s, camp)
+                    service.commit(s)
+                    print(f"fardp-lab campaign: {camp.name!r} paused ({n} queued job(s) cancelled)", file=out)
+                    return 0
+                if args.action == "resume":
+                    n, created = service.resume(s, camp, dispatcher, settings)
+                    service.commit(s)
+                    print(f"fardp-lab campaign: {camp.name!r} resumed ({n} job(s) requeued, {len(created)} new)",
+                          file=out)
+                    return 0
+                if camp.status == "running":  # every look queues what has become ready
+                    service.advance(s, camp, dispatcher, settings)
+                    service.commit(s)
+                if args.action == "status":
+                    st = report.status(s, camp)
+                    if args.json:
+                        print(json.dumps(st), file=out)
+                    else:
+                        print(f"{st['campaign']}: {st['status']}, {st['jobs']} job(s); cells "
+                              + ", ".join(f"{k} {v}" for k, v in sorted(st["counts"].items())), file=out)
+                        for c in st["cells"]:
+                            print(f"  {c['row']:<16} {c['task']:<20} seed {c['train_seed']:<3} {c['block']:<12} "
+                                  f"{c['state']:<10} {c['detail']}", file=out)
+                elif args.action == "tables":
+                    if args.json:
+                        for c in report.cells(s, camp):
+                            print(json.dumps(c), file=out)
+                    else:
+                        t = report.tables(s, camp)
+                        for table in t["tables"]:
+                            print(f"\n{table['title']} ({table['block']} block)", file=out)
+                            print(f"{'row':<40}" + "".join(f"{x['label']:>22}" for x in t["tasks"]), file=out)
+                            for r in table["rows"]:
+                                print(f"{r['label']:<40}" + "".join(f"{r['cells'][x['name']]['text']:>22}"
+                                                                    for x in t["tasks"]), file=out)
+                elif args.action == "verdicts":
+                    v = report.verdicts(s, camp)
+                    if args.json:
+                        print(json.dumps(v), file=out)
+                    for block in ([] if args.json else v):
+                        print(f"{block['block']} block\n{block['text']}", file=out)
+                elif args.action == "export":
+                    for r in report.trial_rows(s, camp):
+                        print(json.dumps(r), file=out)
+                service.commit(s)
+            except AppError as e:
+                print(f"fardp-lab campaign {args.action}: {e.message}", file=sys.stderr)
+                return 2
+    finally:
+        engine.dispose()
     return 0
 
 
@@ -218,10 +304,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
     p = sub.add_parser("import-results", help="import a benchmarks/paper_tables.py campaign as an experiment")
     p.add_argument("file", help="a cell file (<task>/<row>.jsonl), a campaign folder, or its results .json")
-    p.add_argument("--experiment", help="the experiment's name (default: the campaign's folder name)")
+    p.add_argument("--experiment", help="the experiment's name (default: the campaign's folder name); a file "
+                   "imported under its own name becomes no campaign")
+    p.add_argument("--spec", help="the campaign spec its cells must follow [campaigns/<results stem>.yaml, if any]")
     p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
     p.add_argument("--create", action="store_true", help="make a new lab in the data folder if there is none")
+    p = sub.add_parser("campaign", help="submit a campaign spec, or show / pause / resume / export a campaign")
+    p.add_argument("action", choices=["submit", "status", "tables", "verdicts", "export", "pause", "resume"])
+    p.add_argument("target", help="submit: the spec file (campaigns/*.yaml); otherwise the campaign's name or id")
+    p.add_argument("--json", action="store_true", help="status, verdicts: one JSON object; tables: one per cell")
+    p.add_argument("--data-dir")
     args = parser.parse_args(argv)
+    if args.cmd == "campaign":
+        return campaign(args)
     if args.cmd == "up":
         return up(args)
     if args.cmd == "token":

@@ -2,10 +2,11 @@
 from backend.annotations.models import Annotation
 from backend.artifacts.models import Checkpoint
 from backend.auth.models import ApiToken, User, WebSession
+from backend.campaigns.models import Campaign, CampaignNode
 from backend.db import Base
 from backend.experiments.models import Experiment
 from backend.jobs.models import Job, JobStage
 from backend.trials.models import TraceChannel, Trial
 
-__all__ = ["Annotation", "ApiToken", "Base", "Checkpoint", "Experiment", "Job", "JobStage", "TraceChannel",
+__all__ = ["Annotation", "ApiToken", "Base", "Campaign", "CampaignNode", "Checkpoint", "Experiment", "Job", "JobStage", "TraceChannel",
            "Trial", "User", "WebSession"]

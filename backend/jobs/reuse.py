@@ -28,16 +28,37 @@ def needs(stage: str, method: str) -> list[str]:
     return [s for s in pipeline.STAGE_ORDER[:pipeline.STAGE_ORDER.index(stage)] if applies(s, method)]
 
 
+# the stages a job of another method may reuse from a source job: demos are every method's (a task's demo set
+# serves all its rows); a method evaluated from another's run (HF alone, HF-distilled alone: FA-RDP's) reuses all
+# of it; one whose Stage 1 is another's network (Consistency: FA-RDP's) reuses up to that Stage 1
+SHARED_BY_EVERY_METHOD = ("demos",)
+
+
+def reusable_from(method: str, source_method: str) -> tuple[str, ...]:
+    """The pipeline stages a ``method`` job may reuse from a finished ``source_method`` job."""
+    from fardp.policies.registry import METHODS
+
+    if method == source_method:
+        return pipeline.STAGE_ORDER
+    spec = METHODS.get(method)
+    if spec is not None and spec.evaluates_run_of == source_method:
+        return pipeline.STAGE_ORDER
+    if spec is not None and spec.stage1_of == source_method:
+        return ("demos", "stage1")
+    return SHARED_BY_EVERY_METHOD
+
+
 def source_job(session: Session, from_job: int, task: str, method: str) -> Job:
     """The job named by ``from_job``, refused (a 422 naming ``from_job``) unless it is finished and of the same
-    task and method: its checkpoints were trained for that policy on that task."""
+    task: its checkpoints were trained on that task. A source of another method is checked against the stages
+    reused from it (:func:`check_method`)."""
     src = session.get(Job, from_job)
     if src is None:
         raise AppError(f"from_job: there is no job {from_job}", 422, "from_job")
     if src.status not in FINAL_STATES:
         raise AppError(f"from_job: job {from_job} is {src.status}; only a finished job's run folder can be reused",
                        422, "from_job")
-    for what, mine, theirs in (("task", task, src.task), ("method", method, src.method)):
+    for what, mine, theirs in (("task", task, src.task),):
         if mine != theirs:
             raise AppError(f"from_job: job {from_job} ran {what} {theirs!r}, not {mine!r}; its stages cannot be "
                            f"reused by a {mine!r} job", 422, "from_job")
@@ -48,13 +69,25 @@ def source_job(session: Session, from_job: int, task: str, method: str) -> Job:
 
 def reused_stages(stages: list[str], method: str, src: Job | None) -> list:
     """The source's finished stage rows this job reuses: those before the first stage it runs (a later one would
-    not match what it runs anew)."""
+    not match what it runs anew) that apply to its method (a distillation reuses no Stage 2)."""
     if src is None:
         return []
     known = [s for s in stages if s in pipeline.STAGE_ORDER]
     first = pipeline.STAGE_ORDER.index(known[0]) if known else len(pipeline.STAGE_ORDER)
     earlier = set(pipeline.STAGE_ORDER[:first])
-    return [st for st in src.stages if st.name in earlier and st.status in STAGE_DONE]
+    return [st for st in src.stages if st.name in earlier and st.status in STAGE_DONE
+            and (src.method == method or applies(st.name, method))]
+
+
+def check_method(method: str, src: Job, reused: list) -> None:
+    """Refuse (422) reusing from a job of another method anything but what :func:`reusable_from` allows: its
+    checkpoints were trained for another policy."""
+    allowed = reusable_from(method, src.method)
+    wrong = [st.name for st in reused if st.name not in allowed]
+    if wrong:
+        raise AppError(f"from_job: job {src.id} ran method {src.method!r}, not {method!r}; its stages cannot be "
+                       f"reused by a {method!r} job ({', '.join(wrong)}: only {', '.join(allowed)} can be)", 422,
+                       "from_job")
 
 
 def check_runnable(stages: list[str], method: str, reused: list[str], from_job: int | None) -> None:

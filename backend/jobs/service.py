@@ -75,6 +75,8 @@ def plan_stages(session: Session, body: JobCreate) -> list[JobStage]:
     it runs; a list that cannot run (the eval alone with nothing to reuse) is a 422 naming what is missing."""
     src = reuse.source_job(session, body.from_job, body.task, body.method) if body.from_job is not None else None
     reused = reuse.reused_stages(body.stages, body.method, src)
+    if src is not None:
+        reuse.check_method(body.method, src, reused)
     reuse.check_runnable(body.stages, body.method, [st.name for st in reused], body.from_job)
     rows = [JobStage(position=i, name=st.name, status="reused", progress=1.0, result=reuse.reused_result(st))
             for i, st in enumerate(reused)]

@@ -22,13 +22,15 @@ SIGMA_FIELDS = ("sigma_pre_contact_mean", "sigma_in_contact_mean")
 
 
 def cells(session: Session, verdict: str = "annotated", train_seed: int | None = None,
-          **filters) -> tuple[dict[tuple[str, str], Cell], dict[tuple[str, str], list]]:
+          seed_range: tuple[int, int] | None = None, **filters) -> tuple[dict[tuple[str, str], Cell], dict[tuple[str, str], list]]:
     """((row, task) -> Cell, (row, task) -> the training seeds it pools, where several)."""
     outcome_col, lane_col, _ = verdict_columns(verdict)
     stmt = select(func.coalesce(Trial.row, Trial.method), Trial.task, Trial.seed, outcome_col, lane_col,
                   Trial.train_seed, Trial.info).order_by(Trial.id)
     if train_seed is not None:
         stmt = stmt.where(Trial.train_seed == train_seed)
+    if seed_range is not None:  # one seed block (a campaign's final or confirmation block)
+        stmt = stmt.where(Trial.seed >= seed_range[0], Trial.seed < seed_range[1])
     rows: dict[tuple[str, str], list[dict]] = defaultdict(list)
     seeds: dict[tuple[str, str], set] = defaultdict(set)
     for row, task, seed, outcome, lane, tseed, info in session.execute(_filtered(stmt, **filters)):

@@ -22,6 +22,7 @@ from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
 from fardp.config_key import row_of, tau_of, train_seed_of, trial_config_key
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
+from fardp.eval.trial_rows import trial_row
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 
@@ -194,6 +195,10 @@ def _same_or_409(session: Session, stored: Trial, trial: TrialIn, channels: list
                        extra={"differs": diffs, "trial_id": stored.id})
 
 
+TRIAL_SUMMARY_FIELDS = ("first_mode", "pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean",
+                        "latency_charged_median_ms", "latency_measured_median_ms")
+
+
 def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
                   experiment_id: int | None) -> tuple[Trial, bool]:
     """A :class:`TrialRecord` from an eval stage. The NaN policy is the robot upload queue's
@@ -202,12 +207,23 @@ def ingest_record(session: Session, record: TrialRecord, job_id: int | None,
     from fardp.robot.upload import finite_channels
 
     record, _ = finite_channels(record)
+    info = dict(record.info)
+    job = referenced_row(session, Trial.job_id, job_id) if job_id is not None else None
+    cell = (job.grid_cell if job is not None else None) or {}
+    for key in ("row", "train_seed"):  # a campaign's eval job names the row it runs (a variant: fardp_eq3)
+        if cell.get(key) is not None and key not in info:
+            info[key] = cell[key]
+    # the per-trial summary a committed cell keeps (first mode, σ around contact, latency medians): the claims'
+    # verdicts read it from here, as they read it from a cell's JSONL
+    for key, value in trial_row(record).items():
+        if key in TRIAL_SUMMARY_FIELDS and value is not None and key not in info:
+            info[key] = value
     traces = [TraceIn(channel=name, dtype="f8", values=_b64(tr.values), t=_b64(tr.t))
               for name, tr in record.traces.items()]
     trial = TrialIn(uid=record.uid, task=record.task, method=record.method, outcome=record.outcome,
                     source=record.source, seed=record.seed, failure_category=record.failure_category,
                     lane=record.lane, duration_s=record.duration_s, abort_reason=record.abort_reason,
-                    info=dict(record.info), config=record.config, experiment_id=experiment_id, job_id=job_id,
+                    info=info, config=record.config, experiment_id=experiment_id, job_id=job_id,
                     traces=traces)
     return ingest(session, [trial], None, field="trial")[0]
 

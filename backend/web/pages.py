@@ -45,6 +45,11 @@ def results(request: Request):
     return _page(request, "results.html", "results")
 
 
+@router.get("/campaigns/{campaign}")
+def campaign(request: Request, campaign: str):
+    return _page(request, "campaign.html", "campaign", campaign=campaign)
+
+
 @router.get("/trials")
 def trials(request: Request):
     return _page(request, "trials.html", "trials")

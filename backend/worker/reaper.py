@@ -67,3 +67,9 @@ def reaper_loop(session_factory, settings: Settings, dispatcher, stop: threading
             resend(session_factory, settings, dispatcher)
         except Exception:
             log.exception("outbox pass failed")
+        try:  # queue the campaigns' jobs whose sources have finished (backend.campaigns)
+            from backend.campaigns.service import advance_all
+
+            advance_all(session_factory, settings, dispatcher)
+        except Exception:
+            log.exception("campaign pass failed")

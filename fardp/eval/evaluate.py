@@ -104,4 +104,7 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     # the threshold FA-RDP ran with (runtime.tau, RUN/calibration.json or Stage 2's), as each trial records it: a later
     # calibration can tell whether this evaluation still holds
     tau = records[0].info.get("tau") if records else None
-    return {**summarize(records), "wall_s": time.perf_counter() - t0, "tau": tau}
+    # the share of control steps in the high-frequency mode, as `fardp calibrate` measures it (its tie-break)
+    h_share = [float(np.mean(r.traces["mode"].values)) for r in records if "mode" in r.traces]
+    return {**summarize(records), "wall_s": time.perf_counter() - t0, "tau": tau,
+            "h_share": float(np.mean(h_share)) if h_share else 0.0}

@@ -33,12 +33,13 @@ def _own_data_dir_env(monkeypatch):
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("retest")
-    assert main(["import-results", str(RESULTS), "--data-dir", str(tmp / "lab")]) == 0
+    assert main(["import-results", str(RESULTS), "--data-dir", str(tmp / "lab"), "--create"]) == 0
     from backend.settings import get_settings
 
     get_settings.cache_clear()
     lab = Lab(f"sqlite:///{tmp / 'lab' / 'lab.sqlite'}", tmp / "api")
     (exp,) = lab.get("/experiments").json()["items"]
+    lab.data_dir = tmp / "lab"
     return lab, exp["id"]
 
 
@@ -150,3 +151,43 @@ def test_two_trainings_of_one_config_are_two_replicates_not_one_cell(sqlite_url,
     assert [g["label"] for g in data["groups"]] == ["replicates · fardp · train seed 7", "replicates · fardp · train seed 8"]
     (t,) = data["tests"]
     assert (t["mcnemar"]["n"], t["mcnemar"]["only_a"], t["mcnemar"]["only_b"]) == (2, 2, 0)
+
+
+def test_the_import_is_a_campaign_whose_cli_tables_and_verdicts_are_the_docs(imported, capsys):
+    """retest_v4.json has its spec committed (campaigns/retest_v4.yaml): imported, it is that campaign."""
+    lab, exp = imported
+    capsys.readouterr()
+    assert main(["campaign", "tables", "retest_v4", "--json", "--data-dir", str(lab.data_dir)]) == 0
+    cells = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
+    results = json.loads(RESULTS.read_text())["results"]
+    assert sorted((c["row"], c["task"], c["k"], c["n"]) for c in cells) == sorted(
+        (row, task, s["k"], s["n"]) for row, per in results.items() for task, s in per.items())
+    assert {(c["train_seed"], c["block"]) for c in cells} == {(0, "final")}
+    assert main(["campaign", "verdicts", "retest_v4", "--data-dir", str(lab.data_dir)]) == 0
+    block = _block()
+    doc = block[block.index("```\n") + 4:block.index("\n```", block.index("```\n"))]
+    assert capsys.readouterr().out == f"final block\n{doc}\n"
+    page = lab.get("/campaigns/retest_v4/tables").json()
+    ablations = next(t for t in page["tables"] if t["id"] == "ablations")
+    assert [r["row"] for r in ablations["rows"]] == ["implicit_rdp", "wrench_blind", "fardp", "fardp_eq3"]
+    st = lab.get("/campaigns/retest_v4").json()
+    assert st["counts"] == {"done": 33} and st["status"] == "finished"
+    rows = lab.get("/campaigns/retest_v4/trials.jsonl").text.splitlines()
+    assert len(rows) == 33 * 100 and {"row", "task", "train_seed", "seed", "success"} <= set(json.loads(rows[0]))
+
+
+def test_a_cell_made_under_another_protocol_is_refused(tmp_path, capsys):
+    data = json.loads(RESULTS.read_text())
+    cell = data["results"]["rdp"]["dual_switch_toggle"]
+    src = RESULTS.parent / cell["trials_file"]
+    header, rows = read_cell(src)
+    header["config"]["stage1"]["optim"]["steps"] = 2000  # another budget
+    dst = tmp_path / "retest_v4" / "dual_switch_toggle" / "rdp.jsonl"
+    dst.parent.mkdir(parents=True)
+    dst.write_text("\n".join(json.dumps(x) for x in [{"header": header}, *rows]) + "\n")
+    small = {**data, "results": {"rdp": {"dual_switch_toggle": {**cell, "trials_file": "retest_v4/dual_switch_toggle/rdp.jsonl"}}}}
+    (tmp_path / "retest_v4.json").write_text(json.dumps(small))
+    spec = REPO / "campaigns" / "retest_v4.yaml"
+    assert main(["import-results", str(tmp_path / "retest_v4.json"), "--spec", str(spec), "--create", "--data-dir",
+                 str(tmp_path / "lab")]) == 2
+    assert "made under another protocol" in capsys.readouterr().err

@@ -1,0 +1,64 @@
+"""``fardp-lab import-results`` of a results file whose campaign spec is committed (``campaigns/<stem>.yaml``, or
+``--spec FILE``): the cells become the trials of that campaign's experiment, and the campaign shows them (its
+tables, verdicts and per-trial rows, as if its jobs had run). Every cell is checked against the spec first: a
+row the spec does not name, or a cell whose stored config is not the one the spec gives that row on that task
+(made under another protocol), is refused, named, and nothing is imported."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.campaigns.models import Campaign
+from backend.campaigns.service import parse
+from backend.db import utcnow
+from backend.errors import AppError
+from backend.experiments.campaign import cell_files, import_campaign
+from fardp.config import ConfigError, to_dict
+from fardp.config_key import config_key, train_seed_of
+from fardp.eval.trial_rows import read_cell
+
+SPECS = Path(__file__).resolve().parent.parent.parent / "campaigns"
+
+
+def spec_for(results: Path) -> Path | None:
+    """The committed spec of a results file: campaigns/<its stem>.yaml, if there is one."""
+    path = SPECS / f"{Path(results).stem}.yaml"
+    return path if path.is_file() else None
+
+
+def check_cells(spec, path: Path) -> None:
+    from fardp.experiment import config_from_stored
+
+    _, cells = cell_files(path)
+    for where, file in cells:
+        task, row = where.rsplit("/", 1)
+        if row not in spec.rows or task not in spec.tasks:
+            raise AppError(f"{where}: the campaign {spec.name!r} has no row {row!r} on {task}", 422, "file")
+        header, _ = read_cell(file)
+        stored = header.get("config") or {}
+        try:
+            theirs = config_key(to_dict(config_from_stored(stored)))
+        except ConfigError as e:
+            raise AppError(f"{where}: its stored config does not load ({e})", 422, "file") from None
+        seed = train_seed_of(stored) or 0
+        if theirs != config_key(to_dict(spec.config(row, task, seed))):
+            raise AppError(f"{where}: made under another protocol than the campaign {spec.name!r} (its config is "
+                           "not the one the spec gives this row on this task)", 422, "file")
+
+
+def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id: int | None = None):
+    spec = parse(Path(spec_path).read_text())
+    check_cells(spec, path)
+    report = import_campaign(session, path, spec.name, user_id)
+    camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
+    if camp is None:
+        camp = Campaign(name=spec.name, spec=to_dict(spec), spec_text=Path(spec_path).read_text(),
+                        experiment_id=report.experiment_id, status="finished", created_by=user_id,
+                        created_at=utcnow(), updated_at=utcnow())
+        session.add(camp)
+        session.flush()
+    elif camp.experiment_id != report.experiment_id:
+        raise AppError(f"campaign {spec.name!r} keeps its trials in another experiment", 409, "file")
+    return report, camp

@@ -1,0 +1,311 @@
+"""A campaign in the lab: a spec (``fardp.campaign.spec``) turned into a DAG of jobs, advanced as its jobs finish.
+
+The nodes, each one job built on its source with ``from_job`` and queued on the lab's workers:
+
+- ``demos/<task>``: the task's demos, once; every training of the task builds on it;
+- ``train/<row>/<task>/<seed>``: one training per (owning row, task, training seed), all three stages (those a
+  method lacks are skipped);
+- ``distil/<row>/<task>/<seed>``: a row whose Stage 1 is another row's network (Consistency on FA-RDP's): its own
+  distillation on that training;
+- ``calibrate/<row>/<task>/<seed>/<tau>``: for a row with the run-time option τ, one evaluation per threshold on
+  the calibration block (kept out of the campaign's experiment: no table pools them); the best success rate
+  wins, ties to the larger high-frequency share (``fardp.commands.calibrate.best_row``);
+- ``eval/<row>/<task>/<seed>/<block>/<first seed>+<n>``: the cell's evaluation; a row sharing a training
+  (HF alone, HF-distilled alone) evaluates the owner's run.
+
+A node is created once its sources have succeeded, and never twice (its key is unique), so :func:`advance` can run
+any number of times (the reaper runs it on every pass, ``fardp-lab campaign`` on every call): a paused campaign
+creates nothing, a resumed or extended one only what it lacks. A later submission of the same name extends the
+campaign (more trials, training seeds, rows, blocks or tasks) and is refused if it changes the protocol or a row
+already made (``check_extension``): a row made under another protocol is never a cell of this campaign.
+"""
+from __future__ import annotations
+
+import yaml
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.campaigns.models import Campaign, CampaignNode
+from backend.db import utcnow
+from backend.errors import AppError
+from backend.experiments.models import Experiment
+from backend.jobs import service as jobs
+from backend.jobs.models import Job
+from backend.jobs.schemas import JobCreate
+from fardp.campaign.spec import CampaignSpec, parse_spec
+from fardp.config import ConfigError, to_dict
+
+# what a later submission may not change: the protocol every cell was made under
+FROZEN = ("protocol", "preset", "overrides", "latency", "latency_profile", "calibration", "float16_rows",
+          "equivalence_margin")
+TRAIN_STAGES = ["stage1", "stage2", "stage3"]
+
+
+def parse(text: str) -> CampaignSpec:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise AppError(f"spec: not YAML ({e})", 422, "spec") from None
+    if not isinstance(data, dict):
+        raise AppError("spec: a campaign spec is a mapping", 422, "spec")
+    try:
+        return parse_spec(data)
+    except ConfigError as e:
+        raise AppError(f"spec: {e}", 422, "spec") from None
+
+
+def spec_of(camp: Campaign) -> CampaignSpec:
+    return parse_spec(camp.spec)
+
+
+def get(session: Session, name_or_id: str | int) -> Campaign:
+    camp = session.get(Campaign, int(name_or_id)) if str(name_or_id).isdigit() else None
+    camp = camp or session.scalar(select(Campaign).where(Campaign.name == str(name_or_id)))
+    if camp is None:
+        raise AppError(f"campaign: there is no campaign {name_or_id!r}", 404, "campaign")
+    return camp
+
+
+def check_extension(old: CampaignSpec, new: CampaignSpec) -> None:
+    """Refuse (409, naming the key) a submission that would change what the campaign's cells were made under."""
+    def refuse(key: str, why: str):
+        raise AppError(f"spec: {key}: {why}; a campaign's protocol is frozen (submit another campaign)", 409, key)
+
+    for key in FROZEN:
+        if to_dict(getattr(old, key)) != to_dict(getattr(new, key)):
+            refuse(key, f"was {to_dict(getattr(old, key))!r}, is {to_dict(getattr(new, key))!r}")
+    for task in old.tasks:
+        if task not in new.tasks:
+            refuse("tasks", f"{task} is a task of the campaign")
+        if old.task_overrides.get(task, []) != new.task_overrides.get(task, []):
+            refuse(f"task_overrides.{task}", "the task's rows were made under another list")
+        if to_dict(old.demos.get(task)) != to_dict(new.demos.get(task)):
+            refuse(f"demos.{task}", "the task's rows were trained on these demos")
+    for name, row in old.rows.items():
+        if name not in new.rows:
+            refuse(f"rows.{name}", "a row of the campaign")
+        mine = new.rows[name]
+        for key in ("method", "overrides", "shares"):
+            if to_dict(getattr(row, key)) != to_dict(getattr(mine, key)):
+                refuse(f"rows.{name}.{key}", "the row was made under another definition")
+        if not set(old.seeds_of(name)) <= set(new.seeds_of(name)):
+            refuse(f"rows.{name}.train_seeds", "training seeds can be added, not removed")
+    for name, block in old.blocks.items():
+        if name not in new.blocks:
+            refuse(f"blocks.{name}", "a block of the campaign")
+        if new.blocks[name].start != block.start or new.blocks[name].trials < block.trials:
+            refuse(f"blocks.{name}", "more trials can be added, the first seed kept")
+
+
+def submit(session: Session, text: str, user_id: int | None, dispatcher, settings) -> tuple[Campaign, list]:
+    """Create the campaign (and its experiment), or extend the one of that name; then queue what can run."""
+    spec = parse(text)
+    camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
+    if camp is None:
+        exp = session.scalar(select(Experiment).where(Experiment.name == spec.name))
+        if exp is None:
+            exp = Experiment(name=spec.name, description=f"campaign {spec.name}: {spec.description}"[:2000],
+                             created_by=user_id)
+            session.add(exp)
+            session.flush()
+        camp = Campaign(name=spec.name, spec=to_dict(spec), spec_text=text, experiment_id=exp.id, status="running",
+                        created_by=user_id, created_at=utcnow(), updated_at=utcnow())
+        session.add(camp)
+        session.flush()
+    else:
+        check_extension(spec_of(camp), spec)
+        camp.spec, camp.spec_text, camp.updated_at = to_dict(spec), text, utcnow()
+        if camp.status == "finished":
+            camp.status = "running"
+    return camp, advance(session, camp, dispatcher, settings)
+
+
+def nodes(session: Session, camp: Campaign) -> dict[str, CampaignNode]:
+    return {n.key: n for n in session.scalars(select(CampaignNode).where(CampaignNode.campaign_id == camp.id))}
+
+
+def _demo_overrides(spec: CampaignSpec, task: str) -> list[str]:
+    d = spec.demos.get(task)
+    if d is None:
+        return []
+    out = [f"demos.seed={d.seed}"]
+    if d.episodes is not None:
+        out.append(f"demos.episodes={d.episodes}")
+    if d.dataset:
+        out.append(f"demos.dataset={d.dataset}")
+    return out
+
+
+def _tau_rows(spec: CampaignSpec) -> set[str]:
+    """Rows calibrated for τ: those that train a method with the run-time option (FA-RDP and its variants)."""
+    from fardp.policies.registry import runtime_options
+
+    return {r for r, row in spec.rows.items() if not row.shares and "tau" in runtime_options(row.method)}
+
+
+def _best_tau(results: list[tuple[float, dict]]) -> float:
+    from fardp.commands.calibrate import best_row
+
+    rows = [{"tau": tau, "success_rate": r.get("success_rate", 0.0), "h_share": r.get("h_share", 0.0)}
+            for tau, r in results]
+    return float(best_row(rows)["tau"])
+
+
+def _eval_result(job: Job) -> dict:
+    st = next((st for st in job.stages if st.name == "eval"), None)
+    return dict(st.result or {}) if st is not None else {}
+
+
+def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[CampaignNode]:
+    """Create every node whose sources have succeeded and that does not exist yet; returns the new ones."""
+    if camp.status == "paused":
+        return []
+    spec = spec_of(camp)
+    have = nodes(session, camp)
+    job_of = {n.key: session.get(Job, n.job_id) if n.job_id is not None else None for n in have.values()}
+    created: list[CampaignNode] = []
+
+    def succeeded(key: str) -> Job | None:
+        job = job_of.get(key)
+        return job if job is not None and job.status == "succeeded" else None
+
+    def make(key: str, kind: str, task: str, body: dict, row=None, seed=None, block=None, tau=None,
+             in_experiment: bool = True) -> None:
+        if key in have:
+            return
+        body = JobCreate(task=task, preset=spec.preset, experiment_id=camp.experiment_id if in_experiment else None,
+                         **body)
+        job = jobs.create(session, body, camp.created_by, dispatcher, settings)
+        # read by the trials of the job (their row and training seed) and the experiment's grid view
+        job.grid_cell = {"campaign": camp.id, "node": key, "row": row, "method": body.method, "task": task,
+                         "train_seed": seed, "block": block, "override_set": None}
+        node = CampaignNode(campaign_id=camp.id, key=key, kind=kind, row=row, task=task, train_seed=seed,
+                            block=block, tau=tau, job_id=job.id, created_at=utcnow())
+        session.add(node)
+        session.flush()
+        have[key] = node
+        job_of[key] = job
+        created.append(node)
+
+    tau_rows = _tau_rows(spec)
+    for task in spec.tasks:
+        first = next(r for r in spec.rows if not spec.rows[r].shares)
+        demos_key = f"demos/{task}"
+        make(demos_key, "demos", task, {"method": spec.rows[first].method, "stages": ["demos"],
+                                        "overrides": spec.overrides_of(first, task) + _demo_overrides(spec, task)})
+        demos = succeeded(demos_key)
+        if demos is None:
+            continue
+        for name, row in spec.rows.items():
+            for seed in spec.seeds_of(name):
+                train_over = (spec.overrides_of(spec.owner(name), task) + _demo_overrides(spec, task)
+                              + [f"stage1.optim.seed={seed}"])
+                train_key = f"train/{spec.owner(name)}/{task}/{seed}"
+                if not row.shares:
+                    make(train_key, "train", task, {"method": row.method, "stages": TRAIN_STAGES,
+                                                    "overrides": train_over, "from_job": demos.id}, name, seed)
+                trained = succeeded(train_key)
+                if trained is None:
+                    continue
+                source = trained
+                if row.shares and _stage1_of(row.method):  # Consistency: its own distillation on that Stage 1
+                    distil_key = f"distil/{name}/{task}/{seed}"
+                    make(distil_key, "distil", task, {"method": row.method, "stages": ["stage3"],
+                                                      "overrides": train_over, "from_job": trained.id}, name, seed)
+                    source = succeeded(distil_key)
+                    if source is None:
+                        continue
+                tau_over: list[str] = []
+                if name in tau_rows:
+                    cal = spec.calibration
+                    done = []
+                    for tau in cal.taus:
+                        key = f"calibrate/{name}/{task}/{seed}/{tau:g}"
+                        make(key, "calibrate", task, {"method": row.method, "stages": ["eval"], "from_job": trained.id,
+                                                      "overrides": train_over + spec.eval_overrides() + [
+                                                          f"eval.seed_start={cal.start}", f"eval.trials={cal.trials}",
+                                                          f"runtime.tau={tau}"]},
+                             name, seed, "calibration", tau, in_experiment=False)
+                        job = succeeded(key)
+                        if job is not None:
+                            done.append((tau, _eval_result(job)))
+                    if len(done) < len(cal.taus):
+                        continue
+                    tau_over = [f"runtime.tau={_best_tau(done)}"]
+                for block_name, block in spec.blocks.items():
+                    covered = _covered(have, name, task, seed, block_name)
+                    if covered >= block.trials:
+                        continue
+                    start = block.start + covered
+                    n = block.trials - covered
+                    key = f"eval/{name}/{task}/{seed}/{block_name}/{start}+{n}"
+                    make(key, "eval", task, {"method": row.method, "stages": ["eval"], "from_job": source.id,
+                                             "overrides": train_over + spec.eval_overrides() + tau_over + [
+                                                 f"eval.seed_start={start}", f"eval.trials={n}"]},
+                         name, seed, block_name)
+    if not created and camp.status == "running" and _all_done(spec, have, job_of):
+        camp.status = "finished"
+    camp.updated_at = utcnow()
+    return created
+
+
+def _stage1_of(method: str) -> str | None:
+    from fardp.policies.registry import METHODS
+
+    return METHODS[method].stage1_of
+
+
+def _covered(have: dict[str, CampaignNode], row: str, task: str, seed: int, block: str) -> int:
+    """Trials of a cell's block that earlier eval nodes already run (an extension adds the seeds after them)."""
+    prefix = f"eval/{row}/{task}/{seed}/{block}/"
+    return sum(int(k.rsplit("+", 1)[1]) for k in have if k.startswith(prefix))
+
+
+def _all_done(spec: CampaignSpec, have: dict, job_of: dict) -> bool:
+    evals = [k for k, n in have.items() if n.kind == "eval"]
+    wanted = sum(1 for _ in spec.cells())
+    cells = {tuple(k.split("/")[1:5]) for k in evals}
+    return len(cells) >= wanted and all(job_of[k] is not None and job_of[k].status == "succeeded" for k in have)
+
+
+def commit(session: Session) -> None:
+    """Commit, then send the new jobs to the broker (outside a request, the callbacks a request would run;
+    a send that fails leaves the job to the outbox, ``backend.jobs.dispatch.resend``)."""
+    session.commit()
+    for fn in session.info.pop("after_commit", []):
+        fn()
+
+
+def advance_all(session_factory, settings, dispatcher) -> int:
+    """One pass over the running campaigns (the reaper's loop calls it); returns the jobs created."""
+    n = 0
+    with session_factory() as session:
+        for camp in session.scalars(select(Campaign).where(Campaign.status == "running")).all():
+            n += len(advance(session, camp, dispatcher, settings))
+        commit(session)
+    return n
+
+
+def pause(session: Session, camp: Campaign) -> int:
+    """No new job; queued ones are cancelled (running ones finish). Returns the jobs cancelled."""
+    camp.status, camp.updated_at = "paused", utcnow()
+    n = 0
+    for node in nodes(session, camp).values():
+        job = session.get(Job, node.job_id) if node.job_id else None
+        if job is not None and job.status == "queued":
+            jobs.cancel(session, job.id)
+            n += 1
+    return n
+
+
+def resume(session: Session, camp: Campaign, dispatcher, settings) -> tuple[int, list]:
+    """Requeue the campaign's cancelled, failed and lost jobs (finished stages are kept), then advance."""
+    camp.status, camp.updated_at = "running", utcnow()
+    n = 0
+    for node in nodes(session, camp).values():
+        job = session.get(Job, node.job_id) if node.job_id else None
+        if job is not None and job.status in ("cancelled", "failed", "lost"):
+            jobs.retry(session, job.id, dispatcher)
+            n += 1
+    session.flush()
+    return n, advance(session, camp, dispatcher, settings)

@@ -1,0 +1,156 @@
+"""Issue 41: a campaign spec becomes a DAG of lab jobs, each built on its sources with from_job: demos once per
+task, one training per (owning row, task, training seed), the τ calibration on the calibration block, one eval per
+cell; a sharing row evaluates its owner's run. Nodes appear as their sources succeed (here finished by hand, so the
+test runs no training), never twice; extending a finished campaign creates only the new jobs; a change of
+protocol is refused; pause stops new jobs, resume requeues."""
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+from sqlalchemy import select
+
+from backend.campaigns import report, service
+from backend.campaigns.models import CampaignNode
+from backend.errors import AppError
+from backend.jobs.models import Job
+from lab_helpers import Lab
+
+SPEC = textwrap.dedent("""
+    name: tiny
+    protocol: v2
+    preset: tiny
+    tasks: [dual_button_press, dual_switch_toggle]
+    overrides: [demos.episodes=4]
+    rows:
+      fardp: {method: fardp}
+      hf_alone: {method: hf_alone, shares: fardp}
+      fardp_eq3: {method: fardp, overrides: [model.diffusion.loss_weighting=eps]}
+    train_seeds: [0, 1]
+    blocks:
+      final: {start: 30000, trials: 10}
+    calibration: {taus: [2.5, 3.5], trials: 4}
+""")
+
+
+@pytest.fixture
+def lab(sqlite_url, tmp_path):
+    return Lab(sqlite_url, tmp_path)
+
+
+def _finish(lab, keys_prefix=("",), rates=None):
+    """Mark the campaign's unfinished jobs succeeded (their eval stage with a success rate, for the τ rule)."""
+    with lab.app.state.session_factory() as s:
+        for node in s.scalars(select(CampaignNode)):
+            job = s.get(Job, node.job_id)
+            if job.status not in ("queued", "running") or not node.key.startswith(keys_prefix):
+                continue
+            job.status, job.workdir = "succeeded", f"/tmp/job{job.id}"
+            for st in job.stages:
+                if st.status == "pending":
+                    st.status = "succeeded"
+                    if st.name == "eval":
+                        st.result = {"success_rate": (rates or {}).get(node.tau, 0.5), "h_share": 0.5}
+        s.commit()
+
+
+def _advance(lab) -> list[str]:
+    with lab.app.state.session_factory() as s:
+        camp = service.get(s, "tiny")
+        keys = [n.key for n in service.advance(s, camp, lab.dispatcher, lab.settings)]
+        s.commit()
+    return keys
+
+
+def _job(lab, key) -> Job:
+    with lab.app.state.session_factory() as s:
+        node = s.scalar(select(CampaignNode).where(CampaignNode.key == key))
+        job = s.get(Job, node.job_id)
+        s.expunge(job)
+        return job
+
+
+def test_a_spec_becomes_jobs_on_their_sources_and_extends_without_redoing(lab):
+    with lab.app.state.session_factory() as s:
+        camp, created = service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
+        s.commit()
+    assert [n.key for n in created] == ["demos/dual_button_press", "demos/dual_switch_toggle"]
+    assert _advance(lab) == []  # nothing new until the demos are done
+    _finish(lab)
+    trains = _advance(lab)
+    assert sorted(trains) == sorted(f"train/{r}/{t}/{s}" for r in ("fardp", "fardp_eq3")
+                                    for t in ("dual_button_press", "dual_switch_toggle") for s in (0, 1))
+    eq3 = _job(lab, "train/fardp_eq3/dual_switch_toggle/1")
+    demos = _job(lab, "demos/dual_switch_toggle")
+    assert eq3.from_job_id == demos.id and eq3.method == "fardp"  # a variant trains its own run of its method
+    assert eq3.config["model"]["diffusion"]["loss_weighting"] == "eps" and eq3.config["stage1"]["optim"]["seed"] == 1
+    _finish(lab)
+    nxt = _advance(lab)
+    # HF alone evaluates FA-RDP's runs at once; FA-RDP's rows first calibrate τ, out of the campaign's experiment
+    assert sorted(k for k in nxt if k.startswith("eval/")) == sorted(
+        f"eval/hf_alone/{t}/{s}/final/30000+10" for t in ("dual_button_press", "dual_switch_toggle") for s in (0, 1))
+    hf = _job(lab, "eval/hf_alone/dual_button_press/0/final/30000+10")
+    assert hf.method == "hf_alone" and hf.from_job_id == _job(lab, "train/fardp/dual_button_press/0").id
+    assert hf.config["eval"]["seed_start"] == 30000 and hf.config["eval"]["trials"] == 10
+    assert hf.grid_cell["row"] == "hf_alone" and hf.grid_cell["train_seed"] == 0
+    cal = _job(lab, "calibrate/fardp/dual_button_press/0/2.5")
+    assert cal.experiment_id is None and cal.config["eval"]["seed_start"] == 20000 and cal.config["runtime"]["tau"] == 2.5
+    assert len([k for k in nxt if k.startswith("calibrate/")]) == 2 * 2 * 2 * 2  # rows x tasks x seeds x taus
+    _finish(lab, rates={2.5: 0.25, 3.5: 0.75})
+    evals = _advance(lab)
+    assert len(evals) == 2 * 2 * 2 and all(k.startswith(("eval/fardp/", "eval/fardp_eq3/")) for k in evals)
+    assert _job(lab, "eval/fardp_eq3/dual_switch_toggle/1/final/30000+10").config["runtime"]["tau"] == 3.5  # the best
+    _finish(lab)
+    assert _advance(lab) == []
+    with lab.app.state.session_factory() as s:
+        camp = service.get(s, "tiny")
+        assert camp.status == "finished"
+        st = report.status(s, camp)
+        assert {c["state"] for c in st["cells"]} == {"waiting"} or st["counts"]  # no trials were run here
+        n_jobs = s.query(Job).count()
+        # extend: one more training seed, 5 more trials on the final block
+        more = SPEC.replace("train_seeds: [0, 1]", "train_seeds: [0, 1, 2]")
+        camp, created = service.submit(s, more, None, lab.dispatcher, lab.settings)
+        s.commit()
+    assert sorted(n.key for n in created) == sorted(f"train/{r}/{t}/2" for r in ("fardp", "fardp_eq3")
+                                                    for t in ("dual_button_press", "dual_switch_toggle"))
+    with lab.app.state.session_factory() as s:
+        assert s.query(Job).count() == n_jobs + 4  # only the new trainings: nothing finished is redone
+        more = more.replace("trials: 10}", "trials: 15}")
+        camp, created = service.submit(s, more, None, lab.dispatcher, lab.settings)
+        s.commit()
+    extra = sorted(n.key for n in created)
+    assert extra == sorted(f"eval/{r}/{t}/{s}/final/30010+5" for r in ("fardp", "hf_alone", "fardp_eq3")
+                           for t in ("dual_button_press", "dual_switch_toggle") for s in (0, 1))
+
+
+@pytest.mark.parametrize("change, key", [
+    (lambda t: t.replace("overrides: [demos.episodes=4]", "overrides: [demos.episodes=5]"), "overrides"),
+    (lambda t: t.replace("loss_weighting=eps", "loss_weighting=min_snr"), "rows.fardp_eq3.overrides"),
+    (lambda t: t.replace("train_seeds: [0, 1]", "train_seeds: [1]"), "rows.fardp.train_seeds"),
+    (lambda t: t.replace("trials: 10}", "trials: 5}"), "blocks.final"),
+])
+def test_a_submission_that_changes_the_protocol_is_refused(lab, change, key):
+    with lab.app.state.session_factory() as s:
+        service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
+        s.commit()
+        with pytest.raises(AppError) as e:
+            service.submit(s, change(SPEC), None, lab.dispatcher, lab.settings)
+    assert e.value.status == 409 and key in e.value.message and "frozen" in e.value.message
+
+
+def test_pause_creates_nothing_and_resume_requeues(lab):
+    with lab.app.state.session_factory() as s:
+        camp, _ = service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
+        s.commit()
+        assert service.pause(s, camp) == 2  # both demos jobs were queued
+        s.commit()
+    _finish(lab)  # finishes nothing: both jobs were cancelled
+    with lab.app.state.session_factory() as s:
+        camp = service.get(s, "tiny")
+        assert service.advance(s, camp, lab.dispatcher, lab.settings) == []
+        n, created = service.resume(s, camp, lab.dispatcher, lab.settings)
+        s.commit()
+        assert (n, created, camp.status) == (2, [], "running")
+    _finish(lab)
+    assert len(_advance(lab)) == 8  # the trainings follow the resumed demos
