@@ -283,11 +283,11 @@ def main(argv=None) -> int:
                 if resumed is not None:
                     log(f"{task} {method}: {handover.describe(resumed)}, from the hand-over trained at "
                         f"{resumed['commit']}")
-            if method == "fardp" and args.stage1_from and not (resumed and resumed["stage"] == "stage1"):
+            if method == committed.STAGE1_OWNER and args.stage1_from and not (resumed and resumed["stage"] == "stage1"):
                 src = committed.seed_stage1(root / method, Path(args.stage1_from), task, demos_hash)
                 if src is not None:
-                    log(f"{task} fardp: Stage 1 from the committed weights in {src}")
-            if method == "fardp" and weights is not None and "stage1" in stages:
+                    log(f"{task} {method}: Stage 1 from the committed weights in {src}")
+            if method == committed.STAGE1_OWNER and weights is not None and "stage1" in stages:
                 run = train_method(method, task, root, demos, args.preset, row_overrides(task, ""), ["stage1"])
                 committed.hand_over_stage1(run, weights, task, demos_hash)  # survives the session
             run = train_method(method, task, root, demos, args.preset, row_overrides(task, ""), stages)
@@ -352,7 +352,7 @@ def policy_source(row: str, run: Path, weights: Path | None, task: str, redo: bo
         return run
     dest = committed.export(run, committed.folder(weights, task, owner), base_method(owner), redo=redo,
                            eval_latency=latency)
-    if owner == "fardp":
+    if owner == committed.STAGE1_OWNER:
         committed.retire_handover(weights, task)
     return dest
 

@@ -1,5 +1,5 @@
 # Trains stage 1 on one sim task within minutes on 2 CPU cores (low-dim observations; the
-# 30 Hz chunk dominates the cost, see DESIGN.md §4b).
+# 30 Hz chunk dominates the cost, see docs/method.md, "Method choices the paper leaves open").
 sim:
   cameras: false
   image_size: 96

@@ -65,6 +65,9 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
         if value not in get_args(tp):
             raise ConfigError(f"{key}: {_short(value)} is not one of {list(get_args(tp))}")
         return value
+    if isinstance(tp, type) and hasattr(tp, "from_config_dict"):
+        # a section whose keys are not fixed fields (the methods' ``baselines``): it loads itself
+        return value if isinstance(value, tp) else tp.from_config_dict(value, prefix=key + ".")
     if dataclasses.is_dataclass(tp):
         if isinstance(value, tp):
             return value

@@ -16,7 +16,7 @@ from fardp.config import apply_overrides, from_dict, load_yaml, merge, preset_pa
 from fardp.data.windows import DataConfig
 from fardp.eval.config import EvalConfig
 from fardp.policies.baselines import BaselinesConfig
-from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.common.config import FARDPConfig
 from fardp.policies.runtime_config import RuntimeConfig
 from fardp.sim.config import DemosConfig, SimConfig
 from fardp.training.config import DistillConfig, IndicatorConfig, OptimConfig, Stage1Config
@@ -102,9 +102,9 @@ def load_run_config(run_dir) -> ExperimentConfig:
 
 def load_stage1(path, use_ema: bool = True):
     """(FA-RDP model, normalizer, experiment config, checkpoint dict) from a Stage 1 checkpoint."""
-    from fardp.policies.weights import load_fardp_network
+    from fardp.policies.weights import load_network
 
-    model, nz, _, ck = load_fardp_network(path, use_ema)
+    model, nz, _, ck = load_network(path, use_ema)
     return model, nz, config_from_stored(ck["config"]), ck
 
 

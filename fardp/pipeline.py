@@ -52,6 +52,7 @@ def unread_override(stages, overrides) -> tuple[str, str] | None:
 from fardp.interfaces import Cancelled  # noqa: E402,F401  (the stages below this layer raise it)
 
 from fardp.rundir import CONFIG_FILE  # noqa: E402,F401  (the run's resolved experiment config)
+from fardp.policies.registry import DEFAULT_METHOD  # noqa: E402
 
 
 class Stopping(Cancelled):
@@ -66,7 +67,7 @@ class Stopping(Cancelled):
 @dataclass
 class JobSpec:
     task: str = DEFAULT_TASK
-    method: str = "fardp"
+    method: str = DEFAULT_METHOD
     preset: str = "tiny"
     overrides: list[str] = field(default_factory=list)
     stages: list[str] = field(default_factory=lambda: list(STAGE_ORDER))

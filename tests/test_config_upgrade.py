@@ -53,7 +53,7 @@ def test_an_old_stored_config_resolves_to_the_same_experiment():
 
 def test_an_old_checkpoint_loads_with_its_config_and_weights(tmp_path):
     from fardp.data.synthetic import write_two_mode_dataset
-    from fardp.policies.weights import load_fardp_network
+    from fardp.policies.weights import load_network
     from fardp.training.stage1 import Stage1Trainer
 
     data = write_two_mode_dataset(tmp_path / "d.zarr", episodes=8)
@@ -67,5 +67,5 @@ def test_an_old_checkpoint_loads_with_its_config_and_weights(tmp_path):
     assert cfg2.stage1 == cfg.stage1 and cfg2.model == cfg.model
     assert load_run_config(tmp_path / "run").stage1.optim.steps == 2
     assert checkpoint_config(tmp_path / "run" / "stage1.pt", ["stage3.optim.steps=4"]).stage3.optim.steps == 4
-    _, _, net_cfg, _ = load_fardp_network(tmp_path / "run" / "stage1.pt")
+    _, _, net_cfg, _ = load_network(tmp_path / "run" / "stage1.pt")
     assert net_cfg.threads == 1  # read from the old stage1.threads

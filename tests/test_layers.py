@@ -76,8 +76,7 @@ def test_a_trial_reaching_up_to_its_job_breaks_the_backend_contract(tmp_path):
     assert "backend.trials.sneaky -> backend.jobs.models" in r.stdout
 
 
-@pytest.mark.parametrize("package", [pytest.param("fardp.policies", marks=pytest.mark.xfail(
-    strict=True, reason="the baselines still subclass FARDPModel (issue 44)")), "backend"])
+@pytest.mark.parametrize("package", ["fardp.policies", "backend"])
 def test_no_package_cycle(package):
     """No two sub-packages import each other, directly or round a longer loop, function-level imports included
     (grimp, the graph import-linter builds, reads every import statement); the breakers grimp would nominate

@@ -4,7 +4,7 @@ import torch
 
 from fardp.diffusion import NoiseSchedule
 from fardp.interfaces import GRID_HZ
-from fardp.policies.fardp.config import FARDPConfig, TimingConfig
+from fardp.policies.common.config import FARDPConfig, TimingConfig
 from fardp.policies.fardp.model import FARDPModel
 
 

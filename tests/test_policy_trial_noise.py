@@ -10,7 +10,7 @@ from fardp.data.synthetic import SyntheticObsStream
 from fardp.experiment import load_experiment
 from fardp.policies.dp.model import DPModel
 from fardp.policies.dp.runtime import DPPolicy
-from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.common.config import FARDPConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
 from fardp.policies.rdp.model import RDPModel

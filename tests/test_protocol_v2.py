@@ -16,7 +16,7 @@ from fardp.eval.evaluate import evaluate, sim_config_for
 from fardp.eval.latency import DEFAULT_PROFILE, LatencyProfile, ProfileLatency, call_kind, parse_latency
 from fardp.seeds import CALIBRATION, DEVELOPMENT, FINAL, block_of, refuse_final
 from fardp.experiment import load_experiment
-from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.common.config import FARDPConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
 from fardp.policies.registry import method_names

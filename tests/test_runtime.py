@@ -5,7 +5,7 @@ import torch
 
 from fardp.data.synthetic import SyntheticObsStream as FakeStream
 from fardp.data.windows import Normalizer
-from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.common.config import FARDPConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
 

@@ -14,7 +14,7 @@ from fardp.data.windows import Normalizer
 from fardp.experiment import load_experiment
 from fardp.policies.dp.model import DPModel
 from fardp.policies.dp.runtime import DPPolicy
-from fardp.policies.fardp.config import FARDPConfig, TimingConfig
+from fardp.policies.common.config import FARDPConfig, TimingConfig
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.fardp.runtime import FARDPPolicy
 from fardp.policies.rdp.model import RDPModel

@@ -5,7 +5,7 @@ import pytest
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter, EpisodeError
 from fardp.data.windows import (ACTION_H, ACTION_L, LOWDIM, PROPRIO, REF_POSE, WRENCH_H, WRENCH_L, DataConfig,
                                 WindowDataset, split_episodes)
-from fardp.policies.fardp.config import TimingConfig
+from fardp.policies.common.config import TimingConfig
 
 
 def ramp_episode(seconds=4.0, jitter=0.0, phase=0.0, seed=0):

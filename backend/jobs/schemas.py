@@ -7,12 +7,12 @@ from pydantic import BaseModel, ConfigDict, Field
 from backend.bounds import INT64_MAX, Id, Text
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
-from fardp.policies.registry import method_names
+from fardp.policies.registry import DEFAULT_METHOD, method_names
 
 
 class JobCreate(BaseModel):
     task: Text = Field(json_schema_extra={"enum": list(TASK_NAMES)})
-    method: Text = Field("fardp", json_schema_extra={"enum": method_names()})
+    method: Text = Field(DEFAULT_METHOD, json_schema_extra={"enum": method_names()})
     preset: Text = Field("tiny", max_length=200, description="a name from configs/ (GET /meta: presets), or a .yaml "
                         "path under a folder an admin allows (FARDP_PRESET_DIRS)")
     overrides: list[Text] = Field(default_factory=list, max_length=200,

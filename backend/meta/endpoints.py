@@ -9,7 +9,8 @@ from backend.auth.deps import Viewer
 from backend.deps import SettingsDep
 from backend.presets import check_preset, preset_names
 from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
-from fardp.policies.registry import method_names
+from fardp.eval import tables as table_vocabulary
+from fardp.policies.registry import DEFAULT_METHOD, method_names
 from fardp.seeds import BLOCKS
 from fardp.vocabulary.config_keys import NON_BEHAVIOURAL_KEYS
 from fardp.vocabulary.runtime import CALIBRATION_FILE, DEFAULT_TAU
@@ -17,6 +18,18 @@ from fardp.vocabulary.stages import STAGE_ORDER, TRAINING_STAGES
 from fardp.vocabulary.tasks import ALIASES, TASK_LABELS, TASK_NAMES
 
 router = APIRouter(tags=["meta"])
+
+
+class MethodInfo(BaseModel):
+    label: str  # how a results table names it
+    short_label: str  # how a sentence names it
+    summary: str
+
+
+class PaperTableInfo(BaseModel):
+    id: str
+    title: str
+    rows: list[str]
 
 
 class Vocabulary(BaseModel):
@@ -37,11 +50,19 @@ class Vocabulary(BaseModel):
     calibration_file: str = Field(CALIBRATION_FILE, description="RUN/<this>: the τ `fardp calibrate --write` stores")
     non_behavioural_keys: list[str] = Field(default_factory=list,
                                             description="config keys the config key leaves out (fardp.vocabulary.config_keys)")
+    default_method: str = Field(DEFAULT_METHOD, description="the method a form proposes first")
+    method_info: dict[str, MethodInfo] = Field(default_factory=dict,
+                                               description="per registered method: its labels and summary")
+    variants: dict[str, dict] = Field(default_factory=dict, description="table rows that are a method under "
+                                                                        "extra overrides (fardp.eval.tables)")
+    paper_tables: list[PaperTableInfo] = Field(default_factory=list, description="the paper's tables and their rows")
 
 
 @router.get("/meta", response_model=Vocabulary)
 def vocabulary(_: Viewer):
-    return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(),
+    rows = table_vocabulary.vocabulary()
+    return Vocabulary(tasks=list(TASK_NAMES), methods=method_names(), method_info=rows["methods"],
+                      variants=rows["variants"], paper_tables=rows["tables"],
                       presets=preset_names(), stages=list(STAGE_ORDER),
                       outcomes=list(OUTCOMES), failure_categories=list(FAILURE_CATEGORIES), lanes=list(LANES),
                       sources=list(SOURCES), roles=list(ROLES), seed_blocks=list(BLOCKS),

@@ -184,15 +184,15 @@ def measure(policy: Path, data: Path, splits: list[str], max_windows: int, free_
             seed: int) -> dict:
     from fardp.data.windows import build_windows
     from fardp.experiment import config_from_stored
-    from fardp.policies.weights import load_fardp_network
+    from fardp.policies.weights import load_network
     from fardp.rundir import RunDir
 
     rd = RunDir(policy)
-    teacher, nz, _, ck = load_fardp_network(rd.find("stage1"))
+    teacher, nz, _, ck = load_network(rd.find("stage1"))
     cfg = config_from_stored(ck["config"])
     nets = {"mode_l": (teacher, "l", cfg.model.diffusion.ddim_steps), "hf_alone": (teacher, "h", 1)}
     if (p := rd.find_optional("stage3")) is not None:
-        nets["hf_distilled"] = (load_fardp_network(p)[0], "h", 1)
+        nets["hf_distilled"] = (load_network(p)[0], "h", 1)
     tm = cfg.model.timing
     result = {"policy": str(policy), "free_below_n": free_n, "contact_above_n": contact_n, "seed": seed,
               "span": {m: [executed_span(tm, m).start, executed_span(tm, m).stop] for m in ("l", "h")},

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from fardp.commands.tasks import add_task_argument, task_of
+from fardp.policies.registry import DEFAULT_METHOD
 
 HELP = "run a trained policy on the robot (flexiv or sim), record each trial, upload it for annotation"
 DESCRIPTION = """Deploy a trained run on a robot through the real-robot runtime: the policy runs in one thread,
@@ -33,7 +34,7 @@ The lab URL and token may also come from FARDP_LAB_URL / FARDP_LAB_TOKEN."""
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policy", help="run folder with the stage checkpoints (as for fardp eval)")
     add_task_argument(p, required=False)
-    p.add_argument("--method", default="fardp", help="registered method of the run [fardp]")
+    p.add_argument("--method", default=DEFAULT_METHOD, help=f"registered method of the run [{DEFAULT_METHOD}]")
     p.add_argument("--mode", choices=["adaptive", "l", "h"], default=None,
                    help="FA-RDP mode policy [the run's runtime.mode_policy, else adaptive where it has Stage 2]")
     p.add_argument("--tau", type=float, default=None,

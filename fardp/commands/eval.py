@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 from fardp.commands.tasks import add_task_argument, task_of
+from fardp.policies.registry import DEFAULT_METHOD
 from fardp.seeds import DEVELOPMENT, FINAL
 
 HELP = "evaluate a trained run closed-loop in simulation (success, lanes, traces)"
@@ -101,7 +102,7 @@ def run(args) -> int:
     except ValueError as e:
         raise SystemExit(f"fardp eval: {args.policy}: unreadable manifest.json ({e})") from None
     if args.method is None:
-        args.method = manifest["method"] if manifest else "fardp"
+        args.method = manifest["method"] if manifest else DEFAULT_METHOD
     if args.method not in method_names():
         raise SystemExit(f"fardp eval: unknown method {args.method!r} (methods: {', '.join(method_names())})")
     # a method evaluated from another's run (hf_alone, hf_distilled: FA-RDP's) reads that method's folder too

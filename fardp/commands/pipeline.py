@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from fardp.commands.tasks import add_task_argument, task_of
+from fardp.policies.registry import DEFAULT_METHOD
 
 HELP = "run demos -> stage1 -> stage2 -> stage3 -> eval for one task (finished stages are not redone)"
 DESCRIPTION = """Run the whole FA-RDP pipeline on one simulated task.
@@ -31,7 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, help="run folder")
     p.add_argument("--stages", default=",".join(STAGE_ORDER), help=f"comma-separated subset [{','.join(STAGE_ORDER)}]")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...); training stages a "
+    p.add_argument("--method", default=DEFAULT_METHOD, help="registered method (fardp, dp, rdp, ...); training stages a "
                    "method does not have are skipped [fardp]")
     p.add_argument("--demos", default=None, metavar="DATASET",
                    help="episode dataset to train on instead of simulated demos (sets demos.dataset)")

@@ -7,6 +7,8 @@ import json
 import sys
 from pathlib import Path
 
+from fardp.policies.registry import DEFAULT_METHOD
+
 HELP = "train a stage of FA-RDP (stage1 diffusion, stage2 indicator, stage3 MCD) or of a baseline (--method)"
 DESCRIPTION = """Train one FA-RDP stage.
 
@@ -32,7 +34,7 @@ from fardp.vocabulary.stages import TRAINING_STAGES as STAGES  # noqa: E402  (th
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("stage", choices=STAGES, help="which stage to train")
-    p.add_argument("--method", default="fardp", help="registered method (fardp, dp, rdp, ...) [fardp]")
+    p.add_argument("--method", default=DEFAULT_METHOD, help=f"registered method (fardp, dp, rdp, ...) [{DEFAULT_METHOD}]")
     p.add_argument("--config", default="cpu-small", help="preset name (tiny, cpu-small, paper) or YAML path [cpu-small]")
     p.add_argument("--data", required=True, help="episode dataset (zarr) written by `fardp demos` or a robot recorder")
     p.add_argument("--out", required=True, help="run folder (the checkpoint goes to OUT/STAGE/)")

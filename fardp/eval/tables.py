@@ -1,13 +1,15 @@
 """The re-test's tables, one vocabulary for every place that shows them: the rows of Tables I-III and the
 ablations in the docs' order, the variant rows (a registered method under extra overrides), the row and task
-labels, the text of a cell, and the verdict report. ``benchmarks/results_report.py`` (docs/results.md's
-generated block), ``benchmarks/paper_tables.py``, the lab's results tables, its campaign page and
+labels (a method's from its spec in the registry, a variant's here), the text of a cell, and the verdict
+report. ``benchmarks/results_report.py`` (docs/results.md's generated block), ``benchmarks/paper_tables.py``, the lab's results tables, its campaign page and
 ``fardp-lab campaign`` all read them here, so a row is labelled and ordered the same everywhere.
 
 A row is a name: a registered method (``fardp``) or a variant (``fardp_eq3`` = ``fardp`` with the paper's Eq. 3
 loss). A variant is its own row everywhere, never pooled with its base method.
 """
 from __future__ import annotations
+
+from collections.abc import Mapping
 
 from fardp.vocabulary.tasks import TASK_LABELS
 
@@ -27,10 +29,24 @@ TABLE_IDS = dict(zip(TABLES, ("I", "II", "III", "ablations")))
 # rows that are a registered method under extra settings: (method, overrides). Each trains its own run.
 VARIANTS = {"fardp_eq3": ("fardp", ["model.diffusion.loss_weighting=eps"])}  # Eq. 3 as written (no Min-SNR)
 
-LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression Policy w/ Force",
-          "fardp": "FA-RDP (Ours)", "hf_alone": "High-frequency alone policy", "meanflow": "MeanFlow Policy",
-          "consistency": "Consistency Policy", "hf_distilled": "High-frequency distilled alone policy",
-          "wrench_blind": "ImplicitRDP, wrench-blind", "fardp_eq3": "FA-RDP, Eq. 3 loss (no Min-SNR)"}
+# a variant's labels: (table, sentence); a method's are its spec's (fardp.policies.registry: label, short_label)
+VARIANT_LABELS = {"fardp_eq3": ("FA-RDP, Eq. 3 loss (no Min-SNR)", "FA-RDP (Eq. 3 loss)")}
+
+
+class _Labels(Mapping):
+    """Row -> its table label, for every row of the tables (any other name: :func:`label`)."""
+
+    def __getitem__(self, row: str) -> str:
+        return label(row)
+
+    def __iter__(self):
+        return iter(all_rows())
+
+    def __len__(self) -> int:
+        return len(all_rows())
+
+
+LABELS = _Labels()
 
 
 def all_rows() -> list[str]:
@@ -48,7 +64,29 @@ def variant_overrides(row: str) -> list[str]:
 
 
 def label(row: str) -> str:
-    return LABELS.get(row, row)
+    """How a table names a row: a variant's own label, else its method's (the registry's), else the name."""
+    from fardp.policies.registry import label as method_label
+
+    return VARIANT_LABELS[row][0] if row in VARIANT_LABELS else method_label(row)
+
+
+def short_label(row: str) -> str:
+    """How a sentence (a verdict) names a row."""
+    from fardp.policies.registry import short_label as method_short_label
+
+    return VARIANT_LABELS[row][1] if row in VARIANT_LABELS else method_short_label(row)
+
+
+def vocabulary() -> dict:
+    """The methods, the variants and the tables as plain data (what the lab's meta endpoint serves)."""
+    from fardp.policies import registry
+
+    methods = {name: {"label": registry.label(name), "short_label": registry.short_label(name),
+                      "summary": registry.get_spec(name).summary} for name in registry.method_names()}
+    variants = {row: {"method": method, "overrides": list(overrides), "label": label(row),
+                      "short_label": short_label(row)} for row, (method, overrides) in VARIANTS.items()}
+    tables = [{"id": TABLE_IDS[title], "title": title, "rows": list(rows)} for title, rows in TABLES.items()]
+    return {"methods": methods, "variants": variants, "tables": tables}
 
 
 def task_label(task: str) -> str:

@@ -15,12 +15,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from fardp.eval import stats
+from fardp.eval.tables import short_label
 
 ALPHA = 0.05
 EQUIVALENCE_MARGIN = 0.10  # "MeanFlow ~ Consistency": the pooled difference is within +-10 points
-LABELS = {"dp": "DP", "rdp": "RDP", "implicit_rdp": "ImplicitRDP", "regression": "Regression", "fardp": "FA-RDP",
-          "hf_alone": "HF alone", "hf_distilled": "HF-distilled alone", "meanflow": "MeanFlow",
-          "consistency": "Consistency", "wrench_blind": "wrench-blind", "fardp_eq3": "FA-RDP (Eq. 3 loss)"}
 
 
 @dataclass
@@ -114,7 +112,7 @@ def _success(claim: Claim, cells, tasks) -> Verdict:
                                        cells[(claim.b, t)].k, cells[(claim.b, t)].n) for t in tasks])
     lo, hi = pooled.ci
     test = "CMH" if pooled.strata > 1 else "Fisher"
-    effect = (f"{LABELS.get(claim.a, claim.a)} {100 * pooled.rate_a:.1f}% vs {LABELS.get(claim.b, claim.b)} "
+    effect = (f"{short_label(claim.a)} {100 * pooled.rate_a:.1f}% vs {short_label(claim.b)} "
               f"{100 * pooled.rate_b:.1f}% (n {pooled.n_a}/{pooled.n_b}, {pooled.strata} task(s)); difference "
               f"{_pct(pooled.difference)} points [{100 * lo:+.1f}, {100 * hi:+.1f}], {test} p={pooled.pvalue:.3g}")
     detail = _paired_detail(claim, cells, tasks)
@@ -157,7 +155,7 @@ def _lanes(claim: Claim, cells, tasks) -> Verdict:
             for _ in range(2000)] if table.sum(1).min() > 0 else [0.0]
     lo, hi = np.percentile(boot, [2.5, 97.5])
     p = 1.0 if table.shape[1] < 2 or table.sum(1).min() == 0 else float(chi2_contingency(table).pvalue)
-    effect = (f"lane entropy {LABELS.get(claim.a)} {ha:.2f} bits vs {LABELS.get(claim.b)} {hb:.2f} bits "
+    effect = (f"lane entropy {short_label(claim.a)} {ha:.2f} bits vs {short_label(claim.b)} {hb:.2f} bits "
               f"(difference {hb - ha:+.2f} [{lo:+.2f}, {hi:+.2f}]); lanes covered per task {cover[claim.a]:.1f} vs "
               f"{cover[claim.b]:.1f}; chi-square p={p:.3g}")
     if p < ALPHA:

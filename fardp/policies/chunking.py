@@ -13,7 +13,7 @@ from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
 from fardp.threads import threads_for
 from fardp.timing import TimingConfig
-from fardp.policies.fardp.obs_adapter import ObsAdapter
+from fardp.policies.common.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
 
 

@@ -1,33 +1,54 @@
-"""Method name -> its config, network, runtime policy and training stages, imported lazily so that importing
-the registry is cheap.
+"""The method registry: method name -> its config section, network, runtime policy, training stages and
+labels. A method is one folder: a package whose ``method.py`` holds ``SPEC = MethodSpec(...)``, found by
+:func:`discover` in three places:
 
-References are ``"module.path:Name"``. ``stages`` maps the pipeline's training stages (stage1, stage2,
-stage3) to the module that runs them (exposing ``run_stage(spec, workdir, hooks, cfg)`` and
-``cli_train(args, resolve)``: ``cfg`` is the run's config, resolved once by the pipeline or command);
-a training stage a method does not list is skipped. ``demos`` and ``eval`` are shared by every method.
-``policy`` names a factory ``(run_dir, cfg, seed=0, **runtime) -> Policy`` building the runtime policy of a
-trained run; ``runtime`` lists the run-time options (``fardp eval --mode/--tau``) the factory takes.
-:func:`build_policy` is the one door the CLI, the pipeline, the lab's worker, deploy and the benchmarks use.
-Add a method by adding its folder and one entry here (or :func:`register` from the method's own package);
-no ``if method == ...`` special cases elsewhere.
+* the sub-packages of ``fardp.policies`` (the paper's methods);
+* every package in a folder named by ``FARDP_METHOD_PATH`` (``os.pathsep``-separated; the folder is put on
+  ``sys.path``): a method of a lab's own, with no edit of this repository;
+* the ``fardp.methods`` entry points of installed distributions (name = the method, value = the module
+  holding ``SPEC``), for a method shipped as a package of its own.
+
+The folder's name is the method's name. References in a spec are ``"module.path:Name"``, imported lazily so
+that importing the registry is cheap. ``config`` is the method's typed config dataclass, which becomes the
+section ``baselines.<name>`` of every experiment config (:mod:`fardp.policies.baselines`); ``model`` is a
+network class implementing :class:`fardp.policies.contract.MethodNetwork`; ``policy`` names a factory
+``(run_dir, cfg, seed=0, **runtime) -> Policy`` building the runtime policy of a trained run, and ``runtime``
+lists the run-time options (``fardp eval --mode/--tau``) that factory takes. ``stages`` maps the pipeline's
+training stages (stage1, stage2, stage3) to the module that runs them (exposing ``run_stage(spec, workdir,
+hooks, cfg)`` and ``cli_train(args, resolve)``); a training stage a method does not list is skipped.
+``demos`` and ``eval`` are shared by every method. :func:`build_policy` is the one door the CLI, the
+pipeline, the lab's worker, deploy and the benchmarks use; no ``if method == ...`` special cases elsewhere.
 """
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
+import os
+import pkgutil
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 FARDP_STAGE1 = "fardp.training.stage1"
 FARDP_STAGE3 = "fardp.training.stage3"
 BASELINE_STAGE = "fardp.training.baseline"  # trains a baseline network with the shared loop
+SPEC_MODULE = "method"  # the module of a method's folder that holds its SPEC
+PATH_ENV = "FARDP_METHOD_PATH"
+ENTRY_POINT_GROUP = "fardp.methods"
+DEFAULT_METHOD = "fardp"  # the method a command, a job or the dashboard's form runs when none is named
 
 
 @dataclass(frozen=True)
 class MethodSpec:
-    config: str  # the method's typed config dataclass
-    model: str  # the network: compute_loss(batch) -> (loss, info)
+    model: str  # the network class (fardp.policies.contract.MethodNetwork)
     policy: str  # factory (run_dir, cfg, seed) -> object with reset() / act(obs) -> PolicyStep
     stages: dict[str, str] = field(default_factory=dict)  # training stage -> module
-    summary: str = ""
+    # the method's typed config dataclass: the section ``baselines.<name>`` of an experiment config; None: it
+    # reads no section of its own (FA-RDP's network reads ``model``, which every Transformer method shares)
+    config: str | None = None
+    label: str = ""  # how a results table names it (default: its name)
+    short_label: str = ""  # how a sentence names it (a verdict: "ImplicitRDP 40% vs FA-RDP 80%"; default: label)
+    summary: str = ""  # one line on what it is (the lab's meta endpoint, `fardp methods`)
     runtime: tuple[str, ...] = ()  # run-time options the policy factory takes (e.g. mode_policy, tau)
     # another method's trained run this one is evaluated from (it trains nothing of its own)
     evaluates_run_of: str | None = None
@@ -38,55 +59,37 @@ class MethodSpec:
     policy_files: tuple[str, ...] = ()
 
 
-METHODS: dict[str, MethodSpec] = {
-    "fardp": MethodSpec(
-        "fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel",
-        "fardp.policies.fardp.factory:policy_from_run",
-        {"stage1": FARDP_STAGE1, "stage2": "fardp.training.stage2", "stage3": FARDP_STAGE3},
-        "FA-RDP: frequency-adaptive, indicator-switched, distilled high-frequency sampler",
-        runtime=("mode_policy", "tau", "ddim_steps", "h_steps", "threads"),
-        policy_files=("stage1/stage1.pt", "stage2/stage2.pt", "stage3/stage3.pt")),
-    "dp": MethodSpec(
-        "fardp.policies.dp.config:DPConfig", "fardp.policies.dp.model:DPModel",
-        "fardp.policies.dp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
-        "Diffusion Policy: vision-only 1D-conv UNet, open-loop chunks"),
-    "rdp": MethodSpec(
-        "fardp.policies.rdp.config:RDPConfig", "fardp.policies.rdp.model:RDPModel",
-        "fardp.policies.rdp.runtime:policy_from_run", {"stage1": BASELINE_STAGE},
-        "Reactive Diffusion Policy: slow latent diffusion + fast wrench-reactive decoder"),
-    "implicit_rdp": MethodSpec(
-        "fardp.policies.implicit_rdp.config:ImplicitRDPConfig", "fardp.policies.implicit_rdp.model:ImplicitRDPModel",
-        "fardp.policies.implicit_rdp.model:policy_from_run", {"stage1": BASELINE_STAGE},
-        "ImplicitRDP: fixed-frequency visual-force diffusion, DDIM at every control step"),
-    "regression": MethodSpec(
-        "fardp.policies.regression.config:RegressionConfig", "fardp.policies.regression.model:RegressionModel",
-        "fardp.policies.regression.model:policy_from_run", {"stage1": BASELINE_STAGE},
-        "Regression Policy w/ Force: the backbone with an MSE objective"),
-    "hf_alone": MethodSpec(
-        "fardp.policies.hf_alone.config:HFAloneConfig", "fardp.policies.fardp.model:FARDPModel",
-        "fardp.policies.hf_alone.model:policy_from_run", {"stage1": FARDP_STAGE1},
-        "High-frequency alone: the Stage 1 model in mode h, one undistilled step", evaluates_run_of="fardp",
-        runtime=("h_steps",), policy_files=("stage1/stage1.pt",)),
-    "hf_distilled": MethodSpec(
-        "fardp.policies.hf_distilled.config:HFDistilledConfig", "fardp.policies.fardp.model:FARDPModel",
-        "fardp.policies.hf_distilled.model:policy_from_run", {"stage1": FARDP_STAGE1, "stage3": FARDP_STAGE3},
-        "High-frequency distilled alone: the Stage 3 student, no indicator switching", evaluates_run_of="fardp",
-        policy_files=("stage1/stage1.pt", "stage3/stage3.pt")),
-    "meanflow": MethodSpec(
-        "fardp.policies.meanflow.config:MeanFlowConfig", "fardp.policies.meanflow.model:MeanFlowModel",
-        "fardp.policies.meanflow.model:policy_from_run", {"stage1": BASELINE_STAGE},
-        "MeanFlow Policy: one step on a learned mean velocity field"),
-    "consistency": MethodSpec(
-        "fardp.policies.consistency.config:ConsistencyConfig", "fardp.policies.consistency.model:ConsistencyModel",
-        "fardp.policies.consistency.model:policy_from_run",
-        {"stage1": FARDP_STAGE1, "stage3": "fardp.training.baseline_distill"},
-        "Consistency Policy: consistency distillation of the Stage 1 teacher (EDM preconditioning), one step",
-        stage1_of="fardp", policy_files=("stage3/consistency.pt",)),
-    "wrench_blind": MethodSpec(
-        "fardp.policies.wrench_blind.config:WrenchBlindConfig", "fardp.policies.wrench_blind.model:WrenchBlindModel",
-        "fardp.policies.wrench_blind.model:policy_from_run", {"stage1": BASELINE_STAGE},
-        "Ablation: ImplicitRDP with the wrench input zeroed in training and at run time"),
-}
+METHODS: dict[str, MethodSpec] = {}
+
+
+def _builtin_modules():
+    import fardp.policies as package
+
+    for info in pkgutil.iter_modules(package.__path__):
+        if info.ispkg and (Path(info.module_finder.path) / info.name / f"{SPEC_MODULE}.py").is_file():
+            yield info.name, f"fardp.policies.{info.name}.{SPEC_MODULE}"
+
+
+def _plugin_modules():
+    for folder in filter(None, os.environ.get(PATH_ENV, "").split(os.pathsep)):
+        root = Path(folder).resolve()
+        if not root.is_dir():
+            raise ValueError(f"{PATH_ENV}: {folder!r} is not a folder")
+        packages = sorted(p for p in root.iterdir() if (p / f"{SPEC_MODULE}.py").is_file())
+        if packages and str(root) not in sys.path:
+            sys.path.append(str(root))
+        for p in packages:
+            yield p.name, f"{p.name}.{SPEC_MODULE}"
+
+
+def discover() -> None:
+    """Register every method found (see the module's docstring); cheap to call again, e.g. after
+    ``FARDP_METHOD_PATH`` changed. A name found twice with two different specs raises ValueError."""
+    for name, module in [*_builtin_modules(), *_plugin_modules()]:
+        register(name, importlib.import_module(module).SPEC)
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        loaded = ep.load()
+        register(ep.name, loaded if isinstance(loaded, MethodSpec) else loaded.SPEC)
 
 
 def _load(ref: str):
@@ -104,10 +107,26 @@ def get_spec(name: str) -> MethodSpec:
     return METHODS[name]
 
 
-def get_method(name: str):
-    """Return (config_cls, model_cls) for a method name; unknown names raise KeyError with the known ones."""
-    spec = get_spec(name)
-    return _load(spec.config), _load(spec.model)
+def network_class(name: str):
+    """The network class of a method (unknown names raise KeyError with the known ones)."""
+    return _load(get_spec(name).model)
+
+
+def config_class(name: str):
+    """The config dataclass of a method's ``baselines.<name>`` section, or None when it has none."""
+    ref = get_spec(name).config
+    return None if ref is None else _load(ref)
+
+
+def label(name: str) -> str:
+    """How a results table names a method (its name when it is not registered, e.g. an old record's)."""
+    spec = METHODS.get(name)
+    return (spec.label or name) if spec else name
+
+
+def short_label(name: str) -> str:
+    spec = METHODS.get(name)
+    return (spec.short_label or spec.label or name) if spec else name
 
 
 def stage_module(name: str, stage: str) -> str | None:
@@ -146,3 +165,6 @@ def check_runtime(name: str, runtime: dict) -> dict:
         raise ValueError(f"method {name!r} has no run-time option {unknown[0]!r} "
                          f"(its options: {', '.join(spec.runtime) or 'none'})")
     return {k: v for k, v in runtime.items() if k in spec.runtime}
+
+
+discover()

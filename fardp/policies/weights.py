@@ -13,9 +13,7 @@ from pathlib import Path
 from fardp.config import from_dict
 from fardp.data.windows import DataConfig, Normalizer
 from fardp.policies.baselines import BaselinesConfig
-from fardp.policies.fardp.config import FARDPConfig
-from fardp.policies.fardp.indicator import IndicatorHead
-from fardp.policies.fardp.model import FARDPModel
+from fardp.policies.common.config import FARDPConfig
 from fardp.rundir import load
 
 DEFAULT_THREADS = 2  # OptimConfig.threads' default, for a stored config without it
@@ -50,33 +48,16 @@ def _weights(ck: dict, use_ema: bool) -> dict:
     return ck["state"]["ema"]["model"] if use_ema else ck["state"]["model"]
 
 
-def load_fardp_network(path: str | Path, use_ema: bool = True):
-    """(FA-RDP network, normaliser or None, NetworkConfig, checkpoint dict) of a Stage 1 or Stage 3 checkpoint
-    (the EMA of the weights by default)."""
+def load_network(path: str | Path, use_ema: bool = True):
+    """(network, normaliser or None, NetworkConfig, checkpoint dict) of any registered method's checkpoint
+    (FA-RDP's Stage 1 or Stage 3 too), built by the method's ``Model.build(cfg, ...)`` (the method is the one
+    the checkpoint names); the EMA of the weights by default."""
+    from fardp.policies.registry import network_class
+
     ck = load(path)
     cfg = network_config(ck["config"])
-    model = FARDPModel(cfg.model, **ck["model_kwargs"])
+    model_cls = network_class(ck["method"])
+    model = model_cls.build(cfg, teacher=None, **ck["model_kwargs"])
     model.load_state_dict(_weights(ck, use_ema))
     nz = Normalizer.from_state_dict(ck["normalizer"]) if "normalizer" in ck else None
     return model.eval(), nz, cfg, ck
-
-
-def load_indicator(path: str | Path) -> tuple[IndicatorHead, dict]:
-    """(Stage 2 indicator head, checkpoint dict)."""
-    ck = load(path)
-    head = IndicatorHead(**ck["head_kwargs"])
-    head.load_state_dict(ck["head"])
-    return head.eval(), ck
-
-
-def load_network(path: str | Path, use_ema: bool = True):
-    """(network, normaliser, NetworkConfig, checkpoint dict) of any registered method's checkpoint, built by
-    the method's ``Model.build(cfg, ...)`` (the method is the one the checkpoint names)."""
-    from fardp.policies.registry import get_method
-
-    ck = load(path)
-    cfg = network_config(ck["config"])
-    _, model_cls = get_method(ck["method"])
-    model = model_cls.build(cfg, teacher=None, **ck["model_kwargs"])
-    model.load_state_dict(_weights(ck, use_ema))
-    return model.eval(), Normalizer.from_state_dict(ck["normalizer"]), cfg, ck

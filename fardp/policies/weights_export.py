@@ -37,28 +37,28 @@ class ExportError(ValueError):
 
 def detect_method(run: RunDir) -> str:
     """The method a run was trained for: the registered method a stage's checkpoint is named after
-    (``stage1/dp.pt``), else FA-RDP (``stage1/stage1.pt``)."""
+    (``stage1/dp.pt``), else the method its first checkpoint records (FA-RDP's ``stage1/stage1.pt``)."""
     from fardp.policies.registry import method_names
 
     for m in method_names():
         if any((run.stage_dir(s) / f"{m}.pt").exists() for s in STAGES):
             return m
-    return "fardp"
+    for s in STAGES:
+        for p in sorted(run.stage_dir(s).glob("*.pt")):
+            return load(p)["method"]
+    raise ExportError(f"run {run.root} has no checkpoint: nothing to export")
 
 
 def _buffer_names(ck: dict) -> set[str]:
     """Names of the network's buffers (kept float32): the network is built from the checkpoint's own kwargs."""
     from fardp.policies.fardp.indicator import IndicatorHead
-    from fardp.policies.fardp.model import FARDPModel
-    from fardp.policies.registry import get_method
+    from fardp.policies.registry import network_class
     from fardp.policies.weights import network_config
 
     if "head" in ck:
         net = IndicatorHead(**ck["head_kwargs"])
-    elif ck["method"] == FARDPModel.METHOD:
-        net = FARDPModel(network_config(ck["config"]).model, **ck["model_kwargs"])
     else:
-        net = get_method(ck["method"])[1].build(network_config(ck["config"]), teacher=None, **ck["model_kwargs"])
+        net = network_class(ck["method"]).build(network_config(ck["config"]), teacher=None, **ck["model_kwargs"])
     return {n for n, _ in net.named_buffers()}
 
 

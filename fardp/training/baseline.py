@@ -20,8 +20,8 @@ import torch
 from fardp.config import to_dict
 from fardp.data.episodes import EpisodeDataset
 from fardp.data.windows import Normalizer, build_windows, to_torch
-from fardp.policies.registry import get_method
-from fardp.policies.weights import load_fardp_network
+from fardp.policies.registry import network_class
+from fardp.policies.weights import load_network
 from fardp.policies.weights import load_network as load_baseline  # noqa: F401  (the policy's loader; old imports)
 from fardp.rundir import RunDir
 from fardp.rundir import method_checkpoint_name as checkpoint_name
@@ -44,13 +44,13 @@ class NetworkTrainer:
         teacher = None
         self.teacher_ckpt = Path(teacher_ckpt) if teacher_ckpt else None
         if self.teacher_ckpt is not None:  # a distilled baseline inherits the teacher's normalisation
-            teacher, self.normalizer, _, _ = load_fardp_network(self.teacher_ckpt)
+            teacher, self.normalizer, _, _ = load_network(self.teacher_ckpt)
         else:
             self.normalizer = self.windows.fit_normalizer()
         lowdim = self.windows.arrays["lowdim"].shape[-1] if "lowdim" in self.windows.arrays else 0
         self.model_kwargs = {"lowdim_dim": lowdim, "n_cameras": len(cfg.data.cameras)}
         torch.manual_seed(self.optim.seed)  # the initial weights depend on the seed alone
-        _, model_cls = get_method(method)
+        model_cls = network_class(method)
         self.model = model_cls.build(cfg, teacher=teacher, **self.model_kwargs)
         self.state: LoopState = make_state(self.model, self.optim)
         self.ckpt_path = self.out_dir / (ckpt_name or checkpoint_name(method))

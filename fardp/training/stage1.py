@@ -7,7 +7,7 @@ from pathlib import Path
 from fardp.data.windows import WindowDataset
 from fardp.data.windows import build_windows, to_torch  # noqa: F401  (moved to fardp.data.windows; old imports)
 from fardp.policies.fardp.model import FARDPModel
-from fardp.policies.weights import load_fardp_network
+from fardp.policies.weights import load_network
 from fardp.training.baseline import NetworkTrainer
 
 CKPT_NAME = "stage1.pt"
@@ -29,7 +29,7 @@ class Stage1Trainer(NetworkTrainer):
 
 def load_frozen_stage1(path: str | Path):
     """(frozen Stage 1 model, normaliser): where Stages 2 and 3 start."""
-    model, normalizer, _, _ = load_fardp_network(path)
+    model, normalizer, _, _ = load_network(path)
     model.requires_grad_(False)
     return model, normalizer
 

@@ -17,7 +17,7 @@ from fardp.config import to_dict
 from fardp.data.windows import ACTION_L, WRENCH_L, WindowDataset, build_windows, to_torch
 from fardp.policies.fardp.indicator import IndicatorHead, indicator_loss
 from fardp.policies.fardp.model import FARDPModel
-from fardp.policies.weights import load_indicator  # noqa: F401  (the policy's loader; old imports)
+from fardp.policies.fardp.indicator import load_indicator  # noqa: F401  (the policy's loader; old imports)
 from fardp.rundir import RunDir
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop

@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from fardp.config import to_dict
 from fardp.data.windows import ACTION_H, WRENCH_H, build_windows, to_torch
 from fardp.policies.fardp.model import FARDPModel
-from fardp.policies.weights import load_fardp_network
+from fardp.policies.weights import load_network
 from fardp.rundir import RunDir
 from fardp.training import checkpoint
 from fardp.training.loop import make_state, run_loop
@@ -104,7 +104,7 @@ class Stage3Trainer:
 
 def load_student(path: str | Path, use_ema: bool = True):
     """The distilled high-frequency model (the EMA of the student's weights by default): the policy's loader."""
-    model, _, _, ck = load_fardp_network(path, use_ema)
+    model, _, _, ck = load_network(path, use_ema)
     return model, ck
 
 

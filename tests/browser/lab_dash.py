@@ -83,7 +83,7 @@ def register_paper_methods() -> list[str]:
 
     added = [m for m in PAPER_METHODS if m not in METHODS]
     for m in added:
-        METHODS[m] = ("fardp.policies.fardp.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel")
+        METHODS[m] = ("fardp.policies.common.config:FARDPConfig", "fardp.policies.fardp.model:FARDPModel")
     return added
 
 

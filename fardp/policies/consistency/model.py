@@ -29,7 +29,7 @@ import torch.nn.functional as F
 
 from fardp.data.windows import ACTION_H, WRENCH_H
 from fardp.policies.backbone import AppendThenSample, fixed_mode_policy, load_run_model
-from fardp.policies.fardp.model import FARDPModel, ForceContext
+from fardp.policies.common.transformer import ForceContext, VisualForceTransformer
 
 
 class ConsistencyModel(AppendThenSample, torch.nn.Module):
@@ -37,12 +37,12 @@ class ConsistencyModel(AppendThenSample, torch.nn.Module):
     optimised; the target is part of the state so that a resumed run continues with the same target."""
 
     @classmethod
-    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher: FARDPModel | None = None) -> "ConsistencyModel":
+    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher: VisualForceTransformer | None = None) -> "ConsistencyModel":
         if teacher is None:  # loading a checkpoint: the weights come from its state dict
-            teacher = FARDPModel(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
+            teacher = VisualForceTransformer(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
         return cls(teacher, cfg.baselines.consistency)
 
-    def __init__(self, teacher: FARDPModel, ccfg):
+    def __init__(self, teacher: VisualForceTransformer, ccfg):
         super().__init__()
         self.ccfg, self.cfg = ccfg, teacher.cfg
         self.lowdim_dim, self.n_cameras = teacher.lowdim_dim, teacher.n_cameras
@@ -66,7 +66,7 @@ class ConsistencyModel(AppendThenSample, torch.nn.Module):
         return self
 
     # ----- EDM preconditioning ------------------------------------------------------------------------
-    def consistency_fn(self, net: FARDPModel, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
+    def consistency_fn(self, net: VisualForceTransformer, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor) -> torch.Tensor:
         """f(x, sigma_k) in the normalised action space; a_k is the VP-scaled noisy chunk (B, n, Da)."""
         sd, s_min = self.ccfg.sigma_data, self.sigmas[0]
         sigma = self.sigmas[k].view(-1, 1, 1)
@@ -76,7 +76,7 @@ class ConsistencyModel(AppendThenSample, torch.nn.Module):
         c_in = 1 / (sigma ** 2 + sd ** 2).sqrt()
         return c_skip * x + c_out * net.denoise(fctx, c_in * x, k, "h")
 
-    def contexts(self, net: FARDPModel, batch: dict) -> ForceContext:
+    def contexts(self, net: VisualForceTransformer, batch: dict) -> ForceContext:
         return net.encode_force(net.encode_slow(batch), batch[WRENCH_H], "h")
 
     # ----- training -----------------------------------------------------------------------------------

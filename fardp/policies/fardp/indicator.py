@@ -46,3 +46,13 @@ def indicator_loss(s: torch.Tensor, e: torch.Tensor, gamma: float, alpha: float)
     sigma = 1 + torch.exp(s)
     log_sigma = torch.nn.functional.softplus(s)
     return (gamma * e * sigma - alpha * log_sigma).mean()
+
+
+def load_indicator(path) -> tuple[IndicatorHead, dict]:
+    """(Stage 2 indicator head, checkpoint dict)."""
+    from fardp.rundir import load
+
+    ck = load(path)
+    head = IndicatorHead(**ck["head_kwargs"])
+    head.load_state_dict(ck["head"])
+    return head.eval(), ck

@@ -20,8 +20,9 @@ import torch
 
 from fardp.geometry import absolute_pose
 from fardp.interfaces import GRID_HZ, PolicyStep
-from fardp.policies.fardp.model import FARDPModel, ForceContext, SlowContext
-from fardp.policies.fardp.obs_adapter import ObsAdapter
+from fardp.policies.common.transformer import ForceContext, SlowContext
+from fardp.policies.fardp.model import FARDPModel
+from fardp.policies.common.obs_adapter import ObsAdapter
 from fardp.policies.noise import trial_generator
 from fardp.policies.runtime_config import run_tau
 from fardp.rundir import as_rundir
@@ -68,17 +69,18 @@ class FARDPPolicy:
     def from_run(cls, run: str | Path, **kwargs) -> "FARDPPolicy":
         """Load ``stage1/stage1.pt``, ``stage2/stage2.pt`` and ``stage3/stage3.pt`` (or flat files) from a run.
         Without ``tau`` the run's own (``fardp.policies.runtime_config.run_tau``)."""
-        from fardp.policies.weights import load_fardp_network, load_indicator
+        from fardp.policies.fardp.indicator import load_indicator
+        from fardp.policies.weights import load_network
 
         rd = as_rundir(run)
-        teacher, nz, cfg, _ = load_fardp_network(rd.find("stage1"))
+        teacher, nz, cfg, _ = load_network(rd.find("stage1"))
         indicator, student = None, None
         if (p := rd.find_optional("stage2")) is not None:
             indicator, _ = load_indicator(p)
         if kwargs.get("tau") is None:  # not settled by the caller: what the run decides (calibration, Stage 2)
             kwargs["tau"] = run_tau(rd)
         if (p := rd.find_optional("stage3")) is not None:
-            student, _, _, _ = load_fardp_network(p)
+            student, _, _, _ = load_network(p)
         if indicator is None:
             kwargs.setdefault("mode_policy", "h" if student is not None else "l")
         return cls(teacher, nz, cameras=cfg.data.cameras, indicator=indicator, student=student, **kwargs)

@@ -6,11 +6,11 @@ from fardp.policies.backbone import fixed_mode_policy
 
 
 def policy_from_run(run_dir, cfg=None, seed: int = 0):
-    from fardp.policies.weights import load_fardp_network
+    from fardp.policies.weights import load_network
     from fardp.rundir import as_rundir
 
     run = as_rundir(run_dir)
-    teacher, nz, cfg, _ = load_fardp_network(run.find("stage1"))
-    student, _, _, _ = load_fardp_network(run.find("stage3"))
+    teacher, nz, cfg, _ = load_network(run.find("stage1"))
+    student, _, _, _ = load_network(run.find("stage3"))
     return fixed_mode_policy(teacher, nz, cfg, "h", seed=seed, steps=cfg.baselines.hf_distilled.h_steps,
                              student=student)

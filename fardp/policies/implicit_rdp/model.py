@@ -1,14 +1,14 @@
-"""ImplicitRDP: the FA-RDP Transformer trained at one fixed frequency (Eq. 3 for that mode only) and run
+"""ImplicitRDP: the shared visual-force Transformer (FA-RDP's backbone) trained at one fixed frequency (Eq. 3 for that mode only) and run
 with consistent inference: at every control step the cached A_K prefix is denoised with k DDIM steps."""
 from __future__ import annotations
 
 import torch
 
 from fardp.policies.backbone import CHUNK_KEYS, fixed_mode_policy, load_run_model
-from fardp.policies.fardp.model import FARDPModel
+from fardp.policies.common.transformer import VisualForceTransformer
 
 
-class ImplicitRDPModel(FARDPModel):
+class ImplicitRDPModel(VisualForceTransformer):
     SECTION = "implicit_rdp"  # its sub-config under ``baselines`` (a subclass names its own)
 
     @classmethod

@@ -22,10 +22,10 @@ from torch.nn.attention import SDPBackend, sdpa_kernel
 from fardp.data.windows import ACTION_H, WRENCH_H
 from fardp.nn.encoders import timestep_embedding
 from fardp.policies.backbone import AppendThenSample, fixed_mode_policy, load_run_model
-from fardp.policies.fardp.model import FARDPModel, ForceContext
+from fardp.policies.common.transformer import ForceContext, VisualForceTransformer
 
 
-class MeanFlowModel(AppendThenSample, FARDPModel):
+class MeanFlowModel(AppendThenSample, VisualForceTransformer):
     @classmethod
     def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "MeanFlowModel":
         model = cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)

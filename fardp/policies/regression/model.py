@@ -8,12 +8,12 @@ import torch
 import torch.nn.functional as F
 
 from fardp.policies.backbone import CHUNK_KEYS, AppendThenSample, fixed_mode_policy, load_run_model
-from fardp.policies.fardp.model import FARDPModel, ForceContext
+from fardp.policies.common.transformer import ForceContext, VisualForceTransformer
 
 QUERY_TIMESTEP = 0  # the timestep embedding the (noise-free) query is presented with
 
 
-class RegressionModel(AppendThenSample, FARDPModel):
+class RegressionModel(AppendThenSample, VisualForceTransformer):
     frequency = "h"
 
     @classmethod

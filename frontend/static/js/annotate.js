@@ -1,6 +1,6 @@
 // The annotation queue: unannotated real trials, oldest first, filtered in the URL; each link carries the
 // filters so that "Save & next" on the trial page walks this same queue.
-import { api, el, fillSelect, readQuery, setJsonTwin, showPageError, startPage, when, writeQuery } from "./api.js";
+import { api, el, fillSelect, methodLabels, readQuery, setJsonTwin, showPageError, startPage, when, writeQuery } from "./api.js";
 
 const form = document.getElementById("queue-filters");
 const FILTERS = ["task", "method", "experiment_id"];
@@ -33,7 +33,7 @@ async function main() {
   await startPage();
   const [meta, exps] = await Promise.all([api("/meta"), api("/experiments", { params: { limit: 500 } })]);
   fillSelect(form.task, meta.tasks);
-  fillSelect(form.method, meta.methods);
+  fillSelect(form.method, meta.methods, { labels: methodLabels(meta) });
   fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
     { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
   const q = readQuery();

@@ -159,6 +159,11 @@ export function fillSelect(select, values, { keepFirst = true, labels = {} } = {
   if ([...select.options].some((o) => o.value === current)) select.value = current;
 }
 
+// method name -> the label the results tables give it (/meta's method_info, from the method registry)
+export function methodLabels(meta) {
+  return Object.fromEntries(Object.entries(meta.method_info || {}).map(([m, info]) => [m, info.label]));
+}
+
 // Page state lives in the URL so that a link can be shared.
 export function readQuery() {
   return Object.fromEntries(new URLSearchParams(location.search));

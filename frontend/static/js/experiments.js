@@ -75,7 +75,7 @@ async function create(ev) {
 
 async function setUpForm() {
   const meta = await api("/meta");
-  checkboxes(document.getElementById("method-choices"), "methods", meta.methods, (m) => m === "fardp");
+  checkboxes(document.getElementById("method-choices"), "methods", meta.methods, (m) => m === meta.default_method);
   checkboxes(document.getElementById("task-choices"), "tasks", meta.tasks, () => false);
   checkboxes(document.getElementById("grid-stage-choices"), "stages", meta.stages, () => true);
   fillSelect(form.seed_block, meta.seed_blocks, { keepFirst: false });

@@ -1,6 +1,6 @@
 // Jobs: the list with live status (server-sent events) and the launch form, whose choices come
 // from /meta and whose config keys come from /meta/config for the chosen preset.
-import { api, clearFieldErrors, el, events, fillSelect, pct, roleAtLeast, setJsonTwin, showFieldError,
+import { api, clearFieldErrors, el, events, fillSelect, methodLabels, pct, roleAtLeast, setJsonTwin, showFieldError,
   showPageError, startPage, streamOpened, when } from "./api.js";
 
 const form = document.getElementById("job-form");
@@ -123,8 +123,8 @@ async function launch(ev) {
 async function setUpForm() {
   const [meta, exps] = await Promise.all([api("/meta"), api("/experiments", { params: { limit: 500 } })]);
   fillSelect(form.task, meta.tasks, { keepFirst: false });
-  fillSelect(form.method, meta.methods, { keepFirst: false });
-  if (meta.methods.includes("fardp")) form.method.value = "fardp";  // the method this lab is about
+  fillSelect(form.method, meta.methods, { keepFirst: false, labels: methodLabels(meta) });
+  if (meta.methods.includes(meta.default_method)) form.method.value = meta.default_method;  // the method this lab is about
   fillSelect(form.preset, meta.presets, { keepFirst: false });
   form.preset.value = meta.presets.includes("tiny") ? "tiny" : meta.presets[0];
   fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),

@@ -1,5 +1,5 @@
 // Trials browser: filters, sorting and pagination, all kept in the URL.
-import { api, el, fillSelect, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
+import { api, el, fillSelect, methodLabels, readQuery, setExportLinks, setJsonTwin, showPageError, startPage, writeQuery } from "./api.js";
 
 const PAGE = 50;
 const form = document.getElementById("trial-filters");
@@ -47,7 +47,7 @@ async function main() {
   fillSelect(form.experiment_id, exps.items.map((e) => String(e.id)),
     { labels: Object.fromEntries(exps.items.map((e) => [String(e.id), e.name])) });
   fillSelect(form.task, meta.tasks);
-  fillSelect(form.method, meta.methods);
+  fillSelect(form.method, meta.methods, { labels: methodLabels(meta) });
   fillSelect(form.source, meta.sources);
   fillSelect(form.outcome, meta.outcomes);
   fillSelect(form.lane, meta.lanes);

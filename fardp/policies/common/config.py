@@ -1,4 +1,5 @@
-"""FA-RDP configuration: network, timing on the shared 30 Hz grid, diffusion."""
+"""The multi-frequency visual-force Transformer's configuration (the experiment's ``model`` section, which FA-RDP
+and every baseline built on the same Transformer read): network, timing on the shared 30 Hz grid, diffusion."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field

@@ -9,7 +9,7 @@ import torch
 
 from fardp.data.windows import IMAGES, LOWDIM, PROPRIO, Normalizer, _index_at, pose_to_proprio
 from fardp.interfaces import CAMERA_HZ, GRID_HZ
-from fardp.policies.fardp.config import FARDPConfig
+from fardp.policies.common.config import FARDPConfig
 
 
 class ObsAdapter:

@@ -1,0 +1,231 @@
+"""The multi-frequency visual-force Transformer (paper §IV-A), the network FA-RDP and the baselines built on
+it compose (ImplicitRDP, Regression, MeanFlow, Consistency, wrench-blind): encoders, token assembly, the one
+positional table, the causal action-force mask, the DDIM sampler and the diffusion loss of one mode. A method
+adds its objective (``compute_loss``) and, where it has one, its own sampler.
+
+One backbone serves both frequency modes. The mode is not a token: it selects the grid positions of
+action and force tokens on one 30 Hz positional table (mode h: positions 0..47, mode l: 0, 3, ..., 45)
+and the wrench encoder (E_fast^h at 30 Hz, E_fast^l at 10 Hz). The network predicts the clean action
+chunk (x-prediction); the causal action-force mask lets action token p see force and action tokens at
+positions <= p only, so a prefix of the chunk is predicted exactly as inside the full chunk.
+
+Calls, top to bottom:
+    ctx  = model.encode_slow(batch)               # slow tokens + their per-layer K/V, once per chunk
+    fctx = model.encode_force(ctx, wrench, mode)  # force tokens' K/V, once per control step
+    x0   = model.denoise(fctx, a_k, k, mode)      # one network call on a (prefix of a) noisy chunk
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+import torch.nn as nn
+
+from fardp.data.windows import IMAGES, LOWDIM, PROPRIO
+from fardp.diffusion import NoiseSchedule
+from fardp.diffusion.loss import weighted_eps_loss
+from fardp.nn.encoders import ImageEncoder, MLPToken, WrenchGRU, sinusoidal_table, timestep_embedding
+from fardp.nn.transformer import KV, Block
+from fardp.policies.common.config import FARDPConfig
+
+MODES = ("l", "h")
+
+
+@dataclass
+class SlowContext:
+    tokens: torch.Tensor  # (B, S, d) final hidden states of the slow tokens (the indicator reads these)
+    kv: list[KV]  # per layer
+
+    def repeat(self, n: int) -> "SlowContext":
+        return SlowContext(self.tokens.repeat_interleave(n, 0), [kv.repeat_batch(n) for kv in self.kv])
+
+
+@dataclass
+class ForceContext:
+    kv: list[KV]  # per layer: slow K/V followed by force K/V
+    n_slow: int
+    n_force: int
+    mode: str
+    gru_state: torch.Tensor  # the wrench GRU's hidden state after the last force token, to extend causally
+
+
+class VisualForceTransformer(nn.Module):
+    @classmethod
+    def build(cls, cfg, lowdim_dim: int, n_cameras: int, teacher=None) -> "VisualForceTransformer":
+        """The registry's constructor, as every method's: from an experiment config's ``model`` section."""
+        return cls(cfg.model, lowdim_dim=lowdim_dim, n_cameras=n_cameras)
+
+    def __init__(self, cfg: FARDPConfig, lowdim_dim: int = 0, n_cameras: int = 2):
+        super().__init__()
+        self.cfg = cfg
+        d, tm = cfg.d_model, cfg.timing
+        self.lowdim_dim, self.n_cameras = lowdim_dim, n_cameras
+        if cfg.obs == "images":
+            self.image_encoder = ImageEncoder(cfg.cnn_widths, d, cfg.image_token_grid)
+            self.camera_emb = nn.Parameter(torch.randn(n_cameras, d) * 0.02)
+        else:
+            if lowdim_dim <= 0:
+                raise ValueError("the low-dim observation option needs lowdim_dim > 0")
+            self.lowdim_encoder = MLPToken(lowdim_dim, d)
+        self.proprio_encoder = MLPToken(9, d)
+        self.obs_step_emb = nn.Parameter(torch.randn(tm.obs_steps, d) * 0.02)
+        self.force_encoders = nn.ModuleDict({m: WrenchGRU(cfg.gru_hidden, d, tm.force_warmup // tm.stride(m)) for m in MODES})
+        # One positional table over the shared 30 Hz grid, initialised with sinusoids and learned.
+        self.grid_pos = nn.Parameter(sinusoidal_table(tm.horizon_h, d) * 0.1)
+        self.type_emb = nn.Parameter(torch.randn(3, d) * 0.02)  # slow, force, action
+        self.action_in = nn.Linear(cfg.action_dim, d)
+        self.time_mlp = nn.Sequential(nn.Linear(d, d), nn.GELU(), nn.Linear(d, d))
+        self.blocks = nn.ModuleList([Block(d, cfg.n_heads, cfg.ffn_mult, cfg.dropout) for _ in range(cfg.n_layers)])
+        self.ln_out = nn.LayerNorm(d)
+        self.action_out = nn.Linear(d, cfg.action_dim)
+        self.schedule = NoiseSchedule(cfg.diffusion.num_train_steps, cfg.diffusion.min_noise_std)
+
+    # ----- positions and masks -------------------------------------------------------------------
+    def positions(self, mode: str, n: int | None = None) -> torch.Tensor:
+        """Grid positions of the first n chunk indices of a mode: h -> i, l -> 3i."""
+        tm = self.cfg.timing
+        n = tm.horizon(mode) if n is None else n
+        return torch.arange(n) * tm.stride(mode)
+
+    @staticmethod
+    def _causal(n: int) -> torch.Tensor:
+        return torch.ones(n, n, dtype=torch.bool).tril()
+
+    # ----- 1. slow tokens -------------------------------------------------------------------------
+    def slow_tokens(self, batch: dict) -> torch.Tensor:
+        """Observation tokens (B, S, d): per observation step, image feature maps (or object poses) + proprio."""
+        proprio = batch[PROPRIO]  # (B, h_o, 9)
+        B, ho, _ = proprio.shape
+        step = self.obs_step_emb[None]  # (1, h_o, d)
+        tokens = [self.proprio_encoder(proprio) + step]  # (B, h_o, d)
+        if self.cfg.obs == "images":
+            imgs = batch[IMAGES]  # (B, h_o, C, 3, H, W)
+            C = imgs.shape[2]
+            t = self.image_encoder(imgs.flatten(0, 2))  # (B*h_o*C, g*g, d)
+            t = t.view(B, ho, C, -1, t.shape[-1]) + self.camera_emb[None, None, :C, None] + step[:, :, None, None]
+            tokens.append(t.flatten(1, 3))  # (B, h_o*C*g*g, d)
+        else:
+            tokens.append(self.lowdim_encoder(batch[LOWDIM]) + step)  # (B, h_o, d)
+        return torch.cat(tokens, dim=1) + self.type_emb[0]
+
+    def encode_slow(self, batch: dict) -> SlowContext:
+        x = self.slow_tokens(batch)
+        kvs = []
+        for blk in self.blocks:
+            x, kv = blk(x, None, None)  # slow tokens attend to each other only
+            kvs.append(kv)
+        return SlowContext(tokens=x, kv=kvs)
+
+    # ----- 2. force tokens ------------------------------------------------------------------------
+    def encode_force(self, ctx: SlowContext, wrench: torch.Tensor, mode: str, n: int | None = None) -> ForceContext:
+        """wrench (B, warmup + >=n, 6) normalised -> K/V of n force tokens at the mode's grid positions."""
+        n = self.cfg.timing.horizon(mode) if n is None else n
+        warm = self.force_encoders[mode].warmup
+        return self.extend_force(ctx, None, wrench[:, :warm + n], mode)
+
+    def extend_force(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor, mode: str) -> ForceContext:
+        """Append force tokens for new wrench samples to a force context (None: start one; then the warm-up
+        samples come first). Causality makes the old tokens' K/V final, so only the new ones are computed."""
+        x, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
+        m, T = (0 if fctx is None else fctx.n_force), x.shape[1]
+        x = x + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        prefix = ctx.kv if fctx is None else fctx.kv
+        S = ctx.kv[0].k.shape[2]
+        # one new token sees everything before it: no mask, which is the faster attention path
+        mask = None if T == 1 else torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T)], dim=1)
+        kvs = []
+        for blk, pkv in zip(self.blocks, prefix):
+            x, kv = blk(x, pkv, mask)
+            kvs.append(pkv.cat(kv))
+        return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
+
+    # ----- 3. action tokens -----------------------------------------------------------------------
+    def action_tokens(self, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                      cond: torch.Tensor | None = None) -> torch.Tensor:
+        """Noisy chunk (B, n, Da) + timestep k -> action tokens (B, n, d) at the mode's grid positions.
+        ``k`` may be a float tensor (continuous time); ``cond`` (B, d) is an extra embedding added to the
+        timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval)."""
+        B, n, _ = a_k.shape
+        if isinstance(k, int):
+            k = torch.full((B,), k, dtype=torch.long)
+        temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
+        if cond is not None:
+            temb = temb + cond
+        return self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
+
+    def _action_mask(self, n: int, n_slow: int, n_force: int) -> torch.Tensor:
+        """(n, S + F + n): action p sees every slow token, force tokens <= p and actions <= p (same positions)."""
+        causal = self._causal(n)
+        force_vis = torch.zeros(n, n_force, dtype=torch.bool)
+        force_vis[:, :min(n, n_force)] = causal[:, :min(n, n_force)]
+        return torch.cat([torch.ones(n, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+
+    def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                cond: torch.Tensor | None = None) -> torch.Tensor:
+        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+        n = a_k.shape[1]
+        if n > fctx.n_force:
+            raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
+        x = self.action_tokens(a_k, k, mode, cond)
+        mask = self._action_mask(n, fctx.n_slow, fctx.n_force)
+        for blk, kv in zip(self.blocks, fctx.kv):
+            x, _ = blk(x, kv, mask)
+        return self.action_out(self.ln_out(x))  # (B, n, Da) x-prediction
+
+    def denoise_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
+                          a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> tuple[torch.Tensor, ForceContext]:
+        """``extend_force`` and ``denoise`` fused into one pass per layer (the new force tokens and the action
+        tokens are one query block), for the control loop where each step appends force tokens and then
+        denoises. Same result as the two calls; half the per-layer overhead at batch 1."""
+        xf, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
+        m, T, n = (0 if fctx is None else fctx.n_force), xf.shape[1], a_k.shape[1]
+        if n > m + T:
+            raise ValueError(f"action prefix {n} is longer than the {m + T} force tokens")
+        xf = xf + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        x = torch.cat([xf, self.action_tokens(a_k, k, mode)], dim=1)  # (B, T + n, d)
+        S = ctx.kv[0].k.shape[2]
+        act = self._action_mask(n, S, m + T)  # (n, S + m + T + n)
+        frc = torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T), torch.zeros(T, n, dtype=torch.bool)], 1)
+        mask = torch.cat([frc, act], dim=0)
+        prefix = ctx.kv if fctx is None else fctx.kv
+        kvs = []
+        for blk, pkv in zip(self.blocks, prefix):
+            x, kv = blk(x, pkv, mask)
+            kvs.append(pkv.cat(KV(kv.k[:, :, :T], kv.v[:, :, :T])))
+        out = self.action_out(self.ln_out(x[:, T:]))
+        return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
+
+    # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
+    def diffusion_loss(self, ctx: SlowContext, action: torch.Tensor, wrench: torch.Tensor, mode: str,
+                       generator: torch.Generator | None = None) -> torch.Tensor:
+        B = action.shape[0]
+        eps = torch.randn(action.shape, generator=generator)
+        k = torch.randint(0, self.schedule.num_steps, (B,), generator=generator)
+        a_k = self.schedule.add_noise(action, eps, k)  # Eq. 1
+        x0_hat = self.denoise(self.encode_force(ctx, wrench, mode), a_k, k, mode)
+        eps_hat = self.schedule.eps_from_x(a_k, x0_hat, k)  # Eq. 2
+        d = self.cfg.diffusion
+        return weighted_eps_loss(eps_hat, eps, k, self.schedule, d.loss_weighting, d.min_snr_gamma)  # Eq. 3
+
+    # ----- sampling -------------------------------------------------------------------------------
+    @torch.no_grad()
+    def sample(self, fctx: ForceContext, a_K: torch.Tensor, mode: str, steps: int) -> torch.Tensor:
+        """DDIM (eta = 0) from the initial noise a_K; ``steps = 1`` is one call at k = K."""
+        return self.schedule.ddim_sample(lambda x, k: self.denoise(fctx, x, k, mode), a_K, steps)
+
+    @torch.no_grad()
+    def sample_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
+                         a_K: torch.Tensor, mode: str, steps: int) -> tuple[torch.Tensor, ForceContext]:
+        """``sample`` after appending new force tokens; the first network call also appends them."""
+        ts = self.schedule.ddim_timesteps(steps)
+        x0, fctx = self.denoise_extending(ctx, fctx, wrench_new, a_K, ts[0], mode)  # 1. extend + first call
+        x = self.schedule.ddim_step(a_K, x0, ts[0], ts[1] if len(ts) > 1 else None)
+        for i, k in enumerate(ts[1:], start=1):  # 2. the remaining DDIM steps on the extended context
+            x = self.schedule.ddim_step(x, self.denoise(fctx, x, k, mode), k, ts[i + 1] if i + 1 < len(ts) else None)
+        return x, fctx
+
+    def optimizer_groups(self, weight_decay: float) -> list[dict]:
+        """Decay matrices and conv kernels (p.dim() >= 2), not biases, norms or embeddings' 1-D params."""
+        decay = [p for p in self.parameters() if p.requires_grad and p.dim() >= 2]
+        no_decay = [p for p in self.parameters() if p.requires_grad and p.dim() < 2]
+        return [{"params": decay, "weight_decay": weight_decay}, {"params": no_decay, "weight_decay": 0.0}]
