@@ -19,6 +19,8 @@ import re
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Literal
 
+import anyio
+import anyio.to_thread
 from fastapi import Query, Request
 from fastapi.responses import Response, StreamingResponse
 
@@ -130,10 +132,14 @@ class ExportResponse(StreamingResponse):
             await super().__call__(scope, receive, send)
         finally:
             self._release()
-            try:
-                self._pieces.close()
-            except ValueError:  # still running in a worker thread: it is closed when collected
-                pass
+            with anyio.CancelScope(shield=True):  # closing the cursor's session is I/O: off the event loop
+                await anyio.to_thread.run_sync(self._close_pieces)
+
+    def _close_pieces(self) -> None:
+        try:
+            self._pieces.close()
+        except ValueError:  # still running in another worker thread: it is closed when collected
+            pass
 
 
 def table_response(request: Request, user_id: int, rows: Iterable[dict], columns: Sequence[str],

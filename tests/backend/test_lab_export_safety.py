@@ -140,12 +140,22 @@ def test_the_trial_export_streams_from_a_cursor_not_from_memory(lab, fmt):
     assert at_first_byte[0] <= 2 * trials_service.EXPORT_BATCH < total, at_first_byte
 
 
-def test_a_client_that_goes_away_frees_its_export_slot(lab):
-    _store(lab, 3 * trials_service.EXPORT_BATCH, 2_000)
+def test_a_client_that_goes_away_frees_its_export_slot_and_its_cursor(lab, monkeypatch):
+    _store(lab, 20 * trials_service.EXPORT_BATCH, 4_000)
+    closed, rows_of = [], trials_service.export_rows
+
+    def watched(*args):
+        try:
+            yield from rows_of(*args)
+        finally:
+            closed.append(True)
+
+    monkeypatch.setattr(trials_service, "export_rows", watched)
     sent = _asgi_get(lab.app, "/api/v1/trials/export", "format=csv", lab.tokens["viewer"], disconnect_after=2)
     bodies = [m for m in sent if m["type"] == "http.response.body"]
     assert bodies and bodies[-1].get("more_body", False)  # it was cut off, not finished
     assert export.slots_of(lab.app).running() == 0
+    assert closed == [True]  # the rows' session ended with the response, not whenever it is collected
 
 
 # -- how many at once ---------------------------------------------------------------------------------------
