@@ -40,7 +40,7 @@ def _import(target, data, *extra) -> tuple[int, str, str]:
 
     out, err = io.StringIO(), io.StringIO()
     with redirect_stdout(out), redirect_stderr(err):
-        code = main(["import-results", str(target), "--data-dir", str(data), *extra])
+        code = main(["import-results", str(target), "--data-dir", str(data), "--create", *extra])
     return code, out.getvalue(), err.getvalue()
 
 
