@@ -29,6 +29,9 @@ def make_celery(settings: Settings) -> Celery:
         worker_max_tasks_per_child=settings.worker_max_tasks_per_child,
         task_ignore_result=True,  # the job row holds the outcome
         task_default_queue=settings.queue,
+        # a job's message goes to the queue of its next stage (backend.jobs.routing, passed by the dispatcher);
+        # queues are created on first use, so `fardp-lab worker --queues gpu` needs no declaration here
+        task_create_missing_queues=True,
         broker_transport_options=transport_options(settings),
         broker_connection_retry_on_startup=True,
         # a send to a broker that is down fails within about a second (the job row is the outbox: the

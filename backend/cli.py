@@ -68,7 +68,7 @@ def _children(settings: Settings, with_worker: bool, with_viewer: bool) -> dict[
     if with_worker:
         # prefork with one child: worker_max_tasks_per_child replaces the child after each job
         cmds["worker"] = [py, "-m", "celery", "-A", "backend.worker.celery_app", "worker", "--pool=prefork",
-                          "-c", "1", "-Q", settings.queue, "--loglevel=INFO", "--without-gossip",
+                          "-c", "1", "-Q", ",".join(settings.served_queues), "--loglevel=INFO", "--without-gossip",
                           "--without-mingle"]
     if with_viewer:
         cmds["viewer"] = [py, "-m", "backend.viewer.server", "--host", settings.viewer_host,
@@ -296,6 +296,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("migrate", "api", "worker", "viewer", "reap"):
         q = sub.add_parser(name)
         q.add_argument("--data-dir")
+        if name == "worker":
+            q.add_argument("--queues", help="comma-separated queues this worker serves, e.g. gpu or cpu,eval-pool "
+                           "(default FARDP_WORKER_QUEUES, else FARDP_QUEUE)")
+            q.add_argument("--concurrency", type=int, default=1, help="jobs run at once (default 1: one per GPU)")
     p = sub.add_parser("token", help="print a new API token for a user (created if new)")
     p.add_argument("name")
     p.add_argument("--role", choices=["viewer", "annotator", "admin"],
@@ -336,7 +340,12 @@ def main(argv: list[str] | None = None) -> int:
         app = create_app(settings, run_reaper=False)
         print(reap(app.state.session_factory, settings, app.state.dispatcher))
         return 0
+    if args.cmd == "worker" and args.queues:
+        os.environ["FARDP_WORKER_QUEUES"] = args.queues  # the worker's presence rows and claims read it
+        settings = _settings(args)
     cmd = _children(settings, True, True)[args.cmd]
+    if args.cmd == "worker":
+        cmd[cmd.index("-c") + 1] = str(max(1, args.concurrency))
     if args.cmd == "api":
         cmd[cmd.index("--host") + 1] = os.environ.get("FARDP_API_HOST", settings.api_host)
     os.execv(cmd[0], cmd)

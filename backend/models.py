@@ -6,7 +6,9 @@ from backend.campaigns.models import Campaign, CampaignNode
 from backend.db import Base
 from backend.experiments.models import Experiment
 from backend.jobs.models import Job, JobStage
+from backend.runfolder.models import RunFile
 from backend.trials.models import TraceChannel, Trial
+from backend.worker.models import WorkerBeat
 
-__all__ = ["Annotation", "ApiToken", "Base", "Campaign", "CampaignNode", "Checkpoint", "Experiment", "Job", "JobStage", "TraceChannel",
-           "Trial", "User", "WebSession"]
+__all__ = ["Annotation", "ApiToken", "Base", "Campaign", "CampaignNode", "Checkpoint", "Experiment", "Job", "JobStage",
+           "RunFile", "TraceChannel", "Trial", "User", "WebSession", "WorkerBeat"]

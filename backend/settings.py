@@ -20,6 +20,19 @@ class Settings(BaseSettings):
     database_url: str | None = None  # default: sqlite:///<data_dir>/lab.sqlite
     broker_url: str | None = None  # default: sqla+sqlite:///<data_dir>/broker.sqlite
     artifact_root: Path | None = None  # default: <data_dir>/artifacts
+    # The artifact store (backend.artifacts.store): a folder (file:///path or a plain path; default: the artifact
+    # root, as on one machine), a shared file system's folder, or s3://bucket/prefix on any S3-compatible store
+    # (MinIO, Ceph RGW, AWS) with artifact_endpoint_url for a store other than AWS
+    artifact_url: str | None = None
+    artifact_endpoint_url: str | None = None  # e.g. http://minio:9000; keys from AWS_ACCESS_KEY_ID/..._SECRET_...
+    artifact_timeout_s: float = 10.0  # connect/read timeout of one store request (a store that is down fails fast)
+    # Where a worker runs its jobs (its own disk). Default: <artifact root>/jobs/<id>/work, as on one machine
+    scratch_dir: Path | None = None
+    worker_host: str | None = None  # the host name a worker records (default: socket.gethostname())
+    # the queues the worker serves (fardp-lab worker --queues sets it), comma-separated; default: FARDP_QUEUE
+    worker_queues: str | None = None
+    # stage -> queue ("stage1=gpu,stage2=gpu,stage3=gpu"): a stage not named goes to the job's queue
+    stage_queues: str = ""
 
     api_host: str = "127.0.0.1"
     api_port: int = 8765
@@ -83,6 +96,26 @@ class Settings(BaseSettings):
     @property
     def resolved_artifact_root(self) -> Path:
         return (self.artifact_root or self.resolved_data_dir / "artifacts").expanduser().resolve()
+
+    @property
+    def resolved_artifact_url(self) -> str:
+        return self.artifact_url or self.resolved_artifact_root.as_uri()
+
+    def job_workdir(self, job_id: int) -> Path:
+        """The run folder a worker of this machine runs ``job_id`` in (its scratch)."""
+        if self.scratch_dir is None:
+            return self.resolved_artifact_root / "jobs" / str(job_id) / "work"
+        return self.scratch_dir.expanduser().resolve() / "jobs" / str(job_id) / "work"
+
+    @property
+    def served_queues(self) -> list[str]:
+        names = [q.strip() for q in (self.worker_queues or "").split(",") if q.strip()]
+        return names or [self.queue]
+
+    @property
+    def stage_queue_map(self) -> dict[str, str]:
+        pairs = [p.split("=", 1) for p in self.stage_queues.split(",") if "=" in p]
+        return {k.strip(): v.strip() for k, v in pairs if k.strip() and v.strip()}
 
 
 @lru_cache

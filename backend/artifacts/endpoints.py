@@ -1,12 +1,15 @@
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
 from fastapi import APIRouter, Depends
 from fastapi.responses import FileResponse
+from starlette.background import BackgroundTask
 
 from backend.bounds import PathId, QueryId
 from backend.artifacts import service
+from backend.artifacts.store import ArtifactStore, CorruptObject, StoreError
 from backend.artifacts.schemas import CheckpointOut
 from backend.auth.deps import Viewer
 from backend.deps import SessionDep, SettingsDep
@@ -29,8 +32,16 @@ def get(checkpoint_id: PathId, session: SessionDep, _: Viewer):
 
 @router.get("/{checkpoint_id}/file", response_class=FileResponse)
 def download(checkpoint_id: PathId, session: SessionDep, settings: SettingsDep, _: Viewer):
+    """The checkpoint's bytes from the artifact store, checked against its sha256 (409 naming a corrupted object)."""
     row = service.get(session, checkpoint_id)
-    path = settings.resolved_artifact_root / row.path
-    if not path.exists():
+    store = ArtifactStore.from_settings(settings)
+    try:
+        path, temporary = store.verified_local_copy(row.path, row.sha256)
+    except FileNotFoundError:
         raise AppError(f"checkpoint {checkpoint_id}: file {row.path} is missing from the artifact store", 410)
-    return FileResponse(path, filename=path.name)
+    except CorruptObject as e:
+        raise AppError(f"checkpoint {checkpoint_id}: {e}", 409)
+    except StoreError as e:
+        raise AppError(f"checkpoint {checkpoint_id}: {e}", 503)
+    return FileResponse(path, filename=Path(row.path).name,
+                        background=BackgroundTask(path.unlink, missing_ok=True) if temporary else None)

@@ -6,12 +6,11 @@ run folder, which it overwrites in place. A checkpoint another stage started fro
 Stage 1, their ``parent``) is kept whatever its age, so the lineage still reaches it."""
 from __future__ import annotations
 
-from pathlib import Path
-
 from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from backend.artifacts.models import Checkpoint
+from backend.runfolder.models import RunFile
 
 
 def prune(session: Session, job_id: int | None, stage: str, keep: int) -> list[str]:
@@ -38,9 +37,16 @@ def prune(session: Session, job_id: int | None, stage: str, keep: int) -> list[s
         session.delete(r)
     session.flush()
     still = set(session.scalars(select(Checkpoint.path).where(Checkpoint.path.in_(paths))))
+    # a run folder's file (its stage's newest checkpoint, a from_job reuse) keeps its object too
+    still |= set(session.scalars(select(RunFile.key).where(RunFile.key.in_(paths))))
     return sorted(paths - still)  # a copy is content-addressed: another job's identical file keeps it
 
 
-def remove_files(root: Path, paths: list[str]) -> None:
+def remove_files(store, paths: list[str]) -> None:
+    """Delete the objects (``store``: an ``ArtifactStore``, or a folder store's path). An object that a run
+    folder still lists (``run_files``, its stage's checkpoint file) is the caller's to keep: see ``prune``."""
+    from backend.artifacts.store import ArtifactStore
+
+    store = store if isinstance(store, ArtifactStore) else ArtifactStore(str(store))
     for rel in paths:
-        (Path(root) / rel).unlink(missing_ok=True)
+        store.delete(rel)

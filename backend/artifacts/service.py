@@ -6,14 +6,17 @@ from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
 from backend.artifacts.models import Checkpoint
-from backend.artifacts.store import store_file
+from backend.artifacts.store import ArtifactStore
 from backend.db import utcnow
 from backend.errors import get_or_404
 
 
-def register(session: Session, root: Path, job_id: int | None, workdir: Path, path: Path, meta: dict) -> Checkpoint:
-    """Store a checkpoint a stage has finished writing and register it (once per content)."""
-    rel, sha, size = store_file(root, path)
+def register(session: Session, store: "ArtifactStore | Path", job_id: int | None, workdir: Path, path: Path,
+             meta: dict) -> Checkpoint:
+    """Store a checkpoint a stage has finished writing and register it (once per content). ``store``: the artifact
+    store (a folder path stands for a folder store)."""
+    store = store if isinstance(store, ArtifactStore) else ArtifactStore(str(store))
+    rel, sha, size = store.put_file(Path(path), prefix="checkpoints")
     existing = session.scalar(select(Checkpoint).where(Checkpoint.job_id == job_id, Checkpoint.sha256 == sha))
     if existing is not None:
         return existing

@@ -32,9 +32,13 @@ class Dispatcher:
 
         return make_celery(self.settings)
 
-    def send(self, job_id: int, attempt: int) -> None:
-        """Raises if the broker does not take the message (callers record that in the row)."""
-        self.celery.send_task(RUN_JOB, args=[job_id, attempt])
+    def send(self, job_id: int, attempt: int, queue: str | None = None) -> None:
+        """Raises if the broker does not take the message (callers record that in the row). ``queue``: the
+        Celery queue the job's next stage waits on (``backend.jobs.routing``); Celery routes the message there
+        and only workers consuming that queue (``fardp-lab worker --queues``) receive it."""
+        self.celery.send_task(RUN_JOB, args=[job_id, attempt], queue=queue or self.settings.queue)
+
+    send_to = send
 
 
 class NullDispatcher:
@@ -42,9 +46,14 @@ class NullDispatcher:
 
     def __init__(self):
         self.sent: list[tuple[int, int]] = []
+        self.queues: list[str | None] = []
 
     def send(self, job_id: int, attempt: int) -> None:
         self.sent.append((job_id, attempt))
+
+    def send_to(self, job_id: int, attempt: int, queue: str | None = None) -> None:
+        self.send(job_id, attempt)
+        self.queues.append(queue)
 
 
 def send_and_record(bind, dispatcher, job_id: int, attempt: int) -> bool:
@@ -52,7 +61,13 @@ def send_and_record(bind, dispatcher, job_id: int, attempt: int) -> bool:
     from backend.jobs.models import Job
 
     try:
-        dispatcher.send(job_id, attempt)
+        send_to = getattr(dispatcher, "send_to", None)
+        if send_to is None:  # a dispatcher that knows one queue
+            dispatcher.send(job_id, attempt)
+        else:
+            with Session(bind=bind) as s:
+                queue = s.scalar(select(Job.queue).where(Job.id == job_id))
+            send_to(job_id, attempt, queue)
         ok, values = True, dict(dispatched_at=utcnow())
     except Exception as e:  # noqa: BLE001 - the row stays queued; the outbox pass sends it again
         log.warning("could not enqueue job %s (attempt %s): %s", job_id, attempt, e)

@@ -8,10 +8,11 @@ from backend.bounds import PathId, QueryId
 from backend.artifacts import service as artifacts
 from backend.artifacts.schemas import CheckpointOut
 from backend.auth.deps import Annotator, Viewer
-from backend.deps import SessionDep
+from backend.deps import SessionDep, SettingsDep
 from backend.jobs import service
 from backend.jobs.redact import for_reader
 from backend.jobs.schemas import JobCreate, JobDetail, JobMove, JobOut
+from backend.worker import presence
 from backend.pagination import Page, PageParams, page_params, paginate
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -25,20 +26,21 @@ def create(body: JobCreate, request: Request, session: SessionDep, user: Annotat
 
 
 @router.get("", response_model=Page[JobOut])
-def list_(session: SessionDep, user: Viewer, page: Annotated[PageParams, Depends(page_params)],
+def list_(session: SessionDep, settings: SettingsDep, user: Viewer, page: Annotated[PageParams, Depends(page_params)],
           status: Status | None = None, task: str | None = None, method: str | None = None,
           experiment_id: QueryId = None):
     """Failures read in full by admins; others read each failure's last line, with server paths as <path>."""
     out = paginate(session, service.list_stmt(status, task, method, experiment_id), page)
+    presence.mark_served(session, out.items, settings)
     out.items = [for_reader(job, user, JobOut) for job in out.items]
     return out
 
 
 @router.get("/{job_id}", response_model=JobDetail)
-def get(job_id: PathId, session: SessionDep, user: Viewer):
+def get(job_id: PathId, session: SessionDep, settings: SettingsDep, user: Viewer):
     """``error`` (the traceback) and ``log_tail`` in full for admins; for other roles ``error`` is the failure's
     last line and every absolute server path in ``message``, ``error`` and ``log_tail`` reads ``<path>``."""
-    return for_reader(service.get(session, job_id), user, JobDetail)
+    return for_reader(presence.mark_served(session, [service.get(session, job_id)], settings)[0], user, JobDetail)
 
 
 @router.post("/{job_id}/cancel", response_model=JobDetail)

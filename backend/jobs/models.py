@@ -44,7 +44,9 @@ class Job(Base):
     metrics_history: Mapped[list] = mapped_column(JSON, default=list)  # capped, each entry names its stage
     log_tail: Mapped[str] = mapped_column(Text, default="")
     error: Mapped[str | None] = mapped_column(Text, nullable=True)
-    workdir: Mapped[str | None] = mapped_column(String(500), nullable=True)
+    workdir: Mapped[str | None] = mapped_column(String(500), nullable=True)  # on its worker's disk (scratch)
+    # the Celery queue the job waits on or runs from: the queue of its next stage (backend.jobs.routing)
+    queue: Mapped[str | None] = mapped_column(String(100), nullable=True, index=True)
     # the experiment grid cell this job runs ({"method", "task", "override_set"}), null outside a grid
     grid_cell: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     # the finished job whose run folder this one builds on (its earlier stages reused read-only), if any
@@ -78,6 +80,8 @@ class JobStage(Base):
     status: Mapped[str] = mapped_column(String(20), default="pending")
     progress: Mapped[float] = mapped_column(Float, default=0.0)
     result: Mapped[dict | None] = mapped_column(JSON, nullable=True)
+    queue: Mapped[str | None] = mapped_column(String(100), nullable=True)  # the machine kind it runs on
+    host: Mapped[str | None] = mapped_column(String(200), nullable=True)  # the worker that ran it (host:pid)
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     job: Mapped[Job] = relationship(back_populates="stages")

@@ -2,12 +2,18 @@ from __future__ import annotations
 
 from datetime import datetime
 
-from pydantic import BaseModel, ConfigDict, Field
+from typing import Annotated
+
+from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from backend.bounds import INT64_MAX, Id, Text
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
 from fardp.policies.registry import DEFAULT_METHOD, method_names
+
+
+QueueName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,99}$")]
+StageName = Annotated[str, StringConstraints(min_length=1, max_length=50)]
 
 
 class JobCreate(BaseModel):
@@ -24,6 +30,11 @@ class JobCreate(BaseModel):
                                 "this job builds on: the stages before the first one named here are reused from it "
                                 "read-only (its demos, Stage 1, 2 and 3 checkpoints), e.g. stages [\"eval\"] to "
                                 "evaluate it again with runtime overrides")
+    queue: QueueName | None = Field(None, description="the Celery queue (machine kind: cpu, gpu, a named pool) the "
+                                    "job's stages run from; default: the lab's queue (FARDP_QUEUE)")
+    stage_queues: dict[StageName, QueueName] = Field(
+        default_factory=dict, max_length=20, description="a queue per stage, e.g. {\"eval\": \"cpu\"}: that stage "
+        "runs on a worker serving it; a stage not named here follows FARDP_STAGE_QUEUES, then queue")
 
 
 class JobStageOut(BaseModel):
@@ -31,6 +42,8 @@ class JobStageOut(BaseModel):
     name: str
     position: int
     status: str
+    queue: str | None = Field(None, description="the queue (machine kind) the stage runs from")
+    host: str | None = Field(None, description="the worker (host:pid) that ran it")
     progress: float
     result: dict | None
     started_at: datetime | None
@@ -55,6 +68,9 @@ class JobOut(BaseModel):
     cancel_requested: bool
     attempt: int
     worker: str | None
+    queue: str | None = Field(None, description="the queue the job waits on, or its running stage's")
+    queue_served: bool | None = Field(None, description="for a queued job: whether a live worker serves its queue "
+                                      "(false: it waits until a worker for that queue starts)")
     heartbeat_at: datetime | None
     current_stage: str | None
     progress: float

@@ -8,7 +8,7 @@ from sqlalchemy.orm import Session, selectinload
 from backend.db import check_reference, utcnow
 from backend.deps import after_commit
 from backend.errors import AppError, get_or_404
-from backend.jobs import overrides, paths, reuse
+from backend.jobs import overrides, paths, reuse, routing
 from backend.jobs.dispatch import send_and_record
 from backend.jobs.models import FINAL_STATES, STAGE_DONE, Job, JobStage
 from backend.jobs.schemas import JobCreate
@@ -90,6 +90,7 @@ def create(session: Session, body: JobCreate, user_id: int | None, dispatcher, s
               experiment_id=body.experiment_id, config=config, config_key=config_key(config), status="queued", attempt=1, created_by=user_id,
               metrics={}, metrics_history=[], created_at=utcnow(), updated_at=utcnow(), from_job_id=body.from_job,
               stages=stages)
+    routing.assign(job, body.queue, body.stage_queues, settings)
     session.add(job)
     session.flush()
     job_id, attempt = job.id, job.attempt
@@ -136,6 +137,7 @@ def retry(session: Session, job_id: int, dispatcher) -> Job:
     for st in job.stages:
         if st.status not in STAGE_DONE:
             st.status, st.progress = "pending", 0.0
+    job.queue = routing.next_queue(job) or job.queue
     job_id, attempt = job.id, job.attempt
     bind = session.get_bind()
     after_commit(session, lambda: send_and_record(bind, dispatcher, job_id, attempt))

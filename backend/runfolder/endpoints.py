@@ -8,7 +8,9 @@ from backend.auth.deps import Annotator
 from backend.deps import SessionDep, SettingsDep
 from backend.errors import AppError
 from backend.jobs import service as jobs
-from backend.runfolder.tarball import plan, stream_tar_gz
+from backend.artifacts.store import ArtifactStore
+from backend.runfolder import sync
+from backend.runfolder.tarball import plan, store_members, stream_tar_gz
 
 router = APIRouter(tags=["jobs"])
 
@@ -23,9 +25,16 @@ class GzipStream(StreamingResponse):
 def run_folder(job_id: PathId, session: SessionDep, settings: SettingsDep, _: Annotator):
     """The job's run folder (demos, stage outputs with every checkpoint, eval trials, DONE.json files) as
     ``job-<id>/...``. Annotator: it is the bulk download of everything the job wrote, which viewers read through
-    the API one piece at a time. A symlink whose target leaves the folder is left out (``X-Left-Out`` counts them);
+    the API one piece at a time. Read from the artifact store (each object checked against its sha256); a
+    folder the store does not list is read from this machine's disk, where a symlink whose target leaves the folder is left out (``X-Left-Out`` counts them);
     404 when the job never ran or its folder is gone."""
     job = jobs.get(session, job_id)
+    stored = sync.rows(session, job.id)
+    if stored:  # the run as the artifact store holds it: also when the workers are other machines
+        store = ArtifactStore.from_settings(settings)
+        return GzipStream(stream_tar_gz(store_members(store, stored, f"job-{job.id}")), headers={
+            "Content-Disposition": f'attachment; filename="job-{job.id}-run.tar.gz"', "X-Left-Out": "0"})
+    # a run folder on this machine that the store does not list (a job that ran before the store kept run folders)
     jobs_root = (settings.resolved_artifact_root / "jobs").resolve()
     folder = settings.resolved_artifact_root / "jobs" / str(job.id) / "work"
     if not folder.is_dir():

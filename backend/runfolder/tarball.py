@@ -64,6 +64,14 @@ def plan(root: Path, prefix: str) -> tuple[list[Member], list[str]]:
     return members, left_out
 
 
+class _DirStat:  # a stored run folder's folders exist only as key prefixes
+    st_mtime = 0
+    st_mode = stat.S_IFDIR | 0o755
+
+
+_DIR_STAT = _DirStat()
+
+
 def _header(m: Member, st: os.stat_result, size: int = 0) -> bytes:
     info = tarfile.TarInfo(m.name)
     info.mtime = int(st.st_mtime)
@@ -125,14 +133,15 @@ def _file_blocks(m: Member) -> Iterator[bytes]:
         yield bytes(BLOCK - size % BLOCK)
 
 
-def _tar_blocks(members: list[Member]) -> Iterator[bytes]:
+def _tar_blocks(members) -> Iterator[bytes]:
     total = 0
     for m in members:
         if m.kind == "file":
             parts = _file_blocks(m)
         else:
             try:
-                parts = iter([_header(m, m.path.lstat())])
+                st = m.path.lstat() if m.path != Path(".") else _DIR_STAT
+                parts = iter([_header(m, st)])
             except FileNotFoundError:
                 continue
         for part in parts:
@@ -143,8 +152,27 @@ def _tar_blocks(members: list[Member]) -> Iterator[bytes]:
     yield bytes(end)
 
 
-def stream_tar_gz(members: list[Member], level: int = 6) -> Iterator[bytes]:
-    """The archive of ``members`` as gzip chunks of about ``CHUNK`` bytes or less."""
+def store_members(store, rows, prefix: str) -> Iterator[Member]:
+    """A stored run folder's members (``backend.runfolder.sync``: rows of ``run_files``), each object checked
+    against its sha256 as it is read (a corrupted one stops the download, naming it); an object store's are
+    fetched into a temp file one at a time, removed once archived."""
+    members = [Member(Path("."), prefix, "dir")]
+    dirs = sorted({"/".join(r.path.split("/")[:i]) for r in rows for i in range(1, r.path.count("/") + 1)})
+    yield from members
+    for d in dirs:
+        yield Member(Path("."), f"{prefix}/{d}", "dir")
+    for r in sorted(rows, key=lambda r: r.path):
+        path, temporary = store.verified_local_copy(r.key, r.sha256)
+        try:
+            yield Member(path, f"{prefix}/{r.path}", "file")
+        finally:
+            if temporary:
+                path.unlink(missing_ok=True)
+
+
+def stream_tar_gz(members, level: int = 6) -> Iterator[bytes]:
+    """The archive of ``members`` (a list, or an iterator yielding each member when its file can be read) as gzip
+    chunks of about ``CHUNK`` bytes or less."""
     gz = zlib.compressobj(level, zlib.DEFLATED, 16 + zlib.MAX_WBITS)  # 16+: gzip header and trailer
     for block in _tar_blocks(members):
         out = gz.compress(block)

@@ -22,6 +22,23 @@ def _fresh_start(sender=None, **_):
     threads.configure_process(concurrency=getattr(sender, "concurrency", None))
 
 
+_presence = []
+
+
+@signals.worker_ready.connect
+def _announce(**_):
+    """Beat into the workers table with the queues this worker serves (``backend.worker.presence``)."""
+    from backend.worker.presence import Presence
+
+    _presence.append(Presence(get_settings()).start())
+
+
+@signals.worker_shutdown.connect
+def _withdraw(**_):
+    while _presence:
+        _presence.pop().stop()
+
+
 @signals.worker_shutting_down.connect
 def _stop_running_stage(**_):
     """Warm shutdown: tell the running job (``backend.worker.stopflag``) to stop its stage and requeue."""

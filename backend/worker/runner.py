@@ -24,10 +24,12 @@ from sqlalchemy.orm import Session, sessionmaker
 import backend.models  # noqa: F401  (every table, so that foreign keys resolve)
 from backend.artifacts import retention
 from backend.artifacts import service as artifacts
+from backend.artifacts.store import ArtifactStore, CorruptObject, StoreError
 from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import STAGE_DONE, Job, JobStage
 from backend.jobs.paths import check_paths
 from backend.jsonsafe import finite
+from backend.runfolder import sync
 from backend.settings import Settings
 from backend.trials import service as trials
 from backend.worker import provenance, reuse, stopflag
@@ -78,10 +80,14 @@ def clean_orphans(workdir: Path, store_tmp: Path | None = None, now: float | Non
     return removed
 
 
-def worker_is_gone(name: str | None) -> bool:
+def host_name(settings: Settings | None = None) -> str:
+    return (settings.worker_host if settings is not None else None) or socket.gethostname()
+
+
+def worker_is_gone(name: str | None, settings: Settings | None = None) -> bool:
     """True only when ``name`` (``host:pid``, see ``worker_name``) is a process of this host that has exited."""
     host, _, pid = (name or "").rpartition(":")
-    if host != socket.gethostname() or not pid.isdigit():
+    if host != host_name(settings) or not pid.isdigit():
         return False  # another machine's worker: only the heartbeat timeout can tell
     try:
         os.kill(int(pid), 0)
@@ -92,8 +98,8 @@ def worker_is_gone(name: str | None) -> bool:
     return False
 
 
-def worker_name() -> str:
-    return f"{socket.gethostname()}:{os.getpid()}"
+def worker_name(settings: Settings | None = None) -> str:
+    return f"{host_name(settings)}:{os.getpid()}"
 
 
 def leave_to_outbox(settings: Settings, job_id: int, attempt: int) -> None:
@@ -104,7 +110,7 @@ def leave_to_outbox(settings: Settings, job_id: int, attempt: int) -> None:
         with make_session_factory(engine)() as s:
             s.execute(update(Job).where(Job.id == job_id, Job.attempt == attempt, Job.status == "queued")
                       .values(dispatched_at=None, updated_at=utcnow(),
-                              message=f"waiting for a worker (attempt {attempt}; {worker_name()} is stopping)"))
+                              message=f"waiting for a worker (attempt {attempt}; {worker_name(settings)} is stopping)"))
             s.commit()
     finally:
         engine.dispose()
@@ -128,8 +134,11 @@ class JobRunner:
         self.settings = settings
         self.job_id = job_id
         self.attempt = attempt
-        self.worker = worker_name()
-        self.workdir = settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+        self.worker = worker_name(settings)
+        self.workdir = settings.job_workdir(job_id)  # this worker's scratch: the store holds the run
+        self.store = ArtifactStore.from_settings(settings)
+        self.sync = sync.RunFolderSync(self.store, job_id, self.workdir)
+        self.served = settings.served_queues
         self.lock = threading.Lock()  # hooks (stage thread) vs. heartbeat thread
         self.lost = False  # the row no longer belongs to this attempt
         self.cancel = False
@@ -170,8 +179,10 @@ class JobRunner:
     def claim(self) -> bool:
         now = utcnow()
         with self.sf() as s:
+            # a delivery on a queue this worker does not serve (a stale message after a stage's handoff) is not its
             res = s.execute(update(Job).where(Job.id == self.job_id, Job.status == "queued",
-                                              Job.attempt == self.attempt, Job.cancel_requested.is_(False))
+                                              Job.attempt == self.attempt, Job.cancel_requested.is_(False),
+                                              Job.queue.is_(None) | Job.queue.in_(self.served))
                             .values(status="running", worker=self.worker, heartbeat_at=now, updated_at=now,
                                     workdir=str(self.workdir), message=f"running on {self.worker}"))
             if res.rowcount != 1 and not self._take_over(s, now):
@@ -189,12 +200,14 @@ class JobRunner:
             source = s.get(Job, job.from_job_id) if job.from_job_id is not None else None
             self._reused = [st.name for st in job.stages if st.status == "reused"]
             self._source_workdir = Path(source.workdir) if source is not None and source.workdir else None
+            self._source_id = job.from_job_id
+            self._stage_queue = {st.position: st.queue for st in job.stages}
             self._stages = [st.name for st in job.stages]
             self._history = list(job.metrics_history or [])
             self._log.extend((job.log_tail or "").splitlines())
             s.commit()
         self.workdir.mkdir(parents=True, exist_ok=True)
-        removed = clean_orphans(self.workdir, self.settings.resolved_artifact_root / "tmp")
+        removed = clean_orphans(self.workdir, self.store.local_root / "tmp" if self.store.local_root else None)
         if removed:
             self.on_log(f"removed {len(removed)} temporary file(s) left by an earlier attempt: "
                         + ", ".join(p.name for p in removed[:5]))
@@ -207,7 +220,7 @@ class JobRunner:
         row = s.execute(select(Job.status, Job.attempt, Job.worker, Job.cancel_requested)
                         .where(Job.id == self.job_id)).first()
         if (row is None or row.status != "running" or row.attempt != self.attempt or row.cancel_requested
-                or row.attempt >= self.settings.max_attempts or not worker_is_gone(row.worker)):
+                or row.attempt >= self.settings.max_attempts or not worker_is_gone(row.worker, self.settings)):
             return False
         res = s.execute(update(Job).where(Job.id == self.job_id, Job.status == "running",
                                           Job.attempt == row.attempt, Job.worker == row.worker)
@@ -251,12 +264,14 @@ class JobRunner:
         self._ensure_owned()
         meta = {"stage": self._stages[self._stage_pos], **(meta or {})}
         with self.sf() as s:
-            row = artifacts.register(s, self.settings.resolved_artifact_root, self.job_id, self.workdir,
-                                     Path(path), meta)
+            self._check_owned(s)
+            row = artifacts.register(s, self.store, self.job_id, self.workdir, Path(path), meta)
             line = f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}"
+            # the run folder in the store follows at once: a worker that resumes the job starts from this step
+            self.sync.push(s, known={row.source_path: (row.path, row.sha256, row.size_bytes)})
             stale = retention.prune(s, self.job_id, row.stage, self.settings.keep_checkpoints)
             s.commit()
-        retention.remove_files(self.settings.resolved_artifact_root, stale)  # after the commit: no row points at a gone file
+        retention.remove_files(self.store, stale)  # after the commit: no row points at a gone object
         self.on_log(line + (f" ({len(stale)} older one(s) removed, keep_checkpoints={self.settings.keep_checkpoints})"
                             if stale else ""))
 
@@ -264,7 +279,22 @@ class JobRunner:
         self._ensure_owned()
         record = TrialRecord.load(path)
         with self.sf() as s:
+            self._check_owned(s)
             trials.ingest_record(s, record, self.job_id, self.experiment_id)
+            self.sync.push(s)  # the record file with it: a resumed eval finds it done
+            s.commit()
+
+    def _check_owned(self, s: Session) -> None:
+        """Inside a write transaction: raise (and remember) when the row no longer belongs to this attempt."""
+        if s.scalar(self._guard(select(Job.id))) is None:
+            self.lost = True
+            raise pipeline.Cancelled()
+
+    def push(self) -> None:
+        """The run folder's new and changed files to the store, recorded while this attempt owns the job."""
+        with self.sf() as s:
+            self._check_owned(s)
+            self.sync.push(s)
             s.commit()
 
     def _ensure_owned(self) -> None:
@@ -360,34 +390,104 @@ class JobRunner:
             stop.set()
             beat.join(timeout=5)
 
-    def _link_reused(self) -> None:
-        if not self._reused:
-            return
-        if self._source_workdir is None:
-            raise FileNotFoundError(f"job {self.job_id} reuses {', '.join(self._reused)} but its source job "
-                                    "(from_job) and its run folder are gone")
-        for stage in self._reused:
+    def _fetch_run_folder(self) -> None:
+        """The scratch folder becomes the run as stored: this job's own files (an earlier attempt's, on any
+        machine) and, for from_job, the source's reused stages, listed once in this job's run folder."""
+        legacy = []
+        if self._reused:
+            with self.sf() as s:
+                self._check_owned(s)
+                if self._source_id is not None and sync.has_files(s, self._source_id):
+                    n = sync.copy_stage_rows(s, self._source_id, self.job_id, self._reused)
+                    if n:
+                        self.on_log(f"{', '.join(self._reused)}: reused from job {self._source_id} "
+                                    f"({n} file(s) from the artifact store, read-only)")
+                else:
+                    legacy = list(self._reused)  # a source that ran before run folders were stored
+                s.commit()
+        with self.sf() as s:
+            n = self.sync.pull(s, link_prefixes=tuple(f"{st}/" for st in self._reused))
+        if n:
+            self.on_log(f"fetched {n} file(s) of the run folder from {self.store.url}")
+        for stage in legacy:
+            if self._source_workdir is None or not (self._source_workdir / stage).is_dir():
+                raise FileNotFoundError(f"job {self.job_id} reuses {stage} but its source job (from_job "
+                                        f"{self._source_id}) has no stored run folder and its folder is gone")
             n = reuse.link_stage(self._source_workdir, self.workdir, stage)
             self.on_log(f"{stage}: reused from {self._source_workdir / stage} ({n} file(s) linked, read-only)")
+
+    def _hand_off(self, pos: int, queue: str) -> str:
+        """The next stage runs on another kind of machine: the job goes back to the broker on that stage's queue
+        (Celery routes it), as the same attempt; a worker serving the queue claims it and resumes from the store."""
+        self._maybe_flush(force=True)
+        with self.sf() as s:
+            res = s.execute(self._guard(update(Job)).values(
+                status="queued", worker=None, queue=queue, dispatched_at=None, updated_at=utcnow(),
+                current_stage=None, message=f"{self._stages[pos]} waits on queue {queue!r}"))
+            s.commit()
+        if res.rowcount != 1:
+            return "lost"
+        from backend.jobs.dispatch import Dispatcher, send_and_record
+
+        with self.sf() as s:
+            bind = s.get_bind()
+        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, self.attempt)
+        log.info("job %s: %s handed to queue %s", self.job_id, self._stages[pos], queue)
+        return "handed off"
+
+    def _requeue_for_store(self, e: StoreError) -> str:
+        """The store could not be reached: this attempt fails, saying so, and the job is retried as the next
+        attempt while attempts remain (nothing half-written: objects appear whole or not at all, and the rows of
+        a push that failed were never committed)."""
+        self._maybe_flush(force=True)
+        nxt = self.attempt + 1
+        what = f"{type(e).__name__}: {e}"[:1500]
+        if nxt > self.settings.max_attempts:
+            self._update_stage(self._stage_pos, status="failed", finished_at=utcnow())
+            self._update_job(status="failed", finished_at=utcnow(), message=f"attempt {self.attempt}: {what}",
+                             error=traceback.format_exc()[-8000:])
+            return "failed"
+        with self.sf() as s:
+            res = s.execute(self._guard(update(Job)).values(
+                status="queued", attempt=nxt, worker=None, dispatched_at=None, updated_at=utcnow(),
+                error=traceback.format_exc()[-8000:],
+                message=f"attempt {self.attempt} failed on {self.worker}: {what}; retried as attempt {nxt}"))
+            if res.rowcount == 1:
+                s.execute(update(JobStage).where(JobStage.job_id == self.job_id, JobStage.status == "running")
+                          .values(status="pending"))
+            s.commit()
+        if res.rowcount != 1:
+            return "lost"
+        from backend.jobs.dispatch import Dispatcher, send_and_record
+
+        with self.sf() as s:
+            bind = s.get_bind()
+        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, nxt)
+        return "requeued"
 
     def _run_stages(self) -> str:
         hooks = self.hooks()
         try:
             # once per job, from the config stored at submit (a preset edited since does not change it)
+            self._fetch_run_folder()
             cfg = pipeline.resolve_run_config(self.spec, self.workdir, self.config)
             # the submit check again, under this worker's settings: a job queued before a folder was delisted
             # (or written to the database by hand) reads no path the lab does not allow
             check_paths(to_dict(cfg), [], self.settings)
-            self._link_reused()
+            self.push()  # config.yaml
             for pos, stage in enumerate(self._stages):
                 self._stage_pos = pos
                 self._stage_progress = None
                 if self._stage_done.get(pos):
                     continue
+                queue = self._stage_queue.get(pos)
+                if queue and queue not in self.served:
+                    return self._hand_off(pos, queue)
                 hooks.check_cancel()
                 self._update_job(current_stage=stage, progress=self._overall(0.0), message=f"{stage}: started")
-                self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0)
+                self._update_stage(pos, status="running", started_at=utcnow(), progress=0.0, host=self.worker)
                 result = pipeline.run_stage(stage, self.spec, self.workdir, hooks, cfg)
+                self.push()  # the stage's files and DONE.json
                 self._maybe_flush(force=True)
                 with self.lock:  # the stage is done: no later flush may write its last reported fraction back
                     self._stage_progress = None
@@ -410,12 +510,22 @@ class JobRunner:
             self._update_stage(self._stage_pos, status="cancelled", finished_at=utcnow())
             self._update_job(status="cancelled", finished_at=utcnow(), message="cancelled")
             return "cancelled"
+        except StoreError as e:
+            if self.lost:
+                return "lost"
+            if isinstance(e, CorruptObject):  # another attempt would read the same bytes: fail, naming the object
+                return self._fail(e)
+            log.warning("job %s: artifact store: %s", self.job_id, e)
+            return self._requeue_for_store(e)
         except Exception as e:
             if self.lost:
                 return "lost"
             log.exception("job %s failed", self.job_id)
-            self._maybe_flush(force=True)
-            self._update_stage(self._stage_pos, status="failed", finished_at=utcnow())
-            self._update_job(status="failed", finished_at=utcnow(), message=f"{type(e).__name__}: {e}"[:2000],
-                             error=traceback.format_exc()[-8000:])
-            return "failed"
+            return self._fail(e)
+
+    def _fail(self, e: Exception) -> str:
+        self._maybe_flush(force=True)
+        self._update_stage(self._stage_pos, status="failed", finished_at=utcnow())
+        self._update_job(status="failed", finished_at=utcnow(), message=f"{type(e).__name__}: {e}"[:2000],
+                         error=traceback.format_exc()[-8000:])
+        return "failed"

@@ -16,5 +16,5 @@ from backend.worker.celery_app import app  # noqa: E402
 if __name__ == "__main__":
     # LAB_TEST_POOL=prefork: one pool child (LAB_TEST_CONCURRENCY), as `fardp-lab worker` runs it (backend/cli.py)
     pool = ["--pool=prefork", "-c", os.environ.get("LAB_TEST_CONCURRENCY", "1")] if os.environ.get("LAB_TEST_POOL") == "prefork" else ["--pool=solo"]
-    app.worker_main(["worker", *pool, "--loglevel=INFO", "-Q", get_settings().queue,
+    app.worker_main(["worker", *pool, "--loglevel=INFO", "-Q", ",".join(get_settings().served_queues),
                      "--without-heartbeat", "--without-gossip", "--without-mingle", "-n", f"lab-test-{os.getpid()}@%h"])

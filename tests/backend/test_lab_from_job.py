@@ -109,7 +109,10 @@ def test_an_eval_only_job_from_job_records_its_tau_and_never_writes_the_source(l
         ("demos", "reused"), ("stage1", "reused"), ("stage2", "reused"), ("stage3", "reused"), ("eval", "succeeded")]
     new_dir = lab.settings.resolved_artifact_root / "jobs" / str(new) / "work"
     linked = new_dir / "stage3" / "stage3.pt"
-    assert linked.is_symlink() and linked.resolve() == (src_dir / "stage3" / "stage3.pt").resolve()
+    # the store is a local folder: the reused file links read-only to the store's object of the same bytes
+    store_root = lab.settings.resolved_artifact_root
+    assert linked.is_symlink() and store_root in linked.resolve().parents
+    assert linked.read_bytes() == (src_dir / "stage3" / "stage3.pt").read_bytes()
     assert (new_dir / "eval" / "DONE.json").exists() and not (src_dir / "eval").exists()
 
     trials = lab.get(f"/trials?job_id={new}&limit=50").json()

@@ -3,10 +3,11 @@ the final and the last before it), removes the older periodic copies, and a stag
 from __future__ import annotations
 
 import pytest
-from sqlalchemy import select, update
+from sqlalchemy import delete, select, update
 
 from backend.artifacts.models import Checkpoint
 from backend.jobs.models import Job, JobStage
+from backend.runfolder.models import RunFile
 from fardp import pipeline
 from lab_helpers import Lab
 from lab_stages import LOOP_REF, LOOP_STAGE
@@ -47,7 +48,8 @@ def test_old_periodic_checkpoints_are_removed_and_the_stage_still_resumes(db_url
     # resume: the stage is interrupted (its DONE.json gone, the job failed) and retried with more steps; it starts
     # from its run folder's checkpoint at step 30, and retention goes on
     (lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work" / loop_stage / "DONE.json").unlink()
-    with lab.app.state.session_factory() as s:
+    with lab.app.state.session_factory() as s:  # ... in the store's copy of the run folder too
+        s.execute(delete(RunFile).where(RunFile.job_id == job_id, RunFile.path == f"{loop_stage}/DONE.json"))
         s.execute(update(Job).where(Job.id == job_id).values(status="failed"))
         s.execute(update(JobStage).where(JobStage.job_id == job_id).values(status="failed"))
         s.commit()

@@ -22,8 +22,39 @@ def _download(lab, job_id, role="annotator"):
     return lab.client.get(f"/api/v1/jobs/{job_id}/run.tar.gz", headers=lab.h(role))
 
 
-def test_the_tarball_holds_the_run_folder_and_nothing_outside_it(lab, monkeypatch, tmp_path):
+def test_the_tarball_is_the_run_as_the_store_holds_it(lab, monkeypatch, tmp_path):
+    """A run the store lists comes from the store (where the API reads it when the workers are other machines):
+    every file the run wrote, byte for byte; what is dropped into a worker's scratch later is not part of it."""
+    from sqlalchemy import select
+
+    from backend.runfolder.models import RunFile
+
     job_id = run_lineage_job(lab, monkeypatch)
+    folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
+    (folder / "escape").symlink_to(tmp_path)
+    (folder / "stray.txt").write_text("written after the run")
+    r = _download(lab, job_id)
+    assert r.status_code == 200, r.text
+    with lab.app.state.session_factory() as s:
+        stored = {f.path for f in s.scalars(select(RunFile).where(RunFile.job_id == job_id))}
+    assert "config.yaml" in stored and any(p.endswith("DONE.json") for p in stored)
+    with tarfile.open(fileobj=io.BytesIO(r.content), mode="r:gz") as tar:
+        files = {os.path.relpath(m.name, f"job-{job_id}"): tar.extractfile(m).read() for m in tar if m.isfile()}
+    assert set(files) == stored
+    assert all(files[p] == (folder / p).read_bytes() for p in stored)
+
+
+def test_the_tarball_holds_the_run_folder_and_nothing_outside_it(lab, monkeypatch, tmp_path):
+    """A run folder the store does not list (a job that ran before the store kept run folders) is read from
+    this machine's disk, nothing outside it."""
+    from sqlalchemy import delete
+
+    from backend.runfolder.models import RunFile
+
+    job_id = run_lineage_job(lab, monkeypatch)
+    with lab.app.state.session_factory() as s:
+        s.execute(delete(RunFile).where(RunFile.job_id == job_id))
+        s.commit()
     folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
     secret = tmp_path / "secret.txt"
     secret.write_text("not part of any run")
@@ -65,7 +96,15 @@ def test_roles_and_a_folder_that_is_gone(lab, monkeypatch, tmp_path):
     r = _download(lab, never_ran)
     assert r.status_code == 404 and "gone" in r.json()["detail"]
     folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
-    shutil.rmtree(folder)
+    shutil.rmtree(folder)  # the worker's scratch is gone: the store still holds the run
+    assert _download(lab, job_id).status_code == 200
+    from sqlalchemy import delete
+
+    from backend.runfolder.models import RunFile
+
+    with lab.app.state.session_factory() as s:  # a run the store does not list, and no folder either
+        s.execute(delete(RunFile).where(RunFile.job_id == job_id))
+        s.commit()
     assert _download(lab, job_id).status_code == 404
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
