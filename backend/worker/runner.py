@@ -397,14 +397,15 @@ class JobRunner:
         if self._reused:
             with self.sf() as s:
                 self._check_owned(s)
+                n = 0
                 if self._source_id is not None and sync.has_files(s, self._source_id):
                     n = sync.copy_stage_rows(s, self._source_id, self.job_id, self._reused)
-                    if n:
-                        self.on_log(f"{', '.join(self._reused)}: reused from job {self._source_id} "
-                                    f"({n} file(s) from the artifact store, read-only)")
                 else:
                     legacy = list(self._reused)  # a source that ran before run folders were stored
                 s.commit()
+            if n:  # after the commit: a log line is a write of its own
+                self.on_log(f"{', '.join(self._reused)}: reused from job {self._source_id} "
+                            f"({n} file(s) from the artifact store, read-only)")
         with self.sf() as s:
             n = self.sync.pull(s, link_prefixes=tuple(f"{st}/" for st in self._reused))
         if n:
@@ -439,9 +440,10 @@ class JobRunner:
         """The store could not be reached: this attempt fails, saying so, and the job is retried as the next
         attempt while attempts remain (nothing half-written: objects appear whole or not at all, and the rows of
         a push that failed were never committed)."""
-        self._maybe_flush(force=True)
         nxt = self.attempt + 1
         what = f"{type(e).__name__}: {e}"[:1500]
+        self.on_log(f"attempt {self.attempt} failed on {self.worker}: {what}")  # the log keeps it past the next claim
+        self._maybe_flush(force=True)
         if nxt > self.settings.max_attempts:
             self._update_stage(self._stage_pos, status="failed", finished_at=utcnow())
             self._update_job(status="failed", finished_at=utcnow(), message=f"attempt {self.attempt}: {what}",

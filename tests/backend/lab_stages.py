@@ -46,7 +46,8 @@ def run_train(spec, workdir: Path, hooks, cfg=None) -> dict:
         if step % every == 0:
             # the trial first, then the checkpoint: resuming from step k implies trial k was saved
             rec = TrialRecord(task=spec.task, method=spec.method, outcome="success", seed=step, lane="left",
-                              uid=f"trainstep{step:06d}",
+                              uid=f"trainstep{step:06d}" + (f"-job{Path(workdir).parent.name}"
+                                                            if os.environ.get("LAB_TEST_UID_PER_JOB") else ""),
                               traces={"force_z": Trace(np.arange(30) / 30.0, np.sin(np.arange(30.0)))})
             hooks.on_trial(rec.save(out / "trials"))
             path = out / f"ckpt_{step}.json"

@@ -4,11 +4,13 @@ from __future__ import annotations
 import os
 
 from fardp import pipeline
-from lab_stages import LOOP_REF, LOOP_STAGE, REF, STAGE, THREADS_REF, THREADS_STAGE
+from lab_stages import DEMOS_REF, LOOP_REF, LOOP_STAGE, REF, STAGE, THREADS_REF, THREADS_STAGE
 
 pipeline.STAGES.setdefault(STAGE, REF)
 pipeline.STAGES.setdefault(LOOP_STAGE, LOOP_REF)
 pipeline.STAGES.setdefault(THREADS_STAGE, THREADS_REF)
+if os.environ.get("LAB_TEST_STANDIN_DEMOS"):  # a demos stage of a few bytes (tests/test_many_machines.py)
+    pipeline.STAGES["demos"] = DEMOS_REF
 
 from backend.settings import get_settings  # noqa: E402
 from backend.worker.celery_app import app  # noqa: E402
