@@ -300,3 +300,59 @@ def test_a_worker_that_cannot_reach_the_store_fails_the_attempt_and_the_job_is_r
     machines("host-b", LAB_TEST_STEPS="10")
     job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), what="the retried job")
     assert job["status"] == "succeeded" and job["stages"][0]["host"].startswith("host-b"), (job, _logs(lab))
+
+
+TINY_FAST = ["stage1.optim.steps=150", "stage1.optim.ckpt_every=25", "stage2.optim.steps=20",
+             "stage3.optim.steps=20", "eval.trials=2"]
+
+
+@pytest.mark.slow
+def test_the_real_tiny_pipeline_killed_mid_stage1_ends_as_an_uninterrupted_one(lab, machines):
+    """The real stages (tiny preset, shortened): the machine running Stage 1 is SIGKILLed after a stored
+    checkpoint, its disk gone; another resumes Stage 1 from that checkpoint and the job ends with the same Stage 1
+    step count, the same Stage 1 weights and the same eval trials (seed for seed) as an uninterrupted job."""
+    import torch
+
+    from fardp import pipeline
+
+    env = dict(MUJOCO_GL="egl", LAB_TEST_SLEEP="0")
+    a = machines("host-a", **env)
+    body = dict(method="fardp", preset="tiny", stages=list(pipeline.STAGE_ORDER), overrides=TINY_FAST)
+    job_id = submit(lab, **body)
+
+    def stage1_ckpt(j):
+        rows = lab.get(f"/jobs/{job_id}/checkpoints").json()
+        return j["current_stage"] == "stage1" and any(r["stage"] == "stage1" for r in rows)
+
+    wait_for(lab, job_id, stage1_ckpt, timeout=240, what="a stored Stage 1 checkpoint")
+    a.kill()
+    killed_at = max(r["meta"]["step"] for r in lab.get(f"/jobs/{job_id}/checkpoints").json() if r["stage"] == "stage1")
+    assert killed_at < 150, "Stage 1 finished before the kill: nothing to resume"
+    assert _reap_when_silent(lab, job_id)["status"] == "queued"
+    machines("host-b", **env)
+    job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), timeout=600, what="resumed job")
+    assert job["status"] == "succeeded", (job["message"], _logs(lab))
+    detail = lab.get(f"/jobs/{job_id}").json()
+    steps = [m["step"] for m in detail["metrics_history"] if m.get("stage") == "stage1" and "step" in m]
+    restarts = [steps[i + 1] for i in range(len(steps) - 1) if steps[i + 1] <= steps[i]]
+    assert restarts and all(s > killed_at for s in restarts), (killed_at, steps)  # resumed there, not from 0
+    assert {s["name"]: s["host"].split(":")[0] for s in detail["stages"]}["eval"] == "host-b"
+
+    fresh = submit(lab, **body)
+    job2 = wait_for(lab, fresh, lambda j: j["status"] not in ("queued", "running"), timeout=600, what="fresh job")
+    assert job2["status"] == "succeeded", (job2["message"], _logs(lab))
+    for j in (detail, lab.get(f"/jobs/{fresh}").json()):
+        assert next(s for s in j["stages"] if s["name"] == "stage1")["result"]["final"]["step"] == 150
+
+    def stage1_weights(jid):
+        rows = [r for r in lab.get(f"/jobs/{jid}/checkpoints").json() if r["stage"] == "stage1"]
+        last = max(rows, key=lambda r: r["meta"]["step"])
+        r = lab.client.get(f"/api/v1/checkpoints/{last['id']}/file", headers=lab.h())
+        return torch.load(io.BytesIO(r.content), weights_only=False)
+
+    w1, w2 = stage1_weights(job_id), stage1_weights(fresh)
+    _assert_same_tensors(w1["state"]["model"], w2["state"]["model"], "stage1.model")
+    _assert_same_tensors(w1["state"]["ema"], w2["state"]["ema"], "stage1.ema")
+    trials = [sorted((t["seed"], t["outcome"]) for t in lab.get(f"/trials?job_id={jid}&limit=100").json()["items"])
+              for jid in (job_id, fresh)]
+    assert trials[0] == trials[1] and trials[0], trials

@@ -18,15 +18,25 @@ def _compose() -> dict:
 
 def test_compose_structure():
     c = _compose()
-    assert set(c["services"]) == {"postgres", "redis", "api", "worker", "viewer"}
-    api, worker = c["services"]["api"], c["services"]["worker"]
+    assert set(c["services"]) == {"postgres", "redis", "minio", "minio-bucket", "api", "worker-gpu", "worker-cpu",
+                                  "viewer"}
+    api, worker = c["services"]["api"], c["services"]["worker-gpu"]
     assert "migrate" in " ".join(api["command"]) and " api" in " ".join(api["command"])
     assert api["environment"]["FARDP_DATABASE_URL"].startswith("postgresql+psycopg://")
     assert worker["environment"]["FARDP_BROKER_URL"].startswith("redis://")
     devices = worker["deploy"]["resources"]["reservations"]["devices"]
     assert devices[0]["driver"] == "nvidia" and "gpu" in devices[0]["capabilities"]
     assert {"pgdata", "artifacts"} <= set(c["volumes"])
-    assert "artifacts:/data/artifacts" in worker["volumes"] and "artifacts:/data/artifacts" in api["volumes"]
+    assert "artifacts:/data/artifacts" in api["volumes"]
+    # workers on their queues, each with its own scratch and no volume in common; the artifacts go to MinIO
+    cpu = c["services"]["worker-cpu"]
+    assert worker["command"][-4:] == ["--queues", "gpu", "--concurrency", "1"] and "--queues" in cpu["command"]
+    assert cpu["command"][cpu["command"].index("--queues") + 1] == "cpu" and "deploy" not in cpu
+    assert not set(worker["volumes"]) & set(cpu["volumes"])
+    assert all(not v.startswith("artifacts:") for v in worker["volumes"] + cpu["volumes"])
+    env = worker["environment"]
+    assert env["FARDP_ARTIFACT_URL"].startswith("s3://") and env["FARDP_ARTIFACT_ENDPOINT_URL"] == "http://minio:9000"
+    assert "minio" in c["services"] and "FARDP_ARTIFACT_URL" in (ROOT / "docker-compose.yml").read_text()
     assert (ROOT / "Dockerfile").exists()
     # the viewer is published on the host's loopback by default and shares the ticket secret with the API
     viewer = c["services"]["viewer"]

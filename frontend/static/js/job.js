@@ -19,13 +19,15 @@ function renderJob(j) {
   badge.className = `badge status-${j.status}`;
   const experiment = j.experiment_id ? el("a", { href: `/experiments/${j.experiment_id}` }, j.experiment_id) : "–";
   const facts = [["launched by", j.launched_by || "–"], ["experiment", experiment], ["task", j.task], ["method", j.method], ["preset", j.preset], ["overrides", j.overrides.join(" ") || "–"],
-    ["seed", j.seed], ["eval result", successBadge(evalResult)], ["attempt", j.attempt], ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
+    ["seed", j.seed], ["eval result", successBadge(evalResult)], ["attempt", j.attempt], ["queue", queueFact(j)],
+    ["worker", j.worker || "–"], ["stage", j.current_stage || "–"],
     ["created", when(j.created_at)], ["started", when(j.started_at)], ["finished", when(j.finished_at)]];
   document.getElementById("job-facts").replaceChildren(...facts.flatMap(([k, v]) => [el("dt", {}, k), el("dd", {}, v)]));
   document.getElementById("job-progress-bar").style.width = `${(100 * j.progress).toFixed(1)}%`;
   document.getElementById("job-message").textContent = `${pct(j.progress)} · ${j.message}`;
   document.querySelector("#stage-table tbody").replaceChildren(...j.stages.map((s) => el("tr", { dataset: { stage: s.name } },
     el("td", {}, s.name), el("td", { class: "stage-status" }, stageBadge(s)),
+    el("td", {}, s.queue || "–"), el("td", { class: "stage-host" }, s.host || "–"),
     el("td", {}, pct(s.progress)), el("td", { class: "stage-threads" }, stageThreads(s, j.metrics_history || [])),
     el("td", {}, when(s.started_at)), el("td", {}, when(s.finished_at)))));
   document.getElementById("log-tail").textContent = j.log_tail || "";
@@ -33,6 +35,16 @@ function renderJob(j) {
   document.getElementById("cancel").disabled = FINAL.includes(j.status);
   document.getElementById("retry").disabled = !["queued", "failed", "cancelled", "lost"].includes(j.status);
   plotLosses(j.metrics_history || [], j);
+}
+
+// The queue the job waits on; a queued job whose queue no live worker serves says so instead of waiting silently
+function queueFact(j) {
+  if (!j.queue) return "–";
+  if (j.status === "queued" && j.queue_served === false) {
+    return el("span", { id: "queue-unserved", class: "badge status-failed" },
+      `${j.queue}: no live worker serves this queue (start one with fardp-lab worker --queues ${j.queue})`);
+  }
+  return j.queue;
 }
 
 // A stage with nothing to do for the method (stage 2 of a baseline) is "skipped", with its reason; rows written

@@ -81,6 +81,7 @@ function formBody() {
     seed: form.seed.value === "" ? 0 : Number(form.seed.value),
     experiment_id: form.experiment_id.value ? Number(form.experiment_id.value) : null,
     from_job: form.from_job.value === "" ? null : Number(form.from_job.value),
+    queue: form.queue.value.trim() || null,
   };
 }
 
