@@ -72,6 +72,7 @@ def pipeline_job(tmp: Path, artifact_url: str | None, endpoint: str | None) -> t
     from backend.settings import Settings
     from backend.worker.runner import run_job_attempt
 
+    tmp.mkdir(parents=True)
     db = f"sqlite:///{tmp / 'lab.sqlite'}"
     upgrade(db)
     settings = Settings(data_dir=tmp / "lab", database_url=db, artifact_url=artifact_url,

@@ -280,7 +280,7 @@ def test_a_corrupted_object_is_refused_naming_it(lab, machines):
 def test_a_worker_that_cannot_reach_the_store_fails_the_attempt_and_the_job_is_retried(lab, machines):
     from sqlalchemy import select
 
-    from backend.runfolder.models import RunFile
+    from backend.artifacts.models import RunFile
 
     if lab.store_env["FARDP_ARTIFACT_URL"].startswith("file:"):
         unreachable = {"FARDP_ARTIFACT_URL": (lab.tmp / "not-mounted" / "store").as_uri()}
@@ -297,6 +297,13 @@ def test_a_worker_that_cannot_reach_the_store_fails_the_attempt_and_the_job_is_r
         assert list(s.scalars(select(RunFile).where(RunFile.job_id == job_id))) == [], "nothing half-written"
     if lab.get(f"/jobs/{job_id}").json()["status"] == "running":  # killed while it held the next attempt
         _reap_when_silent(lab, job_id)
+    # killed between requeueing and sending, the attempt waits for the API's outbox pass: send it now (a repeated
+    # message is harmless)
+    from backend.jobs.dispatch import send_and_record
+
+    job = lab.get(f"/jobs/{job_id}").json()
+    with lab.app.state.session_factory() as s:
+        send_and_record(s.get_bind(), lab.dispatcher_real, job_id, job["attempt"])
     machines("host-b", LAB_TEST_STEPS="10")
     job = wait_for(lab, job_id, lambda j: j["status"] not in ("queued", "running"), what="the retried job")
     assert job["status"] == "succeeded" and job["stages"][0]["host"].startswith("host-b"), (job, _logs(lab))

@@ -10,7 +10,7 @@ from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 from backend.artifacts.models import Checkpoint
-from backend.runfolder.models import RunFile
+from backend.artifacts.models import RunFile
 
 
 def prune(session: Session, job_id: int | None, stage: str, keep: int) -> list[str]:

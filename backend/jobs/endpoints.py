@@ -12,7 +12,7 @@ from backend.deps import SessionDep, SettingsDep
 from backend.jobs import service
 from backend.jobs.redact import for_reader
 from backend.jobs.schemas import JobCreate, JobDetail, JobMove, JobOut
-from backend.worker import presence
+from backend.jobs import presence
 from backend.pagination import Page, PageParams, page_params, paginate
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])

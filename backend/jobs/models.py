@@ -85,3 +85,15 @@ class JobStage(Base):
     started_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime(), nullable=True)
     job: Mapped[Job] = relationship(back_populates="stages")
+
+
+class WorkerBeat(Base):
+    """A live worker process and the queues it serves, beating every ``heartbeat_interval_s``
+    (``backend.worker.presence``; read by ``backend.jobs.presence``): how the lab tells that no live worker serves a job's queue."""
+
+    __tablename__ = "workers"
+    name: Mapped[str] = mapped_column(String(200), primary_key=True)  # host:pid
+    host: Mapped[str] = mapped_column(String(200))
+    queues: Mapped[list] = mapped_column(JSON, default=list)
+    started_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+    heartbeat_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow, index=True)

@@ -9,7 +9,7 @@ from backend.deps import SessionDep, SettingsDep
 from backend.errors import AppError
 from backend.jobs import service as jobs
 from backend.artifacts.store import ArtifactStore
-from backend.runfolder import sync
+from backend.artifacts import runfiles as sync
 from backend.runfolder.tarball import plan, store_members, stream_tar_gz
 
 router = APIRouter(tags=["jobs"])

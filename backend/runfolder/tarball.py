@@ -153,7 +153,7 @@ def _tar_blocks(members) -> Iterator[bytes]:
 
 
 def store_members(store, rows, prefix: str) -> Iterator[Member]:
-    """A stored run folder's members (``backend.runfolder.sync``: rows of ``run_files``), each object checked
+    """A stored run folder's members (``backend.artifacts.runfiles``: rows of ``run_files``), each object checked
     against its sha256 as it is read (a corrupted one stops the download, naming it); an object store's are
     fetched into a temp file one at a time, removed once archived."""
     members = [Member(Path("."), prefix, "dir")]

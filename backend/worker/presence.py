@@ -1,54 +1,20 @@
-"""Live workers and the queues they serve: each worker process beats into the ``workers`` table every
-``heartbeat_interval_s`` from a thread of its main process (started on Celery's ``worker_ready``, removed on
-``worker_shutdown``), so that the API can say that no live worker serves a queued job's queue instead of letting
-the job wait silently. A worker killed without a shutdown stops beating; after ``heartbeat_timeout_s`` it no longer
-counts, and its row is deleted by the next live worker's beat once it is far older."""
+"""A worker process's presence: it beats into the ``workers`` table with the queues it serves every
+``heartbeat_interval_s`` from a thread of its main process (started on Celery's ``worker_ready``, its row removed
+on ``worker_shutdown``); ``backend.jobs.presence`` reads it. A worker killed without a shutdown stops beating."""
 from __future__ import annotations
 
 import logging
 import os
 import threading
-from datetime import timedelta
 
-from sqlalchemy import delete, select
-from sqlalchemy.orm import Session
+from sqlalchemy import delete
 
-from backend.db import make_engine, make_session_factory, utcnow
+from backend.db import make_engine, make_session_factory
+from backend.jobs.presence import beat
 from backend.settings import Settings
-from backend.worker.models import WorkerBeat
+from backend.jobs.models import WorkerBeat
 
 log = logging.getLogger(__name__)
-FORGET_AFTER = 10  # heartbeat timeouts after which a silent worker's row is deleted
-
-
-def beat(session: Session, name: str, host: str, queues: list[str], settings: Settings) -> None:
-    row = session.get(WorkerBeat, name)
-    now = utcnow()
-    if row is None:
-        session.add(WorkerBeat(name=name, host=host, queues=list(queues), started_at=now, heartbeat_at=now))
-    else:
-        row.heartbeat_at, row.queues = now, list(queues)
-    session.execute(delete(WorkerBeat).where(
-        WorkerBeat.heartbeat_at < now - timedelta(seconds=FORGET_AFTER * settings.heartbeat_timeout_s)))
-    session.commit()
-
-
-def live_queues(session: Session, settings: Settings) -> set[str]:
-    cutoff = utcnow() - timedelta(seconds=settings.heartbeat_timeout_s)
-    out: set[str] = set()
-    for queues in session.scalars(select(WorkerBeat.queues).where(WorkerBeat.heartbeat_at >= cutoff)):
-        out.update(queues or [])
-    return out
-
-
-def mark_served(session: Session, jobs, settings: Settings):
-    """Set ``queue_served`` on each queued job (read by ``JobOut``); returns ``jobs``."""
-    waiting = [j for j in jobs if j.status == "queued" and j.queue]
-    if waiting:
-        live = live_queues(session, settings)
-        for j in waiting:
-            j.queue_served = j.queue in live
-    return jobs
 
 
 class Presence:

@@ -29,7 +29,7 @@ from backend.db import make_engine, make_session_factory, utcnow
 from backend.jobs.models import STAGE_DONE, Job, JobStage
 from backend.jobs.paths import check_paths
 from backend.jsonsafe import finite
-from backend.runfolder import sync
+from backend.artifacts import runfiles as sync
 from backend.settings import Settings
 from backend.trials import service as trials
 from backend.worker import provenance, reuse, stopflag

@@ -7,7 +7,7 @@ from sqlalchemy import delete, select, update
 
 from backend.artifacts.models import Checkpoint
 from backend.jobs.models import Job, JobStage
-from backend.runfolder.models import RunFile
+from backend.artifacts.models import RunFile
 from fardp import pipeline
 from lab_helpers import Lab
 from lab_stages import LOOP_REF, LOOP_STAGE

@@ -18,6 +18,18 @@ def lab(sqlite_url, tmp_path):
     return Lab(sqlite_url, tmp_path / "lab", progress_flush_s=0.0)
 
 
+def _forget_stored_run(lab, job_id) -> None:
+    """The store no longer lists the run (a job that ran before the store kept run folders): the download reads
+    the folder on this machine's disk, the path these tests check."""
+    from sqlalchemy import delete
+
+    from backend.artifacts.models import RunFile
+
+    with lab.app.state.session_factory() as s:
+        s.execute(delete(RunFile).where(RunFile.job_id == job_id))
+        s.commit()
+
+
 def _download(lab, job_id, role="annotator"):
     return lab.client.get(f"/api/v1/jobs/{job_id}/run.tar.gz", headers=lab.h(role))
 
@@ -27,7 +39,7 @@ def test_the_tarball_is_the_run_as_the_store_holds_it(lab, monkeypatch, tmp_path
     every file the run wrote, byte for byte; what is dropped into a worker's scratch later is not part of it."""
     from sqlalchemy import select
 
-    from backend.runfolder.models import RunFile
+    from backend.artifacts.models import RunFile
 
     job_id = run_lineage_job(lab, monkeypatch)
     folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
@@ -49,7 +61,7 @@ def test_the_tarball_holds_the_run_folder_and_nothing_outside_it(lab, monkeypatc
     this machine's disk, nothing outside it."""
     from sqlalchemy import delete
 
-    from backend.runfolder.models import RunFile
+    from backend.artifacts.models import RunFile
 
     job_id = run_lineage_job(lab, monkeypatch)
     with lab.app.state.session_factory() as s:
@@ -100,7 +112,7 @@ def test_roles_and_a_folder_that_is_gone(lab, monkeypatch, tmp_path):
     assert _download(lab, job_id).status_code == 200
     from sqlalchemy import delete
 
-    from backend.runfolder.models import RunFile
+    from backend.artifacts.models import RunFile
 
     with lab.app.state.session_factory() as s:  # a run the store does not list, and no folder either
         s.execute(delete(RunFile).where(RunFile.job_id == job_id))
@@ -164,6 +176,7 @@ def test_the_download_does_not_follow_a_folder_swapped_during_it(lab, monkeypatc
     from backend.runfolder.tarball import plan as real_plan
 
     job_id = run_lineage_job(lab, monkeypatch)
+    _forget_stored_run(lab, job_id)
     folder = lab.settings.resolved_artifact_root / "jobs" / str(job_id) / "work"
     stage = folder / "train_test"
     outside = tmp_path / "outside"

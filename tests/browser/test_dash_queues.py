@@ -11,7 +11,7 @@ pytestmark = pytest.mark.browser
 
 
 def test_the_job_page_says_when_no_live_worker_serves_the_queue(dash, page):
-    from backend.worker import presence
+    from backend.jobs import presence
     from backend.worker.runner import run_job_attempt
 
     done = dash.lab.post("/jobs", {"task": "dual_button_press", "method": "dp", "stages": ["stage2"]}).json()["id"]

@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 
 from backend.artifacts.store import ArtifactStore, sha256_of
 from backend.db import utcnow
-from backend.runfolder.models import RunFile
+from backend.artifacts.models import RunFile
 
 # what atomic writes leave while they run (fardp's .x.tmp-<pid>, this module's .x.fetch-<id>.tmp): never pushed
 TEMP = re.compile(r"^\..+\.tmp(-\d+)?$|\.part$")
