@@ -1,8 +1,8 @@
 """Workers on many machines: run_files (each run folder file as the artifact store holds it), workers (live worker
 processes and their queues), jobs.queue, job_stages.queue and job_stages.host.
 
-Revision ID: 0010
-Revises: 0009
+Revision ID: 0011
+Revises: 0010
 Create Date: 2026-12-23
 """
 from __future__ import annotations
@@ -11,8 +11,8 @@ import sqlalchemy as sa
 from alembic import op
 
 
-revision = '0010'
-down_revision = '0009'
+revision = '0011'
+down_revision = '0010'
 branch_labels = None
 depends_on = None
 
