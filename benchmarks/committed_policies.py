@@ -26,7 +26,7 @@ from fardp.vocabulary.runtime import CALIBRATION_FILE  # the run's tau, copied i
 from fardp.rundir import read_manifest
 
 COMMITTED_ROWS = ("fardp", "implicit_rdp")  # issue 21: FA-RDP (all three stages) and ImplicitRDP per task
-STAGE1_OWNER = COMMITTED_ROWS[0]  # the row whose Stage 1 is committed on its own (HANDOVER) for a later run
+STAGE1_OWNER = COMMITTED_ROWS[0]  # the row whose Stage 1 is committed on its own, for a later run to start from
 HANDOVER = "fardp_stage1"  # DIR/<task>/fardp_stage1/: FA-RDP's Stage 1 alone, for a later run to start from
 DEMOS_FILE = "demos.json"  # beside that folder's manifest: the sha256 of the demos its Stage 1 was trained on
 HANDOVER_METHOD = "hf_alone"  # the registered method whose policy loads Stage 1 alone (stage1/stage1.pt)

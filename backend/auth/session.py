@@ -5,7 +5,7 @@ The cookie is ``fardp_session``: ``s2.<session id>.<expiry>.<HMAC-SHA256>``, sig
 and the viewer share (``backend.auth.tickets.secret``). The session id is 256 random bits; the server keeps its
 SHA-256 in ``web_sessions`` with the API token it was issued for (the cookie never holds the token). Every
 request looks the session and its token up, so signing out (``DELETE /session``, which revokes the row) ends
-that session for every copy of the cookie, and revoking the token ends all of its sessions at once.
+it for every copy of the cookie, and revoking the token ends all of its sessions at once.
 ``HttpOnly`` (page scripts cannot read it), ``SameSite=Strict`` (another site's page never sends it), path
 ``/api/v1``. A cookie-authenticated unsafe request (POST/PUT/PATCH/DELETE) must also carry ``X-Fardp-CSRF``:
 a cross-site form cannot set a header, and a cross-site script cannot without a CORS preflight, which the API

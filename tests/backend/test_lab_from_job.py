@@ -55,7 +55,7 @@ def test_a_source_job_that_cannot_be_reused_is_refused_naming_from_job(lab, tmp_
     elif case == "method":
         src = _finished_job(lab, tmp_path, method="dp")
     elif case == "task":
-        other = next(t for t in __import__("fardp.interfaces", fromlist=["TASK_NAMES"]).TASK_NAMES
+        other = next(t for t in __import__("fardp.vocabulary.tasks", fromlist=["TASK_NAMES"]).TASK_NAMES
                      if t != "dual_button_press")
         src = _finished_job(lab, tmp_path, task=other)
     else:
