@@ -1,0 +1,39 @@
+"""Issue 41: the campaign page of the imported re-test shows Tables I-III and the ablations in the docs' order,
+FA-RDP and its Eq. 3 variant as two rows with their own cells, each claim's verdict, and the per-trial download."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.browser
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_the_campaign_page_shows_fardp_and_its_eq3_variant_apart(dash, page):
+    from backend.campaigns.imports import import_into_campaign
+
+    with dash.lab.app.state.session_factory() as s:
+        import_into_campaign(s, REPO / "benchmarks" / "results" / "retest_v4.json", REPO / "campaigns" / "retest_v4.yaml")
+        s.commit()
+    dash.sign_in(page, "viewer")
+    page.goto(f"{dash.url}/campaigns/retest_v4")
+    table = "#table-final-ablations"
+    # the page's verdicts run every claim's tests (bootstrap intervals included) over 3,300 trials: seconds
+    page.wait_for_selector(f'{table} tr[data-row="fardp_eq3"]', timeout=90_000)
+    rows = page.eval_on_selector_all(f"{table} tbody tr", "trs => trs.map(t => t.dataset.row)")
+    assert rows == ["implicit_rdp", "wrench_blind", "fardp", "fardp_eq3"]
+    box = 'td[data-task="dual_box_flip"] .kn'
+    assert page.text_content(f'{table} tr[data-row="fardp"] {box}') == "30/100"
+    assert page.text_content(f'{table} tr[data-row="fardp_eq3"] {box}') == "5/100"
+    assert page.text_content(f'{table} tr[data-row="fardp_eq3"] th') == "FA-RDP, Eq. 3 loss (no Min-SNR)"
+    heads = page.eval_on_selector_all("#table-final-I thead th", "ths => ths.map(t => t.textContent)")
+    assert heads == ["row", "Box", "Switch", "Button"]
+    assert "[22–40%]" in page.text_content(f'#table-final-I tr[data-row="fardp"] td[data-task="dual_box_flip"]')
+    verdicts = page.eval_on_selector_all("#campaign-verdicts li", "lis => lis.map(l => l.textContent)")
+    assert any(v.startswith("SUPPORTED Ablation: FA-RDP (Min-SNR) vs FA-RDP (Eq. 3 loss)") for v in verdicts)
+    assert any(v.startswith("UNDECIDED Table I: FA-RDP > ImplicitRDP") and "needs about 2383 trials" in v
+               for v in verdicts)
+    assert page.get_attribute("#campaign-trials", "href").endswith("/campaigns/retest_v4/trials.jsonl")
+    assert page.text_content("#campaign-counts").startswith("33 cells: 33 done")
+    assert page.js_errors == []
