@@ -45,7 +45,7 @@ def modes_before_contact(records) -> dict:
     ambiguous approach sampled in mode l (paper Fig. 9), and a one-step mode-h chunk drawn there can average
     lanes into a block."""
     from fardp.eval.evaluate import summarize
-    from fardp.eval.records import MODES
+    from fardp.records import MODES
 
     by_first, shares = {}, []
     for r in records:
@@ -81,7 +81,7 @@ def main(argv=None) -> None:
 
     from fardp.eval.evaluate import summarize
     from fardp.eval.press import press_facts, summarize_press
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
     from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_stage
 
     spec = JobSpec(task=args.task, preset=args.preset, overrides=[f"eval.trials={args.trials}", *args.overrides])

@@ -145,9 +145,9 @@ def _lowdim_dim(run: Path) -> int:
     """The low-dim observation width the run was trained on (its normaliser's)."""
     import glob
 
-    from fardp.training import checkpoint
+    from fardp import rundir
 
-    ck = checkpoint.load(sorted(glob.glob(str(run / "stage1" / "*.pt")))[0])
+    ck = rundir.load(sorted(glob.glob(str(run / "stage1" / "*.pt")))[0])
     return int(len(ck["normalizer"]["lowdim"]["shift"]))
 
 

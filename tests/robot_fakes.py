@@ -129,7 +129,7 @@ def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.00
     from fardp.data.windows import Normalizer
     from fardp.experiment import load_experiment
     from fardp.policies.fardp.model import FARDPModel
-    from fardp.training import checkpoint
+    from fardp import rundir
 
     cfg = load_experiment(preset, list(overrides))
     torch.manual_seed(0)
@@ -141,7 +141,7 @@ def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.00
     nz.stats["action"]["scale"][3:] = 1.0  # the 6D rotation is not rescaled (as training does)
     path = Path(folder) / "stage1" / "stage1.pt"
     path.parent.mkdir(parents=True, exist_ok=True)
-    checkpoint.save_atomic({"stage": "stage1", "method": "fardp", "config": to_dict(cfg),
+    rundir.save_atomic({"stage": "stage1", "method": "fardp", "config": to_dict(cfg),
                             "state": {"ema": {"model": model.state_dict()}},
                             "model_kwargs": {"lowdim_dim": 13, "n_cameras": len(cfg.data.cameras)},
                             "normalizer": nz.state_dict(), "task": "dual_button_press"}, path)
@@ -151,7 +151,7 @@ def write_untrained_run(folder, preset: str = "tiny", action_scale: float = 0.00
           "n_heads": cfg.stage2.n_heads}
     p2 = Path(folder) / "stage2" / "stage2.pt"  # an indicator too, so sigma and mode are real channels
     p2.parent.mkdir(parents=True, exist_ok=True)
-    checkpoint.save_atomic({"stage": "stage2", "method": "fardp", "config": to_dict(cfg),
+    rundir.save_atomic({"stage": "stage2", "method": "fardp", "config": to_dict(cfg),
                             "head": IndicatorHead(**kw).state_dict(), "head_kwargs": kw}, p2)
     if overrides:
         from fardp.experiment import write_run_config

@@ -13,9 +13,10 @@ from fardp.eval.evaluate import evaluate, sim_config_for
 from fardp.experiment import load_experiment
 from fardp.pipeline import JobSpec, StageHooks, run_pipeline
 from fardp.policies.registry import FARDP_STAGE1, build_policy, method_names, stage_module
-from fardp.training import checkpoint
-from fardp.training.baseline import BaselineTrainer, load_baseline
-from fardp.training.stage1 import to_torch
+from fardp import rundir
+from fardp.policies.weights import load_network
+from fardp.training.baseline import NetworkTrainer
+from fardp.data.windows import to_torch
 
 TASK = "dual_button_press"
 TRAIN_STAGES = ["stage1", "stage2", "stage3"]
@@ -79,12 +80,12 @@ def test_method_trains_reloads_and_runs_closed_loop(method, demos, fardp_stage1,
         if module is None:  # a stage that does not apply is skipped, saying why
             assert results[stage] == {"skipped": True, "reason": f"method {method!r} has no {stage}"}
             continue
-        ck = checkpoint.load(results[stage]["checkpoint"])
+        ck = rundir.load(results[stage]["checkpoint"])
         assert ck["config"] == to_dict(cfg)  # the resolved config is stored verbatim
         if ck["method"] == method and method != "fardp":  # a baseline network: its objective on fixed batches fell
-            trained, _, _, _ = load_baseline(results[stage]["checkpoint"], use_ema=False)
+            trained, _, _, _ = load_network(results[stage]["checkpoint"], use_ema=False)
             teacher = tmp_path / "stage1" / "stage1.pt" if stage == "stage3" else None
-            fresh = BaselineTrainer(cfg, method, demos, tmp_path / "fresh", teacher_ckpt=teacher, show_progress=False,
+            fresh = NetworkTrainer(cfg, method, demos, tmp_path / "fresh", teacher_ckpt=teacher, show_progress=False,
                                     optim=cfg.stage3.optim if teacher else None)
             before, after = fixed_batch_loss(fresh.model, fresh), fixed_batch_loss(trained, fresh)
             assert after < before, f"{method} {stage}: fixed-batch loss {before:.4f} -> {after:.4f}"
@@ -145,7 +146,7 @@ def test_eval_refuses_a_call_count_the_latency_profile_did_not_time(fardp_stage1
     with pytest.raises(SystemExit, match="at least 1"):
         cli_main(base + ["--h-steps", "0", "--latency", "0.01"])
     # a fixed cost is accepted; the trials are named as the variant and their config records it
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
 
     assert cli_main(base + ["--h-steps", "2", "--latency", "0.01", "--out", str(tmp_path / "ev")]) == 0
     (trial,) = load_trials(tmp_path / "ev")

@@ -11,8 +11,8 @@ from fardp.policies.dp.model import DPModel
 from fardp.policies.dp.runtime import DPPolicy
 from fardp.policies.rdp.model import RDPModel
 from fardp.policies.rdp.runtime import RDPPolicy
-from fardp.training.baseline import BaselineTrainer
-from fardp.training.stage1 import to_torch
+from fardp.training.baseline import NetworkTrainer
+from fardp.data.windows import to_torch
 
 
 def identity_normalizer(lowdim_dim=3):
@@ -151,7 +151,7 @@ TRANSFORMER = ["model.d_model=64", "model.n_heads=4", "stage1.lr=1e-3", "stage1.
                                                 ("implicit_rdp", 1000, TRANSFORMER)])
 def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, extra, two_mode, tmp_path):
     cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}", *extra])
-    tr = BaselineTrainer(cfg, method, two_mode, tmp_path, show_progress=False)
+    tr = NetworkTrainer(cfg, method, two_mode, tmp_path, show_progress=False)
     tr.train()
     y = sample_offsets(method, tr)
     near_pos, near_neg = np.mean(np.abs(y - 0.05) < 0.02), np.mean(np.abs(y + 0.05) < 0.02)

@@ -1,7 +1,7 @@
 """Per-call trace channels: a policy's own info never collides with the harness's latency channel."""
 import numpy as np
 
-from fardp.eval.records import call_channels
+from fardp.records import call_channels
 from fardp.sim.rollout import rollout
 from fardp.interfaces import PolicyStep
 from fardp.sim.config import SimConfig

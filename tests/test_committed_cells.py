@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from fardp.cli import main as cli_main
-from fardp.eval.records import load_trials
+from fardp.records import load_trials
 from fardp.eval.trial_rows import read_cell
 
 ROOT = Path(__file__).resolve().parent.parent

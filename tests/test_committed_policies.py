@@ -11,7 +11,7 @@ import torch
 
 from benchmarks import committed_policies, paper_tables
 from fardp.cli import main as cli_main
-from fardp.eval.records import load_trials
+from fardp.records import load_trials
 from fardp.eval.trial_rows import read_cell
 from fardp.pipeline import stage_done
 from fardp.rundir import load

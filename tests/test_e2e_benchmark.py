@@ -42,7 +42,7 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
     assert cal["tau"] == stored["tau"] == cal["calibration"]["tau"] and cal["tau"] in (2.0, 1000.0)
     assert (run / "eval-tau3.5" / "trials").is_dir() and "calibrate" in cal["stage_wall_s"]
     assert cal["stage_wall_s"]["eval"] != res["stage_wall_s"]["eval"]  # evaluated again, with the new tau
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
     assert {t.info["tau"] for t in load_trials(run / "eval" / "trials")} == {cal["tau"]}  # not stage 2's 3.5
     assert all("tau" not in t.info for t in load_trials(run / "eval-h"))  # one mode: no threshold was used
     # the same sweep again is reused, and the evaluation that matches it is kept
@@ -51,7 +51,7 @@ def test_the_e2e_benchmark_reports_every_number(tmp_path, capsys):
 
 
 def _trial(outcome, modes, contact_at, failure=None):
-    from fardp.eval.records import MODES, Trace, TrialRecord
+    from fardp.records import MODES, Trace, TrialRecord
 
     t = np.arange(len(modes)) / 30.0
     contact = (t >= contact_at).astype(float)

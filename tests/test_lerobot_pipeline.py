@@ -12,7 +12,7 @@ pytest.importorskip("av", reason="the [lerobot] extra is not installed (pip inst
 from fardp.cli import main as cli_main  # noqa: E402
 from fardp.data.episodes import EpisodeDataset, EpisodeError  # noqa: E402
 from fardp.pipeline import JobSpec, StageHooks, run_pipeline  # noqa: E402
-from fardp.training import checkpoint  # noqa: E402
+from fardp import rundir  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -34,7 +34,7 @@ def test_a_tiny_fardp_pipeline_trains_on_an_imported_dataset(imported, tmp_path)
     assert "failed_attempts" not in results["demos"]  # nothing was simulated
     copy = EpisodeDataset(tmp_path / "demos" / "demos.zarr")
     assert copy.names == EpisodeDataset(imported).names
-    stage1 = checkpoint.load(tmp_path / "stage1" / "stage1.pt")
+    stage1 = rundir.load(tmp_path / "stage1" / "stage1.pt")
     assert stage1["data_path"] == str(tmp_path / "demos" / "demos.zarr")
     assert stage1["episodes"] and set(stage1["episodes"]) <= set(copy.names)
     assert stage1["config"]["demos"]["dataset"] == str(imported)  # the checkpoint says what it trained on

@@ -5,7 +5,7 @@ import json
 import pytest
 
 from fardp.cli import main as cli_main
-from fardp.eval.records import load_trials
+from fardp.records import load_trials
 from fardp.pipeline import STAGE_ORDER, JobSpec, StageHooks, run_pipeline, stage_done
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks.studies import press_facts as bench
 from fardp.eval.press import press_facts, summarize_press
-from fardp.eval.records import load_trials
+from fardp.records import load_trials
 from fardp.sim.rollout import rollout
 from fardp.interfaces import PolicyStep
 from fardp.sim.config import SimConfig

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fardp.eval import rollout
-from fardp.eval.records import LANES
+from fardp.records import LANES
 from fardp.sim.demonstrator import ScriptedDemonstrator
 from fardp.sim.replay import OpenLoopReplay, mean_trajectory
 from sim_helpers import TASKS, lowdim_env, record_demo

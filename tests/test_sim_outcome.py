@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from fardp.eval import rollout
-from fardp.eval.records import LANES
+from fardp.records import LANES
 from fardp.interfaces import PolicyStep
 from fardp.sim.lanes import classify_lane
 from fardp.sim.outcome import OutcomeTracker

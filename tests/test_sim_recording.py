@@ -8,7 +8,7 @@ import pytest
 from fardp.cli import main
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter
 from fardp.recorder import MultiRateRecorder
-from fardp.eval.records import LANES
+from fardp.records import LANES
 
 
 def test_recorder_round_trip_through_the_episode_dataset(tmp_path):

@@ -7,7 +7,7 @@ import pytest
 from fardp.data.episodes import EpisodeDataset, EpisodeDatasetWriter
 from fardp.recorder import MultiRateRecorder
 from fardp.eval import rollout
-from fardp.eval.records import TrialRecord
+from fardp.records import TrialRecord
 from fardp.interfaces import PolicyStep
 from fardp.sim.demonstrator import ScriptedDemonstrator
 from sim_helpers import lowdim_env

@@ -8,9 +8,10 @@ import torch
 from fardp.cli import main as cli_main
 from fardp.data.synthetic import write_two_mode_dataset
 from fardp.experiment import load_experiment
-from fardp.training import checkpoint
+from fardp import rundir
 from fardp.experiment import load_stage1
-from fardp.training.stage1 import Stage1Trainer, to_torch
+from fardp.data.windows import to_torch
+from fardp.training.stage1 import Stage1Trainer
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +67,8 @@ def test_resume_matches_uninterrupted_run(two_mode, tmp_path):
     assert resumed.state.step == 6
     resumed.train(lambda m: second.append(m["loss"]))
     np.testing.assert_allclose(first + second, straight, rtol=1e-6, atol=1e-7)
-    a = checkpoint.load(tmp_path / "a" / "stage1.pt")["state"]["ema"]["model"]
-    b = checkpoint.load(tmp_path / "b" / "stage1.pt")["state"]["ema"]["model"]
+    a = rundir.load(tmp_path / "a" / "stage1.pt")["state"]["ema"]["model"]
+    b = rundir.load(tmp_path / "b" / "stage1.pt")["state"]["ema"]["model"]
     for k in a:
         torch.testing.assert_close(a[k], b[k])
 
@@ -99,7 +100,7 @@ def test_every_trainer_draws_its_batches_through_the_augmenting_sampler(two_mode
     """Stage 1, Stage 3 and the baselines see the data options (start windows, scene and wrench noise) only if
     they draw through ``WindowDataset.training_batch``; a trainer that sliced windows itself would skip them."""
     from fardp.data.windows import WindowDataset
-    from fardp.training.baseline import BaselineTrainer
+    from fardp.training.baseline import NetworkTrainer
     from fardp.training.stage3 import Stage3Trainer
 
     calls = []
@@ -111,5 +112,5 @@ def test_every_trainer_draws_its_batches_through_the_augmenting_sampler(two_mode
     assert len(calls) == 2
     Stage3Trainer(cfg, tmp_path / "s1" / "stage1.pt", two_mode, tmp_path / "s3", show_progress=False).train()
     assert len(calls) == 4
-    BaselineTrainer(cfg, "regression", two_mode, tmp_path / "reg", show_progress=False).train()
+    NetworkTrainer(cfg, "regression", two_mode, tmp_path / "reg", show_progress=False).train()
     assert len(calls) == 6

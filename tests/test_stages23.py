@@ -5,9 +5,11 @@ import torch
 
 from fardp.data.synthetic import write_two_condition_dataset
 from fardp.experiment import checkpoint_config, load_experiment
-from fardp.training import checkpoint
-from fardp.training.stage1 import Stage1Trainer, to_torch
-from fardp.training.stage2 import Stage2Trainer, load_indicator
+from fardp import rundir
+from fardp.data.windows import to_torch
+from fardp.policies.fardp.indicator import load_indicator
+from fardp.training.stage1 import Stage1Trainer
+from fardp.training.stage2 import Stage2Trainer
 from fardp.training.stage3 import Stage3Trainer, load_student
 
 
@@ -25,14 +27,14 @@ def trained_stage1(tmp_path_factory):
 def test_stage2_sigma_lower_on_multimodal_condition_and_backbone_frozen(trained_stage1, tmp_path):
     root, data = trained_stage1
     ck1 = root / "stage1.pt"
-    sha_before = checkpoint.sha256(ck1)
+    sha_before = rundir.sha256(ck1)
     tr = Stage2Trainer(checkpoint_config(ck1, ["stage2.optim.steps=150"]), ck1, data, tmp_path, show_progress=False)
     before = {k: v.clone() for k, v in tr.backbone.state_dict().items()}
     summary = tr.train()
     for k, v in tr.backbone.state_dict().items():
         assert torch.equal(v, before[k]), f"backbone parameter {k} changed"
-    assert checkpoint.sha256(ck1) == sha_before
-    assert set(summary["calib_episodes"]).isdisjoint(checkpoint.load(ck1)["episodes"])  # a held-out split
+    assert rundir.sha256(ck1) == sha_before
+    assert set(summary["calib_episodes"]).isdisjoint(rundir.load(ck1)["episodes"])  # a held-out split
 
     head, ck2 = load_indicator(tmp_path / "stage2.pt")
     multimodal = tr.calib.arrays["lowdim"][:, -1, 0] > 0  # condition flag in the low-dim observation
@@ -55,7 +57,7 @@ def test_stage3_one_step_beats_undistilled_one_step(trained_stage1, tmp_path):
     tr.train()
     student, _ = load_student(tmp_path / "stage3.pt")
     teacher = tr.teacher
-    from fardp.training.stage1 import build_windows  # held-out: the calibration split is never trained on
+    from fardp.data.windows import build_windows  # held-out: the calibration split is never trained on
 
     cal = build_windows(tr.cfg, data, "calib")
     b = to_torch(cal.batch(np.arange(len(cal)), tr.normalizer))
@@ -86,8 +88,8 @@ def test_stage3_resumes_and_records_parent(trained_stage1, tmp_path):
     tr2 = Stage3Trainer(checkpoint_config(root / "stage1.pt", ["stage3.optim.steps=6"]), root / "stage1.pt", data, tmp_path,
                         show_progress=False)
     assert tr2.state.step == 3
-    ck = checkpoint.load(tmp_path / "stage3.pt")
-    assert ck["parent_sha256"] == checkpoint.sha256(root / "stage1.pt") and ck["config"]["stage3"]["grid"] == [99, 79, 59, 39, 19, 0]
+    ck = rundir.load(tmp_path / "stage3.pt")
+    assert ck["parent_sha256"] == rundir.sha256(root / "stage1.pt") and ck["config"]["stage3"]["grid"] == [99, 79, 59, 39, 19, 0]
 
 
 def test_the_first_chunk_modes_probe_runs_on_a_stage1_checkpoint(trained_stage1, capsys):

@@ -15,7 +15,7 @@ sys.path.insert(0, str(Path(__file__).parent / "backend"))  # the lab test helpe
 from fardp.cli import main as cli_main  # noqa: E402
 from fardp.config import ConfigError  # noqa: E402
 from fardp.config_key import trial_config_key  # noqa: E402
-from fardp.eval.records import load_trials  # noqa: E402
+from fardp.records import load_trials  # noqa: E402
 from robot_fakes import write_untrained_run  # noqa: E402
 
 TASK = "dual_button_press"

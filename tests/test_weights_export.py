@@ -10,7 +10,7 @@ import torch
 
 from benchmarks.sim_demos import record_demos
 from fardp.cli import main as cli_main
-from fardp.eval.records import load_trials
+from fardp.records import load_trials
 from fardp.experiment import load_run_config
 from fardp.pipeline import JobSpec, StageHooks, run_pipeline
 from fardp.policies.registry import build_policy

@@ -5,7 +5,7 @@ from datetime import datetime
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.bounds import Text
-from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES
+from fardp.records import FAILURE_CATEGORIES, LANES, OUTCOMES
 
 
 class AnnotationIn(BaseModel):

@@ -16,7 +16,7 @@ from backend.db import utcnow
 from backend.errors import AppError
 from backend.trials import service as trials
 from backend.trials.models import Trial
-from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES
+from fardp.records import FAILURE_CATEGORIES, LANES, OUTCOMES
 
 
 def _check(body: AnnotationIn) -> None:

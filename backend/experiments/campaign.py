@@ -42,7 +42,7 @@ from backend.experiments.models import Experiment
 from backend.trials.models import Trial
 from backend.trials.schemas import TrialIn
 from fardp.config_key import config_key, row_of, trial_config_key
-from fardp.eval.records import FAILURE_CATEGORIES, LANES
+from fardp.records import FAILURE_CATEGORIES, LANES
 from fardp.eval.trial_rows import CellFormatError, check_row, read_cell_lines
 
 # per-trial summaries of a campaign line that the trial keeps in info (the outcome fields have columns)

@@ -8,7 +8,7 @@ from backend.auth.models import ROLES
 from backend.auth.deps import Viewer
 from backend.deps import SettingsDep
 from backend.presets import check_preset, preset_names
-from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
+from fardp.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
 from fardp.eval import tables as table_vocabulary
 from fardp.policies.registry import DEFAULT_METHOD, method_names
 from fardp.seeds import BLOCKS

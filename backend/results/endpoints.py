@@ -14,7 +14,7 @@ from backend.results.schemas import ResultGroups, ResultsSummary
 from backend import export
 from backend.export import ExportFormat
 from backend.results.tables import TABLE_EXPORT_COLUMNS, build_tables, table_rows
-from fardp.eval.records import SOURCES
+from fardp.records import SOURCES
 
 router = APIRouter(prefix="/results", tags=["results"])
 Verdict = Annotated[Literal["annotated", "judged"], Query(

@@ -13,7 +13,7 @@ from sqlalchemy.orm import Session
 
 from backend.results.service import _filtered, verdict_columns
 from backend.trials.models import Trial
-from fardp.eval.records import LANES
+from fardp.records import LANES
 from fardp.eval.tables import verdict_report
 from fardp.eval.verdicts import Cell, verdicts
 

@@ -19,7 +19,7 @@ from backend.trials.codec import ArrayJSONResponse, encode_array
 from backend.trials.schemas import (BulkIngestResult, ChannelInfo, IngestResult, TraceOut, TrialBulkIn,
                                     TrialDetail, TrialIn, TrialOut, ViewerTicket)
 from backend.auth import tickets
-from fardp.eval.records import SOURCES
+from fardp.records import SOURCES
 
 TrialId = PathId
 MAX_INDEX = 2**31 - 1

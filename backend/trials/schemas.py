@@ -7,7 +7,7 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from backend.bounds import Id, Seed, Text
 from backend.jsonsafe import first_non_finite
-from fardp.eval.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
+from fardp.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names
 

@@ -35,7 +35,7 @@ from backend.trials import service as trials
 from backend.worker import provenance, reuse, stopflag
 from fardp import pipeline
 from fardp.config import to_dict
-from fardp.eval.records import TrialRecord
+from fardp.records import TrialRecord
 
 log = logging.getLogger(__name__)
 METRICS_HISTORY_MAX = 2000

@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     from benchmarks.studies.snapshot_curve import summarize
     from fardp.config import to_dict
     from fardp.data.episodes import dataset_hash
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
     from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_run_config
 

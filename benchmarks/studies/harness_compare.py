@@ -39,7 +39,7 @@ def slow_loop_facts(records) -> dict:
 
 
 def main(argv=None) -> int:
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
     from fardp.eval.stats import mcnemar_paired, wilson
     from fardp.eval.trial_rows import trial_row, write_cell
 

@@ -41,7 +41,7 @@ def main(argv=None) -> None:
     ap.add_argument("--json-only", action="store_true", help="print only the JSON summary line")
     args = ap.parse_args(argv)
     from fardp.eval.press import press_facts, summarize_press
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
 
     out = {"benchmark": "press_facts", "folders": {}}
     for folder in args.folders:

@@ -44,7 +44,7 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     from fardp.data.episodes import dataset_hash
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
     from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_run_config
     from fardp.config import to_dict

@@ -128,7 +128,7 @@ def run(args) -> int:
     from fardp.config import to_dict
     from fardp.data.episodes import EpisodeDatasetWriter, EpisodeError
     from fardp.eval.evaluate import sim_config_for
-    from fardp.eval.records import REHEARSAL
+    from fardp.records import REHEARSAL
     from fardp.rigs.robot_setup import make_robot, safety_from_args
     from fardp.robot.trial import TrialConfig, run_trial
     from fardp.experiment import load_run_config

@@ -20,12 +20,10 @@ import torch
 from fardp.config import to_dict
 from fardp.data.episodes import EpisodeDataset
 from fardp.data.windows import Normalizer, build_windows, to_torch
+from fardp import rundir
 from fardp.policies.registry import network_class
 from fardp.policies.weights import load_network
-from fardp.policies.weights import load_network as load_baseline  # noqa: F401  (the policy's loader; old imports)
-from fardp.rundir import RunDir
 from fardp.rundir import method_checkpoint_name as checkpoint_name
-from fardp.training import checkpoint
 from fardp.training.config import OptimConfig
 from fardp.training.loop import LoopState, make_state, run_loop
 
@@ -55,7 +53,7 @@ class NetworkTrainer:
         self.state: LoopState = make_state(self.model, self.optim)
         self.ckpt_path = self.out_dir / (ckpt_name or checkpoint_name(method))
         if self.ckpt_path.exists():  # resume: same optimizer, EMA, schedule and RNG state
-            ck = checkpoint.load(self.ckpt_path)
+            ck = rundir.load(self.ckpt_path)
             self.state.load_state_dict(ck["state"])
             self.normalizer = Normalizer.from_state_dict(ck["normalizer"])
 
@@ -67,9 +65,9 @@ class NetworkTrainer:
         return self.model.compute_loss(batch, generator=state.torch_gen)
 
     def save(self, state: LoopState) -> Path:
-        parent = {"parent": str(self.teacher_ckpt), "parent_sha256": checkpoint.sha256(self.teacher_ckpt)} \
+        parent = {"parent": str(self.teacher_ckpt), "parent_sha256": rundir.sha256(self.teacher_ckpt)} \
             if self.teacher_ckpt else {"parent": None}
-        return checkpoint.save_atomic({
+        return rundir.save_atomic({
             "stage": self.stage, "method": self.method, "config": to_dict(self.cfg), "state": state.state_dict(),
             "model_kwargs": self.model_kwargs, "normalizer": self.normalizer.state_dict(),
             "task": EpisodeDataset(self.data_path).task, "episodes": list(self.windows.episodes),
@@ -81,14 +79,6 @@ class NetworkTrainer:
         return run_loop(self.state, self.optim, self.loss, lambda st: on_checkpoint(self.save(st)), on_metrics,
                         check_cancel, desc=f"{self.method} {self.stage}", show_progress=self.show_progress,
                         stop_at=stop_at)
-
-
-BaselineTrainer = NetworkTrainer  # the name before FA-RDP's Stage 1 used it too
-
-
-def find_checkpoint(run_dir: str | Path, stage: str, name: str) -> Path:
-    """Old name of :meth:`fardp.rundir.RunDir.find`."""
-    return RunDir(run_dir).find(stage, name)
 
 
 # ----- pipeline and CLI entry points ---------------------------------------------------------------------

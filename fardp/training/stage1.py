@@ -5,7 +5,6 @@ import time
 from pathlib import Path
 
 from fardp.data.windows import WindowDataset
-from fardp.data.windows import build_windows, to_torch  # noqa: F401  (moved to fardp.data.windows; old imports)
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.weights import load_network
 from fardp.training.baseline import NetworkTrainer

@@ -17,9 +17,8 @@ from fardp.config import to_dict
 from fardp.data.windows import ACTION_L, WRENCH_L, WindowDataset, build_windows, to_torch
 from fardp.policies.fardp.indicator import IndicatorHead, indicator_loss
 from fardp.policies.fardp.model import FARDPModel
-from fardp.policies.fardp.indicator import load_indicator  # noqa: F401  (the policy's loader; old imports)
 from fardp.rundir import RunDir
-from fardp.training import checkpoint
+from fardp import rundir
 from fardp.training.loop import make_state, run_loop
 from fardp.training.stage1 import load_frozen_stage1
 
@@ -96,9 +95,9 @@ class Stage2Trainer:
         return self.summary
 
     def save(self) -> Path:
-        return checkpoint.save_atomic({
+        return rundir.save_atomic({
             "stage": "stage2", "method": FARDPModel.METHOD, "config": to_dict(self.cfg), "head": self.head.state_dict(),
-            "state": self.state.state_dict(), "parent": str(self.stage1_ckpt), "parent_sha256": checkpoint.sha256(self.stage1_ckpt),
+            "state": self.state.state_dict(), "parent": str(self.stage1_ckpt), "parent_sha256": rundir.sha256(self.stage1_ckpt),
             "head_kwargs": {"d_backbone": self.cfg.model.d_model, "d_model": self.cfg.stage2.d_model,
                             "n_layers": self.cfg.stage2.n_layers, "n_heads": self.cfg.stage2.n_heads},
             "summary": getattr(self, "summary", {}),

@@ -24,7 +24,7 @@ from fardp.data.windows import ACTION_H, WRENCH_H, build_windows, to_torch
 from fardp.policies.fardp.model import FARDPModel
 from fardp.policies.weights import load_network
 from fardp.rundir import RunDir
-from fardp.training import checkpoint
+from fardp import rundir
 from fardp.training.loop import make_state, run_loop
 from fardp.training.stage1 import load_frozen_stage1
 
@@ -51,7 +51,7 @@ class Stage3Trainer:
         self.out_dir, self.show_progress = Path(out_dir), show_progress
         self.ckpt_path = self.out_dir / CKPT_NAME
         if self.ckpt_path.exists():
-            ck3 = checkpoint.load(self.ckpt_path)
+            ck3 = rundir.load(self.ckpt_path)
             self.state.load_state_dict(ck3["state"])
             self.target.load_state_dict(ck3["target"])
 
@@ -93,12 +93,12 @@ class Stage3Trainer:
                         on_metrics, check_cancel, desc="stage3", show_progress=self.show_progress, stop_at=stop_at)
 
     def save(self) -> Path:
-        return checkpoint.save_atomic({
+        return rundir.save_atomic({
             "stage": "stage3", "method": FARDPModel.METHOD, "config": to_dict(self.cfg), "state": self.state.state_dict(),
             "target": self.target.state_dict(), "model_kwargs": {"lowdim_dim": self.teacher.lowdim_dim,
                                                                  "n_cameras": self.teacher.n_cameras},
             "normalizer": self.normalizer.state_dict(), "parent": str(self.stage1_ckpt),
-            "parent_sha256": checkpoint.sha256(self.stage1_ckpt),
+            "parent_sha256": rundir.sha256(self.stage1_ckpt),
         }, self.ckpt_path)
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fardp.eval.records import Trace, TrialRecord
+from fardp.records import Trace, TrialRecord
 
 STAGE = "train_test"
 REF = "lab_stages:run_train"
@@ -95,12 +95,12 @@ LOOP_REF = "lab_stages:run_loop_stage"
 
 
 def run_loop_stage(spec, workdir: Path, hooks, cfg=None) -> dict:
-    """The real training loop with its checkpoint and resume (``run_loop``, ``checkpoint.save_atomic``) on a toy
+    """The real training loop with its checkpoint and resume (``run_loop``, ``rundir.save_atomic``) on a toy
     regression: ``LAB_TEST_STEPS`` steps of ``LAB_TEST_SLEEP`` s each, a periodic checkpoint every
     ``LAB_TEST_CKPT_EVERY`` steps. Its result says at which step it started (0, or the checkpoint it resumed)."""
     import torch
 
-    from fardp.training import checkpoint
+    from fardp import rundir
     from fardp.training.config import OptimConfig
     from fardp.training.loop import make_state, run_loop
 
@@ -112,7 +112,7 @@ def run_loop_stage(spec, workdir: Path, hooks, cfg=None) -> dict:
     state = make_state(model, cfg, params=[{"params": list(model.parameters())}])
     path = Path(workdir) / LOOP_STAGE / "loop.pt"
     if path.exists():
-        state.load_state_dict(checkpoint.load(path)["state"])
+        state.load_state_dict(rundir.load(path)["state"])
         hooks.on_log(f"resumed from step {state.step}")
     started_at = state.step
 
@@ -123,7 +123,7 @@ def run_loop_stage(spec, workdir: Path, hooks, cfg=None) -> dict:
         return loss, {"loss": float(loss)}
 
     def save(st):
-        hooks.on_checkpoint(checkpoint.save_atomic({"state": st.state_dict()}, path), {"step": st.step})
+        hooks.on_checkpoint(rundir.save_atomic({"state": st.state_dict()}, path), {"step": st.step})
 
     run_loop(state, cfg, loss_fn, save, hooks.on_metrics, hooks.check_cancel, show_progress=False)
     return {"started_at": started_at, "steps": state.step}

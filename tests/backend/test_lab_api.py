@@ -307,7 +307,7 @@ def test_eval_records_from_workers_drop_non_finite_channels(lab):
     import numpy as np
 
     from backend.trials import service
-    from fardp.eval.records import Trace, TrialRecord
+    from fardp.records import Trace, TrialRecord
 
     t = np.arange(10) / 30.0
     rec = TrialRecord(task="dual_box_flip", method="fardp", outcome="failure", failure_category="timeout",

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from fardp.eval.records import Trace, TrialRecord
+from fardp.records import Trace, TrialRecord
 from fardp.tracking import Client, ClientError
 from lab_helpers import Lab
 from lab_server import LiveServer

@@ -53,7 +53,7 @@ class Api:
 def test_uploads_through_two_api_kills_lose_and_duplicate_nothing(db_url, tmp_path):
     from backend.cli import prepare
     from backend.settings import Settings
-    from fardp.eval.records import Trace, TrialRecord
+    from fardp.records import Trace, TrialRecord
     from fardp.tracking import Client
 
     env = {k: v for k, v in os.environ.items() if not k.startswith("FARDP_")}

@@ -118,7 +118,7 @@ def test_run_loop_saves_its_current_step_on_a_graceful_stop_only(stop):
 def _record(uid_tag: str, method: str = "fardp", nan_channel: bool = False, **kw):
     import numpy as np
 
-    from fardp.eval.records import Trace, TrialRecord
+    from fardp.records import Trace, TrialRecord
 
     t = np.arange(30) / 30.0
     traces = {"fz": Trace(t, np.sin(t))}

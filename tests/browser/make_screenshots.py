@@ -97,7 +97,7 @@ def close_viser_toasts(locator) -> None:
 def add_run_trials(lab, run_dir: Path) -> int | None:
     """Store a run's eval trials (as a worker would) and return the id of one that reached contact."""
     from backend.trials.service import ingest_record
-    from fardp.eval.records import load_trials
+    from fardp.records import load_trials
 
     chosen = None
     with lab.app.state.session_factory() as session:
