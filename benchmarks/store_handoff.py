@@ -71,6 +71,7 @@ def pipeline_job(tmp: Path, artifact_url: str | None, endpoint: str | None) -> t
     from backend.migrate import upgrade
     from backend.settings import Settings
     from backend.worker.runner import run_job_attempt
+    from fardp.vocabulary.tasks import BUTTON_PRESS
 
     tmp.mkdir(parents=True)
     db = f"sqlite:///{tmp / 'lab.sqlite'}"
@@ -79,7 +80,7 @@ def pipeline_job(tmp: Path, artifact_url: str | None, endpoint: str | None) -> t
                         artifact_endpoint_url=endpoint, scratch_dir=tmp / "scratch", progress_flush_s=0.5)
     engine = make_engine(db)
     with Session(engine) as s:
-        job = service.create(s, JobCreate(task="dual_button_press", method="fardp", preset="tiny"), None,
+        job = service.create(s, JobCreate(task=BUTTON_PRESS, method="fardp", preset="tiny"), None,
                              NullDispatcher(), settings)
         s.commit()
         job_id = job.id
