@@ -23,7 +23,8 @@ def lab(db_url, tmp_path):
     ({"seed_block": "final", "trials": 101}, "grid.trials", "holds 100 seeds"),
     ({"seed_block": "later"}, "grid.seed_block", "not one of"),
     ({"stages": ["eval", "demos"]}, "grid.stages", "pipeline order"),
-    ({"stages": ["demos", "eval"]}, "grid.stages", "eval needs the outputs of stage1"),  # fails at run time
+    # (no stage2.tau in its sets: without stage2 that key would be refused first, as never read)
+    ({"stages": ["demos", "eval"], "override_sets": [[]]}, "grid.stages", "eval needs the outputs of stage1"),
     ({"preset": "nope"}, "grid.preset", "nope"),
 ])
 def test_a_bad_grid_is_refused_naming_its_field(lab, change, field, words):

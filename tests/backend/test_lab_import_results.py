@@ -9,7 +9,7 @@ import pytest
 
 from backend.cli import main
 from benchmarks.paper_tables import base_method
-from fardp.config_key import config_key
+from fardp.config_key import config_key, trial_config_key
 from fardp.eval.trial_rows import read_cell
 from lab_helpers import Lab
 
@@ -56,7 +56,10 @@ def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
     header, rows = read_cell(DEMO / "dual_switch_toggle" / "fardp.jsonl")
     page = lab.get(f"/trials?experiment_id={exp['id']}&method=fardp&sort=id&limit=1").json()["items"][0]
     detail = lab.get(f"/trials/{page['id']}").json()
-    assert detail["config"] == header["config"] and detail["config_key"] == config_key(header["config"])
+    # the key is that of what ran: the header's config with the τ the trial recorded (fardp.config_key.ran_config)
+    assert detail["config"] == header["config"]
+    assert detail["config_key"] == trial_config_key(header["config"], {"tau": rows[0]["tau"]})
+    assert detail["config_key"] != config_key(header["config"])  # the header leaves runtime.tau to the run
     camp = detail["info"]["campaign"]
     assert (camp["demos_hash"], camp["commit"], camp["latency"]) == (header["demos_hash"], header["commit"],
                                                                      header["latency"])
