@@ -129,32 +129,22 @@ def up(args) -> int:
 
 
 def token(args) -> int:
-    from sqlalchemy import select
-
     from backend.auth import service
-    from backend.auth.models import User
     from backend.db import make_engine, make_session_factory
+    from backend.errors import AppError
 
     settings = _existing_lab(args, "token")
     if settings is None:
         return 2
     engine = make_engine(settings.resolved_database_url)
     with make_session_factory(engine)() as s:
-        user = s.scalar(select(User).where(User.name == args.name))
-        if user is None:
-            user = service.create_user(s, args.name, args.role or "viewer")
-            said = f"created user {user.name!r} with role {user.role}"
-        elif args.role and args.role != user.role:
-            if not args.set_role:
-                print(f"fardp-lab token: user {user.name!r} exists with role {user.role}, not {args.role}; no token "
-                      f"issued. Add --set-role to change its role to {args.role} (its existing tokens change with "
-                      f"it), or leave out --role.", file=sys.stderr)
-                return 2
-            said = f"changed the role of user {user.name!r} from {user.role} to {args.role}"
-            user.role = args.role
-        else:
-            said = f"existing user {user.name!r}, role {user.role}"
-        _, tok = service.issue_token(s, user, "fardp-lab token")
+        try:  # the role rules are the service's, the same the dashboard's users page follows
+            _, said, tok = service.token_for_name(s, args.name, args.role, args.set_role)
+        except AppError as e:
+            more = (f" Add --set-role to change its role to {args.role} (its existing tokens change with it), or "
+                    "leave out --role.") if "current_role" in e.extra else ""
+            print(f"fardp-lab token: {e.message.removeprefix('role: ')}.{more}", file=sys.stderr)
+            return 2
         s.commit()
     print(f"fardp-lab token: {said}; new token follows", file=sys.stderr)
     print(tok)

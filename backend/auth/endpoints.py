@@ -7,7 +7,7 @@ from fastapi import APIRouter, Request, Response
 from backend.bounds import PathId
 from backend.auth import service
 from backend.auth import session as web_session
-from backend.auth.schemas import IssuedToken, SessionOut, TokenCreate, TokenOut, UserCreate, UserOut
+from backend.auth.schemas import IssuedToken, RoleChange, SessionOut, TokenCreate, TokenOut, UserCreate, UserOut
 from backend.auth.deps import Admin, Viewer
 from backend.deps import SessionDep, SettingsDep
 
@@ -57,6 +57,21 @@ def issue_token(user_id: PathId, body: TokenCreate, session: SessionDep, _: Admi
     user = service.get_user(session, user_id)
     row, token = service.issue_token(session, user, body.label)
     return IssuedToken(user=UserOut.model_validate(user), token_id=row.id, token=token)
+
+
+@router.patch("/users/{user_id}", response_model=UserOut)
+def change_role(user_id: PathId, body: RoleChange, session: SessionDep, _: Admin):
+    """Change a user's role (its tokens change with it), as ``fardp-lab token NAME --role R --set-role`` does; the
+    last admin keeps its role (409)."""
+    user = service.get_user(session, user_id)
+    service.set_role(session, user, body.role)
+    return user
+
+
+@router.get("/users/{user_id}/tokens", response_model=list[TokenOut])
+def list_tokens(user_id: PathId, session: SessionDep, _: Admin):
+    """A user's tokens, revoked ones too (prefix and label tell them apart; the token itself is never stored)."""
+    return service.list_tokens(session, user_id)
 
 
 @router.delete("/tokens/{token_id}", response_model=TokenOut)

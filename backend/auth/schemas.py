@@ -21,6 +21,10 @@ class UserOut(BaseModel):
     created_at: datetime
 
 
+class RoleChange(BaseModel):
+    role: Literal["viewer", "annotator", "admin"]
+
+
 class TokenCreate(BaseModel):
     label: Text = Field("", max_length=100)
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import hashlib
 import secrets
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.auth.models import ROLES, ApiToken, User
@@ -77,6 +77,48 @@ def revoke_token(session: Session, token_id: int, actor: User) -> ApiToken:
     row.revoked_at = row.revoked_at or utcnow()
     revoke_for_token(session, row.id)  # the sessions it signed in end with it
     return row
+
+
+def set_role(session: Session, user: User, role: str) -> str:
+    """Change a user's role (its existing tokens change with it), asked for explicitly: ``fardp-lab token NAME --role
+    R --set-role`` and the dashboard's users page both come here. The last admin keeps its role, so that someone can
+    still manage users. Returns what was done, in words."""
+    if role not in ROLES:
+        raise AppError(f"role: {role!r} is not one of {list(ROLES)}", 422, "role")
+    if role == user.role:
+        return f"user {user.name!r} already has role {role}"
+    if user.role == "admin":
+        others = session.scalar(select(func.count()).select_from(User).where(User.role == "admin", User.id != user.id))
+        if not others:
+            raise AppError(f"role: {user.name!r} is the only admin; make another user admin first", 409, "role")
+    said = f"changed the role of user {user.name!r} from {user.role} to {role}"
+    user.role = role
+    session.flush()
+    return said
+
+
+def token_for_name(session: Session, name: str, role: str | None, change_role: bool) -> tuple[User, str, str]:
+    """A fresh token for the user called ``name``, created with ``role`` (default viewer) if new. An existing
+    user's role is never changed as a side effect: a different ``role`` is refused (409) unless ``change_role``.
+    Returns (user, what was done in words, the plaintext token)."""
+    user = session.scalar(select(User).where(User.name == name))
+    if user is None:
+        user = create_user(session, name, role or "viewer")
+        said = f"created user {user.name!r} with role {user.role}"
+    elif role and role != user.role:
+        if not change_role:
+            raise AppError(f"role: user {user.name!r} exists with role {user.role}, not {role}; no token issued",
+                           409, "role", extra={"current_role": user.role})
+        said = set_role(session, user, role)
+    else:
+        said = f"existing user {user.name!r}, role {user.role}"
+    _, token = issue_token(session, user, "fardp-lab token")
+    return user, said, token
+
+
+def list_tokens(session: Session, user_id: int) -> list[ApiToken]:
+    get_user(session, user_id)
+    return list(session.scalars(select(ApiToken).where(ApiToken.user_id == user_id).order_by(ApiToken.id)))
 
 
 def ensure_admin(session: Session, name: str = "admin") -> str | None:

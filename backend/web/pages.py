@@ -85,6 +85,11 @@ def annotate(request: Request):
     return _page(request, "annotate.html", "annotate")
 
 
+@router.get("/users")
+def users(request: Request):
+    return _page(request, "users.html", "users")
+
+
 @router.get("/compare")
 def compare(request: Request):
     return _page(request, "compare.html", "compare")
