@@ -14,7 +14,7 @@ import yaml
 from benchmarks import paper_tables
 from fardp.campaign.spec import load_spec, parse_spec
 from fardp.config import ConfigError, to_dict
-from fardp.config_key import config_key
+from backend.config_key import config_key
 from fardp.eval.trial_rows import read_cell
 from fardp.experiment import config_from_stored
 

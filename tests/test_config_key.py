@@ -1,8 +1,8 @@
-"""fardp.config_key: a hash of what changes behaviour only."""
+"""backend.config_key: a hash of what changes behaviour only."""
 from __future__ import annotations
 
 from fardp.config import to_dict
-from fardp.config_key import config_key, tau_of
+from backend.config_key import config_key, tau_of
 from fardp.experiment import load_experiment
 
 

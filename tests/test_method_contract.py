@@ -69,3 +69,24 @@ def test_a_method_without_the_contract_fails_the_check():
             return []
 
     assert not issubclass(NoLoss, MethodNetwork)
+
+
+def test_no_method_is_a_special_case_outside_its_folder():
+    """No ``method == "fardp"`` (or any registered name) outside the method folders: what differs between methods
+    is in their specs, so a new method needs no edit of the code that serves them all."""
+    import re
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    names = "|".join(re.escape(m) for m in METHODS)
+    compare = re.compile(rf"""(==|!=)\s*["']({names})["']|["']({names})["']\s*(==|!=)""")
+    folders = {root / "fardp" / "policies" / m for m in METHODS}
+    hits = []
+    for top in ("fardp", "backend", "benchmarks", "frontend"):
+        for path in (root / top).rglob("*"):
+            if path.suffix not in (".py", ".js") or any(f in path.parents for f in folders):
+                continue
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+                if compare.search(line):
+                    hits.append(f"{path.relative_to(root)}:{n}: {line.strip()}")
+    assert not hits, "\n".join(hits)

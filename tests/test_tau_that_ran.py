@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent / "backend"))  # the lab test helpe
 
 from fardp.cli import main as cli_main  # noqa: E402
 from fardp.config import ConfigError  # noqa: E402
-from fardp.config_key import trial_config_key  # noqa: E402
+from backend.config_key import trial_config_key  # noqa: E402
 from fardp.records import load_trials  # noqa: E402
 from robot_fakes import write_untrained_run  # noqa: E402
 
@@ -37,7 +37,7 @@ def _eval(run, out, *extra):
 
 def test_fardp_eval_on_a_tau8_run_records_8_and_the_key_of_tau8(run_tau8, tmp_path):
     from fardp.config import to_dict
-    from fardp.config_key import config_key
+    from backend.config_key import config_key
     from fardp.experiment import load_experiment
     from fardp.policies.runtime_config import RuntimeConfig, with_runtime
 

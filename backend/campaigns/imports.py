@@ -16,7 +16,7 @@ from backend.db import utcnow
 from backend.errors import AppError
 from backend.experiments.campaign import cell_files, import_campaign
 from fardp.config import ConfigError, to_dict
-from fardp.config_key import config_key, train_seed_of
+from backend.config_key import config_key, train_seed_of
 from fardp.eval.trial_rows import read_cell
 
 SPECS = Path(__file__).resolve().parent.parent.parent / "campaigns"

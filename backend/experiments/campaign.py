@@ -41,7 +41,7 @@ from backend.errors import AppError
 from backend.experiments.models import Experiment
 from backend.trials.models import Trial
 from backend.trials.schemas import TrialIn
-from fardp.config_key import config_key, row_of, trial_config_key
+from backend.config_key import config_key, row_of, trial_config_key
 from fardp.records import FAILURE_CATEGORIES, LANES
 from fardp.eval.trial_rows import CellFormatError, check_row, read_cell_lines
 

@@ -29,7 +29,7 @@ class Job(Base):
     overrides: Mapped[list] = mapped_column(JSON, default=list)
     seed: Mapped[int] = mapped_column(SEED, default=0)
     config: Mapped[dict] = mapped_column(JSON, default=dict)  # resolved config, stored verbatim
-    config_key: Mapped[str | None] = mapped_column(String(16), nullable=True, index=True)  # fardp.config_key
+    config_key: Mapped[str | None] = mapped_column(String(16), nullable=True, index=True)  # backend.config_key
     status: Mapped[str] = mapped_column(String(20), default="queued", index=True)
     cancel_requested: Mapped[bool] = mapped_column(Boolean, default=False)
     attempt: Mapped[int] = mapped_column(Integer, default=1)  # a delivery for another attempt is stale

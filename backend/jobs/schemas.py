@@ -63,7 +63,7 @@ class JobOut(BaseModel):
     overrides: list[str]
     seed: int
     config_key: str | None = Field(description="short hash of the resolved config minus keys that do not change "
-                                   "behaviour (fardp.config_key)")
+                                   "behaviour (backend.config_key)")
     status: str
     cancel_requested: bool
     attempt: int

@@ -17,7 +17,7 @@ from backend.trials.models import Trial
 from fardp import pipeline
 from backend.presets import check_preset
 from fardp.config import ConfigError, preset_path, to_dict
-from fardp.config_key import config_key
+from backend.config_key import config_key
 from fardp.experiment import load_experiment
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.policies.registry import method_names

@@ -22,10 +22,10 @@ class Trial(Base):
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True, index=True)
     task: Mapped[str] = mapped_column(String(100))
     method: Mapped[str] = mapped_column(String(100))
-    # the table row (fardp.config_key.row_of): a variant such as fardp_eq3 has its base method in ``method`` and
+    # the table row (backend.config_key.row_of): a variant such as fardp_eq3 has its base method in ``method`` and
     # its own name here; results group by it, so a variant is never pooled with its base method
     row: Mapped[str | None] = mapped_column(String(100), nullable=True)
-    # the training seed of the network that ran it (fardp.config_key.train_seed_of): replicates stay apart
+    # the training seed of the network that ran it (backend.config_key.train_seed_of): replicates stay apart
     train_seed: Mapped[int | None] = mapped_column(SEED, nullable=True)
     source: Mapped[str] = mapped_column(String(10))
     seed: Mapped[int | None] = mapped_column(SEED, nullable=True)
@@ -36,10 +36,10 @@ class Trial(Base):
     abort_reason: Mapped[str | None] = mapped_column(Text, nullable=True)
     info: Mapped[dict] = mapped_column(JSON, default=dict)
     config: Mapped[dict] = mapped_column(JSON, default=dict)
-    # fardp.config_key of the config (or of its job's when the trial came without one); null: no config known.
+    # backend.config_key of the config (or of its job's when the trial came without one); null: no config known.
     # Results group by it, so that trials of different configs never pool silently.
     config_key: Mapped[str | None] = mapped_column(String(16), nullable=True, index=True)
-    tau: Mapped[float | None] = mapped_column(Float, nullable=True)  # fardp.config_key.tau_of: τ it ran with
+    tau: Mapped[float | None] = mapped_column(Float, nullable=True)  # backend.config_key.tau_of: τ it ran with
     eff_outcome: Mapped[str] = mapped_column(String(20))
     eff_failure_category: Mapped[str | None] = mapped_column(String(50), nullable=True)
     eff_lane: Mapped[str | None] = mapped_column(String(20), nullable=True)

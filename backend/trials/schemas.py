@@ -82,7 +82,7 @@ class TrialOut(BaseModel):
     eff_lane: str | None
     annotation_count: int
     config_key: str | None = Field(description="short hash of the config minus keys that do not change behaviour "
-                                   "(fardp.config_key); null when no config is known")
+                                   "(backend.config_key); null when no config is known")
     tau: float | None = Field(description="the threshold τ the trial ran with (info.tau, else runtime.tau, else stage2.tau)")
     row: str | None = Field(None, description="the table row (info.row, e.g. the variant fardp_eq3; else the method)")
     train_seed: int | None = Field(None, description="the training seed of the network that ran it (info.train_seed, "

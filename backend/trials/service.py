@@ -20,7 +20,7 @@ from backend.trials.codec import DTYPES, decode_array, encode_array
 from backend.trials.downsample import minmax_indices
 from backend.trials.models import TraceChannel, Trial
 from backend.trials.schemas import TraceIn, TrialIn
-from fardp.config_key import row_of, tau_of, train_seed_of, trial_config_key
+from backend.config_key import row_of, tau_of, train_seed_of, trial_config_key
 from fardp.records import FAILURE_CATEGORIES, LANES, OUTCOMES, SOURCES, TrialRecord
 from fardp.eval.trial_rows import trial_row
 from fardp.vocabulary.tasks import TASK_NAMES

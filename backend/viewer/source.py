@@ -29,7 +29,7 @@ class TrialSource:
                     channels[name] = (t, v)
             title = f"trial {trial.id}: {trial.method} on {trial.task} ({trial.source}, {trial.eff_outcome})"
             layout = (trial.info or {}).get("layout") or {}
-            tau = trial.tau  # settled at ingest (fardp.config_key.tau_of): the τ the trial ran with
+            tau = trial.tau  # settled at ingest (backend.config_key.tau_of): the τ the trial ran with
         return build(trial_id, title, channels, layout, tau)
 
     @classmethod

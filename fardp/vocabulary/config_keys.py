@@ -1,5 +1,5 @@
 """THE list of config keys that do not change what a run computes: the lab's config key leaves them out
-(``fardp.config_key``), and so does a paper-tables results file's protocol header (``benchmarks/paper_tables.py``:
+(``backend.config_key``), and so does a paper-tables results file's protocol header (``benchmarks/paper_tables.py``:
 its speed-only part). A bare name matches that key at any depth (``stage1.optim.threads``), a dotted name that
 one path."""
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """trials.config_key, trials.tau, jobs.config_key: results group by config (issue 22).
 
-Backfilled from the configs already stored, with the same function new rows use (fardp.config_key): a trial
+Backfilled from the configs already stored, with the same function new rows use (backend.config_key): a trial
 without a config of its own takes its job's key; τ is the one the trial recorded (info.tau), else its
 config's stage2.tau.
 
@@ -32,7 +32,7 @@ def upgrade() -> None:
 
 
 def _backfill(conn) -> None:
-    from fardp.config_key import config_key, tau_of
+    from backend.config_key import config_key, tau_of
 
     jobs = sa.table('jobs', sa.column('id', sa.Integer), sa.column('config', sa.JSON),
                     sa.column('config_key', sa.String))

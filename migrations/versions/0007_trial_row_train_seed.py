@@ -3,7 +3,7 @@
 ``row`` is the table row a trial belongs to (``info.row``, e.g. ``fardp_eq3``, else its method), so results never
 pool a variant with its base method. ``train_seed`` is the training seed of the network that ran the trial
 (``info.train_seed``, else the config's ``stage1.optim.seed``), so two trainings of one config are kept apart.
-Backfilled from what the trials stored, with the functions new rows use (fardp.config_key).
+Backfilled from what the trials stored, with the functions new rows use (backend.config_key).
 
 Revision ID: 0007
 Revises: 0006
@@ -30,7 +30,7 @@ def upgrade() -> None:
 
 
 def _backfill(conn) -> None:
-    from fardp.config_key import row_of, train_seed_of
+    from backend.config_key import row_of, train_seed_of
 
     jobs = sa.table('jobs', sa.column('id', sa.Integer), sa.column('config', sa.JSON))
     trials = sa.table('trials', sa.column('id', sa.Integer), sa.column('job_id', sa.Integer),

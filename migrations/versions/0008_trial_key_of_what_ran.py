@@ -2,7 +2,7 @@
 in its config's runtime.tau before hashing, so a trial evaluated with another τ than its config says (``fardp
 eval --tau``, or a ``runtime.tau`` the command ignored) no longer pools with the config's τ, and a trial made
 before the run-time options were settled keys like one made since. Recomputed with the function new rows use
-(fardp.config_key.trial_config_key); no schema change.
+(backend.config_key.trial_config_key); no schema change.
 
 Revision ID: 0008
 Revises: 0007
@@ -22,7 +22,7 @@ BATCH = 500
 
 
 def upgrade() -> None:
-    from fardp.config_key import tau_of, trial_config_key
+    from backend.config_key import tau_of, trial_config_key
 
     conn = op.get_bind()
     trials = sa.table('trials', sa.column('id', sa.Integer), sa.column('config', sa.JSON),

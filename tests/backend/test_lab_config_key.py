@@ -6,7 +6,7 @@ import pytest
 from sqlalchemy import create_engine, text
 
 from backend.migrate import upgrade
-from fardp.config_key import config_key
+from backend.config_key import config_key
 from lab_helpers import Lab, trial
 
 CONFIG_A = {"stage2": {"tau": 3.5, "optim": {"threads": 1}}, "stage1": {"steps": 60}}

@@ -9,7 +9,7 @@ import pytest
 
 from backend.cli import main
 from benchmarks.paper_tables import base_method
-from fardp.config_key import config_key, trial_config_key
+from backend.config_key import config_key, trial_config_key
 from fardp.eval.trial_rows import read_cell
 from lab_helpers import Lab
 

@@ -5,6 +5,9 @@ Results are grouped by it, so that trials made under different configs are never
 goes, but not what it computes, are left out, so a rerun with more threads or another log interval keeps its
 key. Seeds and the number of trials are left out too: trials of one config under other seeds are replicates of
 one result and should pool (each trial keeps its own seed).
+
+A lab notion, so it lives in the backend (below every domain that groups by it); nothing in ``fardp`` needs
+it. The list of keys it leaves out is ``fardp.vocabulary.config_keys``, which the benchmarks read too.
 """
 from __future__ import annotations
 
