@@ -1,4 +1,5 @@
-"""A job's run folder kept in the artifact store, so that any worker resumes any job (DESIGN §5b).
+"""A job's run folder kept in the artifact store, so that any worker resumes any job (several machines:
+docs/service/deploy.md).
 
 A worker runs a job in a folder on its own disk (its scratch). Whenever the stage has written something a later
 attempt needs (a checkpoint, a trial record, a stage's ``DONE.json`` and files, the run's ``config.yaml``) the

@@ -1,4 +1,4 @@
-"""Which Celery queue each stage of a job runs from (DESIGN §5b): queues name machine kinds (``cpu``, ``gpu``, a
+"""Which Celery queue each stage of a job runs from (docs/service/deploy.md): queues name machine kinds (``cpu``, ``gpu``, a
 named pool); a worker serves the queues it is started with (``fardp-lab worker --queues gpu``). A stage goes to
 the queue the job names for it (``stage_queues``), else to the lab's default for that stage
 (``FARDP_STAGE_QUEUES``, e.g. ``demos=cpu,eval=cpu``), else to the job's queue (``queue``, default
