@@ -56,7 +56,7 @@ def test_import_a_committed_campaign_into_a_fresh_lab(tmp_path, capsys):
     header, rows = read_cell(DEMO / "dual_switch_toggle" / "fardp.jsonl")
     page = lab.get(f"/trials?experiment_id={exp['id']}&method=fardp&sort=id&limit=1").json()["items"][0]
     detail = lab.get(f"/trials/{page['id']}").json()
-    # the key is that of what ran: the header's config with the τ the trial recorded (fardp.config_key.ran_config)
+    # the key is that of what ran: the header's config with the τ the trial recorded (backend.config_key.ran_config)
     assert detail["config"] == header["config"]
     assert detail["config_key"] == trial_config_key(header["config"], {"tau": rows[0]["tau"]})
     assert detail["config_key"] != config_key(header["config"])  # the header leaves runtime.tau to the run
