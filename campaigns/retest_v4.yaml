@@ -50,4 +50,5 @@ calibration:       # τ of FA-RDP's rows on 60 calibration seeds per threshold; 
   start: 20000
   rule: best_success_then_h_share
 float16_rows: [fardp, implicit_rdp]   # evaluated from the committed float16 weights (benchmarks/checkpoints)
-equivalence_margin: 0.10   # "MeanFlow ~ Consistency": within +-10 points (fardp.eval.verdicts)
+# no equivalence_margin: this spec was written after the re-test's numbers were seen, so no margin was declared
+# before its run; its "MeanFlow ~ Consistency" claim keeps the interval rule of fardp.eval.verdicts (+-10 points)

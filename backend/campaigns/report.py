@@ -94,13 +94,14 @@ def tables(session: Session, camp: Campaign) -> dict:
 
 
 def verdicts(session: Session, camp: Campaign) -> list[dict]:
-    """The claims' verdicts on each block of the campaign."""
+    """The claims' verdicts on each block of the campaign, equivalence judged at the spec's declared margin."""
     spec = spec_of(camp)
     out = []
     for name in spec.blocks:
         block = BLOCKS[name]
         out.append({"block": name, **claim_verdicts.report(session, experiment_id=camp.experiment_id, source="sim",
-                                                           seed_range=(block.start, block.stop))})
+                                                           seed_range=(block.start, block.stop),
+                                                           margin=spec.equivalence_margin)})
     return out
 
 

@@ -1,9 +1,9 @@
 """The verdict of each paper claim on the lab's trials, by the project's one statistics module
 (:mod:`fardp.eval.verdicts`, reported by :func:`fardp.eval.tables.verdict_report`, the text docs/results.md's
 generated block holds): the trials of each (row, task) become one cell with its per-trial rows (seed, success,
-lane, σ around contact), exactly what a cell's JSONL gives the report. A variant is its own row; a cell that
-pools several trained networks (training seeds) is named in ``replicates`` (its paired tests are then not
-well defined: filter by one training seed, or stratify)."""
+lane, σ around contact, training seed), exactly what a cell's JSONL gives the report. A variant is its own row; a
+cell that pools several trained networks (training seeds) is named in ``replicates``, and its claims are judged
+stratified by task x training seed (a trial with no training seed is training seed 0)."""
 from __future__ import annotations
 
 from collections import defaultdict
@@ -37,7 +37,7 @@ def cells(session: Session, verdict: str = "annotated", train_seed: int | None =
         if outcome == "aborted":
             continue
         seeds[(row, task)].add(tseed)
-        line = {"seed": seed, "success": outcome == "success", "lane": lane}
+        line = {"seed": seed, "success": outcome == "success", "lane": lane, "train_seed": tseed}
         line.update({k: (info or {}).get(k) for k in SIGMA_FIELDS})
         rows[(row, task)].append(line)
     out = {}
@@ -49,12 +49,14 @@ def cells(session: Session, verdict: str = "annotated", train_seed: int | None =
     return out, mixed
 
 
-def report(session: Session, **filters) -> dict:
-    """The verdicts of every claim (structured and as the report's text) on the filtered trials."""
+def report(session: Session, margin: float | None = None, **filters) -> dict:
+    """The verdicts of every claim (structured and as the report's text) on the filtered trials; ``margin`` is
+    the equivalence margin declared before the run (a campaign spec's), None where none was."""
     by_cell, mixed = cells(session, **filters)
-    judged = verdicts(by_cell)
-    return {"text": verdict_report(by_cell).strip("\n"),
+    judged = verdicts(by_cell, margin=margin)
+    return {"text": verdict_report(by_cell, margin=margin).strip("\n"),
             "verdicts": [{"claim": v.claim.name, "kind": v.claim.kind, "a": v.claim.a, "b": v.claim.b,
                           "verdict": v.verdict, "effect": v.effect, "detail": v.detail, "n_needed": v.n_needed,
+                          "margin": v.margin, "n_needed_equivalence": v.n_needed_equivalence,
                           "text": v.line()} for v in judged],
             "replicates": [{"row": r, "task": t, "train_seeds": s} for (r, t), s in sorted(mixed.items())]}

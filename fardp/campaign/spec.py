@@ -87,7 +87,9 @@ class CampaignSpec:
     # rows evaluated from their float16 weights export (what is committed), not from the run's checkpoints; a row
     # that shares one of these rows' training is evaluated from that export too
     float16_rows: list[str] = field(default_factory=list)
-    equivalence_margin: float = 0.10  # TOST margin of "a ~ b" claims, a fraction (0.10 = +-10 points)
+    # TOST margin of the equivalence verdicts, a fraction (0.10 = +-10 points), declared before the run; None: none
+    # declared, and no claim of the campaign is called equivalent by TOST (fardp.eval.verdicts)
+    equivalence_margin: float | None = None
     description: str = ""
 
     # ---- what the spec resolves to -------------------------------------------------------------------------
@@ -251,7 +253,8 @@ def validate(spec: CampaignSpec) -> None:
     for i, name in enumerate(spec.float16_rows):
         if name not in spec.rows or spec.rows[name].shares:
             _fail(f"float16_rows[{i}]", f"{name!r} is not a row of the spec that trains its own run")
-    if not 0 < spec.equivalence_margin < 1:
+    if spec.equivalence_margin is not None and (isinstance(spec.equivalence_margin, bool)
+                                                 or not 0 < spec.equivalence_margin < 1):
         _fail("equivalence_margin", "a fraction between 0 and 1 (0.10 = +-10 points)")
     for name in spec.rows:  # every cell resolves to a valid config (unknown override keys name themselves)
         for task in spec.tasks:

@@ -1,6 +1,7 @@
 """Statistics for success rates on small, seed-paired samples, from scipy and statsmodels (never hand-rolled):
 Wilson intervals, Fisher's exact test for two cells, McNemar's exact test when two cells ran the same seeds,
-Cochran-Mantel-Haenszel pooled over tasks, and the n per cell that would give 80% power."""
+Cochran-Mantel-Haenszel pooled over tasks (or task x training seed), the n per cell that would give 80% power,
+equivalence by TOST at a declared margin, a bootstrap interval over training seeds, and latency distributions."""
 from __future__ import annotations
 
 import math
@@ -68,11 +69,12 @@ class Pooled:
     n_a: int
     n_b: int
     strata: int
+    se: float = 0.0  # the standard error of ``difference`` behind ``ci`` (Sato's variance)
 
 
 def pooled_difference(cells: list[tuple[int, int, int, int]]) -> Pooled:
-    """cells: (k_a, n_a, k_b, n_b) per task. The CMH test pools the tasks without letting an easy task's rate
-    stand in for a hard one's; with one task it is Fisher's exact test."""
+    """cells: (k_a, n_a, k_b, n_b) per stratum (a task, or a task x training seed). The CMH test pools the strata
+    without letting an easy task's rate stand in for a hard one's; with one stratum it is Fisher's exact test."""
     cells = [c for c in cells if c[1] > 0 and c[3] > 0]
     if not cells:
         raise ValueError("no task has trials of both methods")
@@ -95,7 +97,7 @@ def pooled_difference(cells: list[tuple[int, int, int, int]]) -> Pooled:
         else:
             p = float(StratifiedTable(tables).test_null_odds(correction=True).pvalue)
     return Pooled(difference=diff, ci=(max(-1.0, diff - half), min(1.0, diff + half)), pvalue=p,
-                  rate_a=ka / na, rate_b=kb / nb, n_a=na, n_b=nb, strata=len(cells))
+                  rate_a=ka / na, rate_b=kb / nb, n_a=na, n_b=nb, strata=len(cells), se=math.sqrt(max(var, 0.0)))
 
 
 def _zero_variance_half(k: int, n: int) -> float:
@@ -124,3 +126,110 @@ def lane_entropy(counts: dict[str, int]) -> float:
 
     c = np.array([v for v in counts.values() if v > 0], dtype=float)
     return float(entropy(c, base=2)) if c.sum() > 0 else 0.0
+
+
+# --- replicates (issue 42): training seeds as strata, equivalence by TOST, latency as a distribution ---------
+
+Z95 = 1.959963984540054
+
+
+@dataclass
+class Equivalence:
+    """Two one-sided tests (TOST) of |A - B| < margin on a difference and its standard error."""
+
+    margin: float
+    pvalue: float  # the larger of the two one-sided p-values: equivalent when below alpha
+    ci90: tuple[float, float]  # the 90% interval that TOST at alpha 0.05 equals (inside +-margin <=> p < 0.05)
+
+    def equivalent(self, alpha: float = 0.05) -> bool:
+        return self.pvalue < alpha
+
+
+def tost(difference: float, se: float, margin: float) -> Equivalence:
+    """TOST of equivalence within +-margin for an (asymptotically normal) difference with standard error se:
+    H0 difference <= -margin and H0 difference >= +margin, each rejected one-sided (Schuirmann 1987)."""
+    from scipy.stats import norm
+
+    if se <= 0:  # a point estimate with no spread: equivalent exactly when it lies inside the margin
+        p = 0.0 if abs(difference) < margin else 1.0
+        return Equivalence(margin, p, (difference, difference))
+    p_low = float(norm.sf((difference + margin) / se))  # H0: difference <= -margin
+    p_high = float(norm.cdf((difference - margin) / se))  # H0: difference >= +margin
+    z90 = float(norm.ppf(0.95))
+    return Equivalence(margin, max(p_low, p_high), (difference - z90 * se, difference + z90 * se))
+
+
+def n_for_equivalence(p_a: float, p_b: float, margin: float, power: float = 0.8, alpha: float = 0.05) -> int | None:
+    """Trials per method that a TOST at ``margin`` needs for ``power`` when the true difference is the observed
+    one (normal approximation, two independent proportions); None when the observed gap is already >= margin."""
+    from scipy.stats import norm
+
+    room = margin - abs(p_a - p_b)
+    if room <= 0:
+        return None
+    var = max(p_a * (1 - p_a) + p_b * (1 - p_b), 0.01)
+    # Chow, Shao & Wang (2008) 3.2.4: n = (z_{1-alpha} + z_{1-beta/2})^2 var / (margin - |d|)^2 (d != 0 uses
+    # z_{1-beta}; the conservative beta/2 covers d = 0)
+    z = float(norm.ppf(1 - alpha)) + float(norm.ppf(1 - (1 - power) / 2))
+    return int(math.ceil(z ** 2 * var / room ** 2))
+
+
+@dataclass
+class SeedInterval:
+    """A bootstrap interval of the paired difference A - B over training seeds and trials."""
+
+    difference: float
+    ci: tuple[float, float]
+    se: float  # the bootstrap standard deviation of the difference
+    train_seeds: dict[str, int]  # task -> the training seeds it resampled
+    resampled_seeds: bool
+
+
+def seed_bootstrap(pairs: dict[tuple[str, int], list[tuple[bool, bool]]], resamples: int = 4000,
+                   resample_seeds: bool = True, confidence: float = 0.95, seed: int = 0) -> SeedInterval:
+    """A two-level stratified bootstrap of the mean paired difference (A succeeded) - (B succeeded).
+
+    ``pairs``: (task, training seed) -> the (A, B) outcomes on the trial seeds both ran. Each task is a stratum
+    (never resampled: the claim pools the tasks as they are); within it the training seeds are drawn with
+    replacement, then the trials within each drawn network (Davison & Hinkley 1997, 2.4: resample the top
+    level, then within it). ``resample_seeds=False`` draws trials only, the single-network interval; with one
+    training seed per task both give the same interval. Written on numpy, not rliable's StratifiedBootstrap or
+    scipy.stats.bootstrap: both resample one level (rliable: runs within tasks of a score matrix; scipy: the
+    observations of each sample), and a network's trials are not independent draws across networks."""
+    rng = np.random.default_rng(seed)
+    tasks = sorted({t for t, _ in pairs})
+    if not tasks:
+        raise ValueError("no paired trials")
+    diffs = {key: np.array([float(a) - float(b) for a, b in v]) for key, v in pairs.items() if len(v)}
+    total, count = np.zeros(resamples), np.zeros(resamples)
+    for t in tasks:
+        seeds = sorted(s for tt, s in diffs if tt == t)
+        picks = (rng.integers(0, len(seeds), size=(resamples, len(seeds))) if resample_seeds and len(seeds) > 1
+                 else np.tile(np.arange(len(seeds)), (resamples, 1)))  # one network: nothing to draw
+        for j in range(len(seeds)):
+            for i, s in enumerate(seeds):  # every slot j that drew network i resamples i's trials
+                rows = picks[:, j] == i
+                d = diffs[(t, s)]
+                draws = d[rng.integers(0, len(d), size=(int(rows.sum()), len(d)))]
+                total[rows] += draws.sum(1)
+                count[rows] += len(d)
+    boot = total / count
+    point = float(sum(d.sum() for d in diffs.values()) / sum(len(d) for d in diffs.values()))
+    lo, hi = np.percentile(boot, [50 * (1 - confidence), 100 - 50 * (1 - confidence)])
+    return SeedInterval(point, (float(lo), float(hi)), float(boot.std(ddof=1)),
+                        {t: sum(1 for tt, _ in diffs if tt == t) for t in tasks}, resample_seeds)
+
+
+# which statistic of the per-trial latency fields a claim compares: the JSONL keeps one number per trial and
+# field, so a distribution over trials is a distribution of those per-trial numbers
+LATENCY_STATISTICS = ("mean", "median", "p90", "p99")
+
+
+def distribution(values) -> dict[str, float | int | None]:
+    """Mean, median, 90th and 99th percentile (numpy's linear interpolation) of finite values, and their n."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return {"n": 0, **{k: None for k in LATENCY_STATISTICS}}
+    return {"n": int(len(v)), "mean": float(v.mean()), "median": float(np.median(v)),
+            "p90": float(np.percentile(v, 90)), "p99": float(np.percentile(v, 99))}

@@ -107,13 +107,15 @@ def cell_text(k: int, n: int) -> str:
     return f"{k}/{n} ({100 * lo:.0f}–{100 * hi:.0f}%)"
 
 
-def verdict_report(cells: dict) -> str:
+def verdict_report(cells: dict, margin: float | None = None) -> str:
     """The verdict of every claim of the paper (and the ablations) from (row, task) -> ``verdicts.Cell``: the
-    text of docs/results.md's block, of ``paper_tables.py --verdicts`` and of the lab's campaign verdicts."""
+    text of docs/results.md's block, of ``paper_tables.py --verdicts`` and of the lab's campaign verdicts.
+    ``margin``: the equivalence margin a campaign spec declared before its run (None: none declared)."""
     from fardp.eval.verdicts import verdicts
 
     paired = any(c.rows is not None for c in cells.values())
     lines = ["", "Verdicts (alpha 0.05; success pooled over tasks by Cochran-Mantel-Haenszel, McNemar per task on "
-             "shared seeds" + ("" if paired else "; paired tests unavailable: this file keeps k/n only") + ")"]
-    lines += [v.line() for v in verdicts(cells)]
+             "shared seeds" + ("" if paired else "; paired tests unavailable: this file keeps k/n only")
+             + ("" if margin is None else f"; equivalence by TOST at the declared +-{100 * margin:.0f} points") + ")"]
+    lines += [v.line() for v in verdicts(cells, margin=margin)]
     return "\n".join(lines)

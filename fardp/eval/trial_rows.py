@@ -38,6 +38,20 @@ def _median_ms(record: TrialRecord, channel: str) -> float | None:
     return float(np.median(tr.values) * 1e3) if tr is not None and len(tr.values) else None
 
 
+def _charged(record: TrialRecord) -> dict:
+    """The charged latency of one trial's policy calls beyond its median: mean, 90th and 99th percentile of a
+    call (ms) and the trial's charged compute, the sum over its calls (s); None without calls."""
+    tr = record.traces.get("latency_s")
+    v = None if tr is None else np.asarray(tr.values, dtype=float)
+    if v is None or not len(v):
+        return {k: None for k in CHARGED_FIELDS}
+    return {"latency_charged_mean_ms": float(v.mean() * 1e3),
+            "latency_charged_p90_ms": float(np.percentile(v, 90) * 1e3), "latency_charged_p99_ms": float(np.percentile(v, 99) * 1e3), "compute_charged_s": float(v.sum())}
+
+
+CHARGED_FIELDS = ("latency_charged_mean_ms", "latency_charged_p90_ms", "latency_charged_p99_ms", "compute_charged_s")
+
+
 def trial_row(record: TrialRecord, method: str | None = None) -> dict:
     """What a table keeps of one trial: outcome, lane, modes and sigma around the first contact, latency."""
     t_contact = first_contact_time(record)
@@ -62,7 +76,7 @@ def trial_row(record: TrialRecord, method: str | None = None) -> dict:
         "pre_contact_l_share": l_share, "sigma_pre_contact_mean": sig_pre, "sigma_in_contact_mean": sig_in,
         "latency_charged_median_ms": _median_ms(record, "latency_s"),
         "latency_measured_median_ms": _median_ms(record, "measured_latency_s"),
-        "duration_s": record.duration_s, "tau": info.get("tau"),
+        **_charged(record), "duration_s": record.duration_s, "tau": info.get("tau"),
     }
 
 
@@ -126,7 +140,7 @@ def read_cell(path: str | Path) -> tuple[dict, list[dict]]:
 
 TEXT_FIELDS = ("task", "method", "failure_category", "failure_detail", "lane", "first_mode")
 NUMBER_FIELDS = ("pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean",
-                 "latency_charged_median_ms", "latency_measured_median_ms", "duration_s", "tau")
+                 "latency_charged_median_ms", "latency_measured_median_ms", "duration_s", "tau") + CHARGED_FIELDS
 
 
 def check_row(row: dict, path, line: int) -> dict:

@@ -6,6 +6,16 @@ A cell is one method on one task: k/n, its lanes, and (protocol v2) its per-tria
 pool the tasks with Cochran-Mantel-Haenszel and add McNemar's exact test per task where the two cells ran the
 same seeds. A file without per-trial rows (protocol v1) still gets the pooled tests; its paired tests and the
 sigma claim are marked unavailable.
+
+Replicates (issue 42): a trial row may name its network's training seed (``train_seed``; a row without one is
+training seed 0, the re-test's network). Where a claim's cells hold several training seeds, the CMH strata are
+task x training seed, McNemar pairs trials on (training seed, trial seed), and the effect adds a bootstrap
+interval that resamples training seeds within each task, then trials (:func:`stats.seed_bootstrap`).
+
+Equivalence: only with a margin declared before the run (a campaign spec's ``equivalence_margin``) does a claim
+get "equivalent within +-M points", and only by TOST at that margin; without one the verdicts are as they were
+(supported / contradicted / undecided, and the paper's "MeanFlow ~ Consistency" judged by its interval inside
+``EQUIVALENCE_MARGIN``).
 """
 from __future__ import annotations
 
@@ -28,8 +38,24 @@ class Cell:
     lanes: dict[str, int] = field(default_factory=dict)
     rows: list[dict] | None = None  # per-trial rows (protocol v2), None when only k/n was kept
 
-    def outcomes(self) -> dict[int, bool] | None:
-        return None if self.rows is None else {int(r["seed"]): bool(r["success"]) for r in self.rows}
+    def outcomes(self) -> dict[tuple[int, int], bool] | None:
+        """(training seed, trial seed) -> success; None without per-trial rows."""
+        return None if self.rows is None else {(train_seed(r), int(r["seed"])): bool(r["success"]) for r in self.rows}
+
+    def train_seeds(self) -> list[int]:
+        """The training seeds of the networks behind the cell's rows ([0] without rows: one network)."""
+        return sorted({train_seed(r) for r in self.rows}) if self.rows else [0]
+
+    def of_seed(self, seed: int) -> tuple[int, int]:
+        """(k, n) of one training seed's trials."""
+        mine = [r for r in self.rows or [] if train_seed(r) == seed]
+        return sum(bool(r["success"]) for r in mine), len(mine)
+
+
+def train_seed(row: dict) -> int:
+    """A trial row's training seed; rows from before replicates name none and ran training seed 0."""
+    s = row.get("train_seed")
+    return 0 if s is None else int(s)
 
 
 @dataclass(frozen=True)
@@ -61,17 +87,26 @@ ABLATIONS = (  # not the paper's claims, but what its argument needs (issue 20):
 @dataclass
 class Verdict:
     claim: Claim
-    verdict: str  # supported | contradicted | undecided | no data
+    verdict: str  # supported | contradicted | equivalent (within +-margin, by TOST) | undecided | no data
     effect: str = ""
     detail: str = ""
-    n_needed: int | None = None
+    n_needed: int | None = None  # trials per cell for 80% power of the difference test
+    margin: float | None = None  # the declared equivalence margin the verdict was judged at, if any
+    n_needed_equivalence: int | None = None  # trials per cell for 80% power of TOST at ``margin``
 
     def line(self) -> str:
         head = f"{self.verdict.upper():<12} {self.claim.name}"
+        if self.verdict == "equivalent":
+            head += f": equivalent within +-{100 * self.margin:.0f} points (TOST), so not greater"
         parts = [p for p in (self.effect, self.detail) if p]
         if self.verdict == "undecided":
-            parts.append(f"80% power needs ~{self.n_needed} trials per cell" if self.n_needed
-                         else "no n decides it at the observed rates (equal)")
+            if self.claim.kind != "equivalent" or self.margin is None:
+                parts.append(f"80% power needs ~{self.n_needed} trials per cell" if self.n_needed
+                             else "no n decides it at the observed rates (equal)")
+            if self.margin is not None:
+                parts.append(f"TOST at +-{100 * self.margin:.0f} points needs ~{self.n_needed_equivalence} trials "
+                             "per cell" if self.n_needed_equivalence else
+                             f"no n shows equivalence within +-{100 * self.margin:.0f} points at the observed rates")
         return head + ("\n             " + "; ".join(parts) if parts else "")
 
 
@@ -84,13 +119,14 @@ def _tasks(cells: dict, a: str, b: str | None) -> list[str]:
     return sorted(ta if b is None else ta & {t for (m, t) in cells if m == b})
 
 
-def judge(claim: Claim, cells: dict[tuple[str, str], Cell]) -> Verdict:
+def judge(claim: Claim, cells: dict[tuple[str, str], Cell], margin: float | None = None) -> Verdict:
+    """The verdict of one claim; ``margin`` is the equivalence margin declared before the run (None: none)."""
     tasks = _tasks(cells, claim.a, claim.b)
     if not tasks:
         missing = [m for m in (claim.a, claim.b) if m and not any(k[0] == m for k in cells)]
         return Verdict(claim, "no data", detail=f"no cells of {', '.join(missing) or 'both on a shared task'}")
     if claim.kind in ("greater", "equivalent"):
-        return _success(claim, cells, tasks)
+        return _success(claim, cells, tasks, margin)
     if claim.kind == "fewer_lanes":
         return _lanes(claim, cells, tasks)
     return _sigma(claim, cells, tasks)
@@ -107,21 +143,73 @@ def _paired_detail(claim: Claim, cells, tasks) -> str:
     return "McNemar (only A : only B) " + ", ".join(out)
 
 
-def _success(claim: Claim, cells, tasks) -> Verdict:
-    pooled = stats.pooled_difference([(cells[(claim.a, t)].k, cells[(claim.a, t)].n,
-                                       cells[(claim.b, t)].k, cells[(claim.b, t)].n) for t in tasks])
+def _replicated(claim: Claim, cells, tasks) -> bool:
+    return any(len(cells[(m, t)].train_seeds()) > 1 for m in (claim.a, claim.b) for t in tasks)
+
+
+def _strata(claim: Claim, cells, tasks, replicated: bool) -> list[tuple[int, int, int, int]]:
+    """(k_a, n_a, k_b, n_b) per task, or per task x training seed (the seeds both cells ran) with replicates."""
+    if not replicated:
+        return [(cells[(claim.a, t)].k, cells[(claim.a, t)].n, cells[(claim.b, t)].k, cells[(claim.b, t)].n)
+                for t in tasks]
+    out = []
+    for t in tasks:
+        ca, cb = cells[(claim.a, t)], cells[(claim.b, t)]
+        for seed in sorted(set(ca.train_seeds()) & set(cb.train_seeds())):
+            out.append((*ca.of_seed(seed), *cb.of_seed(seed)))
+    return out
+
+
+def seed_interval(claim: Claim, cells, tasks) -> stats.SeedInterval | None:
+    """The bootstrap interval over training seeds of the paired difference; None without per-trial rows."""
+    pairs = {}
+    for t in tasks:
+        oa, ob = cells[(claim.a, t)].outcomes(), cells[(claim.b, t)].outcomes()
+        if oa is None or ob is None:
+            return None
+        for key in sorted(set(oa) & set(ob)):
+            pairs.setdefault((t, key[0]), []).append((oa[key], ob[key]))
+    return stats.seed_bootstrap(pairs) if pairs else None
+
+
+def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict:
+    replicated = _replicated(claim, cells, tasks)
+    pooled = stats.pooled_difference(_strata(claim, cells, tasks, replicated))
     lo, hi = pooled.ci
-    test = "CMH" if pooled.strata > 1 else "Fisher"
+    test = ("CMH over task x training seed" if replicated else "CMH") if pooled.strata > 1 else "Fisher"
+    where = f"{pooled.strata} task x training seed strata" if replicated else f"{pooled.strata} task(s)"
     effect = (f"{short_label(claim.a)} {100 * pooled.rate_a:.1f}% vs {short_label(claim.b)} "
-              f"{100 * pooled.rate_b:.1f}% (n {pooled.n_a}/{pooled.n_b}, {pooled.strata} task(s)); difference "
+              f"{100 * pooled.rate_b:.1f}% (n {pooled.n_a}/{pooled.n_b}, {where}); difference "
               f"{_pct(pooled.difference)} points [{100 * lo:+.1f}, {100 * hi:+.1f}], {test} p={pooled.pvalue:.3g}")
+    se = pooled.se
+    if replicated:
+        boot = seed_interval(claim, cells, tasks)
+        if boot is not None:
+            effect += (f"; over training seeds (bootstrap of networks within each task, then trials) "
+                       f"{_pct(boot.difference)} [{100 * boot.ci[0]:+.1f}, {100 * boot.ci[1]:+.1f}]")
+            se = max(se, boot.se)  # training noise can only widen what the trials alone say
     detail = _paired_detail(claim, cells, tasks)
     per_cell = lambda n: None if n is None else int(math.ceil(n / pooled.strata))  # noqa: E731
+    n_eq = None if margin is None else per_cell(stats.n_for_equivalence(pooled.rate_a, pooled.rate_b, margin))
+    if margin is not None:
+        eq = stats.tost(pooled.difference, se, margin)
+        tost_text = (f"TOST at +-{100 * margin:.0f} points p={eq.pvalue:.3g} (90% interval "
+                     f"[{100 * eq.ci90[0]:+.1f}, {100 * eq.ci90[1]:+.1f}])")
+        detail = detail + "; " + tost_text if detail else tost_text
     if claim.kind == "greater":
         if pooled.pvalue < ALPHA:
-            return Verdict(claim, "supported" if pooled.difference > 0 else "contradicted", effect, detail)
-        return Verdict(claim, "undecided", effect, detail, per_cell(stats.n_for_power(pooled.rate_a, pooled.rate_b)))
-    # equivalence: decided either way only when the interval says so
+            return Verdict(claim, "supported" if pooled.difference > 0 else "contradicted", effect, detail, margin=margin)
+        if margin is not None and eq.equivalent(ALPHA):
+            return Verdict(claim, "equivalent", effect, detail, margin=margin)
+        return Verdict(claim, "undecided", effect, detail, per_cell(stats.n_for_power(pooled.rate_a, pooled.rate_b)),
+                       margin=margin, n_needed_equivalence=n_eq)
+    if margin is not None:  # an equivalence claim with a declared margin: TOST decides it
+        if eq.equivalent(ALPHA):
+            return Verdict(claim, "supported", effect, detail, margin=margin)
+        if pooled.pvalue < ALPHA:
+            return Verdict(claim, "contradicted", effect, detail, margin=margin)
+        return Verdict(claim, "undecided", effect, detail, margin=margin, n_needed_equivalence=n_eq)
+    # equivalence without a declared margin (the single-network tables): decided only when the interval says so
     if -EQUIVALENCE_MARGIN < lo and hi < EQUIVALENCE_MARGIN:
         return Verdict(claim, "supported", effect, detail + f"; interval within +-{100 * EQUIVALENCE_MARGIN:.0f} points")
     if pooled.pvalue < ALPHA:
@@ -210,5 +298,6 @@ def _sigma(claim: Claim, cells, tasks) -> Verdict:
                    None if n is None else int(math.ceil(n / len(tasks))))
 
 
-def verdicts(cells: dict[tuple[str, str], Cell], claims=CLAIMS + ABLATIONS) -> list[Verdict]:
-    return [judge(c, cells) for c in claims]
+def verdicts(cells: dict[tuple[str, str], Cell], claims=CLAIMS + ABLATIONS,
+             margin: float | None = None) -> list[Verdict]:
+    return [judge(c, cells, margin) for c in claims]
