@@ -120,6 +120,9 @@ def test_jobs_list_marks_reused_stages_and_compare_shows_method_task_and_the_tau
     assert row.query_selector(".reused").text_content() == f"(reused from job {src}: demos, stage1, stage2, stage3)"
     assert page.text_content(f'#job-table tr[data-job-id="{src}"] td.stages') == "demos → stage1 → stage2 → stage3"
     shot(page, "jobs-list")
+    page.goto(f"{dash.url}/jobs/{ev}")  # its own page says why it has no loss curves, and links the source
+    note = page.wait_for_selector("#loss-plot .no-loss")
+    assert "stage1" in note.text_content() and note.query_selector("a").get_attribute("href") == f"/jobs/{src}"
 
     page.goto(f"{dash.url}/compare?jobs={ev},{reg}")
     page.wait_for_selector("#compare-root[data-ready=true]", timeout=20_000)
