@@ -341,8 +341,8 @@ def test_the_real_tiny_pipeline_killed_mid_stage1_ends_as_an_uninterrupted_one(l
     assert job["status"] == "succeeded", (job["message"], _logs(lab))
     detail = lab.get(f"/jobs/{job_id}").json()
     steps = [m["step"] for m in detail["metrics_history"] if m.get("stage") == "stage1" and "step" in m]
-    restarts = [steps[i + 1] for i in range(len(steps) - 1) if steps[i + 1] <= steps[i]]
-    assert restarts and all(s > killed_at for s in restarts), (killed_at, steps)  # resumed there, not from 0
+    # resumed from the stored checkpoint, not from step 0: no step at or below it is logged twice
+    assert steps[-1] == 150 and all(steps.count(s) == 1 for s in steps if s <= killed_at), (killed_at, steps)
     assert {s["name"]: s["host"].split(":")[0] for s in detail["stages"]}["eval"] == "host-b"
 
     fresh = submit(lab, **body)
