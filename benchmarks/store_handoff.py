@@ -3,7 +3,7 @@ the store, and the wall time of a tiny pipeline job with its run folder kept in 
 embedded default (a folder store on the same disk).
 
 The S3 store is moto's ``ThreadedMotoServer`` in this process (the S3 wire protocol over loopback HTTP, as a
-MinIO on the LAN would be reached, minus the network). The hand-over is what a resume on another machine does:
+MinIO on the LAN would be reached, minus the network). The handoff is what a resume on another machine does:
 one worker puts the object (``ArtifactStore.put_file``), the other fetches it into its scratch with the sha256
 check (``ArtifactStore.fetch``). The pipeline is the real tiny one (demos -> stage1 -> stage2 -> stage3 -> eval)
 run in-process by the worker's runner, once per store, alternating (folder first) for ``--rounds`` rounds.
@@ -93,7 +93,7 @@ def pipeline_job(tmp: Path, artifact_url: str | None, endpoint: str | None) -> t
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=1, help="tiny pipeline runs per store")
-    ap.add_argument("--handoffs", type=int, default=5, help="10 MB hand-overs timed per store")
+    ap.add_argument("--handoffs", type=int, default=5, help="10 MB handoffs timed per store")
     args = ap.parse_args()
     from backend.artifacts.store import ArtifactStore
 
