@@ -179,11 +179,12 @@ def _assert_same_tensors(a, b, where="state"):
         assert a == b, where
 
 
-def _reap_when_silent(lab, job_id):
+def _reap_when_silent(lab, job_id, max_attempts=None):
     from backend.worker.reaper import reap
 
     time.sleep(lab.settings.heartbeat_timeout_s + 0.5)
-    reap(lab.app.state.session_factory, lab.settings, lab.dispatcher_real)
+    settings = lab.settings if max_attempts is None else lab.settings.model_copy(update={"max_attempts": max_attempts})
+    reap(lab.app.state.session_factory, settings, lab.dispatcher_real)
     return lab.get(f"/jobs/{job_id}").json()
 
 
@@ -287,7 +288,8 @@ def test_a_worker_that_cannot_reach_the_store_fails_the_attempt_and_the_job_is_r
         (lab.tmp / "not-mounted").write_text("a file where the share's mount point should be")
     else:
         unreachable = {"FARDP_ARTIFACT_ENDPOINT_URL": "http://127.0.0.1:9"}  # nothing listens there
-    cut_off = machines("cut-off", LAB_TEST_STEPS="10", FARDP_MAX_ATTEMPTS="20", **unreachable)
+    attempts = 20  # the cut-off machine may fail several attempts before it is killed: none may run out
+    cut_off = machines("cut-off", LAB_TEST_STEPS="10", FARDP_MAX_ATTEMPTS=str(attempts), **unreachable)
     job_id = submit(lab, stages=[LOOP_STAGE])
     job = wait_for(lab, job_id, lambda j: j["attempt"] >= 2, what="the failed attempt")
     cut_off.kill()
@@ -296,7 +298,7 @@ def test_a_worker_that_cannot_reach_the_store_fails_the_attempt_and_the_job_is_r
     with lab.app.state.session_factory() as s:
         assert list(s.scalars(select(RunFile).where(RunFile.job_id == job_id))) == [], "nothing half-written"
     if lab.get(f"/jobs/{job_id}").json()["status"] == "running":  # killed while it held the next attempt
-        _reap_when_silent(lab, job_id)
+        _reap_when_silent(lab, job_id, max_attempts=attempts)  # the lab allows what the cut-off machine did
     # killed between requeueing and sending, the attempt waits for the API's outbox pass: send it now (a repeated
     # message is harmless)
     from backend.jobs.dispatch import send_and_record

@@ -347,22 +347,33 @@ class JobRunner:
         last checkpoint (on this or another worker), and send it at once (the outbox pass would otherwise)."""
         self._maybe_flush(force=True)
         nxt = self.attempt + 1
+        outcome = self._requeue_as(nxt, message=f"worker {self.worker} stopped; requeued as attempt {nxt}, "
+                                                "resumes from its last checkpoint")
+        if outcome == "requeued":
+            log.info("job %s: requeued as attempt %s (worker stopping)", self.job_id, nxt)
+        return outcome
+
+    def _send(self, attempt: int) -> None:
+        """Send the job to the broker now, as ``attempt`` (recorded in the outbox, which would resend it anyway)."""
+        from backend.jobs.dispatch import Dispatcher, send_and_record
+
+        with self.sf() as s:
+            bind = s.get_bind()
+        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, attempt)
+
+    def _requeue_as(self, nxt: int, **values) -> str:
+        """Hand the job back as attempt ``nxt`` (its running stage pending again) and send it at once; "lost"
+        when the row is no longer this attempt's (the guard), so a stale worker never requeues another's job."""
         with self.sf() as s:
             res = s.execute(self._guard(update(Job)).values(
-                status="queued", attempt=nxt, worker=None, dispatched_at=None, updated_at=utcnow(),
-                message=f"worker {self.worker} stopped; requeued as attempt {nxt}, resumes from its last checkpoint"))
+                status="queued", attempt=nxt, worker=None, dispatched_at=None, updated_at=utcnow(), **values))
             if res.rowcount == 1:
                 s.execute(update(JobStage).where(JobStage.job_id == self.job_id, JobStage.status == "running")
                           .values(status="pending"))
             s.commit()
         if res.rowcount != 1:
             return "lost"
-        from backend.jobs.dispatch import Dispatcher, send_and_record
-
-        with self.sf() as s:
-            bind = s.get_bind()
-        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, nxt)
-        log.info("job %s: requeued as attempt %s (worker stopping)", self.job_id, nxt)
+        self._send(nxt)
         return "requeued"
 
     # ---- heartbeat ----------------------------------------------------------------------------
@@ -428,11 +439,7 @@ class JobRunner:
             s.commit()
         if res.rowcount != 1:
             return "lost"
-        from backend.jobs.dispatch import Dispatcher, send_and_record
-
-        with self.sf() as s:
-            bind = s.get_bind()
-        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, self.attempt)
+        self._send(self.attempt)
         log.info("job %s: %s handed to queue %s", self.job_id, self._stages[pos], queue)
         return "handed off"
 
@@ -449,23 +456,9 @@ class JobRunner:
             self._update_job(status="failed", finished_at=utcnow(), message=f"attempt {self.attempt}: {what}",
                              error=traceback.format_exc()[-8000:])
             return "failed"
-        with self.sf() as s:
-            res = s.execute(self._guard(update(Job)).values(
-                status="queued", attempt=nxt, worker=None, dispatched_at=None, updated_at=utcnow(),
-                error=traceback.format_exc()[-8000:],
-                message=f"attempt {self.attempt} failed on {self.worker}: {what}; retried as attempt {nxt}"))
-            if res.rowcount == 1:
-                s.execute(update(JobStage).where(JobStage.job_id == self.job_id, JobStage.status == "running")
-                          .values(status="pending"))
-            s.commit()
-        if res.rowcount != 1:
-            return "lost"
-        from backend.jobs.dispatch import Dispatcher, send_and_record
-
-        with self.sf() as s:
-            bind = s.get_bind()
-        send_and_record(bind, self.dispatcher or Dispatcher(self.settings), self.job_id, nxt)
-        return "requeued"
+        return self._requeue_as(nxt, error=traceback.format_exc()[-8000:],
+                                message=f"attempt {self.attempt} failed on {self.worker}: {what}; "
+                                        f"retried as attempt {nxt}")
 
     def _run_stages(self) -> str:
         hooks = self.hooks()
