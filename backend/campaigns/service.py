@@ -59,7 +59,11 @@ def spec_of(camp: Campaign) -> CampaignSpec:
 
 
 def get(session: Session, name_or_id: str | int) -> Campaign:
-    camp = session.get(Campaign, int(name_or_id)) if str(name_or_id).isdigit() else None
+    key = str(name_or_id)
+    # an id is ASCII digits that fit a 64-bit column ('³'.isdigit() is true but int('³') fails; 5,000 digits
+    # overflow the column): anything else is looked up as a name, which simply finds none
+    as_id = key.isascii() and key.isdigit() and len(key) <= 18
+    camp = session.get(Campaign, int(key)) if as_id else None
     camp = camp or session.scalar(select(Campaign).where(Campaign.name == str(name_or_id)))
     if camp is None:
         raise AppError(f"campaign: there is no campaign {name_or_id!r}", 404, "campaign")

@@ -154,3 +154,11 @@ def test_pause_creates_nothing_and_resume_requeues(lab):
         assert (n, created, camp.status) == (2, [], "running")
     _finish(lab)
     assert len(_advance(lab)) == 8  # the trainings follow the resumed demos
+
+
+@pytest.mark.parametrize("name", ["³", "9" * 5000, "12345678901234567890"])
+def test_a_campaign_named_by_something_that_is_not_an_id_is_looked_up_by_name(lab, name):
+    """'³'.isdigit() is true but int('³') fails, and 5,000 digits overflow int() and the id column: such a key is a
+    name, which finds no campaign (404), never a server error (the fuzz test found the first)."""
+    r = lab.get(f"/campaigns/{name}")
+    assert r.status_code == 404, r.text
