@@ -86,3 +86,12 @@ def test_lane_collapse_is_supported_when_one_method_keeps_to_one_lane():
              ("fardp", "dual_switch_toggle"): Cell(60, 100, {"right": 25, "middle_right": 25, "middle_left": 25, "left": 25})}
     v = judge(claim, cells)
     assert v.verdict == "supported" and "entropy" in v.effect
+
+
+def test_the_n_a_claim_would_need_is_unknown_not_an_error_where_the_power_solver_gives_nan():
+    """statsmodels' power solvers return NaN for equal or empty rates; int(NaN) gave GET /results/verdicts a 500
+    (found by the schema fuzz test)."""
+    from fardp.eval.stats import ceil_n
+
+    assert ceil_n(float("nan")) is None and ceil_n(float("inf")) is None
+    assert ceil_n(2.1) == 3 and ceil_n(4.0) == 4
