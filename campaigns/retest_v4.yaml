@@ -15,7 +15,7 @@ overrides:
   - model.diffusion.loss_weighting=min_snr
   - data.end_at_success=true
   - stage1.optim.steps=10000
-# a data setting that belongs to a task, decided on development seeds (docs/protocol.md, sessions 18-20)
+# a data setting that belongs to a task, decided on development seeds (docs/protocol.md, changelog 2026-12-17, `ed52829`)
 task_overrides:
   dual_box_flip: [data.end_at_retract=true]
 # the scripted demonstrator's demos, 60 per task, recorded with seed 0; their sha256 as retest_v4.json records them

@@ -45,6 +45,7 @@ def python_text(source: str) -> list[tuple[int, str]]:
 def product_files() -> list[Path]:
     files = [ROOT / "README.md", *(ROOT / "docs").rglob("*.md")]
     files += [p for p in (ROOT / "benchmarks").rglob("*") if p.suffix in (".md", ".py")]
+    files += [p for top in ("campaigns", "configs") for p in (ROOT / top).rglob("*.yaml")]  # specs' comments
     for top in ("fardp", "backend", "frontend"):
         files += [p for p in (ROOT / top).rglob("*") if p.suffix in (".py", ".js", ".html", ".css")]
     rel = lambda p: p.relative_to(ROOT).as_posix()  # noqa: E731
