@@ -51,23 +51,23 @@ def dataset_file(src: Path, path: Path, what: str) -> Path:
 def read_json(src: Path, path: Path, what: str) -> dict:
     """A JSON object from a file of the dataset; a clear error naming the file when it is not one."""
     text = dataset_file(src, path, what).read_text(errors="replace")
-    try:
-        value = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise LeRobotFormatError(f"{path}: not valid JSON ({e.msg} at line {e.lineno}, column {e.colno})") from None
-    if not isinstance(value, dict):
-        raise LeRobotFormatError(f"{path}: expected a JSON object, found {type(value).__name__}")
-    return value
+    return _json_object(text, str(path), lambda e: f"line {e.lineno}, column {e.colno}")
 
 
 def json_cell(text, where: str) -> dict:
     """A JSON object held in a parquet cell (``where`` names the file, the row and the column)."""
     if not isinstance(text, str):
         raise LeRobotFormatError(f"{where}: expected a JSON string, found {type(text).__name__}")
+    return _json_object(text, where, lambda e: f"character {e.pos}")
+
+
+def _json_object(text: str, where: str, position) -> dict:
+    """Parse ``text`` as one JSON object; ``position`` words where a syntax error is (a file has lines, a cell
+    has characters)."""
     try:
         value = json.loads(text)
     except json.JSONDecodeError as e:
-        raise LeRobotFormatError(f"{where}: not valid JSON ({e.msg} at character {e.pos})") from None
+        raise LeRobotFormatError(f"{where}: not valid JSON ({e.msg} at {position(e)})") from None
     if not isinstance(value, dict):
         raise LeRobotFormatError(f"{where}: expected a JSON object, found {type(value).__name__}")
     return value
