@@ -18,7 +18,6 @@ import argparse
 import json
 import os
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -26,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from fardp.provenance import code_commit  # noqa: E402
 from fardp.vocabulary.tasks import SWITCH_TOGGLE  # noqa: E402
 
 TASK = SWITCH_TOGGLE
@@ -122,7 +122,7 @@ def main(argv=None) -> int:
 
     methods = args.methods or method_names()
     runs = train_tiny_runs(methods, Path(args.work), args.preset)
-    profile = {"machine": machine(), "commit": _commit(), "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+    profile = {"machine": machine(), "commit": code_commit(), "measured": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                "preset": args.preset, "seconds_per_mode": args.seconds, "threads": 1, "methods": {}}
     for m in methods:
         lowdim_dim = _lowdim_dim(runs[m])
@@ -149,14 +149,6 @@ def _lowdim_dim(run: Path) -> int:
 
     ck = rundir.load(sorted(glob.glob(str(run / "stage1" / "*.pt")))[0])
     return int(len(ck["normalizer"]["lowdim"]["shift"]))
-
-
-def _commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=True,
-                              cwd=Path(__file__).parent).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return None
 
 
 if __name__ == "__main__":

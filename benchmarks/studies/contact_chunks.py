@@ -225,13 +225,13 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
     import torch
 
-    from benchmarks.paper_tables import git_commit
+    from fardp.provenance import code_commit
     from fardp.data.episodes import dataset_hash
 
     torch.set_num_threads(1)
     res = measure(Path(args.policy), Path(args.data), args.splits.split(","), args.max_windows, args.free_n,
                   args.contact_n, args.seed)
-    res.update(benchmark="contact_chunks", demos_hash=dataset_hash(args.data), commit=git_commit())
+    res.update(benchmark="contact_chunks", demos_hash=dataset_hash(args.data), commit=code_commit())
     if args.out:
         Path(args.out).write_text(json.dumps(res, indent=1) + "\n")
     return 0

@@ -32,7 +32,7 @@ def main(argv=None) -> int:
     p.add_argument("--commit", default=None, help="the commit the evaluations ran at [this checkout's]")
     args = p.parse_args(argv)
 
-    from benchmarks.paper_tables import git_commit
+    from fardp.provenance import code_commit
     from benchmarks.studies.snapshot_curve import summarize
     from fardp.config import to_dict
     from fardp.data.episodes import dataset_hash
@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     from fardp.experiment import load_run_config
 
     out = Path(args.out)
-    head = {"policy": args.policy, "note": args.note, "commit": args.commit or git_commit(),
+    head = {"policy": args.policy, "note": args.note, "commit": args.commit or code_commit(),
             "demos_hash": dataset_hash(Path(args.demos)) if args.demos else None,
             "config": to_dict(load_run_config(Path(args.policy)))}
     summaries = []

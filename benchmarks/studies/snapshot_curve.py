@@ -48,13 +48,13 @@ def main(argv=None) -> int:
     from fardp.eval.trial_rows import trial_row, write_cell
     from fardp.experiment import load_run_config
     from fardp.config import to_dict
-    from benchmarks.paper_tables import git_commit
+    from fardp.provenance import code_commit
 
     run, out = Path(args.run), Path(args.out)
     cfg = load_run_config(run)
     demos = run / "demos" / "demos.zarr"
     done = json.loads((run / "stage1" / "DONE.json").read_text()) if (run / "stage1" / "DONE.json").exists() else {}
-    head = {"run": str(run), "note": args.note, "commit": args.commit or git_commit(), "task": None,
+    head = {"run": str(run), "note": args.note, "commit": args.commit or code_commit(), "task": None,
             "demos_hash": dataset_hash(demos),
             "stage1_steps": cfg.stage1.optim.steps, "stage1_finished": bool(done), "config": to_dict(cfg)}
     curve = []

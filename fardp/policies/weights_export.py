@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import json
 import shutil
-import subprocess
 from pathlib import Path
 
 import torch
 import yaml
 
+from fardp.provenance import code_commit
 from fardp.rundir import (CONFIG_FILE, MANIFEST_FILE, STAGES, WEIGHTS_FORMAT, RunDir, load, sha256)
 from fardp.vocabulary.runtime import CALIBRATION_FILE  # the run's τ, copied into the folder with the weights
 
@@ -80,15 +80,6 @@ def weights_only(ck: dict) -> dict:
     return out
 
 
-def _commit() -> str | None:
-    try:
-        r = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True, text=True,
-                           timeout=10)
-        return r.stdout.strip() or None if r.returncode == 0 else None
-    except OSError:
-        return None
-
-
 def folder_size(root: str | Path) -> int:
     return sum(p.stat().st_size for p in Path(root).rglob("*") if p.is_file())
 
@@ -141,7 +132,7 @@ def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None 
         "files": files,
         "source": {"run": str(run.root.resolve()),
                    "checkpoints": {rel: sha256(src) for rel, src in sources.items()}},
-        "commit": _commit(),
+        "commit": code_commit(),
     }
     if eval_latency is not None:
         manifest[EVAL_LATENCY] = eval_latency
