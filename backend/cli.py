@@ -5,8 +5,9 @@
     fardp-lab token NAME [--role R [--set-role]]  create a user (if new) and print a fresh token
     fardp-lab api | worker | viewer one process (what docker-compose runs)
     fardp-lab reap                  one reaper pass (requeue or mark lost the jobs of dead workers)
-    fardp-lab import-results FILE [--experiment NAME] [--create]  a benchmarks/paper_tables.py campaign as an
-                                    experiment of the lab (a new lab only with --create)
+    fardp-lab import-results FILE [--experiment NAME] [--create]  a committed results file (benchmarks/results/)
+                                    as an experiment of the lab, or as its campaign where campaigns/ holds its
+                                    spec (a new lab only with --create)
     fardp-lab campaign submit FILE   a campaign spec (campaigns/*.yaml): its jobs go to the workers
     fardp-lab campaign status|tables|verdicts|export|pause|resume NAME [--json]
 
@@ -296,7 +297,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="a new user's role (default viewer); for an existing user it must match, unless --set-role")
     p.add_argument("--set-role", action="store_true", help="change an existing user's role to --role")
     p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
-    p = sub.add_parser("import-results", help="import a benchmarks/paper_tables.py campaign as an experiment")
+    p = sub.add_parser("import-results", help="import a committed results file (benchmarks/results/*.json) as an "
+                                              "experiment, or as its campaign where campaigns/ holds its spec")
     p.add_argument("file", help="a cell file (<task>/<row>.jsonl), a campaign folder, or its results .json")
     p.add_argument("--experiment", help="the experiment's name (default: the campaign's folder name); a file "
                    "imported under its own name becomes no campaign")

@@ -1,5 +1,5 @@
-"""The re-test's report as markdown, read off committed files only: a results file of paper_tables.py, the
-per-trial JSONL of its cells and its compute file. docs/results.md holds the report between two marker lines,
+"""The re-test's report as markdown, read off committed files only: a results file (``fardp.eval.results_file``),
+the per-trial JSONL of its cells and its compute file. docs/results.md holds the report between two marker lines,
 and a test regenerates it, so every number in that block comes from a committed file.
 
     python benchmarks/results_report.py                          # print the block (retest_v4.json)
@@ -8,8 +8,8 @@ and a test regenerates it, so every number in that block comes from a committed 
 
 The block has a chart of every cell's success with its interval (docs/img/<results stem>_success.svg, written
 beside the doc), Tables I-III and the ablations (k/n, Wilson 95%, median charged step), the verdicts of
-`paper_tables.py --verdicts`, failures and lanes per cell (Fig. 8), sigma before and in contact (Fig. 9), the
-compute per row, and the cells still missing.
+the paper's claims (the text ``fardp-lab campaign verdicts`` prints for the imported campaign), failures and lanes
+per cell (Fig. 8), sigma before and in contact (Fig. 9), the compute per row, and the cells still missing.
 """
 from __future__ import annotations
 
@@ -23,8 +23,8 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from benchmarks.paper_tables import ResultsFile, format_verdicts  # noqa: E402
 from benchmarks.success_chart import chart  # noqa: E402
+from fardp.eval.results_file import ResultsFile  # noqa: E402
 from fardp.eval.tables import LABELS, TABLES, TASK_COLUMNS, TASKS, all_rows, cell_text  # noqa: E402
 
 DEFAULT_RESULTS = REPO / "benchmarks" / "results" / "retest_v4.json"
@@ -211,8 +211,9 @@ def report(results_path: Path, compute_path: Path | None = None) -> str:
              f"overrides `{' '.join(d.get('overrides') or [])}`{per_task}. Demos: {demos}."]
     lines += ["", f"![Success per row and task, with Wilson 95% intervals]({chart_name(results_path)})"]
     lines += tables(store.results)
-    lines += ["", "**Verdicts** (`paper_tables.py --print-only --verdicts`)", "", "```",
-              format_verdicts(store, TASKS).strip("\n"), "```"]
+    lines += ["", f"**Verdicts** (`fardp-lab campaign verdicts {results_path.stem}` prints the same for the imported "
+              "campaign)",
+              "", "```", store.verdicts(TASKS).strip("\n"), "```"]
     trials_by_cell = trials_of(store)
     lines += ["", "**Failures and lanes per cell**"] + failures_and_lanes(store, trials_by_cell)
     lines += ["", "**σ before and in contact**"] + sigma(store, trials_by_cell)
@@ -232,7 +233,7 @@ def replace_block(doc: str, block: str, begin: str) -> str:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", nargs="?", type=Path, default=DEFAULT_RESULTS,
-                   help=f"results file of paper_tables.py [{_rel(DEFAULT_RESULTS)}]")
+                   help=f"a committed results file [{_rel(DEFAULT_RESULTS)}]")
     p.add_argument("--compute", type=Path, help="compute file [RESULTS's stem + _compute.json, if it exists]")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--write", type=Path, metavar="DOC", help="replace the report's block in DOC")

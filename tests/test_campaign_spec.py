@@ -1,6 +1,6 @@
 """Issue 41/42: campaign specs are typed YAML, validated with errors that name the key; the committed
 campaigns/retest_v4.yaml is protocol v2 exactly as the re-test made its cells (every cell resolves to the config
-its committed JSONL header holds, and to the overrides paper_tables' v2 gives it), and campaigns/replicates_v1.yaml
+its committed JSONL header holds, and to the override list that header records), and campaigns/replicates_v1.yaml
 freezes the same protocol for three training seeds on the final and confirmation blocks."""
 from __future__ import annotations
 
@@ -11,12 +11,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from benchmarks import paper_tables
 from fardp.campaign.spec import load_spec, parse_spec
 from fardp.config import ConfigError, to_dict
 from backend.config_key import config_key
+from fardp.eval import tables
 from fardp.eval.trial_rows import read_cell
 from fardp.experiment import config_from_stored
+from fardp.vocabulary.config_keys import SPEED_ONLY_KEYS, matches
 
 REPO = Path(__file__).resolve().parent.parent
 RETEST = REPO / "campaigns" / "retest_v4.yaml"
@@ -31,21 +32,24 @@ def test_the_retest_spec_resolves_to_the_configs_of_its_committed_cells():
     assert spec.overrides == data["overrides"] and spec.task_overrides == data["task_overrides"]
     assert {t: d.sha256 for t, d in spec.demos.items()} == data["demos"]
     assert list(spec.blocks) == [data["block"]] and spec.blocks["final"].trials == data["trials"]
-    assert set(spec.rows) == set(data["results"]) == set(paper_tables.all_rows())
-    assert list(spec.rows) == paper_tables.all_rows() and spec.tasks == list(paper_tables.TASK_COLUMNS)
+    assert set(spec.rows) == set(data["results"]) == set(tables.all_rows())
+    assert list(spec.rows) == tables.all_rows() and spec.tasks == tables.TASKS
     for row, per_task in data["results"].items():
-        assert spec.label(row) == paper_tables.LABELS[row]
+        assert spec.label(row) == tables.LABELS[row]
         for task, cell in per_task.items():
-            v2 = paper_tables.overrides_of_row(data["overrides"], data["task_overrides"], task, row)
+            # protocol v2's list: the file's, then the task's, then the variant's (each later one wins)
+            v2 = data["overrides"] + data["task_overrides"].get(task, []) + tables.variant_overrides(row)
             assert spec.overrides_of(row, task) == v2, (row, task)
             header, rows = read_cell(RESULTS.parent / cell["trials_file"])
-            # the same list (a row adopted from the v3 file has the box's option in its base list: same config)
-            assert sorted(paper_tables.protocol_overrides(header["overrides"])) == sorted(v2), (row, task)
+            # the same list, thread and worker counts aside (a row made under the v3 list has the box's option
+            # in its base list: the same config)
+            measured = [o for o in header["overrides"] if not matches(o.split("=", 1)[0].strip(), SPEED_ONLY_KEYS)]
+            assert sorted(measured) == sorted(v2), (row, task)
             assert header["registered_method"] == spec.rows[row].method
             stored = to_dict(config_from_stored(header["config"]))
             assert config_key(stored) == config_key(to_dict(spec.config(row, task, 0))), (row, task)
             assert [r["seed"] for r in rows] == spec.block_seeds("final")
-    # shared trainings as paper_tables ran them: HF alone, HF-distilled alone and Consistency use FA-RDP's
+    # shared trainings as the re-test ran them: HF alone, HF-distilled alone and Consistency use FA-RDP's
     assert {r for r in spec.rows if spec.rows[r].shares} == {"hf_alone", "hf_distilled", "consistency"}
     assert {r for r in spec.rows if spec.owner(r) == "fardp"} == {"fardp", "hf_alone", "hf_distilled", "consistency"}
     assert len(spec.trainings()) == 8 * 3 and len(spec.cells()) == 11 * 3
@@ -91,6 +95,7 @@ def _broken(change) -> str:
     (lambda d: d.update(tasks=["dual_box_flip", "peg_in_hole"]), "tasks[1]"),
     (lambda d: d["demos"]["dual_box_flip"].update(dataset="/data/demos.zarr", sha256=""), "demos.dual_box_flip.sha256"),
     (lambda d: d["task_overrides"].update(dual_peg=["data.end_at_retract=true"]), "task_overrides.dual_peg"),
+    (lambda d: d["task_overrides"]["dual_box_flip"].append("data.end_at_success"), "task_overrides.dual_box_flip[1]"),
     (lambda d: d.update(latency="0.02"), "latency"),
     (lambda d: d.update(equivalence_margin=10), "equivalence_margin"),
     (lambda d: d.update(train_seeds=[0, 0]), "train_seeds"),

@@ -6,12 +6,14 @@ commit (docs/protocol.md's changelog, the notebook pages).
 Product text is the README, every page of docs/, the benchmarks' docs and the text of their scripts (comments
 and string literals: docstrings, help, printed lines), and the comments and strings of fardp/, backend/ and
 frontend/. Committed result files (benchmarks/results/, benchmarks/studies/results/) are records, not text, and
-are not read. A word like "session" on its own is fine: an HTTP or browser session, an SQLAlchemy Session.
+are not read; but no committed file's name carries a work round, since docs cite files by name. A word like
+"session" on its own is fine: an HTTP or browser session, an SQLAlchemy Session.
 """
 from __future__ import annotations
 
 import io
 import re
+import subprocess
 import tokenize
 from pathlib import Path
 
@@ -19,9 +21,6 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# Being retired by the campaign work (the engineer who retires the re-test's round-by-round tooling removes
-# them and their tests); until then their text still speaks of hand-overs between rounds.
-RETIRING = {"benchmarks/paper_tables.py", "benchmarks/training_handover.py"}
 RECORDS = ("benchmarks/results/", "benchmarks/studies/results/")
 
 WORK_ROUND = re.compile(
@@ -29,6 +28,10 @@ WORK_ROUND = re.compile(
     r"|\bhand-?overs?\b"                                         # hand-over, handover, hand-overs
     r"|\b(?:this|next|previous|earlier|later|that) sessions?\b",  # this session, the next session
     re.IGNORECASE)
+
+
+# in a file's name the round number may follow an underscore, which \b above does not see: e2e_button_session7
+FILE_ROUND = re.compile(r"sessions?[ _-]?\d+", re.IGNORECASE)
 
 
 def work_round_phrases(text: str) -> list[str]:
@@ -49,8 +52,7 @@ def product_files() -> list[Path]:
     for top in ("fardp", "backend", "frontend"):
         files += [p for p in (ROOT / top).rglob("*") if p.suffix in (".py", ".js", ".html", ".css")]
     rel = lambda p: p.relative_to(ROOT).as_posix()  # noqa: E731
-    return sorted(p for p in files if rel(p) not in RETIRING and not rel(p).startswith(RECORDS)
-                  and "__pycache__" not in p.parts)
+    return sorted(p for p in files if not rel(p).startswith(RECORDS) and "__pycache__" not in p.parts)
 
 
 def offending_lines(path: Path) -> list[str]:
@@ -69,11 +71,21 @@ def test_no_product_text_dates_by_work_round_or_speaks_of_hand_overs():
                        "the commit, instead):\n" + "\n".join(found))
 
 
-def test_the_scan_covers_the_product_and_leaves_out_only_what_is_retiring():
+def test_the_scan_covers_the_product_and_leaves_out_only_the_records():
     names = {p.relative_to(ROOT).as_posix() for p in product_files()}
     assert {"README.md", "docs/results.md", "docs/protocol.md", "benchmarks/results_report.py",
-            "backend/settings.py", "frontend/static/js/api.js"} <= names
-    assert not names & RETIRING and not any(n.startswith(RECORDS) for n in names)
+            "backend/settings.py", "frontend/static/js/api.js", "campaigns/retest_v4.yaml"} <= names
+    assert not any(n.startswith(RECORDS) for n in names)
+
+
+def test_no_committed_file_is_named_after_a_work_round():
+    """A record keeps its history inside, but its name is what docs cite: benchmarks/results/e2e_button_run_d.jsonl,
+    not ..._session8.jsonl."""
+    files = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT,
+                           capture_output=True, text=True, check=True).stdout.splitlines()
+    named = [p for p in files if (ROOT / p).exists()
+             and (FILE_ROUND.search(Path(p).name) or WORK_ROUND.search(Path(p).name.replace("_", " ")))]
+    assert not named, named
 
 
 @pytest.mark.parametrize("text", [
@@ -85,7 +97,7 @@ def test_work_round_phrases_are_caught(text):
 
 @pytest.mark.parametrize("text", [
     "the dashboard's session cookie", "an SQLAlchemy Session per request", "make_session_factory(engine)",
-    "revoking the token ends its sessions", "e2e_button_session7.jsonl", "a browser session"])
+    "revoking the token ends its sessions", "backend/auth/session.py", "a browser session"])
 def test_sessions_of_http_and_sqlalchemy_are_fine(text):
     assert not work_round_phrases(text)
 

@@ -110,54 +110,18 @@ def test_calibrate_refuses_the_final_block(tmp_path):
         main(["calibrate", "--policy", str(tmp_path), "--task", TASK, "--trials", "2", "--seed-start", "30000"])
 
 
-# ----- paper_tables --protocol v2 -------------------------------------------------------------------------------
-def _v2(tmp_path, *extra):
-    from benchmarks import paper_tables
-
-    return paper_tables.main(["--protocol", "v2", "--preset", "tiny", "--trials", "2", "--tasks", "dual_button_press",
-                              "--methods", "regression", "--out", str(tmp_path / "out"),
-                              "--results", str(tmp_path / "v2.json"), *extra])
+# ----- the committed files under protocol v2 (the re-test is the campaign campaigns/retest_v4.yaml) -----------
+REPO = Path(__file__).resolve().parent.parent
+RETEST_SPEC = REPO / "campaigns" / "retest_v4.yaml"
+RESULTS = REPO / "benchmarks" / "results"
 
 
-def test_a_v2_table_refuses_seeds_outside_the_final_block(tmp_path):
-    with pytest.raises(SystemExit, match="final block"):
-        _v2(tmp_path, "--block", "development")
-    with pytest.raises(SystemExit, match="final block"):
-        _v2(tmp_path, "--seed-start", "10000")
+def test_verdicts_read_the_committed_four_lane_file_and_mark_its_paired_tests_unavailable():
+    """A protocol v1 file keeps k/n only: its verdicts are read all the same, with the paired tests unavailable."""
+    from fardp.eval.results_file import ResultsFile
+    from fardp.eval.tables import TASKS
 
-
-@pytest.mark.slow
-def test_a_v2_row_keeps_every_trial_its_demos_hash_and_prints_verdicts(tmp_path, capsys):
-    from benchmarks import paper_tables
-    from fardp.eval.trial_rows import ROW_FIELDS, read_cell
-
-    assert _v2(tmp_path) == 0
-    data = json.loads((tmp_path / "v2.json").read_text())
-    assert (data["protocol"], data["block"], data["latency"]) == ("v2", "final", "profile")
-    row = data["results"]["regression"]["dual_button_press"]
-    assert row["seeds"] == [30000, 30001] and row["demos_hash"] == data["demos"]["dual_button_press"]
-    header, trials = read_cell(tmp_path / row["trials_file"])
-    assert header["demos_hash"] == row["demos_hash"] and header["latency"] == "profile"
-    assert header["config"]["eval"] and header["latency_profile_sha256"]
-    assert [t["seed"] for t in trials] == [30000, 30001] and set(ROW_FIELDS) <= set(trials[0])
-    assert all(t["latency_charged_median_ms"] > 0 for t in trials)
-    capsys.readouterr()
-    assert paper_tables.main(["--results", str(tmp_path / "v2.json"), "--print-only", "--verdicts",
-                              "--tasks", "dual_button_press"]) == 0
-    out = capsys.readouterr().out
-    assert "protocol v2" in out and "Verdicts" in out and "Table I: FA-RDP > ImplicitRDP" in out
-    # the same file will not take a row trained on other demos
-    store = paper_tables.ResultsFile.read(tmp_path / "v2.json")
-    with pytest.raises(SystemExit, match="one demo set"):
-        store.check_demos("dual_button_press", "0" * 64)
-
-
-def test_verdicts_read_the_committed_four_lane_file_and_mark_its_paired_tests_unavailable(capsys):
-    from benchmarks import paper_tables
-
-    assert paper_tables.main(["--results", "benchmarks/results/paper_tables_cpu-small_4lanes.json", "--print-only",
-                              "--verdicts"]) == 0
-    out = capsys.readouterr().out
+    out = ResultsFile.read(RESULTS / "paper_tables_cpu-small_4lanes.json").verdicts(TASKS)
     verdict_lines = [line for line in out.splitlines() if line.split(" ")[0] in
                      ("SUPPORTED", "CONTRADICTED", "UNDECIDED", "NO")]
     assert len(verdict_lines) == 12  # ten claims of the paper, two ablations
@@ -166,90 +130,37 @@ def test_verdicts_read_the_committed_four_lane_file_and_mark_its_paired_tests_un
     assert "NO DATA      Fig. 9" in out
 
 
-def test_a_task_override_is_refused_when_malformed(tmp_path):
-    with pytest.raises(SystemExit, match="unknown task 'dual_nothing'"):
-        _v2(tmp_path, "--task-override", "dual_nothing", "data.end_at_retract=true")
-    with pytest.raises(SystemExit, match="expected KEY=VALUE"):
-        _v2(tmp_path, "--task-override", "dual_button_press", "data.end_at_retract")
-    assert not (tmp_path / "v2.json").exists()
+def test_a_task_override_belongs_to_its_task_only():
+    """The box's data setting (data.end_at_retract) trains every row of the box under it, and no other task's."""
+    from fardp.campaign.spec import load_spec
 
-
-@pytest.mark.slow
-def test_a_task_override_trains_only_its_task_is_recorded_and_its_rows_can_be_carried_over(tmp_path, capsys):
-    """A setting that belongs to one task: its rows train under it, the file records it per task and refuses a
-    run without it, and another file under the same lists takes the row over (same trials, no training) while a
-    file under other lists is told which key differs."""
-    from benchmarks import paper_tables
-    from fardp.eval.trial_rows import read_cell
-
-    override = ["--task-override", "dual_button_press", "data.end_at_retract=true"]
-    assert _v2(tmp_path, *override, "--task-override", "dual_box_flip", "data.end_at_success=true") == 0
-    data = json.loads((tmp_path / "v2.json").read_text())
-    assert data["task_overrides"] == {"dual_box_flip": ["data.end_at_success=true"],
-                                      "dual_button_press": ["data.end_at_retract=true"]}
-    row = data["results"]["regression"]["dual_button_press"]
-    header, trials = read_cell(tmp_path / row["trials_file"])
-    assert header["config"]["data"]["end_at_retract"] is True and header["config"]["data"]["end_at_success"] is False
-    assert "data.end_at_retract=true" in header["overrides"]
-    with pytest.raises(SystemExit, match="task_overrides"):  # the same file, without the task's setting
-        _v2(tmp_path)
-
-    # a second file under the same lists carries the row over from the first, without training it again
-    other = tmp_path / "other.json"
-    argv = ["--protocol", "v2", "--preset", "tiny", "--trials", "2", "--tasks", "dual_button_press", "--methods",
-            "regression", "--out", str(tmp_path / "out2"), "--results", str(other), "--adopt-from",
-            str(tmp_path / "v2.json"), *override]
-    assert paper_tables.main(argv) == 0
-    taken = json.loads(other.read_text())
-    got = taken["results"]["regression"]["dual_button_press"]
-    assert (got["k"], got["n"], got["commit"]) == (row["k"], row["n"], row["commit"])
-    assert got["adopted_from"] == "v2.json" and read_cell(tmp_path / got["trials_file"])[1] == trials
-    assert taken["demos"]["dual_button_press"] == data["demos"]["dual_button_press"]
-    assert not (tmp_path / "out2").exists()  # no demos recorded, nothing trained
-
-    # a file whose lists leave the button without the setting is told why, and takes nothing
-    capsys.readouterr()
-    store = paper_tables.ResultsFile.open(tmp_path / "plain.json", "tiny", 2, [], protocol="v2", block="final",
-                                          latency="profile")
-    sha = header["latency_profile_sha256"]
-    assert paper_tables.adopt_rows(store, tmp_path / "v2.json", ["dual_button_press"], ["regression"],
-                                   lambda task, row: [], "tiny", sha) == []
-    assert "its config differs in data.end_at_retract" in capsys.readouterr().out
-    assert paper_tables.adopt_rows(store, tmp_path / "v2.json", ["dual_button_press"], ["regression"],
-                                   lambda task, row: ["data.end_at_retract=true"], "tiny", "0" * 64) == []
-    assert "another latency profile" in capsys.readouterr().out
-    with pytest.raises(SystemExit, match="its trials is 2"):
-        paper_tables.adopt_rows(paper_tables.ResultsFile.open(tmp_path / "t20.json", "tiny", 20, [], protocol="v2",
-                                                              block="final", latency="profile"),
-                                tmp_path / "v2.json", ["dual_button_press"], ["regression"],
-                                lambda task, row: [], "tiny", sha)
+    spec = load_spec(RETEST_SPEC)
+    assert spec.task_overrides == {"dual_box_flip": ["data.end_at_retract=true"]}
+    for row in ("fardp", "regression", "fardp_eq3"):
+        assert spec.config(row, "dual_box_flip").data.end_at_retract is True
+        assert spec.config(row, "dual_button_press").data.end_at_retract is False
+        assert spec.config(row, "dual_switch_toggle").data.end_at_retract is False
 
 
 def test_every_row_of_the_committed_per_task_file_is_under_its_protocol():
-    """retest_v4.json carries rows made at several commits (some taken over from the v2 and v3 files): each one
-    passes the file's own adoption rule under today's code (its stored config is the one the file's lists give
-    it, on the task's demos and the committed latency profile) and ran on the file's seeds, so a default that
-    changes later cannot turn a row into another protocol unnoticed."""
-    from benchmarks import paper_tables
+    """retest_v4.json carries rows made at several commits (some made for the v2 and v3 files): each one ran
+    under the campaign spec's protocol as today's code reads it (its stored config is the one the spec gives the
+    row on the task: tests/test_campaign_spec.py), on the task's demos, under the committed latency profile and on
+    the spec's final seeds, so a default that changes later cannot turn a row into another protocol unnoticed."""
+    from fardp.campaign.spec import load_spec
     from fardp.eval.latency import LatencyProfile
     from fardp.eval.trial_rows import read_cell
-    from fardp.experiment import load_experiment
 
-    path = Path(__file__).resolve().parent.parent / "benchmarks" / "results" / "retest_v4.json"
-    data = json.loads(path.read_text())
-    assert data["task_overrides"] == {"dual_box_flip": ["data.end_at_retract=true"]}
-    assert "data.end_at_retract=true" not in data["overrides"]
-    store = paper_tables.ResultsFile.read(path)
-    profile = load_experiment(data["preset"], data["overrides"]).eval.latency_profile or None
-    profile_sha = LatencyProfile.load(profile).sha256()
+    spec = load_spec(RETEST_SPEC)
+    data = json.loads((RESULTS / "retest_v4.json").read_text())
+    profile_sha = LatencyProfile.load(spec.latency_profile or None).sha256()
     checked = 0
     for row, by_task in data["results"].items():
         for task, cell in by_task.items():
-            header, trials = read_cell(path.parent / cell["trials_file"])
-            overrides = paper_tables.overrides_of_row(data["overrides"], data["task_overrides"], task, row)
-            assert paper_tables._adoption_refusal(store, task, header, overrides, data["preset"],
-                                                  profile_sha) is None, (row, task)
-            assert header["demos_hash"] == data["demos"][task] and header["seeds"] == [30000, 30099]
+            header, trials = read_cell(RESULTS / cell["trials_file"])
+            assert header["latency_profile_sha256"] == profile_sha and header["latency"] == spec.latency, (row, task)
+            assert header["demos_hash"] == data["demos"][task] == spec.demos[task].sha256, (row, task)
+            assert [t["seed"] for t in trials] == spec.block_seeds("final"), (row, task)
             assert len(trials) == cell["n"] == 100 and sum(t["success"] for t in trials) == cell["k"]
             checked += 1
-    assert checked >= 13
+    assert checked == len(spec.rows) * len(spec.tasks)

@@ -238,18 +238,15 @@ def test_the_committed_policies_fit_the_budget_and_match_their_manifests():
 
     from fardp.rundir import verify_manifest
 
-    from benchmarks.committed_policies import HANDOVER, HANDOVER_METHOD
-
     bench = Path(__file__).resolve().parents[1] / "benchmarks"
     manifests = []
     for root in (bench / "checkpoints",):
         assert sum(p.stat().st_size for p in root.rglob("*") if p.is_file()) <= 25 * 2**20
         manifests += root.glob("*/*/manifest.json")
+    assert manifests
     for manifest in manifests:
         m = verify_manifest(manifest.parent)
-        # a folder is named after its method; a committed Stage 1 alone (fardp_stage1/) is the HF alone policy
-        method = HANDOVER_METHOD if manifest.parent.name == HANDOVER else manifest.parent.name
-        assert (m["task"], m["method"]) == (manifest.parent.parent.name, method)
+        assert (m["task"], m["method"]) == (manifest.parent.parent.name, manifest.parent.name)  # <task>/<method>/
 
 
 def test_a_training_run_beside_another_tools_manifest_still_loads(runs, tmp_path):

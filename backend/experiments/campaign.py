@@ -1,14 +1,15 @@
-"""Import a campaign made by ``benchmarks/paper_tables.py`` as an experiment (``fardp-lab import-results``).
+"""Import a committed results file of the re-test (``benchmarks/results/*.json``, made before the lab ran
+campaigns) as an experiment (``fardp-lab import-results``).
 
 A campaign keeps one JSONL per table cell under ``<results stem>/<task>/<row>.jsonl``: a header line (task,
 method, config, demos hash, commit, latency model, seed block) and one line per trial
-(``fardp.eval.trial_rows``). Rows it carried over from another results file (``--adopt-from``) keep their
-JSONL in that file's folder; importing the results .json follows each row's ``trials_file``, so they come too. Each line becomes a sim trial of the experiment, through the same ingest as an
-upload (validated, idempotent on ``uid``), with its outcome, failure category, lane, seed and duration and no
-traces. The cell's header is kept: its config as the trial's config (so the trial has the config key of the run
-that made it), the rest (demos hash, commit, latency model, protocol, seed block, ...) in ``info.campaign``;
-the row name (a variant such as ``fardp_eq3``) in ``info.row``, the per-trial summaries (first mode, σ around
-contact, latency medians) in ``info``.
+(``fardp.eval.trial_rows``). Rows it carried over from another results file keep their JSONL in that file's folder;
+importing the results .json follows each row's ``trials_file``, so they come too. Each line becomes a sim trial
+of the experiment, through the same ingest as an upload (validated, idempotent on ``uid``), with its outcome,
+failure category, lane, seed and duration and no traces. The cell's header is kept: its config as the trial's config
+(so the trial has the config key of the run that made it), the rest (demos hash, commit, latency model, protocol,
+seed block, ...) in ``info.campaign``; the row name (a variant such as ``fardp_eq3``) in ``info.row``, the per-trial
+summaries (first mode, σ around contact, latency medians) in ``info``.
 
 A trial's uid is derived from the experiment, the cell (task and row) and the seed, so importing the same file
 again adds nothing. A cell whose header holds no config takes the key of the header itself: cells made under
@@ -79,8 +80,9 @@ class ImportReport:
 def cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
     """(campaign name, its cells as (``<task>/<row>``, cell file)) for a cell file, a campaign folder, or its
     results .json. A results file is read for its rows' ``trials_file``: rows carried over from another file
-    (``paper_tables.py --adopt-from``) keep their trials in that file's folder, and are cells of this campaign
-    all the same. A results file that names no trials files (protocol v1) falls back to the folder beside it."""
+    (made under the same protocol for an earlier file) keep their trials in that file's folder, and are cells of
+    this campaign all the same. A results file that names no trials files (protocol v1) falls back to the folder
+    beside it."""
     path = Path(path)
     if path.suffix == ".json" and path.is_file():
         cells = _results_cells(path)
@@ -103,14 +105,14 @@ def _results_cells(path: Path) -> list[tuple[str, Path]]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except json.JSONDecodeError as e:
-        raise AppError(f"{path}, line {e.lineno}: not a results file of benchmarks/paper_tables.py ({e.msg})",
+        raise AppError(f"{path}, line {e.lineno}: not a results file of the re-test ({e.msg})",
                        422, "file") from None
     except (UnicodeDecodeError, ValueError, RecursionError):
-        raise AppError(f"{path}: not a results file of benchmarks/paper_tables.py (not JSON text)", 422,
+        raise AppError(f"{path}: not a results file of the re-test (not JSON text)", 422,
                        "file") from None
     results = data.get("results") if isinstance(data, dict) else None
     if not isinstance(results, dict):
-        raise AppError(f"{path}, field 'results': not a results file of benchmarks/paper_tables.py (no results "
+        raise AppError(f"{path}, field 'results': not a results file of the re-test (no results "
                        "object)", 422, "file")
     folder = path.parent.resolve()
     cells = []
@@ -229,8 +231,8 @@ def import_campaign(session: Session, path: Path, experiment: str | None = None,
     name = experiment or name
     exp = session.scalar(select(Experiment).where(Experiment.name == name))
     if exp is None:
-        exp = Experiment(name=name, description=f"imported campaign ({Path(path).name}): per-trial outcomes from "
-                                                f"benchmarks/paper_tables.py, no traces", created_by=user_id)
+        exp = Experiment(name=name, description=f"imported campaign ({Path(path).name}): per-trial outcomes of "
+                                                f"its committed cells, no traces", created_by=user_id)
         session.add(exp)
         session.flush()
     report = ImportReport(experiment_id=exp.id, experiment=name)

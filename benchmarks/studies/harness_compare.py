@@ -1,4 +1,4 @@
-"""Read folders of trial records (from ``fardp eval --out`` or ``paper_tables.py``) made by two harnesses on the
+"""Read folders of trial records (from ``fardp eval --out``) made by two harnesses on the
 same checkpoints and seeds, and report what each harness did to the slow loop and the outcome.
 
     python benchmarks/studies/harness_compare.py old=runs/old/trials_fardp new=runs/pv2/switch/trials/fardp \\

@@ -113,12 +113,12 @@ class CampaignSpec:
 
     def overrides_of(self, name: str, task: str) -> list[str]:
         """A row's overrides on a task: the spec's list, then the task's, then the row's (each later one wins),
-        as paper_tables' protocol v2 built them. A sharing row has the overrides of the training it uses."""
+        protocol v2's order. A sharing row has the overrides of the training it uses."""
         return list(self.overrides) + list(self.task_overrides.get(task, [])) + list(self.rows[name].overrides)
 
     def config(self, name: str, task: str, train_seed: int | None = None):
         """The resolved experiment config a cell trains under (``stage1.optim.seed`` the training seed, where
-        given): what paper_tables' protocol v2 stored in the cell's header."""
+        given): what the committed re-test's cells store in their JSONL header."""
         from fardp.experiment import load_experiment
 
         extra = [] if train_seed is None else [f"stage1.optim.seed={int(train_seed)}"]

@@ -1,8 +1,8 @@
 """The re-test's tables, one vocabulary for every place that shows them: the rows of Tables I-III and the
 ablations in the docs' order, the variant rows (a registered method under extra overrides), the row and task
 labels (a method's from its spec in the registry, a variant's here), the text of a cell, and the verdict
-report. ``benchmarks/results_report.py`` (docs/results.md's generated block), ``benchmarks/paper_tables.py``, the lab's results tables, its campaign page and
-``fardp-lab campaign`` all read them here, so a row is labelled and ordered the same everywhere.
+report. ``benchmarks/results_report.py`` (docs/results.md's generated block), the lab's results tables, its
+campaign page and ``fardp-lab campaign`` all read them here, so a row is labelled and ordered the same everywhere.
 
 A row is a name: a registered method (``fardp``) or a variant (``fardp_eq3`` = ``fardp`` with the paper's Eq. 3
 loss). A variant is its own row everywhere, never pooled with its base method.
@@ -109,7 +109,7 @@ def cell_text(k: int, n: int) -> str:
 
 def verdict_report(cells: dict, margin: float | None = None) -> str:
     """The verdict of every claim of the paper (and the ablations) from (row, task) -> ``verdicts.Cell``: the
-    text of docs/results.md's block, of ``paper_tables.py --verdicts`` and of the lab's campaign verdicts.
+    text of docs/results.md's block and of the lab's campaign verdicts (``fardp-lab campaign verdicts``).
     ``margin``: the equivalence margin a campaign spec declared before its run (None: none declared)."""
     from fardp.eval.verdicts import verdicts
 

@@ -1,7 +1,6 @@
 """THE list of config keys that do not change what a run computes: the lab's config key leaves them out
-(``backend.config_key``), and so does a paper-tables results file's protocol header (``benchmarks/paper_tables.py``:
-its speed-only part). A bare name matches that key at any depth (``stage1.optim.threads``), a dotted name that
-one path."""
+(``backend.config_key``), and a committed re-test cell's override list is compared without its speed-only part.
+A bare name matches that key at any depth (``stage1.optim.threads``), a dotted name that one path."""
 from __future__ import annotations
 
 # how fast, where or how verbosely a run goes: rows trained with different ones belong in one table

@@ -1,4 +1,4 @@
-"""Issue 22: ``fardp-lab import-results`` loads a committed paper_tables.py campaign into a fresh lab as an
+"""Issue 22: ``fardp-lab import-results`` loads a committed re-test results file into a fresh lab as an
 experiment; the results then show its tables with the campaign's k/n, and a second import adds nothing."""
 from __future__ import annotations
 
@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from backend.cli import main
-from benchmarks.paper_tables import base_method
 from backend.config_key import config_key, trial_config_key
+from fardp.eval.tables import base_method
 from fardp.eval.trial_rows import read_cell
 from lab_helpers import Lab
 
@@ -97,7 +97,8 @@ def test_a_file_that_is_no_campaign_is_refused(tmp_path, capsys):
 
 
 def test_a_results_file_brings_the_rows_it_carried_over_from_other_files(tmp_path, capsys):
-    """retest_v4.json keeps the box's and the switch's FA-RDP rows in retest_v2/ and retest_v3/ (--adopt-from).
+    """retest_v4.json keeps the box's and the switch's FA-RDP rows in retest_v2/ and retest_v3/ (carried over from
+    the files they were made for).
     Imported by its results file, the experiment has every row of the file with the file's own k/n, FA-RDP's
     included, not only the cells under retest_v4/."""
     results = REPO / "benchmarks" / "results" / "retest_v4.json"
