@@ -56,6 +56,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "hf_alone): 1 = one call at k = K, more = DDIM in mode h at every step [the run's]")
     p.add_argument("--method", default=None,
                    help="registered method of the run (fardp, dp, rdp, ...) [a weights folder's manifest, else fardp]")
+    p.add_argument("--physics-shift", type=float, default=None, metavar="S",
+                   help="draw every hidden parameter beyond its training range (lo, hi), uniformly in "
+                        "[hi, hi + S * (hi - lo)], 0 <= S <= 1; recorded in each trial (docs/tasks.md) "
+                        "[the run's eval.physics_shift: 0, the training range]")
     p.add_argument("--label", default=None, help="method name stored with the trials [METHOD, or fardp-<mode>]")
     p.add_argument("--out", default=None, help="folder for the trial records [POLICY/eval-TASK]")
     p.add_argument("--quiet", action="store_true")
@@ -113,6 +117,13 @@ def run(args) -> int:
         cfg = load_run_config(run_dir)
     except ManifestError as e:  # a weights folder whose files changed since export: evaluate nothing
         raise SystemExit(f"fardp eval: {e}") from None
+    if args.physics_shift is not None:  # recorded in the trials' config, as it ran
+        from dataclasses import replace
+
+        try:
+            cfg = replace(cfg, eval=replace(cfg.eval, physics_shift=args.physics_shift))
+        except ValueError as e:
+            raise SystemExit(f"fardp eval: --physics-shift: {e}") from None
     # the run-time switches (--mode, --tau) go to the methods that declare them in the registry; each option is
     # settled once, flag > the run's runtime config > its calibration > Stage 2, and the trials record what ran
     options = runtime_options(args.method)
@@ -150,10 +161,12 @@ def run(args) -> int:
                            sim_config_for(cfg.sim, cfg.model.obs), latency, method=method,
                            config=to_dict(with_runtime(cfg, settled)),
                            out_dir=out, progress=not args.quiet, profile_method=args.method,
-                           latency_profile=args.latency_profile or cfg.eval.latency_profile or None)
+                           latency_profile=args.latency_profile or cfg.eval.latency_profile or None,
+                           physics_shift=cfg.eval.physics_shift)
     except (FileNotFoundError, KeyError) as e:  # no profile, or none for this method: say so, run nothing
         raise SystemExit(f"fardp eval: {e.args[0] if e.args else e}") from None
-    print(f"latency model: {describe(latency)}")
+    print(f"latency model: {describe(latency)}" + (f"; physics shift {cfg.eval.physics_shift:g} (hidden parameters "
+          "beyond their training range)" if cfg.eval.physics_shift else ""))
     s = summarize(records)
     print(format_summary(s, f"{method} on {args.task}: "))
     (out / SUMMARY_FILE).write_text(json.dumps(s, indent=1))

@@ -16,6 +16,9 @@ class EvalConfig:
     latency_s: float | None = None  # older configs' fixed latency in seconds; when set it wins over `latency`
     latency_profile: str = ""  # the profile file under eval.latency=profile ("": benchmarks/results/latency_profile.json)
     mode_policy: str = "adaptive"  # adaptive | l | h (h with a Stage 3 student = "high-frequency distilled alone")
+    # Hidden parameters beyond their training range: each drawn in [hi, hi + physics_shift * (hi - lo)]
+    # (fardp.sim.physics_shift); 0 is the training range, the draws every table so far ran on.
+    physics_shift: float = 0.0
 
     def __post_init__(self):
         from fardp.eval.latency import parse_latency
@@ -24,6 +27,10 @@ class EvalConfig:
             parse_latency(self.latency)
         except ValueError as e:
             raise ValueError(f"eval.latency: {e}") from None
+        from fardp.sim.physics_shift import physics_shift_problem
+
+        if why := physics_shift_problem(self.physics_shift):
+            raise ValueError(f"eval.physics_shift {why}")
         if self.trials < 0:
             raise ValueError(f"eval.trials must be >= 0, got {self.trials}")
 

@@ -24,21 +24,26 @@ def sim_config_for(sim_cfg, obs: str):
 def evaluate(make_policy: Callable[[], object], task: str, seeds: list[int], sim_cfg, latency=None,
              method: str = "fardp", config: dict | None = None, out_dir: str | Path | None = None,
              on_trial: Callable[[Path], None] = lambda p: None, check_cancel: Callable[[], None] = lambda: None,
-             progress: bool = True, profile_method: str | None = None, latency_profile: str | Path | None = None) -> list[TrialRecord]:
+             progress: bool = True, profile_method: str | None = None, latency_profile: str | Path | None = None,
+             physics_shift: float = 0.0) -> list[TrialRecord]:
     """Trials of one policy on ``seeds``. ``latency``: None or "measured" (wall clock), "profile" (drawn from
-    the latency profile of ``profile_method``, default ``method``), seconds, or a callable (obs, step) -> s."""
+    the latency profile of ``profile_method``, default ``method``), seconds, or a callable (obs, step) -> s.
+    ``physics_shift``: the hidden parameters drawn beyond their training range (fardp.sim.physics_shift; 0: in
+    it), recorded in every trial's info."""
+    from fardp.sim.physics_shift import check_physics_shift
     from fardp.eval.latency import latency_model
     from fardp.sim.rollout import rollout
     from fardp.sim.env import make_env
 
     lat_model = latency_model(latency, profile_method or method, latency_profile)  # fails before any trial runs
+    options = {"physics_shift": check_physics_shift(physics_shift)}  # so does a bad shift
     env = make_env(task, sim_cfg)
     policy = make_policy()
     records = []
     try:
         for seed in tqdm(seeds, desc=f"eval {method} on {task}", disable=not progress, leave=False):
             check_cancel()
-            rec = rollout(policy, env, latency=lat_model, seed=seed, method=method, config=config)
+            rec = rollout(policy, env, latency=lat_model, seed=seed, options=options, method=method, config=config)
             records.append(rec)
             if out_dir is not None:
                 on_trial(rec.save(out_dir, name=f"trial_{method}_{task}_{seed:06d}"))
@@ -100,7 +105,8 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **settled.options()), spec.task,
                        seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
                        config=to_dict(with_runtime(cfg, settled)), out_dir=workdir / "eval" / "trials", on_trial=trial,
-                       check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None)
+                       check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None,
+                       physics_shift=cfg.eval.physics_shift)
     # the threshold FA-RDP ran with (runtime.tau, RUN/calibration.json or Stage 2's), as each trial records it: a later
     # calibration can tell whether this evaluation still holds
     tau = records[0].info.get("tau") if records else None

@@ -15,7 +15,7 @@ from fardp.records import MODES, TrialRecord
 
 ROW_FIELDS = ("task", "method", "seed", "success", "failure_category", "failure_detail", "lane", "first_mode",
               "pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean", "latency_charged_median_ms",
-              "latency_measured_median_ms", "duration_s", "tau")
+              "latency_measured_median_ms", "duration_s", "tau", "physics_shift", "params")
 
 
 def first_contact_time(record: TrialRecord) -> float:
@@ -77,6 +77,9 @@ def trial_row(record: TrialRecord, method: str | None = None) -> dict:
         "latency_charged_median_ms": _median_ms(record, "latency_s"),
         "latency_measured_median_ms": _median_ms(record, "measured_latency_s"),
         **_charged(record), "duration_s": record.duration_s, "tau": info.get("tau"),
+        # the hidden parameters the trial drew and the shift they were drawn under (0: the training range; a
+        # record written before the shift existed ran in it)
+        "physics_shift": info.get("physics_shift", 0.0), "params": info.get("params"),
     }
 
 
@@ -140,7 +143,8 @@ def read_cell(path: str | Path) -> tuple[dict, list[dict]]:
 
 TEXT_FIELDS = ("task", "method", "failure_category", "failure_detail", "lane", "first_mode")
 NUMBER_FIELDS = ("pre_contact_l_share", "sigma_pre_contact_mean", "sigma_in_contact_mean",
-                 "latency_charged_median_ms", "latency_measured_median_ms", "duration_s", "tau") + CHARGED_FIELDS
+                 "latency_charged_median_ms", "latency_measured_median_ms", "duration_s", "tau",
+                 "physics_shift") + CHARGED_FIELDS
 
 
 def check_row(row: dict, path, line: int) -> dict:

@@ -23,6 +23,7 @@ from fardp.interfaces import CAMERA_HISTORY, CAMERA_HZ, HISTORY, WRENCH_HZ, Poli
 from fardp.sim.config import SimConfig
 from fardp.sim.lanes import classify_lane
 from fardp.sim.outcome import OutcomeTracker
+from fardp.sim.physics_shift import check_physics_shift
 from fardp.sim.tasks import get_task
 from fardp.sim.tasks.base import OBSTACLES, ContactTask, Layout, body_id, joint_id
 from fardp.sim.wrench import WrenchSensorModel
@@ -31,7 +32,7 @@ CONTROL_DT = 0.01
 TOOL_QUAT = np.array([1.0, 0.0, 0.0, 0.0])  # the tool does not rotate: TCP frame = world frame
 KNOCK_DISTANCE = 0.008  # m an obstacle may move before it counts as knocked
 KNOCK_TILT = 0.15  # rad
-RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout", "lane")
+RESET_OPTIONS = ("params", "layout_seed", "params_seed", "layout", "lane", "physics_shift")
 CAMERAS = ("wrist", "third")
 
 
@@ -49,6 +50,7 @@ class ContactEnv:
         self.recorder = None
         self.layout: Layout | None = None
         self.params: dict = {}
+        self.physics_shift = 0.0
         self.requested_lane: str | None = None
 
     # ---- named accessors -----------------------------------------------------------------------
@@ -73,7 +75,9 @@ class ContactEnv:
         """New episode. ``seed`` fixes everything; ``options`` may override parts of it:
         ``params`` (dict of hidden parameters), ``params_seed`` / ``layout_seed`` (draw those parts from
         another seed), ``layout`` (a :class:`Layout`), ``lane`` (a lane request for a scripted
-        demonstrator; the environment itself ignores it, ``info["lane"]`` is always read off the path)."""
+        demonstrator; the environment itself ignores it, ``info["lane"]`` is always read off the path),
+        ``physics_shift`` (draw the hidden parameters beyond their training range, fardp.sim.physics_shift;
+        0, the default, is the training range; ``info["physics_shift"]`` says which ran)."""
         options = dict(options or {})
         unknown = set(options) - set(RESET_OPTIONS)
         if unknown:
@@ -84,7 +88,8 @@ class ContactEnv:
         layout_rng = np.random.default_rng([options.get("layout_seed", seed), 0])
         params_rng = np.random.default_rng([options.get("params_seed", seed), 1])
         self.layout = options.get("layout") or self.task.sample_layout(layout_rng)
-        self.params = self.task.sample_params(params_rng)
+        self.physics_shift = check_physics_shift(options.get("physics_shift", 0.0))
+        self.params = self.task.sample_params(params_rng, self.physics_shift)
         for k, v in (options.get("params") or {}).items():
             if k not in self.params:
                 raise KeyError(f"unknown hidden parameter {k!r} for {self.task.name}; known: {', '.join(self.params)}")
@@ -360,6 +365,7 @@ class ContactEnv:
             "event": bool(o.event_seen),
             "object_q": self._state.q,
             "params": dict(self.params),
+            "physics_shift": self.physics_shift,
             "layout": self.layout.to_dict(),
         }
 

@@ -78,7 +78,9 @@ def _record(env, info: dict, method: str, seed, calls: dict, call_t: list, confi
         task=env.task.name, method=method, outcome="success" if info["success"] else "failure", source="sim",
         seed=env.seed, failure_category=None if info["success"] else info["failure_category"],
         lane=info["lane"], duration_s=float(info["t"]),
-        info={"params": info["params"], "layout": info["layout"], "failure_detail": info["failure_detail"],
+        # the hidden parameters and the physics shift they were drawn under: what the trial ran
+        info={"params": info["params"], "physics_shift": info["physics_shift"], "layout": info["layout"],
+              "failure_detail": info["failure_detail"],
               "latency_mean_s": float(lat.mean()) if len(lat) else 0.0,
               "latency_max_s": float(lat.max()) if len(lat) else 0.0, "policy_calls": len(lat),
               "latency_charged_median_ms": float(np.median(lat) * 1e3) if len(lat) else 0.0,

@@ -14,6 +14,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
+from fardp.sim.physics_shift import drawn_range
+
 OBSTACLES = ("front_block_right", "center_post", "front_block_left")  # ordered by y, right (-y) first
 ASSETS = Path(__file__).resolve().parent.parent / "assets"
 
@@ -86,8 +88,11 @@ class ContactTask:
         return Path(__file__).resolve().parent / self.xml_name
 
     # ---- randomisation -------------------------------------------------------------------------
-    def sample_params(self, rng: np.random.Generator) -> dict[str, float]:
-        return {k: float(rng.uniform(lo, hi)) for k, (lo, hi) in self.param_ranges.items()}
+    def sample_params(self, rng: np.random.Generator, shift: float = 0.0) -> dict[str, float]:
+        """One uniform draw per hidden parameter: in its training range, or beyond it under a physics shift
+        (fardp.sim.physics_shift); either way one random number per parameter, so shift 0 draws exactly what
+        it always drew for a seed and a shifted draw is that seed's draw moved beyond the range."""
+        return {k: float(rng.uniform(*drawn_range(lo, hi, shift))) for k, (lo, hi) in self.param_ranges.items()}
 
     def sample_layout(self, rng: np.random.Generator) -> Layout:
         row_x = BLOCK_ROW_X + rng.uniform(-0.01, 0.01)
