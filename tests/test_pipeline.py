@@ -105,6 +105,39 @@ def test_a_tau_override_on_an_eval_only_run_reaches_the_trials(tiny_run, tmp_pat
         build_policy("dp", run, None, tau=8.0)
 
 
+def test_a_physics_shift_on_an_eval_job_is_resolved_into_the_run_config_and_recorded_by_every_trial(tiny_run, tmp_path):
+    """eval.physics_shift=0.3: RUN/config.yaml says it, every trial drew its hidden parameters above their training
+    range and records the shift (info, config, trial row); `fardp eval --physics-shift` records it the same way."""
+    import shutil
+
+    import yaml
+
+    from fardp.eval.trial_rows import trial_row
+    from fardp.pipeline import run_stage
+    from fardp.sim.tasks import get_task
+
+    out, _, _ = tiny_run
+    run = tmp_path / "run"
+    shutil.copytree(out, run)
+    shutil.rmtree(run / "eval")
+    spec = JobSpec(task="dual_button_press", preset="tiny", stages=["eval"],
+                   overrides=["eval.physics_shift=0.3", "eval.trials=2"])
+    run_stage("eval", spec, run)
+    assert yaml.safe_load((run / "config.yaml").read_text())["eval"]["physics_shift"] == 0.3
+    ranges = get_task("dual_button_press").param_ranges
+    trials = load_trials(run / "eval" / "trials")
+    assert len(trials) == 2
+    for t in trials:
+        assert t.info["physics_shift"] == 0.3 and t.config["eval"]["physics_shift"] == 0.3
+        assert trial_row(t)["physics_shift"] == 0.3
+        assert all(hi <= t.info["params"][k] <= hi + 0.3 * (hi - lo) for k, (lo, hi) in ranges.items())
+    rc = cli_main(["eval", "--policy", str(run), "--task", "dual_button_press", "--trials", "1", "--latency", "0.01",
+                   "--physics-shift", "0.2", "--out", str(tmp_path / "cli"), "--quiet"])
+    assert rc == 0
+    (t,) = load_trials(tmp_path / "cli")
+    assert t.info["physics_shift"] == 0.2 and t.config["eval"]["physics_shift"] == 0.2
+
+
 def test_an_eval_job_under_the_latency_profile_refuses_a_changed_call_count(tiny_run, tmp_path):
     """runtime.h_steps=3 with eval.latency=profile would charge three calls as one (the profile timed the
     method as configured): the eval stage refuses before any trial."""

@@ -18,6 +18,7 @@ from fnmatch import fnmatchcase
 from backend.bounds import INT64_MAX, INT64_MIN, MAX_EVAL_TRIALS
 from fardp.config import ConfigError, apply_overrides, from_dict, load_yaml, merge, parse_override, to_dict
 from fardp.experiment import ExperimentConfig, upgrade_overrides, upgrade_stored
+from fardp.sim.physics_shift import MAX_PHYSICS_SHIFT
 from fardp.vocabulary.runtime import TAU_ABOVE
 
 INF = math.inf
@@ -56,6 +57,8 @@ RANGES = (
     Range("eval.trials", 0, MAX_EVAL_TRIALS, why="the number of evaluation trials; a grid's cap too"),
     Range("eval.seed_start", 0, SEED_MAX, why="seeds are 64-bit and a job adds up to eval.trials to it"),
     Range("*.seed", 0, INT64_MAX, why="seeds are 64-bit"), Range("eval.latency_s", 0, 60),
+    Range("eval.physics_shift", 0, MAX_PHYSICS_SHIFT, why="hidden parameters drawn up to this many range widths "
+          "above their training range (docs/tasks.md)"),
     Range("demos.episodes", 1, 100_000, why="scripted demos to collect"),
     Range("demos.workers", 1, 64, why="processes collecting demos"),
     Range("demos.max_attempts_factor", 1, 100), Range("demos.lanes_per_layout", 1, 64),

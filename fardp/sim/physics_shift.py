@@ -1,9 +1,10 @@
 """A physics shift: the hidden parameters drawn beyond the range the demos (and so the policies) saw.
 
 Shift ``s`` draws each hidden parameter uniformly in ``[hi, hi + s * (hi - lo)]``, above the top of its training
-range ``(lo, hi)``; 0 is the training range itself. Above, not either side: for every parameter of the three
-tasks the top of the range is the demanding end (a heavier box, a stiffer button, a firmer detent), so a shift
-asks for more force than any demo used, which is the direction a policy that "presses softly" fails in.
+range ``(lo, hi)``; 0 is the training range itself. Above, not either side (issue 42's "hi ... hi + 0.3 x
+width"): for the switch and the button the top is the demanding end, so every shifted object needs more force
+to actuate than any object of the demos did; for the box a heavier mass comes with a centre of mass nearer the
+pivot, and its hold push stays inside the training range's (docs/tasks.md gives the numbers).
 The draw takes the same random number as the in-range draw of that seed, so a shifted trial and its in-range
 twin differ in their hidden parameters only (layout, sensor noise and latency draws are the seed's own).
 """
