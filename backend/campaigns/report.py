@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign
-from backend.campaigns.service import nodes, spec_of
+from backend.campaigns.service import demos_mismatch, nodes, spec_of
 from backend.jobs.models import Job
 from backend.results import verdicts as claim_verdicts
 from backend.trials.models import Trial
@@ -153,6 +153,8 @@ def _blocker(spec, have, jobs, cell) -> tuple[str, str]:
             continue
         if job is None:
             return "waiting", f"{what}: not started"
+        if what == "demos" and job.status == "succeeded" and (why := demos_mismatch(spec, cell.task, job)):
+            return "failed", why
         if job.status != "succeeded":
             step = (job.metrics or {}).get("step")
             where = f"{job.current_stage or ''} step {step}" if step is not None else (job.current_stage or "")

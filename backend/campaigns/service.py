@@ -140,6 +140,21 @@ def _demo_overrides(spec: CampaignSpec, task: str) -> list[str]:
     return out
 
 
+def demos_mismatch(spec: CampaignSpec, task: str, job: Job) -> str | None:
+    """Why a task's finished demos job is not the demos the spec names (its ``demos.<task>.sha256``), or None.
+    Every row of a table must train on the same demos: a recording that came out different (another commit of
+    the demonstrator, another MuJoCo) would make cells that only look comparable, so nothing is built on it."""
+    want = (spec.demos.get(task).sha256 if spec.demos.get(task) else "") or ""
+    if not want:
+        return None
+    st = next((st for st in job.stages if st.name == "demos"), None)
+    got = (((st.result or {}).get("provenance") or {}).get("demos_sha256") if st is not None else None)
+    if got == want:
+        return None
+    return (f"demos: the recorded demos' sha256 is {got or 'not recorded'}, not the spec's demos.{task}.sha256 "
+            f"{want} (job {job.id}); nothing is trained on them")
+
+
 def _tau_rows(spec: CampaignSpec) -> set[str]:
     """Rows calibrated for τ: those that train a method with the run-time option (FA-RDP and its variants)."""
     from fardp.policies.registry import runtime_options
@@ -198,8 +213,8 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
         make(demos_key, "demos", task, {"method": spec.rows[first].method, "stages": ["demos"],
                                         "overrides": spec.overrides_of(first, task) + _demo_overrides(spec, task)})
         demos = succeeded(demos_key)
-        if demos is None:
-            continue
+        if demos is None or demos_mismatch(spec, task, demos):
+            continue  # a task whose demos are not the spec's trains nothing (the status says why)
         for name, row in spec.rows.items():
             for seed in spec.seeds_of(name):
                 train_over = (spec.overrides_of(spec.owner(name), task) + _demo_overrides(spec, task)

@@ -162,3 +162,36 @@ def test_a_campaign_named_by_something_that_is_not_an_id_is_looked_up_by_name(la
     name, which finds no campaign (404), never a server error (the fuzz test found the first)."""
     r = lab.get(f"/campaigns/{name}")
     assert r.status_code == 404, r.text
+
+
+def _record_demos(lab, shas: dict[str, str]):
+    """Finish the demos jobs as the worker does: the demos stage's result carries the recorded dataset's sha256."""
+    with lab.app.state.session_factory() as s:
+        for node in s.scalars(select(CampaignNode).where(CampaignNode.kind == "demos")):
+            job = s.get(Job, node.job_id)
+            job.status, job.workdir = "succeeded", f"/tmp/job{job.id}"
+            for st in job.stages:
+                st.status = "succeeded"
+                st.result = {"episodes": 4, "provenance": {"commit": "abc", "demos_sha256": shas[node.task]}}
+        s.commit()
+
+
+def test_demos_that_are_not_the_specs_train_nothing_and_the_cells_say_why(lab):
+    """Every row of a table trains on the same demos: a recording whose sha256 is not the spec's
+    ``demos.<task>.sha256`` builds nothing, and each of that task's cells names the two hashes; a task whose demos
+    match goes on."""
+    good, bad, other = "a" * 64, "b" * 64, "c" * 64
+    spec = SPEC.replace("rows:", f"demos:\n  dual_button_press: {{seed: 0, sha256: {good}}}\n"
+                                 f"  dual_switch_toggle: {{seed: 0, sha256: {other}}}\nrows:")
+    with lab.app.state.session_factory() as s:
+        service.submit(s, spec, None, lab.dispatcher, lab.settings)
+        s.commit()
+    _record_demos(lab, {"dual_button_press": good, "dual_switch_toggle": bad})
+    created = _advance(lab)
+    assert created and all(k.split("/")[2] == "dual_button_press" for k in created), created
+    with lab.app.state.session_factory() as s:
+        cells = report.status(s, service.get(s, "tiny"))["cells"]
+    switch = [c for c in cells if c["task"] == "dual_switch_toggle"]
+    assert switch and all(c["state"] == "failed" and bad in c["detail"] and other in c["detail"]
+                          and "demos.dual_switch_toggle.sha256" in c["detail"] for c in switch), switch[0]
+    assert all(c["state"] != "failed" for c in cells if c["task"] == "dual_button_press")
