@@ -255,3 +255,34 @@ def test_a_training_run_beside_another_tools_manifest_still_loads(runs, tmp_path
     shutil.copytree(root, run, symlinks=True)
     (run / "manifest.json").write_text(json.dumps({"name": "not ours"}))  # e.g. a data tool's manifest
     build_policy("implicit_rdp", run, load_run_config(run))
+
+
+@pytest.mark.parametrize("method", ["fardp", "implicit_rdp"])
+def test_an_eval_stage_under_eval_weights_float16_acts_as_the_exported_folder(runs, method, tmp_path):
+    """eval.weights=float16 (a campaign's float16_rows): the eval stage of a run exports its policy files to
+    RUN/float16 and acts with them, so a lab job gives the trials `fardp eval --policy FOLDER` gives, trace for
+    trace (under one latency model: the tiny preset charges 10 ms a call); float32, the run's own weights, does
+    not. A bad value is refused naming the key."""
+    from fardp.eval.config import EvalConfig
+
+    root, exported = runs[method]
+    seeds = [FINAL.start, FINAL.start + 1]
+    cli = ["eval", "--task", TASK, "--seeds", ",".join(map(str, seeds)), "--latency", "0.01", "--quiet"]
+    assert cli_main(cli + ["--policy", str(exported), "--out", str(tmp_path / "folder")]) == 0
+    folder = sorted(load_trials(tmp_path / "folder"), key=lambda t: t.seed)
+    stage = {}
+    for weights in ("float16", "float32"):
+        run = tmp_path / weights
+        shutil.copytree(root, run, symlinks=True)
+        over = OVERRIDES + [f"eval.weights={weights}", f"eval.seed_start={seeds[0]}", "eval.trials=2"]
+        run_pipeline(JobSpec(task=TASK, method=method, preset="tiny", overrides=over, stages=["eval"]), run,
+                     StageHooks())
+        stage[weights] = sorted(load_trials(run / "eval" / "trials"), key=lambda t: t.seed)
+    assert (tmp_path / "float16" / "float16" / "manifest.json").exists()
+    assert not (tmp_path / "float32" / "float16").exists()
+    _same_trials(stage["float16"], folder)
+    assert stage["float16"][0].config["eval"]["weights"] == "float16"  # what ran is what the trial records
+    with pytest.raises(AssertionError):  # the float16 rounding is visible in the actions
+        _same_trials(stage["float32"], folder)
+    with pytest.raises(ValueError, match="eval.weights must be one of float32, float16"):
+        EvalConfig(weights="bfloat16")

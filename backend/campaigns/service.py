@@ -234,6 +234,10 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                     source = succeeded(distil_key)
                     if source is None:
                         continue
+                # a float16 row (and a row evaluating its run as it stands) acts with the exported weights, as
+                # its committed cells did; calibration too, so τ is chosen on the weights the cell runs with
+                weights = (["eval.weights=float16"] if source is trained and spec.owner(name) in spec.float16_rows
+                           else [])
                 tau_over: list[str] = []
                 if name in tau_rows:
                     cal = spec.calibration
@@ -241,7 +245,7 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                     for tau in cal.taus:
                         key = f"calibrate/{name}/{task}/{seed}/{tau:g}"
                         make(key, "calibrate", task, {"method": row.method, "stages": ["eval"], "from_job": trained.id,
-                                                      "overrides": train_over + spec.eval_overrides() + [
+                                                      "overrides": train_over + spec.eval_overrides() + weights + [
                                                           f"eval.seed_start={cal.start}", f"eval.trials={cal.trials}",
                                                           f"runtime.tau={tau}"]},
                              name, seed, "calibration", tau, in_experiment=False)
@@ -259,7 +263,7 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                     n = block.trials - covered
                     key = f"eval/{name}/{task}/{seed}/{block_name}/{start}+{n}"
                     make(key, "eval", task, {"method": row.method, "stages": ["eval"], "from_job": source.id,
-                                             "overrides": train_over + spec.eval_overrides() + tau_over + [
+                                             "overrides": train_over + spec.eval_overrides() + weights + tau_over + [
                                                  f"eval.seed_start={start}", f"eval.trials={n}"]},
                          name, seed, block_name)
     if not created and camp.status == "running" and _all_done(spec, have, job_of):

@@ -5,6 +5,9 @@ from dataclasses import dataclass
 
 from fardp.seeds import DEVELOPMENT
 
+WEIGHTS = ("float32", "float16")  # eval.weights
+FLOAT16_FOLDER = "float16"  # where an eval under eval.weights=float16 exports the run's policy files (RUN/float16)
+
 
 @dataclass
 class EvalConfig:
@@ -19,6 +22,10 @@ class EvalConfig:
     # Hidden parameters beyond their training range: each drawn in [hi, hi + physics_shift * (hi - lo)]
     # (fardp.sim.physics_shift); 0 is the training range, the draws every table so far ran on.
     physics_shift: float = 0.0
+    # The weights the policy acts with: "float32", the run's checkpoints as trained; "float16", its policy files
+    # as `fardp export weights` writes them (EMA parameters rounded to float16, buffers float32), evaluated from
+    # that folder: the path the committed re-test's FA-RDP and ImplicitRDP cells ran (a campaign's float16_rows).
+    weights: str = "float32"
 
     def __post_init__(self):
         from fardp.eval.latency import parse_latency
@@ -31,6 +38,8 @@ class EvalConfig:
 
         if why := physics_shift_problem(self.physics_shift):
             raise ValueError(f"eval.physics_shift {why}")
+        if self.weights not in WEIGHTS:
+            raise ValueError(f"eval.weights must be one of {', '.join(WEIGHTS)}, got {self.weights!r}")
         if self.trials < 0:
             raise ValueError(f"eval.trials must be >= 0, got {self.trials}")
 

@@ -83,6 +83,23 @@ def format_summary(s: dict, title: str = "") -> str:
     return "\n".join(lines)
 
 
+def float16_folder(method: str, workdir: Path) -> Path:
+    """``RUN/float16``: the run's policy files exported as ``fardp export weights`` writes them (made once; the
+    rounding is deterministic, so a retry that finds the folder acts with the same weights)."""
+    from fardp.eval.config import FLOAT16_FOLDER
+    from fardp.policies.weights_export import export_weights
+    from fardp.rundir import MANIFEST_FILE
+
+    out = Path(workdir) / FLOAT16_FOLDER
+    if not (out / MANIFEST_FILE).exists():  # the manifest is written last: a folder without it is half made
+        if out.exists():
+            import shutil
+
+            shutil.rmtree(out)
+        export_weights(workdir, out, method=method)
+    return out
+
+
 def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
     """Pipeline entry: evaluate the run in ``workdir`` on the spec's task; trials go to ``workdir/eval/trials``.
     ``cfg``: the run's resolved config."""
@@ -100,9 +117,10 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
         hooks.on_trial(p)
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
-    settled = settle_runtime(spec.method, workdir, cfg)  # the runtime section, then the run's calibration / Stage 2
+    policy_dir = float16_folder(spec.method, workdir) if cfg.eval.weights == "float16" else workdir
+    settled = settle_runtime(spec.method, policy_dir, cfg)  # the runtime section, then the run's calibration / Stage 2
     check_profile_fits(cfg.eval.latency_spec(), settled.options())  # a changed call count would be charged as configured
-    records = evaluate(lambda: build_policy(spec.method, workdir, cfg, seed=spec.seed, **settled.options()), spec.task,
+    records = evaluate(lambda: build_policy(spec.method, policy_dir, cfg, seed=spec.seed, **settled.options()), spec.task,
                        seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
                        config=to_dict(with_runtime(cfg, settled)), out_dir=workdir / "eval" / "trials", on_trial=trial,
                        check_cancel=hooks.check_cancel, progress=False, latency_profile=cfg.eval.latency_profile or None,

@@ -195,3 +195,21 @@ def test_demos_that_are_not_the_specs_train_nothing_and_the_cells_say_why(lab):
     assert switch and all(c["state"] == "failed" and bad in c["detail"] and other in c["detail"]
                           and "demos.dual_switch_toggle.sha256" in c["detail"] for c in switch), switch[0]
     assert all(c["state"] != "failed" for c in cells if c["task"] == "dual_button_press")
+
+
+def test_float16_rows_and_the_rows_on_their_run_act_with_the_exported_weights_in_calibration_and_eval(lab):
+    """The spec's ``float16_rows``: FA-RDP's calibration and cells, and HF alone on FA-RDP's run, evaluate the float16
+    export (eval.weights=float16), as the committed re-test's cells did; the variant, not listed, its own float32."""
+    with lab.app.state.session_factory() as s:
+        service.submit(s, SPEC + "float16_rows: [fardp]\n", None, lab.dispatcher, lab.settings)
+        s.commit()
+    for _ in range(3):  # demos, trainings, calibration
+        _finish(lab, rates={2.5: 0.25, 3.5: 0.75})
+        _advance(lab)
+    weights = lambda key: _job(lab, key).config["eval"]["weights"]  # noqa: E731
+    t = "dual_button_press"
+    assert weights(f"calibrate/fardp/{t}/0/2.5") == "float16"
+    assert weights(f"eval/fardp/{t}/1/final/30000+10") == "float16"
+    assert weights(f"eval/hf_alone/{t}/0/final/30000+10") == "float16"
+    assert weights(f"calibrate/fardp_eq3/{t}/0/2.5") == "float32"
+    assert weights(f"eval/fardp_eq3/{t}/0/final/30000+10") == "float32"
