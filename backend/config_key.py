@@ -15,7 +15,8 @@ import hashlib
 import json
 import math
 
-from fardp.vocabulary.config_keys import NON_BEHAVIOURAL_KEYS, matches  # THE list (the lab's grouping, its migrations)
+from fardp.vocabulary.config_keys import (DEFAULTS_ADDED_LATER, NON_BEHAVIOURAL_KEYS,  # THE lists (the lab's
+                                          matches)  # grouping, its migrations)
 
 KEY_LENGTH = 12  # hex digits: 48 bits, no collision in any lab's number of configs
 
@@ -31,6 +32,9 @@ def behavioural(config: dict, _path: tuple[str, ...] = ()) -> dict:
         path = (*_path, str(key))
         if _ignored(path):
             continue
+        dotted = ".".join(path)
+        if dotted in DEFAULTS_ADDED_LATER and not isinstance(value, bool) and value == DEFAULTS_ADDED_LATER[dotted]:
+            continue  # as a config from before the setting existed (0 and 0.0 alike; True is no 0.0)
         out[str(key)] = behavioural(value, path) if isinstance(value, dict) else value  # as JSON would
     return out
 

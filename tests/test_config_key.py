@@ -32,3 +32,15 @@ def test_free_form_uploads_give_no_tau_rather_than_an_error():
     assert tau_of({"stage2": [1]}, {"tau": 10**400}) is None
     assert tau_of({"stage2": {"tau": True}}) is None
     assert config_key({"stage2": "fast", 1: [1, {"x": None}]}) is not None
+
+
+def test_a_setting_added_later_at_its_old_behaviour_pools_with_configs_from_before_it():
+    """Committed trials were made before eval.physics_shift and eval.weights existed: a new config at the value that
+    runs what they ran (0, float32) gets their key; another value is a config of its own."""
+    new = to_dict(load_experiment("tiny", []))
+    assert new["eval"]["physics_shift"] == 0.0 and new["eval"]["weights"] == "float32"
+    before = {**new, "eval": {k: v for k, v in new["eval"].items() if k not in ("physics_shift", "weights")}}
+    assert config_key(new) == config_key(before)
+    assert config_key({**new, "eval": {**new["eval"], "physics_shift": 0}}) == config_key(before)
+    assert _key("eval.physics_shift=0.3") != config_key(before)
+    assert _key("eval.weights=float16") != config_key(before)

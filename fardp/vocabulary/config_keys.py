@@ -18,6 +18,13 @@ REPLICATE_KEYS = (
     "eval.trials",      # how many trials, not how each one runs
 )
 NON_BEHAVIOURAL_KEYS = SPEED_ONLY_KEYS + REPLICATE_KEYS
+# settings added after trials were committed, at the value that runs exactly what ran before they existed: a config
+# holding one at that value behaves as one without it (committed trials lack it), so the key leaves it out and the
+# two pool; any other value is a config of its own
+DEFAULTS_ADDED_LATER = {
+    "eval.physics_shift": 0.0,  # hidden parameters in their training range
+    "eval.weights": "float32",  # the run's own checkpoints
+}
 
 
 def matches(path: tuple[str, ...] | str, keys: tuple[str, ...]) -> bool:
