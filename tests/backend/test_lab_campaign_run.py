@@ -5,6 +5,8 @@ those of the same campaign on one uninterrupted worker. Extending the finished c
 only the new jobs."""
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import os
 import signal
@@ -43,19 +45,32 @@ pytestmark = pytest.mark.slow
 
 
 class Lab:
-    def __init__(self, tmp: Path, name: str):
+    """One lab folder, its workers (real Celery processes) and its CLI. The CLI runs in this process
+    (``backend.cli.main``, what the ``fardp-lab`` command calls): as a subprocess every call paid ~3 s of CPU for
+    its imports (torch, scipy), and the status polls alone took more than half of the test's CPU, beside the
+    worker on the same core."""
+
+    def __init__(self, tmp: Path, name: str, monkeypatch):
         self.dir = tmp / name
         self.env = {k: v for k, v in os.environ.items() if not k.startswith("FARDP_")}
         self.env.update(PYTHONPATH=f"{ROOT}{os.pathsep}{HERE}", FARDP_DATA_DIR=str(self.dir), **FAST)
+        self.monkeypatch = monkeypatch
         self.workers: list[subprocess.Popen] = []
+        self.killed = False
         self.spec = tmp / f"{name}.yaml"
         self.spec.write_text(SPEC)
 
     def cli(self, *args) -> str:
-        out = subprocess.run([sys.executable, "-m", "backend.cli", *args, "--data-dir", str(self.dir)], env=self.env,
-                             cwd=ROOT, capture_output=True, text=True, timeout=300)
-        assert out.returncode == 0, out.stdout + out.stderr
-        return out.stdout
+        """``fardp-lab <args> --data-dir <lab>`` with the workers' environment; its stdout."""
+        for k in [k for k in os.environ if k.startswith("FARDP_")]:
+            self.monkeypatch.delenv(k)
+        for k, v in FAST.items():
+            self.monkeypatch.setenv(k, v)
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            rc = main([*args, "--data-dir", str(self.dir)])
+        assert rc == 0, buf.getvalue()
+        return buf.getvalue()
 
     def worker(self) -> subprocess.Popen:
         log = open(self.dir / "worker.log", "ab")
@@ -66,31 +81,18 @@ class Lab:
 
     def reap(self) -> None:
         """One pass of the API's reaper: requeue the jobs of dead workers, resend the outbox, advance."""
-        code = "from backend.cli import main; raise SystemExit(main(['reap', '--data-dir', %r]))" % str(self.dir)
-        subprocess.run([sys.executable, "-c", code], env=self.env, cwd=ROOT, capture_output=True, timeout=120)
+        self.cli("reap")
 
     def status(self) -> dict:
         return json.loads(self.cli("campaign", "status", "tiny", "--json"))
 
-    def run_to_end(self, kill_when=None, timeout_s=1800) -> None:
-        deadline = time.monotonic() + timeout_s
-        killed = False
-        while time.monotonic() < deadline:
-            st = self.status()
-            if st["status"] == "finished":
-                return
-            bad = [c for c in st["cells"] if c["state"] in ("failed", "lost", "cancelled")]
-            assert not bad, f"{bad[:3]}\n" + (self.dir / "worker.log").read_text()[-3000:]
-            if kill_when is not None and not killed and kill_when(st):
-                os.killpg(self.workers[0].pid, signal.SIGKILL)  # mid-training
-                self.workers[0].wait(10)
-                killed = True
-                time.sleep(5)  # past the heartbeat timeout: the reaper requeues it for the next worker
-                self.reap()
-                self.worker()
-            time.sleep(2)
-        raise AssertionError(f"campaign did not finish: {json.dumps(self.status())[:3000]}\n"
-                             + (self.dir / "worker.log").read_text()[-3000:])
+    def kill_first_worker(self) -> None:
+        os.killpg(self.workers[0].pid, signal.SIGKILL)  # mid-training
+        self.workers[0].wait(10)
+        self.killed = True
+        time.sleep(5)  # past the heartbeat timeout: the reaper requeues it for the next worker
+        self.reap()
+        self.worker()
 
     def stop(self) -> None:
         for p in self.workers:
@@ -105,23 +107,49 @@ class Lab:
                                                                             r["seed"]))
 
 
+def run_to_end(*labs: Lab, kill_when=None, timeout_s=1800) -> None:
+    """Poll the labs (each look advances its campaign) until all have finished; the first lab's first worker is
+    SIGKILLed once ``kill_when(status)`` holds. The labs run side by side: on one core that costs nothing, on more
+    it halves the wait."""
+    deadline = time.monotonic() + timeout_s
+    running = list(labs)
+    while time.monotonic() < deadline:
+        for lab in list(running):
+            st = lab.status()
+            if st["status"] == "finished":
+                running.remove(lab)
+                continue
+            bad = [c for c in st["cells"] if c["state"] in ("failed", "lost", "cancelled")]
+            assert not bad, f"{bad[:3]}\n" + (lab.dir / "worker.log").read_text()[-3000:]
+            if kill_when is not None and lab is labs[0] and not lab.killed and kill_when(st):
+                lab.kill_first_worker()
+        if not running:
+            return
+        time.sleep(1)
+    raise AssertionError("campaign did not finish: " + "\n".join(
+        json.dumps(lab.status())[:3000] + "\n" + (lab.dir / "worker.log").read_text()[-3000:] for lab in running))
+
+
 def _training_mid_stage(st: dict) -> bool:
     return any(c["state"] == "training" and "stage1 step" in c["detail"] and
                int(c["detail"].split("step ")[1].split()[0]) >= 20 for c in st["cells"])
 
 
 @pytest.fixture
-def labs(tmp_path):
+def labs(tmp_path, monkeypatch):
+    from backend.settings import get_settings
+
     made = []
 
     def make(name):
-        lab = Lab(tmp_path, name)
+        lab = Lab(tmp_path, name, monkeypatch)
         made.append(lab)
         return lab
 
     yield make
     for lab in made:
         lab.stop()
+    get_settings.cache_clear()  # the CLI cached the last lab's settings: later tests must not see them
 
 
 def test_a_tiny_campaign_survives_a_killed_worker_and_extends_by_a_training_seed(labs):
@@ -129,9 +157,8 @@ def test_a_tiny_campaign_survives_a_killed_worker_and_extends_by_a_training_seed
     for lab in (killed, calm):
         assert "2 job(s) queued" in lab.cli("campaign", "submit", str(lab.spec))
         lab.worker()
-    killed.run_to_end(kill_when=_training_mid_stage)
-    calm.run_to_end()
-    assert "requeued" in (killed.dir / "worker.log").read_text() or True
+    run_to_end(killed, calm, kill_when=_training_mid_stage)
+    assert killed.killed  # the worker died mid-training: what follows compares a requeued run with a calm one
     rows = killed.rows()
     assert len(rows) == 3 * 2 * 2 * 10 and rows == calm.rows()
     cells = [json.loads(line) for line in killed.cli("campaign", "tables", "tiny", "--json").splitlines()]
@@ -142,7 +169,7 @@ def test_a_tiny_campaign_survives_a_killed_worker_and_extends_by_a_training_seed
     jobs_before = calm.status()["jobs"]
     calm.spec.write_text(SPEC.replace("train_seeds: [0, 1]", "train_seeds: [0, 1, 2]"))
     assert "4 job(s) queued" in calm.cli("campaign", "submit", str(calm.spec))  # the 4 trainings of seed 2
-    calm.run_to_end()
+    run_to_end(calm)
     st = calm.status()
     assert st["jobs"] == jobs_before + 4 + 4 + 6  # trainings, calibrations (1 τ), evals of seed 2
     new = [r for r in calm.rows() if r["train_seed"] == 2]
