@@ -125,3 +125,109 @@ def test_fused_extend_and_denoise_equals_separate_calls(mode):
         torch.testing.assert_close(m.denoise(f12, a, 40, mode), ref, atol=1e-5, rtol=1e-5)  # the returned context is the same
         out0, _ = m.denoise_extending(ctx, None, w[:, :warm + 12], a, 40, mode)  # starting a context
         torch.testing.assert_close(out0, ref, atol=1e-5, rtol=1e-5)
+
+
+# ----- the batch-1 inference path (issue 46): the same arithmetic, less of it -------------------------------------
+def _chunk_state(m, mode, n=12):
+    """A slow context, a force context of n - 1 tokens, the next wrench sample and a noisy prefix of n actions."""
+    tm = m.cfg.timing
+    warm = tm.force_warmup // tm.stride(mode)
+    ctx = m.encode_slow(slow_batch(B=1))
+    g = torch.Generator().manual_seed(3)
+    w = torch.randn(1, warm + n, 6, generator=g)
+    return ctx, m.encode_force(ctx, w[:, :warm + n - 1], mode, n=n - 1), w[:, warm + n - 1:], torch.randn(1, n, 9, generator=g)
+
+
+@pytest.mark.parametrize("mode", ["h", "l"])
+def test_newest_only_is_the_last_row_of_the_full_prediction(mode):
+    """The last block may compute only the newest action's row: every call that offers it gives the last row of
+    the full result (to float rounding) and the same extended force context, bit for bit."""
+    m = tiny_model()
+    ctx, f, w1, a = _chunk_state(m, mode)
+    with torch.no_grad():
+        full, f_full = m.denoise_extending(ctx, f, w1, a, 99, mode)
+        new, f_new = m.denoise_extending(ctx, f, w1, a, 99, mode, newest_only=True)
+        assert new.shape == (1, 1, 9)
+        torch.testing.assert_close(new, full[:, -1:], atol=1e-5, rtol=1e-5)
+        assert all(torch.equal(x.k, y.k) and torch.equal(x.v, y.v) for x, y in zip(f_full.kv, f_new.kv))
+        torch.testing.assert_close(m.denoise(f_full, a, 40, mode, newest_only=True), m.denoise(f_full, a, 40, mode)[:, -1:],
+                                   atol=1e-5, rtol=1e-5)
+        for steps in (1, 10):
+            torch.testing.assert_close(m.sample(f_full, a, mode, steps, newest_only=True), m.sample(f_full, a, mode, steps)[:, -1:],
+                                       atol=1e-5, rtol=1e-5)
+            ext_new, _ = m.sample_extending(ctx, f, w1, a, mode, steps, newest_only=True)
+            ext_full, _ = m.sample_extending(ctx, f, w1, a, mode, steps)
+            torch.testing.assert_close(ext_new, ext_full[:, -1:], atol=1e-5, rtol=1e-5)
+            assert not torch.allclose(ext_full[:, 0], ext_full[:, -1])  # the last row is not any row
+
+
+def test_the_cached_time_embedding_follows_the_parameters():
+    """Sampling keeps time_mlp's output per timestep; an optimiser step or a load of other weights must not leave a
+    stale one behind (the next sample equals a freshly built model's)."""
+    m = tiny_model()
+    ctx, f, w1, a = _chunk_state(m, "h")
+    with torch.no_grad():
+        first = m.denoise(m.extend_force(ctx, f, w1, "h"), a, 99, "h")
+        assert torch.equal(first, m.denoise(m.extend_force(ctx, f, w1, "h"), a, 99, "h"))  # cached: same result
+    loss = m.time_mlp(torch.randn(4, m.cfg.d_model)).pow(2).sum()
+    loss.backward()
+    torch.optim.SGD(m.time_mlp.parameters(), lr=0.5).step()
+    with torch.no_grad():
+        stepped = m.denoise(m.extend_force(ctx, f, w1, "h"), a, 99, "h")
+    assert not torch.allclose(first, stepped)
+    fresh = tiny_model()
+    fresh.load_state_dict(m.state_dict())
+    with torch.no_grad():
+        torch.testing.assert_close(fresh.denoise(fresh.extend_force(ctx, f, w1, "h"), a, 99, "h"), stepped, atol=0, rtol=0)
+    m.load_state_dict(tiny_model().state_dict())  # back to the first weights, loaded into the same parameters
+    with torch.no_grad():
+        assert torch.equal(m.denoise(m.extend_force(ctx, f, w1, "h"), a, 99, "h"), first)
+
+
+def test_a_mask_first_built_by_the_runtime_serves_a_training_step():
+    """The attention masks are built once per shape and shared. One first built under inference mode (the runtime)
+    must still be usable where autograd saves it for backward (a training step with the same shapes)."""
+    m = tiny_model()
+    tm = m.cfg.timing
+    batch = slow_batch(B=1)
+    w = torch.randn(1, tm.force_warmup + 48, 6)
+    a = torch.randn(1, 48, 9)
+    with torch.inference_mode():
+        ctx = m.encode_slow(batch)
+        m.denoise(m.encode_force(ctx, w, "h"), a, 10, "h")
+    m.train()
+    ctx = m.encode_slow(batch)
+    m.denoise(m.encode_force(ctx, w, "h"), a, 10, "h").sum().backward()
+    assert m.blocks[0].qkv.weight.grad is not None
+
+
+def test_one_wrench_sample_through_the_gru_cell_equals_the_sequence_op():
+    """A control step appends one wrench sample: the GRU's cell gives the same state and token, bit for bit, as the
+    one-step sequence op it replaces."""
+    m = tiny_model()
+    enc = m.force_encoders["h"]
+    w = torch.randn(1, 9, 6)
+    with torch.no_grad():
+        tokens, state = enc(w[:, :8])
+        one, s1 = enc(w[:, 8:], state)
+        h, last = enc.gru(w[:, 8:], state)
+        assert torch.equal(s1, last) and torch.equal(one, enc.proj(h))
+        whole, _ = enc(w)
+        torch.testing.assert_close(one, whole[:, -1:], atol=1e-6, rtol=1e-6)
+
+
+def test_the_additive_mask_attends_as_the_boolean_one():
+    """Blocks take SDPA's additive float mask, built once, instead of the boolean one: the same outputs and gradients."""
+    from fardp.nn.transformer import Block, additive_mask
+
+    torch.manual_seed(0)
+    blk = Block(32, 2, 2, 0.0)
+    x = torch.randn(3, 5, 32, requires_grad=True)
+    mask = torch.rand(5, 5) > 0.4
+    mask[:, 0] = True
+    out_bool, _ = blk(x, None, mask)
+    (g_bool,) = torch.autograd.grad(out_bool.square().sum(), x)
+    out_add, _ = blk(x, None, additive_mask(mask))
+    (g_add,) = torch.autograd.grad(out_add.square().sum(), x)
+    assert torch.equal(out_bool, out_add) and torch.equal(g_bool, g_add)
+    assert not torch.equal(out_bool, blk(x, None, None)[0])  # the mask does mask

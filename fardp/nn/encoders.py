@@ -73,9 +73,16 @@ class WrenchGRU(nn.Module):
     def forward(self, wrench: torch.Tensor, state: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Without ``state``: (B, warmup + T, 6) -> (B, T, d) tokens (warm-up samples emit none).
         With the ``state`` a previous call returned: (B, T, 6) new samples -> their T tokens. Returns (tokens, state)."""
-        h, last = self.gru(wrench, state)
-        if state is None:
-            h = h[:, self.warmup:]
+        if state is not None and wrench.shape[1] == 1:
+            # One new sample, as at each control step: the GRU's own cell, a third cheaper at batch 1 than the
+            # sequence op and the same arithmetic (a one-step sequence is one cell update).
+            g = self.gru
+            last = torch.gru_cell(wrench[:, 0], state[0], g.weight_ih_l0, g.weight_hh_l0, g.bias_ih_l0, g.bias_hh_l0)[None]
+            h = last.transpose(0, 1)
+        else:
+            h, last = self.gru(wrench, state)
+            if state is None:
+                h = h[:, self.warmup:]
         return self.proj(h), last
 
 

@@ -22,8 +22,21 @@ class KV:
     def cat(self, other: "KV") -> "KV":
         return KV(torch.cat([self.k, other.k], dim=2), torch.cat([self.v, other.v], dim=2))
 
+    def head(self, n: int) -> "KV":
+        """The first n tokens (views, no copy)."""
+        return KV(self.k[:, :, :n], self.v[:, :, :n])
+
     def repeat_batch(self, n: int) -> "KV":
         return KV(self.k.repeat_interleave(n, 0), self.v.repeat_interleave(n, 0))
+
+
+def additive_mask(mask: torch.Tensor | None) -> torch.Tensor | None:
+    """A boolean attention mask (True = may attend) as the additive float mask (0 / -inf) SDPA adds to the
+    scores. The same arithmetic as passing the boolean mask (SDPA converts it so itself), but the CPU kernel
+    takes the float mask about twice as fast, so callers that reuse a mask convert it once."""
+    if mask is None or mask.dtype != torch.bool:
+        return mask
+    return torch.zeros(mask.shape).masked_fill_(~mask, float("-inf"))
 
 
 class Block(nn.Module):
@@ -37,14 +50,32 @@ class Block(nn.Module):
         self.mlp = nn.Sequential(nn.Linear(d_model, ffn_mult * d_model), nn.GELU(), nn.Linear(ffn_mult * d_model, d_model))
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, x: torch.Tensor, prefix: KV | None, mask: torch.Tensor | None) -> tuple[torch.Tensor, KV]:
-        """x (B, T, d); prefix: cached K/V of earlier groups; mask (T, T_prefix + T) bool, True = may attend."""
+    def forward(self, x: torch.Tensor, prefix: KV | None, mask: torch.Tensor | None,
+                keep_prefix: bool = False, last: int | None = None) -> tuple[torch.Tensor, KV]:
+        """x (B, T, d); prefix: cached K/V of earlier groups; mask (T, T_prefix + T), bool (True = may attend)
+        or additive float. Returns (x, own K/V), or with ``keep_prefix`` (x, prefix + own K/V), which the
+        attention builds anyway, so a caller that extends a cache need not concatenate again.
+
+        ``last``: only the last ``last`` tokens' outputs are wanted (the network's last block, when the caller
+        reads only the newest action): keys and values are still computed for all T tokens, the attention,
+        projection and MLP only for those rows. Returns x (B, last, d).
+
+        The layers are called through torch.nn.functional with the modules' own parameters: at batch 1 the
+        per-module call overhead is a tenth of a control step (the arithmetic is the same)."""
         B, T, D = x.shape
-        q, k, v = self.qkv(self.ln1(x)).split(D, dim=-1)
-        q, k, v = (t.view(B, T, self.n_heads, D // self.n_heads).transpose(1, 2) for t in (q, k, v))  # (B, h, T, hd)
+        ln1, ln2, up, down = self.ln1, self.ln2, self.mlp[0], self.mlp[2]
+        h = F.layer_norm(x, ln1.normalized_shape, ln1.weight, ln1.bias, ln1.eps)
+        q, k, v = F.linear(h, self.qkv.weight, self.qkv.bias).view(B, T, 3, self.n_heads, D // self.n_heads) \
+            .permute(2, 0, 3, 1, 4).unbind(0)  # each (B, h, T, hd)
         own = KV(k, v)
         full = prefix.cat(own) if prefix is not None else own
+        if last is not None:
+            x, q, T = x[:, -last:], q[:, :, -last:], last
+            mask = None if mask is None else mask[-last:]
         att = F.scaled_dot_product_attention(q, full.k, full.v, attn_mask=mask)  # (B, h, T, hd)
-        x = x + self.drop(self.proj(att.transpose(1, 2).reshape(B, T, D)))
-        x = x + self.drop(self.mlp(self.ln2(x)))
-        return x, own
+        att = F.linear(att.transpose(1, 2).reshape(B, T, D), self.proj.weight, self.proj.bias)
+        x = x + (self.drop(att) if self.training else att)
+        h = F.layer_norm(x, ln2.normalized_shape, ln2.weight, ln2.bias, ln2.eps)
+        h = F.linear(F.gelu(F.linear(h, up.weight, up.bias), approximate=self.mlp[1].approximate), down.weight, down.bias)
+        x = x + (self.drop(h) if self.training else h)
+        return x, (full if keep_prefix else own)

@@ -12,9 +12,10 @@ CHUNK_KEYS = {"h": (ACTION_H, WRENCH_H), "l": (ACTION_L, WRENCH_L)}  # mode -> (
 
 class AppendThenSample:
     """Mixin for networks with a sampler of their own (not FA-RDP's DDIM, which fuses the append of the new
-    force tokens into its first network call): the runtime's ``sample_extending`` appends, then samples."""
+    force tokens into its first network call): the runtime's ``sample_extending`` appends, then samples. Their
+    samplers return the whole prefix whatever ``newest_only`` asks; the runtime reads its last action either way."""
 
-    def sample_extending(self, ctx, fctx, wrench_new, a_K, mode: str, steps: int):
+    def sample_extending(self, ctx, fctx, wrench_new, a_K, mode: str, steps: int, newest_only: bool = False):
         fctx = self.extend_force(ctx, fctx, wrench_new, mode)
         return self.sample(fctx, a_K, mode, steps), fctx
 

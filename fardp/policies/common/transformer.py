@@ -17,6 +17,7 @@ Calls, top to bottom:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import torch
 import torch.nn as nn
@@ -25,10 +26,32 @@ from fardp.data.windows import IMAGES, LOWDIM, PROPRIO
 from fardp.diffusion import NoiseSchedule
 from fardp.diffusion.loss import weighted_eps_loss
 from fardp.nn.encoders import ImageEncoder, MLPToken, WrenchGRU, sinusoidal_table, timestep_embedding
-from fardp.nn.transformer import KV, Block
+from fardp.nn.transformer import KV, Block, additive_mask
 from fardp.policies.common.config import FARDPConfig
 
 MODES = ("l", "h")
+
+
+@lru_cache(maxsize=512)  # a run meets a few dozen shapes per mode; at most a few MB
+def group_mask(n_slow: int, n_old: int, n_new: int, n_action: int) -> torch.Tensor:
+    """The attention mask of a query block [n_new force tokens | n_action action tokens] over the keys
+    [slow | old force | new force | action], as SDPA's additive float mask (0 = may attend, -inf = may not).
+    A new force token sees every slow and old force token and the new ones up to itself; action p sees every slow
+    token, the force tokens at chunk index <= p and the actions <= p (the causal action-force mask).
+
+    Built once per shape and shared (callers never write into it): at batch 1, building and converting the masks
+    was a twentieth of a control step. Built outside inference mode, so that a mask first made by the runtime can
+    be saved for backward by a training step later."""
+    with torch.inference_mode(False):
+        n_force = n_old + n_new
+        force = torch.cat([torch.ones(n_new, n_slow + n_old, dtype=torch.bool),
+                           torch.ones(n_new, n_new, dtype=torch.bool).tril(),
+                           torch.zeros(n_new, n_action, dtype=torch.bool)], dim=1)
+        causal = torch.ones(n_action, n_action, dtype=torch.bool).tril()
+        force_vis = torch.zeros(n_action, n_force, dtype=torch.bool)
+        force_vis[:, :min(n_action, n_force)] = causal[:, :min(n_action, n_force)]
+        action = torch.cat([torch.ones(n_action, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+        return additive_mask(torch.cat([force, action], dim=0))
 
 
 @dataclass
@@ -87,9 +110,11 @@ class VisualForceTransformer(nn.Module):
         n = tm.horizon(mode) if n is None else n
         return torch.arange(n) * tm.stride(mode)
 
-    @staticmethod
-    def _causal(n: int) -> torch.Tensor:
-        return torch.ones(n, n, dtype=torch.bool).tril()
+    def grid_embedding(self, mode: str, start: int, stop: int) -> torch.Tensor:
+        """Rows of the positional table at chunk indices start..stop-1 of a mode: ``grid_pos[positions]``
+        taken as a strided view (the same values as the gather, without building the index tensor)."""
+        s = self.cfg.timing.stride(mode)
+        return self.grid_pos[start * s:stop * s:s]
 
     # ----- 1. slow tokens -------------------------------------------------------------------------
     def slow_tokens(self, batch: dict) -> torch.Tensor:
@@ -128,15 +153,19 @@ class VisualForceTransformer(nn.Module):
         samples come first). Causality makes the old tokens' K/V final, so only the new ones are computed."""
         x, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
         m, T = (0 if fctx is None else fctx.n_force), x.shape[1]
-        x = x + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        x = x + self.grid_embedding(mode, m, m + T) + self.type_emb[1]
         prefix = ctx.kv if fctx is None else fctx.kv
         S = ctx.kv[0].k.shape[2]
         # one new token sees everything before it: no mask, which is the faster attention path
-        mask = None if T == 1 else torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T)], dim=1)
+        mask = None if T == 1 else group_mask(S, m, T, 0)
+        # Without autograd the attention's own prefix + new K/V is the extended cache (no second copy). Under
+        # autograd the cache is concatenated apart, as Stage 1 always did: one node used twice would sum the
+        # gradients in another order (the same to rounding, but no longer bit for bit the same training).
+        keep = not torch.is_grad_enabled()
         kvs = []
         for blk, pkv in zip(self.blocks, prefix):
-            x, kv = blk(x, pkv, mask)
-            kvs.append(pkv.cat(kv))
+            x, kv = blk(x, pkv, mask, keep_prefix=keep)
+            kvs.append(kv if keep else pkv.cat(kv))
         return ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- 3. action tokens -----------------------------------------------------------------------
@@ -146,34 +175,58 @@ class VisualForceTransformer(nn.Module):
         ``k`` may be a float tensor (continuous time); ``cond`` (B, d) is an extra embedding added to the
         timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval)."""
         B, n, _ = a_k.shape
-        if isinstance(k, int):
-            k = torch.full((B,), k, dtype=torch.long)
-        temb = self.time_mlp(timestep_embedding(k, self.cfg.d_model))  # (B, d)
+        temb = self.time_embedding(k, B)  # (B, d)
         if cond is not None:
             temb = temb + cond
-        return self.action_in(a_k) + self.grid_pos[self.positions(mode, n)] + self.type_emb[2] + temb[:, None]
+        return self.action_in(a_k) + self.grid_embedding(mode, 0, n) + self.type_emb[2] + temb[:, None]
+
+    def time_embedding(self, k: torch.Tensor | int, batch: int) -> torch.Tensor:
+        """time_mlp(sinusoid(k)), (batch, d). Without autograd (sampling) the embedding of an integer timestep is
+        kept per (k, batch) and reused while time_mlp's parameters are unchanged (same storage, same version:
+        an optimiser step or a load bumps the version): DDIM visits the same few timesteps at every control
+        step, and this was a twentieth of each network call at batch 1."""
+        if not isinstance(k, int):
+            return self.time_mlp(timestep_embedding(k, self.cfg.d_model))
+        if torch.is_grad_enabled():
+            return self.time_mlp(timestep_embedding(torch.full((batch,), k, dtype=torch.long), self.cfg.d_model))
+        if (params := self.__dict__.get("_temb_params")) is None:  # the Parameter objects stay; a load copies into them
+            params = self.__dict__["_temb_params"] = list(self.time_mlp.parameters())
+        key = (k, batch, torch.is_inference_mode_enabled(), *[(p.data_ptr(), p._version) for p in params])
+        cache = self.__dict__.setdefault("_temb_cache", {})
+        if (temb := cache.get(key)) is None:
+            if len(cache) > 256:  # stale keys of earlier parameters
+                cache.clear()
+            temb = cache[key] = self.time_mlp(timestep_embedding(torch.full((batch,), k, dtype=torch.long), self.cfg.d_model))
+        return temb
 
     def _action_mask(self, n: int, n_slow: int, n_force: int) -> torch.Tensor:
         """(n, S + F + n): action p sees every slow token, force tokens <= p and actions <= p (same positions)."""
-        causal = self._causal(n)
-        force_vis = torch.zeros(n, n_force, dtype=torch.bool)
-        force_vis[:, :min(n, n_force)] = causal[:, :min(n, n_force)]
-        return torch.cat([torch.ones(n, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+        return group_mask(n_slow, n_force, 0, n)
 
     def denoise(self, fctx: ForceContext, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
-                cond: torch.Tensor | None = None) -> torch.Tensor:
-        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da)."""
+                cond: torch.Tensor | None = None, newest_only: bool = False) -> torch.Tensor:
+        """Predict the clean chunk from noisy a_k (B, n, Da), n <= force tokens; returns (B, n, Da), or with
+        ``newest_only`` the prediction of the last action alone, (B, 1, Da) (see ``_last_rows``)."""
         n = a_k.shape[1]
         if n > fctx.n_force:
             raise ValueError(f"action prefix {n} is longer than the {fctx.n_force} force tokens")
         x = self.action_tokens(a_k, k, mode, cond)
         mask = self._action_mask(n, fctx.n_slow, fctx.n_force)
-        for blk, kv in zip(self.blocks, fctx.kv):
-            x, _ = blk(x, kv, mask)
+        for blk, kv, last in zip(self.blocks, fctx.kv, self._last_rows(newest_only)):
+            x, _ = blk(x, kv, mask, last=last)
         return self.action_out(self.ln_out(x))  # (B, n, Da) x-prediction
 
+    def _last_rows(self, newest_only: bool) -> list[int | None]:
+        """Per block, how many final rows to compute (None: all). With ``newest_only`` the last block computes only
+        the newest action's row: every earlier block's output rows feed the keys and values of the next, but
+        nothing reads the other rows of the last one, when the caller takes only the action due now (the
+        runtime's one-call step, a DDIM's final call). The newest row is the same arithmetic, up to float
+        rounding of a one-row matrix product (about 1e-7 of the action); a sixth less work at batch 1."""
+        return [None] * (len(self.blocks) - 1) + [1 if newest_only else None]
+
     def denoise_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
-                          a_k: torch.Tensor, k: torch.Tensor | int, mode: str) -> tuple[torch.Tensor, ForceContext]:
+                          a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
+                          newest_only: bool = False) -> tuple[torch.Tensor, ForceContext]:
         """``extend_force`` and ``denoise`` fused into one pass per layer (the new force tokens and the action
         tokens are one query block), for the control loop where each step appends force tokens and then
         denoises. Same result as the two calls; half the per-layer overhead at batch 1."""
@@ -181,18 +234,16 @@ class VisualForceTransformer(nn.Module):
         m, T, n = (0 if fctx is None else fctx.n_force), xf.shape[1], a_k.shape[1]
         if n > m + T:
             raise ValueError(f"action prefix {n} is longer than the {m + T} force tokens")
-        xf = xf + self.grid_pos[self.positions(mode, m + T)[m:]] + self.type_emb[1]
+        xf = xf + self.grid_embedding(mode, m, m + T) + self.type_emb[1]
         x = torch.cat([xf, self.action_tokens(a_k, k, mode)], dim=1)  # (B, T + n, d)
         S = ctx.kv[0].k.shape[2]
-        act = self._action_mask(n, S, m + T)  # (n, S + m + T + n)
-        frc = torch.cat([torch.ones(T, S + m, dtype=torch.bool), self._causal(T), torch.zeros(T, n, dtype=torch.bool)], 1)
-        mask = torch.cat([frc, act], dim=0)
+        mask = group_mask(S, m, T, n)  # (T + n, S + m + T + n)
         prefix = ctx.kv if fctx is None else fctx.kv
         kvs = []
-        for blk, pkv in zip(self.blocks, prefix):
-            x, kv = blk(x, pkv, mask)
-            kvs.append(pkv.cat(KV(kv.k[:, :, :T], kv.v[:, :, :T])))
-        out = self.action_out(self.ln_out(x[:, T:]))
+        for blk, pkv, last in zip(self.blocks, prefix, self._last_rows(newest_only)):
+            x, kv = blk(x, pkv, mask, keep_prefix=True, last=last)
+            kvs.append(kv.head(S + m + T))  # the extended cache: a view of the attention's keys, no second copy
+        out = self.action_out(self.ln_out(x if newest_only else x[:, T:]))
         return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
 
     # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
@@ -209,19 +260,27 @@ class VisualForceTransformer(nn.Module):
 
     # ----- sampling -------------------------------------------------------------------------------
     @torch.no_grad()
-    def sample(self, fctx: ForceContext, a_K: torch.Tensor, mode: str, steps: int) -> torch.Tensor:
-        """DDIM (eta = 0) from the initial noise a_K; ``steps = 1`` is one call at k = K."""
-        return self.schedule.ddim_sample(lambda x, k: self.denoise(fctx, x, k, mode), a_K, steps)
+    def sample(self, fctx: ForceContext, a_K: torch.Tensor, mode: str, steps: int,
+               newest_only: bool = False) -> torch.Tensor:
+        """DDIM (eta = 0) from the initial noise a_K; ``steps = 1`` is one call at k = K. ``newest_only``: return
+        only the last action, (B, 1, Da), whose final call then computes only that row."""
+        last = self.schedule.ddim_timesteps(steps)[-1]  # timesteps are distinct: the final call's
+        return self.schedule.ddim_sample(lambda x, k: self.denoise(fctx, x, k, mode, newest_only=newest_only and k == last),
+                                         a_K, steps)
 
     @torch.no_grad()
     def sample_extending(self, ctx: SlowContext, fctx: ForceContext | None, wrench_new: torch.Tensor,
-                         a_K: torch.Tensor, mode: str, steps: int) -> tuple[torch.Tensor, ForceContext]:
+                         a_K: torch.Tensor, mode: str, steps: int,
+                         newest_only: bool = False) -> tuple[torch.Tensor, ForceContext]:
         """``sample`` after appending new force tokens; the first network call also appends them."""
         ts = self.schedule.ddim_timesteps(steps)
-        x0, fctx = self.denoise_extending(ctx, fctx, wrench_new, a_K, ts[0], mode)  # 1. extend + first call
+        x0, fctx = self.denoise_extending(ctx, fctx, wrench_new, a_K, ts[0], mode,  # 1. extend + first call
+                                          newest_only=newest_only and len(ts) == 1)
         x = self.schedule.ddim_step(a_K, x0, ts[0], ts[1] if len(ts) > 1 else None)
         for i, k in enumerate(ts[1:], start=1):  # 2. the remaining DDIM steps on the extended context
-            x = self.schedule.ddim_step(x, self.denoise(fctx, x, k, mode), k, ts[i + 1] if i + 1 < len(ts) else None)
+            final = i + 1 == len(ts)
+            x = self.schedule.ddim_step(x, self.denoise(fctx, x, k, mode, newest_only=newest_only and final), k,
+                                        None if final else ts[i + 1])
         return x, fctx
 
     def optimizer_groups(self, weight_decay: float) -> list[dict]:

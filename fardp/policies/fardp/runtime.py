@@ -150,4 +150,5 @@ class FARDPPolicy:
             a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps)
         else:
             a_hat = net.sample(c.fctx, a_pre, c.mode, steps)
-        return self.nz.unnormalize("action", a_hat[0, -1]).numpy().astype(np.float64)
+        # unnormalised in numpy float32, the same two roundings as in torch, without converting the statistics
+        return self.nz.unnormalize("action", a_hat[0, -1].numpy()).astype(np.float64)

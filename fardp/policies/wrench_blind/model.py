@@ -15,8 +15,8 @@ class WrenchBlindModel(ImplicitRDPModel):
     def extend_force(self, ctx, fctx, wrench_new: torch.Tensor, mode: str):
         return super().extend_force(ctx, fctx, torch.zeros_like(wrench_new), mode)
 
-    def denoise_extending(self, ctx, fctx, wrench_new: torch.Tensor, a_k, k, mode: str):
-        return super().denoise_extending(ctx, fctx, torch.zeros_like(wrench_new), a_k, k, mode)
+    def denoise_extending(self, ctx, fctx, wrench_new: torch.Tensor, a_k, k, mode: str, newest_only: bool = False):
+        return super().denoise_extending(ctx, fctx, torch.zeros_like(wrench_new), a_k, k, mode, newest_only)
 
     def diffusion_loss(self, ctx, action, wrench: torch.Tensor, mode: str, generator=None):
         return super().diffusion_loss(ctx, action, torch.zeros_like(wrench), mode, generator)
