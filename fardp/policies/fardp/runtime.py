@@ -146,8 +146,9 @@ class FARDPPolicy:
         if c.fctx is None or n > c.fctx.n_force:  # Z_fast: append the newest wrench samples' force tokens
             start = 0 if c.fctx is None else c.fctx.n_force
             wrench = self.adapter.wrench(obs, c.t_start, c.mode, n, start)
-            # FA-RDP's DDIM fuses the append into its first call; baselines with their own sampler append first
-            a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps)
+            # FA-RDP's DDIM fuses the append into its first call; baselines with their own sampler append first.
+            # Only the newest action is executed, so the sampler's final call may compute that row alone.
+            a_hat, c.fctx = net.sample_extending(c.ctx, c.fctx, wrench, a_pre, c.mode, steps, newest_only=True)
         else:
             a_hat = net.sample(c.fctx, a_pre, c.mode, steps)
         # unnormalised in numpy float32, the same two roundings as in torch, without converting the statistics
