@@ -231,3 +231,46 @@ def test_the_additive_mask_attends_as_the_boolean_one():
     (g_add,) = torch.autograd.grad(out_add.square().sum(), x)
     assert torch.equal(out_bool, out_add) and torch.equal(g_bool, g_add)
     assert not torch.equal(out_bool, blk(x, None, None)[0])  # the mask does mask
+
+
+@pytest.mark.parametrize("mode", ["h", "l"])
+def test_the_one_call_step_computes_only_new_rows_and_gives_the_full_result(mode):
+    """Control step after control step on one chunk's noise at k = K, the one-call sampler keeps the action rows'
+    K/V and computes only the new rows; the newest action equals a fresh full pass over the whole prefix (to float
+    rounding), step after step, and the force context stays the one a full pass builds."""
+    m = tiny_model()
+    tm = m.cfg.timing
+    warm = tm.force_warmup // tm.stride(mode)
+    ctx = m.encode_slow(slow_batch(B=1))
+    g = torch.Generator().manual_seed(4)
+    w = torch.randn(1, warm + 16, 6, generator=g)
+    a_K = torch.randn(1, 16, 9, generator=g)
+    rows = {"n": 0}
+    original = m.action_tokens
+
+    def counted(a, *args, **kw):
+        rows["n"] += a.shape[1]
+        return original(a, *args, **kw)
+
+    with torch.no_grad():
+        f_inc, f_full = None, None
+        for n, start in ((3, 0), (4, 3), (5, 4), (7, 5), (8, 7)):  # one row at a time, and a jump of two
+            chunk = w[:, :warm + n] if start == 0 else w[:, warm + start:warm + n]
+            rows["n"] = 0
+            m.action_tokens = counted
+            newest, f_inc = m.sample_extending(ctx, f_inc, chunk, a_K[:, :n], mode, 1, newest_only=True)
+            m.action_tokens = original
+            full, f_full = m.sample_extending(ctx, f_full, chunk, a_K[:, :n], mode, 1)
+            torch.testing.assert_close(newest, full[:, -1:], atol=1e-5, rtol=1e-5)
+            assert rows["n"] == (n if start == 0 else n - start)  # only the new action rows were embedded
+            for a, b in zip(f_inc.kv, f_full.kv):
+                torch.testing.assert_close(a.k, b.k, atol=1e-5, rtol=1e-5)
+        # another chunk's noise (or another timestep) starts afresh rather than reusing the rows
+        other = torch.randn(1, 16, 9, generator=g)
+        _, f_other = m.sample_extending(ctx, f_full, w[:, warm + 8:warm + 9], other[:, :9], mode, 1)
+        fresh, _ = m.denoise_extending(ctx, f_inc, w[:, warm + 8:warm + 9], other[:, :9], 99, mode, newest_only=True)
+        ref, _ = m.denoise_extending(ctx, f_full, w[:, warm + 8:warm + 9], other[:, :9], 99, mode)
+        torch.testing.assert_close(fresh, ref[:, -1:], atol=1e-5, rtol=1e-5)
+        at_40, _ = m.denoise_extending(ctx, f_inc, w[:, warm + 8:warm + 9], a_K[:, :9], 40, mode, newest_only=True)
+        ref_40, _ = m.denoise_extending(ctx, f_full, w[:, warm + 8:warm + 9], a_K[:, :9], 40, mode)
+        torch.testing.assert_close(at_40, ref_40[:, -1:], atol=1e-5, rtol=1e-5)

@@ -33,24 +33,27 @@ MODES = ("l", "h")
 
 
 @lru_cache(maxsize=512)  # a run meets a few dozen shapes per mode; at most a few MB
-def group_mask(n_slow: int, n_old: int, n_new: int, n_action: int) -> torch.Tensor:
+def group_mask(n_slow: int, n_old: int, n_new: int, n_action: int, n_old_action: int = 0) -> torch.Tensor:
     """The attention mask of a query block [n_new force tokens | n_action action tokens] over the keys
-    [slow | old force | new force | action], as SDPA's additive float mask (0 = may attend, -inf = may not).
-    A new force token sees every slow and old force token and the new ones up to itself; action p sees every slow
-    token, the force tokens at chunk index <= p and the actions <= p (the causal action-force mask).
+    [slow | old force | old action | new force | action], as SDPA's additive float mask (0 = may attend, -inf =
+    may not). Force tokens have chunk indices 0..n_old + n_new - 1, actions n_old_action.. (the old ones, cached
+    by the one-call sampler, come first). A new force token sees every slow and old force token and the new ones
+    up to itself; action p sees every slow token, the force tokens at chunk index <= p and the actions <= p (the
+    causal action-force mask).
 
     Built once per shape and shared (callers never write into it): at batch 1, building and converting the masks
     was a twentieth of a control step. Built outside inference mode, so that a mask first made by the runtime can
     be saved for backward by a training step later."""
     with torch.inference_mode(False):
-        n_force = n_old + n_new
         force = torch.cat([torch.ones(n_new, n_slow + n_old, dtype=torch.bool),
+                           torch.zeros(n_new, n_old_action, dtype=torch.bool),
                            torch.ones(n_new, n_new, dtype=torch.bool).tril(),
                            torch.zeros(n_new, n_action, dtype=torch.bool)], dim=1)
-        causal = torch.ones(n_action, n_action, dtype=torch.bool).tril()
-        force_vis = torch.zeros(n_action, n_force, dtype=torch.bool)
-        force_vis[:, :min(n_action, n_force)] = causal[:, :min(n_action, n_force)]
-        action = torch.cat([torch.ones(n_action, n_slow, dtype=torch.bool), force_vis, causal], dim=1)
+        p = torch.arange(n_old_action, n_old_action + n_action)[:, None]  # the action rows' chunk indices
+        action = torch.cat([torch.ones(n_action, n_slow, dtype=torch.bool), torch.arange(n_old)[None] <= p,
+                            torch.ones(n_action, n_old_action, dtype=torch.bool),
+                            torch.arange(n_old, n_old + n_new)[None] <= p,
+                            torch.ones(n_action, n_action, dtype=torch.bool).tril()], dim=1)
         return additive_mask(torch.cat([force, action], dim=0))
 
 
@@ -70,6 +73,20 @@ class ForceContext:
     n_force: int
     mode: str
     gru_state: torch.Tensor  # the wrench GRU's hidden state after the last force token, to extend causally
+    actions: "ActionCache | None" = None  # the one-call sampler's action K/V so far (``denoise_extending``)
+
+
+@dataclass
+class ActionCache:
+    """Per layer K/V of the first n action tokens of one noisy chunk at one timestep k, kept by the one-call
+    sampler between control steps. Action p's hidden states depend only on slow tokens, force tokens <= p and
+    actions <= p (the causal mask), and at a fixed (A_K, k) none of those change when later tokens arrive: so the
+    next step computes only its new rows, as the force cache does for force tokens."""
+
+    kv: list[KV]
+    n: int
+    k: int
+    a_key: tuple  # (storage, batch) of the noisy chunk the rows came from: another chunk is not reused
 
 
 class VisualForceTransformer(nn.Module):
@@ -170,15 +187,16 @@ class VisualForceTransformer(nn.Module):
 
     # ----- 3. action tokens -----------------------------------------------------------------------
     def action_tokens(self, a_k: torch.Tensor, k: torch.Tensor | int, mode: str,
-                      cond: torch.Tensor | None = None) -> torch.Tensor:
+                      cond: torch.Tensor | None = None, start: int = 0) -> torch.Tensor:
         """Noisy chunk (B, n, Da) + timestep k -> action tokens (B, n, d) at the mode's grid positions.
         ``k`` may be a float tensor (continuous time); ``cond`` (B, d) is an extra embedding added to the
-        timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval)."""
+        timestep embedding (baselines that condition on a second time, e.g. MeanFlow's interval). ``start``: the
+        rows are chunk indices start..start + n - 1."""
         B, n, _ = a_k.shape
         temb = self.time_embedding(k, B)  # (B, d)
         if cond is not None:
             temb = temb + cond
-        return self.action_in(a_k) + self.grid_embedding(mode, 0, n) + self.type_emb[2] + temb[:, None]
+        return self.action_in(a_k) + self.grid_embedding(mode, start, start + n) + self.type_emb[2] + temb[:, None]
 
     def time_embedding(self, k: torch.Tensor | int, batch: int) -> torch.Tensor:
         """time_mlp(sinusoid(k)), (batch, d). Without autograd (sampling) the embedding of an integer timestep is
@@ -229,22 +247,48 @@ class VisualForceTransformer(nn.Module):
                           newest_only: bool = False) -> tuple[torch.Tensor, ForceContext]:
         """``extend_force`` and ``denoise`` fused into one pass per layer (the new force tokens and the action
         tokens are one query block), for the control loop where each step appends force tokens and then
-        denoises. Same result as the two calls; half the per-layer overhead at batch 1."""
+        denoises. Same result as the two calls; half the per-layer overhead at batch 1.
+
+        With ``newest_only`` (the runtime's one-call step: it executes the newest action) the returned context also
+        keeps the action tokens' K/V (``ActionCache``), and a later call on a longer prefix of the same noisy chunk
+        at the same k computes only the new action rows: at a control step, one force and one action row instead
+        of all n + 1. The newest action is the same arithmetic up to float rounding of smaller matrix products."""
         xf, state = self.force_encoders[mode](wrench_new, None if fctx is None else fctx.gru_state)  # (B, T, d)
         m, T, n = (0 if fctx is None else fctx.n_force), xf.shape[1], a_k.shape[1]
         if n > m + T:
             raise ValueError(f"action prefix {n} is longer than the {m + T} force tokens")
         xf = xf + self.grid_embedding(mode, m, m + T) + self.type_emb[1]
-        x = torch.cat([xf, self.action_tokens(a_k, k, mode)], dim=1)  # (B, T + n, d)
         S = ctx.kv[0].k.shape[2]
+        a_key = (a_k.untyped_storage().data_ptr(), a_k.storage_offset(), a_k.shape[0])
+        cache = fctx.actions if (newest_only and fctx is not None and isinstance(k, int)) else None
+        if cache is not None and cache.k == k and cache.a_key == a_key and cache.n < n:
+            return self._extend_with_actions(fctx, cache, xf, state, a_k, k, mode)
+        x = torch.cat([xf, self.action_tokens(a_k, k, mode)], dim=1)  # (B, T + n, d)
         mask = group_mask(S, m, T, n)  # (T + n, S + m + T + n)
         prefix = ctx.kv if fctx is None else fctx.kv
-        kvs = []
+        kvs, akv = [], []
         for blk, pkv, last in zip(self.blocks, prefix, self._last_rows(newest_only)):
             x, kv = blk(x, pkv, mask, keep_prefix=True, last=last)
             kvs.append(kv.head(S + m + T))  # the extended cache: a view of the attention's keys, no second copy
+            akv.append(KV(kv.k[:, :, S + m + T:], kv.v[:, :, S + m + T:]))
         out = self.action_out(self.ln_out(x if newest_only else x[:, T:]))
-        return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state)
+        actions = ActionCache(akv, n, k, a_key) if (newest_only and isinstance(k, int)) else None
+        return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state, actions=actions)
+
+    def _extend_with_actions(self, fctx: ForceContext, cache: ActionCache, xf: torch.Tensor, state: torch.Tensor,
+                             a_k: torch.Tensor, k: int, mode: str) -> tuple[torch.Tensor, ForceContext]:
+        """The fused call on the new rows only: keys [slow | old force | cached actions | new force | new actions]."""
+        S, m, T, a0, n = fctx.n_slow, fctx.n_force, xf.shape[1], cache.n, a_k.shape[1]
+        x = torch.cat([xf, self.action_tokens(a_k[:, a0:], k, mode, start=a0)], dim=1)  # (B, T + n - a0, d)
+        mask = group_mask(S, m, T, n - a0, a0)
+        kvs, akv = [], []
+        for blk, fkv, ckv, last in zip(self.blocks, fctx.kv, cache.kv, self._last_rows(True)):
+            x, own = blk(x, fkv.cat(ckv), mask, last=last)
+            kvs.append(fkv.cat(own.head(T)))
+            akv.append(ckv.cat(KV(own.k[:, :, T:], own.v[:, :, T:])))
+        out = self.action_out(self.ln_out(x))
+        return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state,
+                                 actions=ActionCache(akv, n, k, cache.a_key))
 
     # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
     def diffusion_loss(self, ctx: SlowContext, action: torch.Tensor, wrench: torch.Tensor, mode: str,
