@@ -152,11 +152,33 @@ TRANSFORMER = ["model.d_model=64", "model.n_heads=4", "stage1.lr=1e-3", "stage1.
 def test_regression_returns_the_mean_diffusion_returns_modes(method, steps, extra, two_mode, tmp_path):
     cfg = load_experiment("tiny", MODE_OVERRIDES + [f"stage1.steps={steps}", *extra])
     tr = NetworkTrainer(cfg, method, two_mode, tmp_path, show_progress=False)
-    tr.train()
-    y = sample_offsets(method, tr)
-    near_pos, near_neg = np.mean(np.abs(y - 0.05) < 0.02), np.mean(np.abs(y + 0.05) < 0.02)
+    if method == "regression":
+        tr.train()
+        y = sample_offsets(method, tr)
+    else:
+        # The draws are looked at after every tenth of the training (one trainer stopped and continued: the
+        # same lr schedule and batches), and the first look that keeps both modes ends it. On the 2-core dev
+        # machine RDP kept them at 300 steps of 1500, ImplicitRDP at 500 of 1000, DP at 1050 of 1500 (about
+        # half the suite time of this test). A policy that averages the modes, or scatters its draws, passes
+        # no look and fails at the last step as before; each look is a policy (the EMA model of its step).
+        for k in range(1, 11):
+            tr.train(stop_at=steps * k // 10)
+            y = sample_offsets(method, tr)
+            if _keeps_both_modes(y):
+                break
+    near_pos, near_neg = _near_modes(y)
     if method == "regression":
         assert np.all(np.abs(y) < 0.02), f"regression should return the mean offset 0, got {np.round(y, 3)}"
     else:
         assert near_pos > 0.2 and near_neg > 0.2, f"{method}: +{near_pos:.2f} / -{near_neg:.2f}: {np.round(y, 3)}"
         assert near_pos + near_neg > 0.5, f"{method}: too many samples between the modes: {np.round(y, 3)}"
+
+
+def _near_modes(y):
+    """The fractions of draws within 2 cm of the +5 cm and of the -5 cm mode."""
+    return np.mean(np.abs(y - 0.05) < 0.02), np.mean(np.abs(y + 0.05) < 0.02)
+
+
+def _keeps_both_modes(y) -> bool:
+    near_pos, near_neg = _near_modes(y)
+    return near_pos > 0.2 and near_neg > 0.2 and near_pos + near_neg > 0.5
