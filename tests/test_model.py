@@ -274,3 +274,19 @@ def test_the_one_call_step_computes_only_new_rows_and_gives_the_full_result(mode
         at_40, _ = m.denoise_extending(ctx, f_inc, w[:, warm + 8:warm + 9], a_K[:, :9], 40, mode, newest_only=True)
         ref_40, _ = m.denoise_extending(ctx, f_full, w[:, warm + 8:warm + 9], a_K[:, :9], 40, mode)
         torch.testing.assert_close(at_40, ref_40[:, -1:], atol=1e-5, rtol=1e-5)
+
+
+def test_the_one_call_cache_never_serves_rows_of_other_noise():
+    """The cached action rows belong to one noisy chunk: noise written anew into the same tensor (or drawn into a
+    freed tensor's memory, which the cache holds so the address cannot come back) gets the full result."""
+    m = tiny_model()
+    ctx, f, w1, _ = _chunk_state(m, "h", n=6)
+    noise = torch.randn(1, 16, 9)
+    w = torch.randn(1, 1, 6)
+    with torch.no_grad():
+        _, f_inc = m.denoise_extending(ctx, f, w1, noise[:, :6], 99, "h", newest_only=True)
+        noise.normal_()  # the same memory, other noise
+        got, _ = m.denoise_extending(ctx, f_inc, w, noise[:, :7], 99, "h", newest_only=True)
+        ref, _ = m.denoise_extending(ctx, f_inc, w, noise[:, :7], 99, "h")
+        torch.testing.assert_close(got, ref[:, -1:], atol=1e-5, rtol=1e-5)
+        assert f_inc.actions.storage.data_ptr() == noise.untyped_storage().data_ptr()  # held by the cache

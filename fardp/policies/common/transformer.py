@@ -86,7 +86,15 @@ class ActionCache:
     kv: list[KV]
     n: int
     k: int
-    a_key: tuple  # (storage, batch) of the noisy chunk the rows came from: another chunk is not reused
+    a_key: tuple  # where the noisy chunk's rows live (``noise_key``): another chunk's noise is never reused
+    storage: object = None  # that memory, held so that no other tensor can be allocated at its address
+
+
+def noise_key(a_k: torch.Tensor) -> tuple:
+    """Identifies the noisy chunk a prefix is a view of: its memory, offset, batch, strides and, outside inference
+    mode, its version (a write into it is seen). The cache holds the memory, so the address stays its own."""
+    version = None if a_k.is_inference() else a_k._version
+    return (a_k.untyped_storage().data_ptr(), a_k.storage_offset(), a_k.shape[0], a_k.stride(), version)
 
 
 class VisualForceTransformer(nn.Module):
@@ -259,7 +267,7 @@ class VisualForceTransformer(nn.Module):
             raise ValueError(f"action prefix {n} is longer than the {m + T} force tokens")
         xf = xf + self.grid_embedding(mode, m, m + T) + self.type_emb[1]
         S = ctx.kv[0].k.shape[2]
-        a_key = (a_k.untyped_storage().data_ptr(), a_k.storage_offset(), a_k.shape[0])
+        a_key = noise_key(a_k)
         cache = fctx.actions if (newest_only and fctx is not None and isinstance(k, int)) else None
         if cache is not None and cache.k == k and cache.a_key == a_key and cache.n < n:
             return self._extend_with_actions(fctx, cache, xf, state, a_k, k, mode)
@@ -272,7 +280,7 @@ class VisualForceTransformer(nn.Module):
             kvs.append(kv.head(S + m + T))  # the extended cache: a view of the attention's keys, no second copy
             akv.append(KV(kv.k[:, :, S + m + T:], kv.v[:, :, S + m + T:]))
         out = self.action_out(self.ln_out(x if newest_only else x[:, T:]))
-        actions = ActionCache(akv, n, k, a_key) if (newest_only and isinstance(k, int)) else None
+        actions = ActionCache(akv, n, k, a_key, a_k.untyped_storage()) if (newest_only and isinstance(k, int)) else None
         return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state, actions=actions)
 
     def _extend_with_actions(self, fctx: ForceContext, cache: ActionCache, xf: torch.Tensor, state: torch.Tensor,
@@ -288,7 +296,7 @@ class VisualForceTransformer(nn.Module):
             akv.append(ckv.cat(KV(own.k[:, :, T:], own.v[:, :, T:])))
         out = self.action_out(self.ln_out(x))
         return out, ForceContext(kv=kvs, n_slow=S, n_force=m + T, mode=mode, gru_state=state,
-                                 actions=ActionCache(akv, n, k, cache.a_key))
+                                 actions=ActionCache(akv, n, k, cache.a_key, cache.storage))
 
     # ----- training loss (paper Eq. 2-4) -----------------------------------------------------------
     def diffusion_loss(self, ctx: SlowContext, action: torch.Tensor, wrench: torch.Tensor, mode: str,
