@@ -8,8 +8,9 @@ idle connections back. ``Engine.dispose`` is safe for engines still in use: conn
 their work, and the next checkout opens a fresh pool.
 
 The engines are found through a weak set that every engine joins when it first connects (an engine that
-never connected holds no connection), not by walking ``gc.get_objects()``: that walk cost 0.3-1.3 s after
-each lab test (half of tests/backend/test_lab_api.py's time), more as the heap of a full run grows.
+never connected holds no connection), not by walking ``gc.get_objects()``: that walk cost about 0.2 s of CPU
+after each lab test (tests/backend/test_lab_api.py on SQLite and PostgreSQL: 43 s -> 26 s of CPU), more as the
+heap of a full run grows.
 """
 from __future__ import annotations
 
