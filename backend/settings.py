@@ -28,6 +28,9 @@ class Settings(BaseSettings):
     artifact_timeout_s: float = 10.0  # connect/read timeout of one store request (a store that is down fails fast)
     # Where a worker runs its jobs (its own disk). Default: <artifact root>/jobs/<id>/work, as on one machine
     scratch_dir: Path | None = None
+    # keep a job's scratch folder after the job ends (for debugging on the worker): by default a worker with a scratch
+    # folder of its own removes it once the job is done, failed or cancelled, everything being in the store
+    keep_scratch: bool = False
     worker_host: str | None = None  # the host name a worker records (default: socket.gethostname())
     # the queues the worker serves (fardp-lab worker --queues sets it), comma-separated; default: FARDP_QUEUE
     worker_queues: str | None = None
@@ -100,6 +103,12 @@ class Settings(BaseSettings):
     @property
     def resolved_artifact_url(self) -> str:
         return self.artifact_url or self.resolved_artifact_root.as_uri()
+
+    @property
+    def scratch_is_run_folder(self) -> bool:
+        """No scratch folder of its own: the job runs in the run folder under the artifact root (the embedded
+        default), which stays after the job."""
+        return self.scratch_dir is None
 
     def job_workdir(self, job_id: int) -> Path:
         """The run folder a worker of this machine runs ``job_id`` in (its scratch)."""

@@ -224,13 +224,21 @@ def test_a_job_killed_with_its_machine_resumes_on_another_from_the_stored_checkp
 
 
 def test_from_job_across_machines_without_a_shared_disk(lab, machines):
+    from sqlalchemy import select
+
+    from backend.artifacts.models import RunFile
+    from backend.artifacts.store import ArtifactStore
+
     a = machines("host-a", LAB_TEST_STEPS="20", LAB_TEST_STANDIN_DEMOS="1")
     src = submit(lab, stages=["demos", STAGE])
     assert wait_for(lab, src, lambda j: j["status"] not in ("queued", "running"))["status"] == "succeeded"
-    src_demos = (a.scratch / "jobs" / str(src) / "work" / "demos" / "demos.zarr" / "episode_0" / "actions.bin")
-    want = src_demos.read_bytes()
+    assert not (a.scratch / "jobs" / str(src)).exists(), "a finished job's scratch is removed"
+    rel = "demos/demos.zarr/episode_0/actions.bin"
+    with lab.app.state.session_factory() as s:
+        row = s.scalar(select(RunFile).where(RunFile.job_id == src, RunFile.path == rel))
+    want = ArtifactStore.from_settings(lab.settings).fetch(row.key, row.sha256, lab.tmp / "src-actions.bin").read_bytes()
     a.kill()  # its disk too
-    b = machines("host-b", LAB_TEST_STEPS="20")
+    b = machines("host-b", LAB_TEST_STEPS="20", FARDP_KEEP_SCRATCH="1")  # kept, to look at what it fetched
     new = submit(lab, stages=[LOOP_STAGE], from_job=src)
     job = wait_for(lab, new, lambda j: j["status"] not in ("queued", "running"))
     assert job["status"] == "succeeded", (job, _logs(lab))

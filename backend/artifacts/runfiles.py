@@ -3,8 +3,10 @@ docs/service/deploy.md).
 
 A worker runs a job in a folder on its own disk (its scratch). Whenever the stage has written something a later
 attempt needs (a checkpoint, a trial record, a stage's ``DONE.json`` and files, the run's ``config.yaml``) the
-worker pushes the folder: each new or changed file goes to the store as a content-addressed object and its row in
-``run_files`` (path -> key, sha256) is updated, in the same transaction that checks the worker still owns the job.
+worker pushes the folder: each new or changed file goes to the store as a content-addressed object (all of them in
+one batch, with no database transaction open: an upload may be slow, and SQLite has one writer at a time), then
+its row in ``run_files`` (path -> key, sha256) is updated in a short transaction that checks the worker still owns
+the job.
 A worker that claims the job later (a retry, a takeover after a SIGKILL, another machine) pulls it: the scratch
 folder becomes what the store holds (missing or changed files fetched and checked against their sha256, files
 the store does not list removed), so the stage resumes from the last stored checkpoint, exactly where any other
@@ -17,6 +19,7 @@ store is a local folder. Nothing ever links into another worker's scratch.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 from sqlalchemy import delete, select
@@ -28,6 +31,17 @@ from backend.artifacts.models import RunFile
 
 # what atomic writes leave while they run (fardp's .x.tmp-<pid>, this module's .x.fetch-<id>.tmp): never pushed
 TEMP = re.compile(r"^\..+\.tmp(-\d+)?$|\.part$")
+
+
+@dataclass
+class Upload:
+    """Files stored by :meth:`RunFolderSync.upload`, to be listed by :meth:`RunFolderSync.record`."""
+    files: dict[str, tuple[tuple[str, str, int], tuple[int, int]]]  # path -> ((key, sha256, size), (size, mtime))
+    keep: set[str]  # every path the folder has now (files and from_job links): the others leave the list
+
+
+def listed_paths(session: Session, job_id: int) -> set[str]:
+    return set(session.scalars(select(RunFile.path).where(RunFile.job_id == job_id)))
 
 
 def rows(session: Session, job_id: int) -> list[RunFile]:
@@ -55,37 +69,50 @@ class RunFolderSync:
             out[path.relative_to(self.workdir).as_posix()] = path
         return out
 
-    def push(self, session: Session, known: dict[str, tuple[str, str, int]] | None = None) -> int:
-        """Store the files that are new or changed since the last push and record them in ``session`` (the caller
-        commits, after checking it still owns the job). ``known``: path -> (key, sha256, size) of files already in
-        the store (a checkpoint just registered). Returns how many files were stored."""
-        known = known or {}
-        existing = {r.path: r for r in rows(session, self.job_id)}
-        n = 0
+    def upload(self, listed: set[str], checkpoints: tuple[str, ...] = ()) -> "Upload":
+        """Store the files that are new or changed since the last push (``listed``: the paths the store lists for
+        the job now, read by the caller; a file it does not list is stored again). No database session is open:
+        an upload may take long, and a write transaction held meanwhile would block every other writer (SQLite
+        has one writer at a time). ``checkpoints``: paths of checkpoints the stage has just reported, stored
+        under ``checkpoints/`` (where their registered rows point). The files go in one batch
+        (``ArtifactStore.put_files``: concurrent PUTs on S3)."""
         local = self._local_files()
+        todo: list[tuple[str, Path, tuple[int, int]]] = []
         for rel, path in sorted(local.items()):
             try:
                 st = path.stat()
             except FileNotFoundError:
                 continue
             stamp = (st.st_size, st.st_mtime_ns)
-            if self._pushed.get(rel) == stamp and rel in existing:
-                continue
-            key, sha, size = known.get(rel) or self.store.put_file(path, prefix="objects")
+            if self._pushed.get(rel) != stamp or rel not in listed or rel in checkpoints:
+                todo.append((rel, path, stamp))
+        stored = self.store.put_files([(path, "checkpoints" if rel in checkpoints else "objects")
+                                       for rel, path, _ in todo])
+        files = {rel: (put, stamp) for (rel, _, stamp), put in zip(todo, stored)}
+        links = {p.relative_to(self.workdir).as_posix() for p in self.workdir.rglob("*") if p.is_symlink()}
+        return Upload(files=files, keep=set(local) | links)
+
+    def record(self, session: Session, up: "Upload") -> int:
+        """List an upload's files in ``session`` (the caller commits, after checking it still owns the job, then
+        calls :meth:`committed`); paths the folder no longer has leave the list. Returns how many were listed."""
+        existing = {r.path: r for r in rows(session, self.job_id)}
+        for rel, ((key, sha, size), _) in sorted(up.files.items()):
             row = existing.get(rel)
             if row is None:
                 session.add(RunFile(job_id=self.job_id, path=rel, key=key, sha256=sha, size_bytes=size,
                                     updated_at=utcnow()))
             elif row.sha256 != sha:
                 row.key, row.sha256, row.size_bytes, row.updated_at = key, sha, size, utcnow()
-            self._pushed[rel] = stamp
-            n += 1
-        links = {p.relative_to(self.workdir).as_posix() for p in self.workdir.rglob("*") if p.is_symlink()}
-        gone = [rel for rel in existing if rel not in local and rel not in links]
+        gone = [rel for rel in existing if rel not in up.keep]
         if gone:  # removed by the stage since: the store's folder follows
             session.execute(delete(RunFile).where(RunFile.job_id == self.job_id, RunFile.path.in_(gone)))
         session.flush()
-        return n
+        return len(up.files)
+
+    def committed(self, up: "Upload") -> None:
+        """The upload's rows are committed: its files count as pushed (a push whose commit failed is redone)."""
+        for rel, (_, stamp) in up.files.items():
+            self._pushed[rel] = stamp
 
     def pull(self, session: Session, link_prefixes: tuple[str, ...] = ()) -> int:
         """Make the scratch folder what the store holds; returns how many files were fetched or linked. Files

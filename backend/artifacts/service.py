@@ -6,17 +6,16 @@ from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
 from backend.artifacts.models import Checkpoint
-from backend.artifacts.store import ArtifactStore
 from backend.db import utcnow
 from backend.errors import get_or_404
 
 
-def register(session: Session, store: "ArtifactStore | Path", job_id: int | None, workdir: Path, path: Path,
+def register(session: Session, stored: tuple[str, str, int], job_id: int | None, workdir: Path, path: Path,
              meta: dict) -> Checkpoint:
-    """Store a checkpoint a stage has finished writing and register it (once per content). ``store``: the artifact
-    store (a folder path stands for a folder store)."""
-    store = store if isinstance(store, ArtifactStore) else ArtifactStore(str(store))
-    rel, sha, size = store.put_file(Path(path), prefix="checkpoints")
+    """Register a checkpoint a stage has finished writing, once per content. ``stored``: (key, sha256, size) of
+    its copy in the artifact store, put before this transaction (``ArtifactStore.put_file`` / ``put_files``):
+    no upload runs while the session may hold a write lock."""
+    rel, sha, size = stored
     existing = session.scalar(select(Checkpoint).where(Checkpoint.job_id == job_id, Checkpoint.sha256 == sha))
     if existing is not None:
         return existing

@@ -25,6 +25,9 @@ import uuid
 from pathlib import Path
 
 CHUNK = 1 << 20
+SMALL = 8 << 20  # an object store's files up to this size are PUT from memory, a batch at a time (put_files)
+BATCH_BYTES = 64 << 20  # at most this much of them held in memory at once
+FETCH_BLOCK = 16 << 20  # an object store read fetches this much per request (one GET for most checkpoints)
 
 
 class StoreError(OSError):
@@ -108,6 +111,43 @@ class ArtifactStore:
             raise self._wrap(e, f"writing {key}") from e
         return key, sha, size
 
+    def put_files(self, items: list[tuple[Path, str]]) -> list[tuple[str, str, int]]:
+        """Store several files at once (``items``: (path, prefix)); returns (key, sha256, size) for each, in order.
+
+        On an object store a small file (up to ``SMALL`` bytes) is read once, hashed from those bytes and PUT from
+        them, all of a batch concurrently (fsspec's ``pipe``, one request per object, in flight together): the
+        object's bytes are the bytes its key names, even if the file is replaced meanwhile, and a PUT of bytes the
+        store already holds rewrites the same content, so no look-up comes first. A larger file goes through
+        :meth:`put_file` (a look-up, then a PUT or multipart upload only if the store lacks it)."""
+        if self.local_root is not None:
+            return [self._put_local(Path(src), prefix) for src, prefix in items]
+        out: list[tuple[str, str, int] | None] = [None] * len(items)
+        batch: dict[str, bytes] = {}
+        held = 0
+        for i, (src, prefix) in enumerate(items):
+            src = Path(src)
+            if src.stat().st_size > SMALL:
+                out[i] = self.put_file(src, prefix)
+                continue
+            data = src.read_bytes()
+            sha = hashlib.sha256(data).hexdigest()
+            key = content_key(prefix, sha, src)
+            out[i] = (key, sha, len(data))
+            batch[self._full(key)] = data
+            held += len(data)
+            if held >= BATCH_BYTES:  # a bounded amount of memory per batch
+                self._pipe(batch)
+                batch, held = {}, 0
+        if batch:
+            self._pipe(batch)
+        return out  # type: ignore[return-value]
+
+    def _pipe(self, blobs: dict[str, bytes]) -> None:
+        try:
+            self.fs.pipe(blobs)  # concurrent PUTs; each object appears whole or not at all
+        except Exception as e:  # noqa: BLE001 - named and classified for the job's message
+            raise self._wrap(e, f"writing {len(blobs)} object(s)") from e
+
     def _exists_remote(self, key: str, size: int) -> bool:
         try:
             return int(self.fs.info(self._full(key)).get("size", -1)) == size
@@ -177,7 +217,7 @@ class ArtifactStore:
         try:
             try:
                 src = open(self.local_root / key, "rb") if self.local_root is not None else self.fs.open(
-                    self._full(key), "rb", block_size=CHUNK)
+                    self._full(key), "rb", block_size=FETCH_BLOCK)
             except FileNotFoundError:
                 raise FileNotFoundError(f"artifact store {self.url} has no object {key} (deleted?)") from None
             with src as fin, open(tmp, "wb") as fout:

@@ -63,6 +63,10 @@ def validate(session: Session, body: JobCreate, settings) -> tuple[str, dict]:
     known = [s for s in body.stages if s in pipeline.STAGE_ORDER]
     if known != sorted(known, key=pipeline.STAGE_ORDER.index):
         raise AppError(f"stages: must follow the pipeline order {' -> '.join(pipeline.STAGE_ORDER)}", 422, "stages")
+    for stage in body.stage_queues:  # a queue for a stage the job does not run would be silently ignored
+        if stage not in body.stages:
+            raise AppError(f"stage_queues: {stage!r} is not a stage this job runs (its stages: "
+                           f"{', '.join(body.stages)})", 422, f"stage_queues.{stage}")
     if unread := pipeline.unread_override(body.stages, body.overrides):  # accepted, it would be silently ignored
         raise AppError(f"overrides: {unread[1]}", 422, "overrides",
                        extra={"errors": [{"override": None, "key": unread[0], "msg": unread[1]}]})

@@ -11,6 +11,7 @@ import json
 import logging
 import os
 import re
+import shutil
 import socket
 import threading
 import time
@@ -144,6 +145,7 @@ class JobRunner:
         self.cancel = False
         self.stopping = False  # the worker is shutting down: stop the stage, requeue the job
         self.dispatcher = None  # what requeues after a stop (default: the lab's Celery app)
+        self._store_failed = False  # the store failed this attempt: the scratch may hold what it lacks
         self._last_cancel_check = 0.0
         self._last_flush = 0.0
         self._dirty: dict = {}
@@ -260,17 +262,26 @@ class JobRunner:
         self._maybe_flush()
 
     def on_checkpoint(self, path: Path, meta: dict) -> None:
-        """The stage has written ``path`` atomically; copy it into the store, then register it."""
+        """The stage has written ``path`` atomically; copy it into the store (with the run folder's other new
+        files), then register it. The upload runs before the transaction, never inside it (``_upload``)."""
         self._ensure_owned()
         meta = {"stage": self._stages[self._stage_pos], **(meta or {})}
+        path = Path(path)
+        try:
+            rel = path.resolve().relative_to(self.workdir.resolve()).as_posix()
+        except ValueError:
+            rel = None  # a checkpoint outside the run folder: stored on its own
+        # the run folder in the store follows at once: a worker that resumes the job starts from this step
+        up = self._upload(checkpoints=(rel,) if rel else ())
+        stored = up.files[rel][0] if rel in up.files else self.store.put_file(path, prefix="checkpoints")
         with self.sf() as s:
             self._check_owned(s)
-            row = artifacts.register(s, self.store, self.job_id, self.workdir, Path(path), meta)
+            row = artifacts.register(s, stored, self.job_id, self.workdir, path, meta)
             line = f"checkpoint {row.id}: {row.source_path} sha256={row.sha256[:12]}"
-            # the run folder in the store follows at once: a worker that resumes the job starts from this step
-            self.sync.push(s, known={row.source_path: (row.path, row.sha256, row.size_bytes)})
+            self.sync.record(s, up)
             stale = retention.prune(s, self.job_id, row.stage, self.settings.keep_checkpoints)
             s.commit()
+        self.sync.committed(up)
         retention.remove_files(self.store, stale)  # after the commit: no row points at a gone object
         self.on_log(line + (f" ({len(stale)} older one(s) removed, keep_checkpoints={self.settings.keep_checkpoints})"
                             if stale else ""))
@@ -278,11 +289,13 @@ class JobRunner:
     def on_trial(self, path: Path) -> None:
         self._ensure_owned()
         record = TrialRecord.load(path)
+        up = self._upload()  # the record file with it: a resumed eval finds it done
         with self.sf() as s:
             self._check_owned(s)
             trials.ingest_record(s, record, self.job_id, self.experiment_id)
-            self.sync.push(s)  # the record file with it: a resumed eval finds it done
+            self.sync.record(s, up)
             s.commit()
+        self.sync.committed(up)
 
     def _check_owned(self, s: Session) -> None:
         """Inside a write transaction: raise (and remember) when the row no longer belongs to this attempt."""
@@ -290,12 +303,25 @@ class JobRunner:
             self.lost = True
             raise pipeline.Cancelled()
 
+    def _upload(self, checkpoints: tuple[str, ...] = ()) -> sync.Upload:
+        """The run folder's new and changed files to the store, with no transaction open: an upload can take
+        seconds to minutes (a large checkpoint, a slow link), and SQLite has one writer at a time, so a write
+        lock held meanwhile would stall every other worker's and the API's writes. The rows follow in a short
+        transaction (``sync.record``) that checks this attempt still owns the job; objects are content-addressed,
+        so one stored by an attempt that then finds it lost the job is harmless."""
+        self._ensure_owned()
+        with self.sf() as s:  # a read, closed before the upload
+            listed = sync.listed_paths(s, self.job_id)
+        return self.sync.upload(listed, checkpoints)
+
     def push(self) -> None:
         """The run folder's new and changed files to the store, recorded while this attempt owns the job."""
+        up = self._upload()
         with self.sf() as s:
             self._check_owned(s)
-            self.sync.push(s)
+            self.sync.record(s, up)
             s.commit()
+        self.sync.committed(up)
 
     def _ensure_owned(self) -> None:
         """A worker that lost its job (reaped while presumed dead) registers nothing more."""
@@ -396,10 +422,25 @@ class JobRunner:
         beat = threading.Thread(target=self._heartbeat, args=(stop,), name=f"heartbeat-{self.job_id}", daemon=True)
         beat.start()
         try:
-            return self._run_stages()
+            outcome = self._run_stages()
         finally:
             stop.set()
             beat.join(timeout=5)
+        if outcome in ("succeeded", "failed", "cancelled"):
+            self._remove_scratch()
+        return outcome
+
+    def _remove_scratch(self) -> None:
+        """The job has ended (done, failed for good, cancelled) and its run is in the store: this worker's scratch
+        copy goes, or a worker's disk fills with every job it ever ran. Kept when the scratch is the run folder
+        (the embedded default, no FARDP_SCRATCH_DIR) or FARDP_KEEP_SCRATCH is set. Not after "lost", "requeued"
+        or "handed off": the job goes on, maybe on this machine, whose copy then spares a fetch (its pull checks
+        every file's sha256 anyway)."""
+        if self.settings.scratch_is_run_folder or self.settings.keep_scratch or self._store_failed:
+            return  # (a store that failed the last attempt may lack the newest files: the scratch stays for a rescue)
+        job_dir = self.workdir.parent  # <scratch>/jobs/<id>: the run folder ("work") and nothing of another job
+        shutil.rmtree(job_dir, ignore_errors=True)
+        log.info("job %s: scratch %s removed", self.job_id, job_dir)
 
     def _fetch_run_folder(self) -> None:
         """The scratch folder becomes the run as stored: this job's own files (an earlier attempt's, on any
@@ -447,6 +488,7 @@ class JobRunner:
         """The store could not be reached: this attempt fails, saying so, and the job is retried as the next
         attempt while attempts remain (nothing half-written: objects appear whole or not at all, and the rows of
         a push that failed were never committed)."""
+        self._store_failed = True
         nxt = self.attempt + 1
         what = f"{type(e).__name__}: {e}"[:1500]
         self.on_log(f"attempt {self.attempt} failed on {self.worker}: {what}")  # the log keeps it past the next claim
