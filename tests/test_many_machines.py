@@ -232,11 +232,14 @@ def test_from_job_across_machines_without_a_shared_disk(lab, machines):
     a = machines("host-a", LAB_TEST_STEPS="20", LAB_TEST_STANDIN_DEMOS="1")
     src = submit(lab, stages=["demos", STAGE])
     assert wait_for(lab, src, lambda j: j["status"] not in ("queued", "running"))["status"] == "succeeded"
+    deadline = time.monotonic() + 15  # removed just after the job's end is recorded
+    while (a.scratch / "jobs" / str(src)).exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
     assert not (a.scratch / "jobs" / str(src)).exists(), "a finished job's scratch is removed"
     rel = "demos/demos.zarr/episode_0/actions.bin"
     with lab.app.state.session_factory() as s:
         row = s.scalar(select(RunFile).where(RunFile.job_id == src, RunFile.path == rel))
-    want = ArtifactStore.from_settings(lab.settings).fetch(row.key, row.sha256, lab.tmp / "src-actions.bin").read_bytes()
+    want = ArtifactStore.from_settings(lab.settings).fetch(row.key, row.sha256, lab.tmp / "src.bin").read_bytes()
     a.kill()  # its disk too
     b = machines("host-b", LAB_TEST_STEPS="20", FARDP_KEEP_SCRATCH="1")  # kept, to look at what it fetched
     new = submit(lab, stages=[LOOP_STAGE], from_job=src)

@@ -62,7 +62,10 @@ class ArtifactStore:
             self.base = str(self.local_root)
         else:
             self.local_root = None
-            options: dict = {"skip_instance_cache": True, "use_listings_cache": False}
+            # fsspec's instance cache: one client per (URL, options) and process (fsspec drops it in a forked child),
+            # so a job's or a request's store does not build a new S3 client (a fraction of a second each); listings
+            # are not cached (another worker writes the same store)
+            options: dict = {"use_listings_cache": False}
             if protocol == "s3":
                 # a store that is down fails an attempt within seconds, not after botocore's long retry ladder
                 options.update(config_kwargs={"connect_timeout": timeout_s, "read_timeout": timeout_s,
