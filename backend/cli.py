@@ -31,10 +31,17 @@ def _settings(args) -> Settings:
     # --data-dir wins over FARDP_DATA_DIR; children inherit it through the environment.
     if getattr(args, "data_dir", None):
         os.environ["FARDP_DATA_DIR"] = str(Path(args.data_dir).resolve())
+    from pydantic import ValidationError
+
     from backend.settings import get_settings
 
     get_settings.cache_clear()
-    return get_settings()
+    try:
+        return get_settings()
+    except ValidationError as e:  # a bad FARDP_* setting: one line each, naming it, instead of a traceback
+        lines = [f"FARDP_{'_'.join(map(str, err['loc'])).upper()}: {err['msg']}".replace("Value error, ", "")
+                 for err in e.errors()]
+        raise SystemExit("fardp-lab: bad setting(s):\n  " + "\n  ".join(lines)) from None
 
 
 def prepare(settings: Settings) -> str | None:

@@ -9,8 +9,14 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
+import re
+
 from pydantic_settings import BaseSettings, SettingsConfigDict
-from pydantic import Field
+from pydantic import Field, field_validator
+
+from fardp.vocabulary.stages import STAGE_ORDER
+
+QUEUE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,99}$")  # as a job's queue (backend.jobs.schemas.QueueName)
 
 
 class Settings(BaseSettings):
@@ -55,6 +61,20 @@ class Settings(BaseSettings):
     events_max_per_user: int = Field(10, ge=1)
     events_max_concurrent: int = Field(100, ge=1)
     events_db_threads: int = Field(4, ge=1)  # threads the open /events streams share for their database reads
+
+    @field_validator("stage_queues")
+    @classmethod
+    def _stage_queues(cls, value: str) -> str:
+        """A lab-wide stage map that routes nothing as meant must stop the service at start, naming the setting:
+        a misspelt stage ("stage_1=gpu") would silently send that stage to the job's queue, a CPU worker's."""
+        for part in (p.strip() for p in value.split(",")):
+            if not part:
+                continue
+            stage, eq, queue = (x.strip() for x in part.partition("="))
+            if not eq or stage not in STAGE_ORDER or not QUEUE_NAME.match(queue):
+                raise ValueError(f"FARDP_STAGE_QUEUES: {part!r} is not STAGE=QUEUE with STAGE one of "
+                                 f"{', '.join(STAGE_ORDER)} and QUEUE a queue name (letters, digits, _ . : -)")
+        return value
 
     # Folders (os.pathsep-separated) whose .yaml files may be named as a job's preset, besides configs/.
     preset_dirs: str = ""

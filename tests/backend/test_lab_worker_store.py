@@ -146,3 +146,23 @@ def test_the_embedded_default_keeps_its_run_folder(sqlite_url, tmp_path, stages)
     job_id = lab.post("/jobs", {"task": "dual_button_press", "stages": [STAGE]}).json()["id"]
     assert run_job_attempt(lab.settings, job_id, 1) == "succeeded"
     assert (lab.settings.job_workdir(job_id) / STAGE / "DONE.json").is_file()
+
+
+# ---- the lab-wide stage map --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("value", ["stage_1=gpu", "stage1", "stage1=gpu box", "eval=cpu,demo=cpu"])
+def test_a_lab_wide_stage_map_that_routes_nothing_as_meant_stops_the_command_naming_the_setting(value, monkeypatch,
+                                                                                                  tmp_path, capsys):
+    """FARDP_STAGE_QUEUES with a misspelt stage or a bad queue would send that stage to the job's queue (a CPU
+    worker's) without a word: the command stops at start, naming the setting and the part that is wrong."""
+    from backend.cli import main
+    from backend.settings import Settings, get_settings
+
+    monkeypatch.setenv("FARDP_STAGE_QUEUES", value)
+    monkeypatch.setenv("FARDP_DATA_DIR", str(tmp_path / "lab"))
+    with pytest.raises(SystemExit) as e:
+        main(["migrate", "--data-dir", str(tmp_path / "lab")])
+    get_settings.cache_clear()
+    assert "FARDP_STAGE_QUEUES" in str(e.value) and "Traceback" not in str(e.value), e.value
+    assert not (tmp_path / "lab").exists() or not any((tmp_path / "lab").iterdir())  # nothing made
+    assert Settings(stage_queues="demos=cpu, eval=cpu,stage1=gpu").stage_queue_map == {
+        "demos": "cpu", "eval": "cpu", "stage1": "gpu"}
