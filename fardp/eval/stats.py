@@ -10,12 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 
 
-
 def ceil_n(x) -> int | None:
     """A trial count rounded up, or None where the power arithmetic gave no finite number (equal or empty
     rates make statsmodels' solvers return NaN): "the n it would need" is then unknown, never an error."""
     x = float(x)
     return int(math.ceil(x)) if math.isfinite(x) else None
+
 
 def wilson(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for k successes out of n (0..1); (0, 1) when n = 0."""
@@ -124,7 +124,7 @@ def n_for_power(p_a: float, p_b: float, power: float = 0.8, alpha: float = 0.05)
     h = abs(proportion_effectsize(p_a, p_b))
     if h < 1e-9:
         return None
-    return ceil_n((NormalIndPower().solve_power(effect_size=h, power=power, alpha=alpha, ratio=1.0)))
+    return ceil_n(NormalIndPower().solve_power(effect_size=h, power=power, alpha=alpha, ratio=1.0))
 
 
 def lane_entropy(counts: dict[str, int]) -> float:
@@ -178,7 +178,7 @@ def n_for_equivalence(p_a: float, p_b: float, margin: float, power: float = 0.8,
     # Chow, Shao & Wang (2008) 3.2.4: n = (z_{1-alpha} + z_{1-beta/2})^2 var / (margin - |d|)^2 (d != 0 uses
     # z_{1-beta}; the conservative beta/2 covers d = 0)
     z = float(norm.ppf(1 - alpha)) + float(norm.ppf(1 - (1 - power) / 2))
-    return ceil_n((z ** 2 * var / room ** 2))
+    return ceil_n(z ** 2 * var / room ** 2)
 
 
 @dataclass

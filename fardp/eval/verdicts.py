@@ -189,7 +189,7 @@ def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict
                        f"{_pct(boot.difference)} [{100 * boot.ci[0]:+.1f}, {100 * boot.ci[1]:+.1f}]")
             se = max(se, boot.se)  # training noise can only widen what the trials alone say
     detail = _paired_detail(claim, cells, tasks)
-    per_cell = lambda n: None if n is None else stats.ceil_n((n / pooled.strata))  # noqa: E731
+    per_cell = lambda n: None if n is None else stats.ceil_n(n / pooled.strata)  # noqa: E731
     n_eq = None if margin is None else per_cell(stats.n_for_equivalence(pooled.rate_a, pooled.rate_b, margin))
     if margin is not None:
         eq = stats.tost(pooled.difference, se, margin)
@@ -216,7 +216,7 @@ def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict
         return Verdict(claim, "contradicted", effect, detail)
     room = EQUIVALENCE_MARGIN - abs(pooled.difference)
     var = pooled.rate_a * (1 - pooled.rate_a) + pooled.rate_b * (1 - pooled.rate_b)
-    n = None if room <= 0 else stats.ceil_n(((1.959963984540054 ** 2) * max(var, 0.01) / room ** 2))
+    n = None if room <= 0 else stats.ceil_n((1.959963984540054 ** 2) * max(var, 0.01) / room ** 2)
     return Verdict(claim, "undecided", effect, detail, per_cell(n))
 
 
@@ -249,7 +249,7 @@ def _lanes(claim: Claim, cells, tasks) -> Verdict:
     if p < ALPHA:
         return Verdict(claim, "supported" if ha < hb else "contradicted", effect)
     n = _n_for_lane_test(table)
-    return Verdict(claim, "undecided", effect, n_needed=None if n is None else stats.ceil_n((n / 2 / len(tasks))))
+    return Verdict(claim, "undecided", effect, n_needed=None if n is None else stats.ceil_n(n / 2 / len(tasks)))
 
 
 def _n_for_lane_test(table: np.ndarray) -> int | None:
@@ -263,8 +263,8 @@ def _n_for_lane_test(table: np.ndarray) -> int | None:
     w = math.sqrt(float((((table - expected) ** 2) / np.maximum(expected, 1e-12)).sum() / n))
     if w < 1e-6:
         return None
-    return stats.ceil_n((GofChisquarePower().solve_power(effect_size=w, nobs=None, alpha=ALPHA, power=0.8,
-                                                          n_bins=table.shape[1])))
+    return stats.ceil_n(GofChisquarePower().solve_power(effect_size=w, nobs=None, alpha=ALPHA, power=0.8,
+                                                         n_bins=table.shape[1]))
 
 
 def _sigma(claim: Claim, cells, tasks) -> Verdict:
@@ -293,9 +293,9 @@ def _sigma(claim: Claim, cells, tasks) -> Verdict:
     from statsmodels.stats.power import TTestPower
 
     es = abs(d.mean()) / d.std(ddof=1) if d.std(ddof=1) > 0 else 0.0
-    n = stats.ceil_n((TTestPower().solve_power(effect_size=es, power=0.8, alpha=ALPHA))) if es > 1e-6 else None
+    n = stats.ceil_n(TTestPower().solve_power(effect_size=es, power=0.8, alpha=ALPHA)) if es > 1e-6 else None
     return Verdict(claim, "undecided", effect, "; ".join(per_task),
-                   None if n is None else stats.ceil_n((n / len(tasks))))
+                   None if n is None else stats.ceil_n(n / len(tasks)))
 
 
 def verdicts(cells: dict[tuple[str, str], Cell], claims=CLAIMS + ABLATIONS,
