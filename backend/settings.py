@@ -16,7 +16,7 @@ from pydantic import Field, field_validator
 
 from fardp.vocabulary.stages import STAGE_ORDER
 
-QUEUE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,99}$")  # as a job's queue (backend.jobs.schemas.QueueName)
+QUEUE_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,99}$")  # a Celery queue's name, here and in a job
 
 
 class Settings(BaseSettings):
@@ -132,7 +132,7 @@ class Settings(BaseSettings):
 
     def job_workdir(self, job_id: int) -> Path:
         """The run folder a worker of this machine runs ``job_id`` in (its scratch)."""
-        if self.scratch_dir is None:
+        if self.scratch_is_run_folder:
             return self.resolved_artifact_root / "jobs" / str(job_id) / "work"
         return self.scratch_dir.expanduser().resolve() / "jobs" / str(job_id) / "work"
 

@@ -144,7 +144,8 @@ def demos_mismatch(spec: CampaignSpec, task: str, job: Job) -> str | None:
     """Why a task's finished demos job is not the demos the spec names (its ``demos.<task>.sha256``), or None.
     Every row of a table must train on the same demos: a recording that came out different (another commit of
     the demonstrator, another MuJoCo) would make cells that only look comparable, so nothing is built on it."""
-    want = (spec.demos.get(task).sha256 if spec.demos.get(task) else "") or ""
+    demos = spec.demos.get(task)
+    want = demos.sha256 if demos is not None else ""
     if not want:
         return None
     st = next((st for st in job.stages if st.name == "demos"), None)

@@ -7,12 +7,13 @@ from typing import Annotated
 from pydantic import BaseModel, ConfigDict, Field, StringConstraints
 
 from backend.bounds import INT64_MAX, Id, Text
+from backend.settings import QUEUE_NAME
 from fardp.vocabulary.tasks import TASK_NAMES
 from fardp.pipeline import STAGE_ORDER
 from fardp.policies.registry import DEFAULT_METHOD, method_names
 
 
-QueueName = Annotated[str, StringConstraints(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.:-]{0,99}$")]
+QueueName = Annotated[str, StringConstraints(pattern=QUEUE_NAME.pattern)]  # as FARDP_STAGE_QUEUES checks it
 StageName = Annotated[str, StringConstraints(min_length=1, max_length=50)]
 
 
