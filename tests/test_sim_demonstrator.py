@@ -154,3 +154,39 @@ def test_bad_lane_options_leave_no_dataset_behind(tmp_path):
     with pytest.raises(ValueError, match="exclude"):
         collect_demos("dual_button_press", tmp_path / "d.zarr", 2, lane="left", lanes_per_layout=2, progress=False)
     assert not (tmp_path / "d.zarr").exists()
+
+
+def _collect_in_daemon(out, queue):
+    from fardp.rigs.demos import collect_demos
+    from fardp.sim.config import SimConfig
+
+    try:
+        r = collect_demos("dual_button_press", out, 1, workers=2, sim=SimConfig(cameras=False), progress=False)
+        queue.put(("ok", r["episodes"], r["workers"]))
+    except BaseException as e:  # noqa: BLE001 - reported to the test, which fails with it
+        queue.put(("error", repr(e), None))
+
+
+def test_demos_collect_inside_a_daemonic_worker_process(tmp_path):
+    """A Celery prefork worker runs each job in a daemonic child, which may not start processes of its own: the
+    demos stage of a real preset (demos.workers=2) failed there with 'daemonic processes are not allowed to have
+    children'. It collects in-process instead, the same dataset."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_collect_in_daemon, args=(tmp_path / "d.zarr", queue), daemon=True)
+    proc.start()
+    status, episodes, workers = queue.get(timeout=120)
+    proc.join(30)
+    assert status == "ok", episodes
+    assert (episodes, workers) == (1, 1)
+
+
+def test_the_demos_pool_is_no_larger_than_the_cores_given(monkeypatch):
+    from fardp.rigs import demos
+
+    monkeypatch.setattr("fardp.threads.usable_cores", lambda: 1)
+    assert demos.pool_size(2) == 1
+    monkeypatch.setattr("fardp.threads.usable_cores", lambda: 4)
+    assert demos.pool_size(2) == 2

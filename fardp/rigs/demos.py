@@ -98,6 +98,7 @@ def collect_demos(task: str, out: str | Path, episodes: int, *, workers: int = 1
     writer = EpisodeDatasetWriter(out, task=task_name, source="sim", sim=asdict(sim))
     kept, failed, t0 = 0, 0, time.perf_counter()
     bar = _progress_bar(episodes, task_name) if progress else None
+    workers = pool_size(workers)
     if workers <= 1:
         _init_worker(task_name, sim)
         results = map(_work, jobs)
@@ -128,6 +129,17 @@ def collect_demos(task: str, out: str | Path, episodes: int, *, workers: int = 1
     return {"task": task_name, "path": str(out), "episodes": kept, "failed_attempts": failed,
             "wall_s": round(wall, 3), "episodes_per_s": round(kept / wall, 3) if wall > 0 else None,
             "workers": workers}
+
+
+def pool_size(requested: int) -> int:
+    """The simulator processes a collection may start: at most ``requested`` and this process's cores, and none
+    (1: in this process) inside a daemonic process such as a Celery prefork worker's child, which multiprocessing
+    forbids to have children. The dataset is the same for any size (results come back in order)."""
+    from fardp.threads import usable_cores
+
+    if mp.current_process().daemon:
+        return 1
+    return max(1, min(int(requested), usable_cores()))
 
 
 def _progress_bar(total: int, task: str):
