@@ -49,4 +49,4 @@ stage3:
     log_every: 10
 eval:
   trials: 2
-  latency_s: 0.01
+  latency: 0.01

@@ -44,11 +44,29 @@ def test_fardp_eval_on_a_tau8_run_records_8_and_the_key_of_tau8(run_tau8, tmp_pa
     trial = _eval(run_tau8, tmp_path / "a")
     assert trial.info["tau"] == 8.0 and trial.config["runtime"]["tau"] == 8.0
     # the key of the τ = 8 config as this command runs it (one thread), not of Stage 2's 3.5
-    ran = with_runtime(load_experiment("tiny", ["runtime.tau=8", SHORT]), RuntimeConfig(tau=8.0, threads=1))
+    ran = with_runtime(load_experiment("tiny", ["runtime.tau=8", SHORT, "eval.latency=0.01"]),
+                       RuntimeConfig(tau=8.0, threads=1))
     assert trial_config_key(trial.config, trial.info) == config_key(to_dict(ran))
     flagged = _eval(run_tau8, tmp_path / "b", "--tau", "2")  # the flag wins over the run's runtime.tau
     assert flagged.info["tau"] == 2.0 and flagged.config["runtime"]["tau"] == 2.0
     assert trial_config_key(flagged.config, flagged.info) != trial_config_key(trial.config, trial.info)
+
+
+def test_fardp_eval_records_the_latency_model_and_seeds_that_ran(run_tau8, tmp_path):
+    """The trial's config says what it ran under: the latency model given (here 10 ms; the run's own config says
+    'measured') and the seeds; a weights folder's committed latency model when none is given."""
+    trial = _eval(run_tau8, tmp_path / "a", "--seed-start", "30007")
+    assert trial.seed == 30007 and trial.config["eval"]["seed_start"] == 30007 and trial.config["eval"]["trials"] == 1
+    assert trial.config["eval"]["latency"] == 0.01
+    from fardp.policies.weights_export import export_weights
+
+    folder = tmp_path / "weights"
+    export_weights(write_untrained_run(tmp_path / "plain", overrides=[SHORT]), folder, method="hf_alone",
+                   eval_latency="profile")
+    assert cli_main(["eval", "--policy", str(folder), "--method", "hf_alone", "--task", TASK, "--trials", "1",
+                     "--out", str(tmp_path / "b"), "--quiet"]) == 0
+    (bare,) = load_trials(tmp_path / "b")
+    assert bare.config["eval"]["latency"] == "profile"
 
 
 def test_without_runtime_tau_the_calibration_then_stage2_decide(tmp_path):

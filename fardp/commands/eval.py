@@ -90,6 +90,29 @@ def default_latency(manifest: dict | None, cfg):
     return cfg.eval.latency_spec() if committed is None else committed
 
 
+def ran_config(cfg, args, manifest: dict | None):
+    """The run's config with the evaluation that runs now: the latency model (--latency, else the folder's
+    committed one, else the run's own) and the seeds (--seed-start and --trials; a --seeds list leaves them), so
+    that each trial's config says what it ran under."""
+    from dataclasses import replace
+
+    from fardp.policies.weights_export import EVAL_LATENCY
+
+    chosen = args.latency if args.latency is not None else (manifest or {}).get(EVAL_LATENCY)
+    ev = cfg.eval
+    if chosen is not None:
+        try:
+            chosen = float(chosen)  # seconds, as the config loader reads "eval.latency=0.01"
+        except (TypeError, ValueError):
+            pass
+        ev = replace(ev, latency=chosen, latency_s=None)  # latency_s (older configs') would win over it
+    if getattr(args, "latency_profile", None):
+        ev = replace(ev, latency_profile=args.latency_profile)
+    if not args.seeds:
+        ev = replace(ev, seed_start=args.seed_start, trials=args.trials)
+    return replace(cfg, eval=ev)
+
+
 def run(args) -> int:
     from fardp.config import to_dict
     from fardp.eval.evaluate import evaluate, format_summary, sim_config_for, summarize
@@ -152,6 +175,7 @@ def run(args) -> int:
         latency = parse_latency(args.latency) if args.latency is not None else default_latency(manifest, cfg)
     except ValueError as e:
         raise SystemExit(f"fardp eval: --latency: {e}") from None
+    cfg = ran_config(cfg, args, manifest)
     try:
         check_profile_fits(latency, runtime)
     except ValueError as e:

@@ -118,7 +118,13 @@ def run_stage(spec, workdir: Path, hooks, cfg) -> dict:
         hooks.on_progress(len(done) / len(seeds), f"eval trial {len(done)}/{len(seeds)}")
 
     policy_dir = float16_folder(spec.method, workdir) if cfg.eval.weights == "float16" else workdir
-    settled = settle_runtime(spec.method, policy_dir, cfg)  # the runtime section, then the run's calibration / Stage 2
+    # the runtime section, then the run's calibration / Stage 2; a policy with a threads option acts on one
+    # intra-op thread unless the config says otherwise, as `fardp eval` does: batch-1 inference gains nothing from
+    # more, and a cell then gives the same trials on any machine (more threads sum in another order)
+    from fardp.policies.registry import runtime_options
+
+    one = {"threads": 1} if "threads" in runtime_options(spec.method) and cfg.runtime.threads is None else None
+    settled = settle_runtime(spec.method, policy_dir, cfg, one)
     check_profile_fits(cfg.eval.latency_spec(), settled.options())  # a changed call count would be charged as configured
     records = evaluate(lambda: build_policy(spec.method, policy_dir, cfg, seed=spec.seed, **settled.options()), spec.task,
                        seeds, sim_config_for(cfg.sim, cfg.model.obs), cfg.eval.latency_spec(), method=spec.method,
