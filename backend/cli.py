@@ -10,6 +10,7 @@
                                     spec (a new lab only with --create)
     fardp-lab campaign submit FILE   a campaign spec (campaigns/*.yaml): its jobs go to the workers
     fardp-lab campaign status|tables|verdicts|export|pause|resume NAME [--json]
+    fardp-lab campaign export-cells NAME --out DIR [--weights]  its finished cells (and networks) as files to commit
 
 token and import-results find the lab as up does (--data-dir, else FARDP_DATA_DIR, else ./.lab) and, where
 there is none, say in one line which folder they looked in.
@@ -271,12 +272,31 @@ def campaign(args) -> int:
                 elif args.action == "export":
                     for r in report.trial_rows(s, camp):
                         print(json.dumps(r), file=out)
+                elif args.action == "export-cells":
+                    return _export_cells(s, camp, settings, args, out)
                 service.commit(s)
             except AppError as e:
                 print(f"fardp-lab campaign {args.action}: {e.message}", file=sys.stderr)
                 return 2
     finally:
         engine.dispose()
+    return 0
+
+
+def _export_cells(session, camp, settings, args, out) -> int:
+    """``fardp-lab campaign export-cells NAME --out DIR [--weights]`` (``backend.campaigns.cells``)."""
+    from backend.artifacts.store import ArtifactStore
+    from backend.campaigns import cells
+
+    if not args.out:
+        print("fardp-lab campaign export-cells: --out DIR is required (where the cell files go)", file=sys.stderr)
+        return 2
+    root = Path(args.out)
+    written = cells.export(session, camp, ArtifactStore.from_settings(settings), root, weights=args.weights,
+                           on_file=lambda p: print(f"  {p.relative_to(root) if p.is_relative_to(root) else p}",
+                                                   file=out, flush=True))
+    print(f"fardp-lab campaign export-cells: {camp.name!r}: {len(written)} file(s) and folder(s) under {root} "
+          f"(import them with: fardp-lab import-results {root} --spec campaigns/{camp.name}.yaml)", file=out)
     return 0
 
 
@@ -313,9 +333,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
     p.add_argument("--create", action="store_true", help="make a new lab in the data folder if there is none")
     p = sub.add_parser("campaign", help="submit a campaign spec, or show / pause / resume / export a campaign")
-    p.add_argument("action", choices=["submit", "status", "tables", "verdicts", "export", "pause", "resume"])
+    p.add_argument("action", choices=["submit", "status", "tables", "verdicts", "export", "export-cells", "pause",
+                                      "resume"],
+                   help="export: every per-trial row as JSONL on stdout; export-cells: every finished cell as a "
+                        "committable JSONL file under --out (<task>/<row>/train_seed_<k>/<block>.jsonl), and with "
+                        "--weights each finished training's float16 weights (weights/<task>/<row>/train_seed_<k>/), "
+                        "which a later lab imports with import-results DIR --spec SPEC")
     p.add_argument("target", help="submit: the spec file (campaigns/*.yaml); otherwise the campaign's name or id")
     p.add_argument("--json", action="store_true", help="status, verdicts: one JSON object; tables: one per cell")
+    p.add_argument("--out", help="export-cells: the folder the cell files (and weights) go to")
+    p.add_argument("--weights", action="store_true", help="export-cells: also each training's float16 weights")
     p.add_argument("--data-dir")
     args = parser.parse_args(argv)
     if args.cmd == "campaign":

@@ -11,10 +11,10 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign
-from backend.campaigns.service import parse
+from backend.campaigns.service import missing_cells, parse
 from backend.db import utcnow
 from backend.errors import AppError
-from backend.experiments.campaign import cell_files, import_campaign
+from backend.experiments.campaign import cell_files, cell_of, import_campaign
 from fardp.config import ConfigError, to_dict
 from backend.config_key import config_key, train_seed_of
 from fardp.eval.trial_rows import read_cell
@@ -28,22 +28,34 @@ def spec_for(results: Path) -> Path | None:
     return path if path.is_file() else None
 
 
+def trained_part(config: dict) -> dict:
+    """A resolved config without its evaluation's settings (``eval``: seeds, latency model, weights; ``runtime``:
+    the calibrated τ): what the spec fixes for a row's network. A campaign's exported cell stores the config its
+    evaluation ran with, the committed re-test's cells their training's; the spec decides the latency model (the
+    cell's header names it) and the τ rule, not the config."""
+    return {k: v for k, v in config.items() if k not in ("eval", "runtime")}
+
+
 def check_cells(spec, path: Path) -> None:
     from fardp.experiment import config_from_stored
 
     _, cells = cell_files(path)
     for where, file in cells:
-        task, row = where.rsplit("/", 1)
+        header, _ = read_cell(file)
+        task, row = cell_of(where, header)
         if row not in spec.rows or task not in spec.tasks:
             raise AppError(f"{where}: the campaign {spec.name!r} has no row {row!r} on {task}", 422, "file")
-        header, _ = read_cell(file)
         stored = header.get("config") or {}
         try:
-            theirs = config_key(to_dict(config_from_stored(stored)))
+            theirs = config_key(trained_part(to_dict(config_from_stored(stored))))
         except ConfigError as e:
             raise AppError(f"{where}: its stored config does not load ({e})", 422, "file") from None
         seed = train_seed_of(stored) or 0
-        if theirs != config_key(to_dict(spec.config(row, task, seed))):
+        latency = header.get("latency")
+        if latency is not None and str(latency) != str(spec.latency):
+            raise AppError(f"{where}: evaluated under the latency model {latency!r}, not the campaign's "
+                           f"{spec.latency!r}", 422, "file")
+        if theirs != config_key(trained_part(to_dict(spec.config(row, task, seed)))):
             raise AppError(f"{where}: made under another protocol than the campaign {spec.name!r} (its config is "
                            "not the one the spec gives this row on this task)", 422, "file")
 
@@ -55,10 +67,14 @@ def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id:
     camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
     if camp is None:
         camp = Campaign(name=spec.name, spec=to_dict(spec), spec_text=Path(spec_path).read_text(),
-                        experiment_id=report.experiment_id, status="finished", created_by=user_id,
+                        experiment_id=report.experiment_id, status="paused", created_by=user_id,
                         created_at=utcnow(), updated_at=utcnow())
         session.add(camp)
         session.flush()
+        # every cell imported: finished; some missing: paused, so that nothing starts until someone submits the
+        # spec or resumes it (then only the missing cells' jobs are made, the imported ones counted as done)
+        if not missing_cells(session, camp):
+            camp.status = "finished"
     elif camp.experiment_id != report.experiment_id:
         raise AppError(f"campaign {spec.name!r} keeps its trials in another experiment", 409, "file")
     return report, camp

@@ -22,7 +22,7 @@ already made (``check_extension``): a row made under another protocol is never a
 from __future__ import annotations
 
 import yaml
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign, CampaignNode
@@ -208,9 +208,19 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
         created.append(node)
 
     tau_rows = _tau_rows(spec)
+    covered = coverage(session, camp, spec, have)
+
+    def needed(owner: str, task: str, seed: int) -> bool:
+        """Whether a training still has a cell to make: one of the rows on its run lacks trials."""
+        return any(covered(name, task, seed, b) < block.trials for name in spec.rows if spec.owner(name) == owner
+                   and seed in spec.seeds_of(name) for b, block in spec.blocks.items())
+
     for task in spec.tasks:
         first = next(r for r in spec.rows if not spec.rows[r].shares)
         demos_key = f"demos/{task}"
+        if demos_key not in have and not any(needed(r, task, s) for r in spec.rows if not spec.rows[r].shares
+                                             for s in spec.seeds_of(r) if f"train/{r}/{task}/{s}" not in have):
+            continue  # every cell of the task is imported: nothing to train
         make(demos_key, "demos", task, {"method": spec.rows[first].method, "stages": ["demos"],
                                         "overrides": spec.overrides_of(first, task) + _demo_overrides(spec, task)})
         demos = succeeded(demos_key)
@@ -221,6 +231,8 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                 train_over = (spec.overrides_of(spec.owner(name), task) + _demo_overrides(spec, task)
                               + [f"stage1.optim.seed={seed}"])
                 train_key = f"train/{spec.owner(name)}/{task}/{seed}"
+                if train_key not in have and not needed(spec.owner(name), task, seed):
+                    continue  # its cells are imported (a finished training carried from another lab)
                 if not row.shares:
                     make(train_key, "train", task, {"method": row.method, "stages": TRAIN_STAGES,
                                                     "overrides": train_over, "from_job": demos.id}, name, seed)
@@ -257,17 +269,17 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                         continue
                     tau_over = [f"runtime.tau={_best_tau(done)}"]
                 for block_name, block in spec.blocks.items():
-                    covered = _covered(have, name, task, seed, block_name)
-                    if covered >= block.trials:
+                    done_n = covered(name, task, seed, block_name)
+                    if done_n >= block.trials:
                         continue
-                    start = block.start + covered
-                    n = block.trials - covered
+                    start = block.start + done_n
+                    n = block.trials - done_n
                     key = f"eval/{name}/{task}/{seed}/{block_name}/{start}+{n}"
                     make(key, "eval", task, {"method": row.method, "stages": ["eval"], "from_job": source.id,
                                              "overrides": train_over + spec.eval_overrides() + weights + tau_over + [
                                                  f"eval.seed_start={start}", f"eval.trials={n}"]},
                          name, seed, block_name)
-    if not created and camp.status == "running" and _all_done(spec, have, job_of):
+    if not created and camp.status == "running" and _all_done(spec, have, job_of, covered):
         camp.status = "finished"
     camp.updated_at = utcnow()
     return created
@@ -279,17 +291,57 @@ def _stage1_of(method: str) -> str | None:
     return METHODS[method].stage1_of
 
 
-def _covered(have: dict[str, CampaignNode], row: str, task: str, seed: int, block: str) -> int:
-    """Trials of a cell's block that earlier eval nodes already run (an extension adds the seeds after them)."""
+def coverage(session: Session, camp: Campaign, spec: CampaignSpec, have: dict[str, CampaignNode]):
+    """``covered(row, task, train seed, block)``: the trials of a cell's block already run or on their way, by
+    its eval nodes or by an import, counted from the block's first seed without a gap."""
+    held = imported_seeds(session, camp)
+
+    def covered(name: str, task: str, seed: int, block_name: str) -> int:
+        seeds = held.get((name, task, seed), set()) | _node_seeds(have, name, task, seed, block_name)
+        start, n = spec.blocks[block_name].start, 0
+        while start + n in seeds:
+            n += 1
+        return n
+
+    return covered
+
+
+def missing_cells(session: Session, camp: Campaign) -> list:
+    """The spec's cells that neither an eval node nor an import covers in full."""
+    spec = spec_of(camp)
+    covered = coverage(session, camp, spec, nodes(session, camp))
+    return [c for c in spec.cells() if covered(c.row, c.task, c.train_seed, c.block) < spec.blocks[c.block].trials]
+
+
+def _node_seeds(have: dict[str, CampaignNode], row: str, task: str, seed: int, block: str) -> set[int]:
+    """The seeds of a cell's block that its eval nodes run (``.../<first seed>+<n>``; an extension adds the
+    seeds after them)."""
     prefix = f"eval/{row}/{task}/{seed}/{block}/"
-    return sum(int(k.rsplit("+", 1)[1]) for k in have if k.startswith(prefix))
+    out: set[int] = set()
+    for k in have:
+        if k.startswith(prefix):
+            first, n = (int(x) for x in k[len(prefix):].split("+"))
+            out.update(range(first, first + n))
+    return out
 
 
-def _all_done(spec: CampaignSpec, have: dict, job_of: dict) -> bool:
-    evals = [k for k, n in have.items() if n.kind == "eval"]
-    wanted = sum(1 for _ in spec.cells())
-    cells = {tuple(k.split("/")[1:5]) for k in evals}
-    return len(cells) >= wanted and all(job_of[k] is not None and job_of[k].status == "succeeded" for k in have)
+def _all_done(spec: CampaignSpec, have: dict, job_of: dict, covered) -> bool:
+    full = all(covered(c.row, c.task, c.train_seed, c.block) >= spec.blocks[c.block].trials for c in spec.cells())
+    return full and all(job_of[k] is not None and job_of[k].status == "succeeded" for k in have)
+
+
+def imported_seeds(session: Session, camp: Campaign) -> dict[tuple[str, str, int], set[int]]:
+    """The seeds of each (row, task, training seed) whose trials the campaign's experiment holds without a job:
+    cells an import brought (``fardp-lab import-results``), which the campaign does not run again."""
+    from backend.trials.models import Trial
+
+    out: dict[tuple[str, str, int], set[int]] = {}
+    rows = session.execute(select(func.coalesce(Trial.row, Trial.method), Trial.task, Trial.train_seed, Trial.seed)
+                           .where(Trial.experiment_id == camp.experiment_id, Trial.job_id.is_(None),
+                                  Trial.seed.is_not(None), Trial.train_seed.is_not(None)))
+    for row, task, tseed, seed in rows:
+        out.setdefault((row, task, tseed), set()).add(seed)
+    return out
 
 
 def commit(session: Session) -> None:

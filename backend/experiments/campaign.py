@@ -140,6 +140,16 @@ def _results_cells(path: Path) -> list[tuple[str, Path]]:
     return cells
 
 
+def cell_of(where: str, header: dict) -> tuple[str, str]:
+    """(task, row) of a cell: those its header names (a campaign's export, ``<task>/<row>/train_seed_<k>/<block>``),
+    else its path ``<task>/<row>``."""
+    task, row = header.get("task"), header.get("row")
+    if isinstance(task, str) and isinstance(row, str) and task and row:
+        return task, row
+    head, _, tail = where.rpartition("/")
+    return head.rpartition("/")[2], tail
+
+
 def _uid(experiment: str, cell: str, seed) -> str:
     digest = hashlib.sha256(f"{experiment}\0{cell}\0{seed}".encode()).hexdigest()
     return f"campaign_{digest[:40]}"
@@ -243,7 +253,7 @@ def import_campaign(session: Session, path: Path, experiment: str | None = None,
             raise AppError(str(e), 422, "file") from None
         if not lines:
             continue
-        row = where.rsplit("/", 1)[-1]
+        row = cell_of(where, header)[1]
         body = _cell_trials(file, header, lines, row, name, exp.id, where)
         header_key = None if header.get("config") else config_key({"campaign_header": header})
         elsewhere = _imported_elsewhere(session, body, exp.id, header_key)

@@ -14,7 +14,7 @@ from backend.campaigns import report, service
 from backend.campaigns.models import CampaignNode
 from backend.errors import AppError
 from backend.jobs.models import Job
-from lab_helpers import Lab
+from lab_helpers import Lab, trial
 
 SPEC = textwrap.dedent("""
     name: tiny
@@ -213,3 +213,53 @@ def test_float16_rows_and_the_rows_on_their_run_act_with_the_exported_weights_in
     assert weights(f"eval/hf_alone/{t}/0/final/30000+10") == "float16"
     assert weights(f"calibrate/fardp_eq3/{t}/0/2.5") == "float32"
     assert weights(f"eval/fardp_eq3/{t}/0/final/30000+10") == "float32"
+
+
+def _import_trials(lab, camp_exp: int, row: str, method: str, task: str, train_seed: int, seeds) -> None:
+    """Trials as an import brings them: in the campaign's experiment, no job, the row and training seed recorded."""
+    body = [trial(task=task, method=method, seed=s, channels=0, experiment_id=camp_exp,
+                  info={"row": row}, config={"stage1": {"optim": {"seed": train_seed}}}) for s in seeds]
+    assert lab.post("/trials/bulk", {"trials": body}).status_code == 201
+
+
+def test_imported_cells_are_not_run_again_and_a_training_whose_cells_are_all_imported_is_not_made(lab):
+    """A campaign carried from another lab (its cells committed, then imported): submitting the spec makes only
+    what is missing. The switch is imported whole (no demos, no training); on the button FA-RDP's seed-0 run has
+    both its rows (FA-RDP and HF alone) imported, and FA-RDP Eq. 3's seed 1 half of its block."""
+    with lab.app.state.session_factory() as s:
+        camp = service.parse(SPEC)
+        from backend.experiments.models import Experiment
+
+        exp = Experiment(name="tiny")
+        s.add(exp)
+        s.commit()
+        exp_id = exp.id
+    final = range(30000, 30010)
+    for seed in (0, 1):
+        for row, method in (("fardp", "fardp"), ("hf_alone", "hf_alone"), ("fardp_eq3", "fardp")):
+            _import_trials(lab, exp_id, row, method, "dual_switch_toggle", seed, final)
+    for row, method in (("fardp", "fardp"), ("hf_alone", "hf_alone")):
+        _import_trials(lab, exp_id, row, method, "dual_button_press", 0, final)
+    _import_trials(lab, exp_id, "fardp_eq3", "fardp", "dual_button_press", 1, range(30000, 30005))
+    with lab.app.state.session_factory() as s:
+        camp, created = service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
+        s.commit()
+        assert camp.experiment_id == exp_id
+        missing = {(c.row, c.task, c.train_seed) for c in service.missing_cells(s, camp)}
+    assert [n.key for n in created] == ["demos/dual_button_press"]  # the switch needs nothing
+    assert missing == {("fardp", "dual_button_press", 1), ("hf_alone", "dual_button_press", 1),
+                       ("fardp_eq3", "dual_button_press", 0), ("fardp_eq3", "dual_button_press", 1)}
+    _finish(lab)
+    assert sorted(_advance(lab)) == ["train/fardp/dual_button_press/1", "train/fardp_eq3/dual_button_press/0",
+                                     "train/fardp_eq3/dual_button_press/1"]
+    _finish(lab)
+    made = _advance(lab)  # the calibrations, and HF alone on FA-RDP's new run
+    _finish(lab, rates={2.5: 0.25, 3.5: 0.75})
+    evals = sorted(k for k in made + _advance(lab) if k.startswith("eval/"))
+    assert evals == ["eval/fardp/dual_button_press/1/final/30000+10", "eval/fardp_eq3/dual_button_press/0/final/30000+10",
+                     "eval/fardp_eq3/dual_button_press/1/final/30005+5",  # after the imported half
+                     "eval/hf_alone/dual_button_press/1/final/30000+10"]
+    _finish(lab)
+    assert _advance(lab) == []
+    with lab.app.state.session_factory() as s:
+        assert service.get(s, "tiny").status == "finished"

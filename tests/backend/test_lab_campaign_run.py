@@ -37,6 +37,7 @@ SPEC = textwrap.dedent("""
     blocks:
       final: {start: 30000, trials: 10}
     calibration: {taus: [3.5], trials: 2}
+    float16_rows: [fardp]
 """)
 FAST = {"FARDP_HEARTBEAT_INTERVAL_S": "0.5", "FARDP_HEARTBEAT_TIMEOUT_S": "4", "FARDP_REAPER_INTERVAL_S": "1",
         "FARDP_PROGRESS_FLUSH_S": "0.2"}
@@ -174,3 +175,50 @@ def test_a_tiny_campaign_survives_a_killed_worker_and_extends_by_a_training_seed
     assert st["jobs"] == jobs_before + 4 + 4 + 6  # trainings, calibrations (1 τ), evals of seed 2
     new = [r for r in calm.rows() if r["train_seed"] == 2]
     assert len(new) == 3 * 2 * 10 and [r for r in calm.rows() if r["train_seed"] != 2] == rows
+
+
+def carry(src: "Lab", dst: "Lab", folder: Path) -> None:
+    """``src``'s finished cells and networks as committable files, imported into the new lab ``dst``."""
+    out = src.cli("campaign", "export-cells", "tiny", "--out", str(folder), "--weights")
+    assert "import-results" in out
+    assert "campaign 'tiny'" in dst.cli("import-results", str(folder), "--spec", str(src.spec), "--create")
+
+
+def test_a_finished_campaign_carried_to_a_new_lab_as_files_is_the_same_campaign_and_its_networks_replay(labs):
+    """The cells and weights a campaign exports (``fardp-lab campaign export-cells --weights``) are what a later
+    lab needs: imported there, the spec submitted again makes no job, the tables and verdicts are the first lab's,
+    and each exported network replays its cell's first trials with ``fardp eval --policy``."""
+    from fardp.cli import main as fardp_main
+    from fardp.eval.trial_rows import read_cell
+    from fardp.records import load_trials
+
+    first = labs("first")
+    first.spec.write_text(SPEC.replace("tasks: [dual_button_press, dual_switch_toggle]", "tasks: [dual_button_press]")
+                          .replace("train_seeds: [0, 1]", "train_seeds: [1]"))
+    first.cli("campaign", "submit", str(first.spec))
+    first.worker()
+    run_to_end(first)
+    folder = first.dir.parent / "carried"
+    later = labs("later")
+    later.spec.write_text(first.spec.read_text())
+    carry(first, later, folder)
+    cells = sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*.jsonl"))
+    assert cells == [f"dual_button_press/{r}/train_seed_1/final.jsonl" for r in ("fardp", "fardp_eq3", "hf_alone")]
+    assert "0 job(s) queued" in later.cli("campaign", "submit", str(later.spec))
+    assert later.status()["status"] == "finished" and later.status()["counts"] == {"done": 3}
+    assert later.cli("campaign", "tables", "tiny", "--json") == first.cli("campaign", "tables", "tiny", "--json")
+    assert later.cli("campaign", "verdicts", "tiny") == first.cli("campaign", "verdicts", "tiny")
+    header, rows = read_cell(folder / cells[0])
+    assert header["train_seed"] == 1 and header["config"]["stage1"]["optim"]["seed"] == 1 and header["demos_hash"]
+    assert header["commit"] and header["training_commit"] and header["tau"] == 3.5
+    assert all(r["row"] == "fardp" and r["train_seed"] == 1 for r in rows)
+    weights = folder / "weights" / "dual_button_press"
+    assert sorted(p.name for p in weights.iterdir()) == ["fardp", "fardp_eq3"]
+    policy = weights / "fardp" / "train_seed_1"
+    assert json.loads((policy / "calibration.json").read_text())["tau"] == 3.5
+    replay = first.dir.parent / "replay"
+    assert fardp_main(["eval", "--policy", str(policy), "--task", "dual_button_press", "--trials", "2",
+                       "--seed-start", "30000", "--out", str(replay), "--quiet"]) == 0
+    again = sorted(load_trials(replay), key=lambda t: t.seed)
+    assert [(t.seed, t.outcome == "success", t.failure_category, t.lane, round(t.duration_s, 6)) for t in again] == [
+        (r["seed"], r["success"], r["failure_category"], r["lane"], round(r["duration_s"], 6)) for r in rows[:2]]

@@ -1,0 +1,158 @@
+"""A campaign's finished work as files to commit: one JSONL per cell, and the float16 weights of every network.
+
+A lab's database and store live on its machines; a campaign longer than one lab's life (trainings spread over
+days, labs on other machines) carries what it has finished as committed files, and a later lab imports them
+(``fardp-lab import-results DIR --spec campaigns/<name>.yaml``), after which submitting the spec creates only
+the jobs for what is still missing (``backend.campaigns.service.advance`` counts the imported trials).
+
+``export`` writes, for every cell whose evaluations have succeeded:
+
+- ``DIR/<task>/<row>/train_seed_<k>/<block>.jsonl``: a header (task, row, method, training seed, block, seeds,
+  the eval job's resolved config, the demos' sha256, the commits of the training and of the evaluation, the
+  latency model) and one line per trial (``fardp.eval.trial_rows.trial_row``: outcome, failure, lane, modes,
+  σ, the charged latency's median, mean, p90, p99), each naming its row and training seed;
+- with ``weights``, ``DIR/weights/<task>/<owner row>/train_seed_<k>/``: the training's policy as ``fardp export
+  weights`` writes it (EMA weights in float16, config, normaliser, manifest of sha256s; no optimiser state), from
+  which ``fardp eval --policy`` replays the cell's trials.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+from sqlalchemy.orm import Session
+
+from backend.artifacts.runfiles import rows as stored_files
+from backend.campaigns.models import Campaign
+from backend.campaigns.service import nodes, spec_of
+from backend.jobs.models import Job
+from fardp.vocabulary.runtime import CALIBRATION_FILE
+
+WEIGHTS = "weights"
+
+
+def cell_path(root: Path, task: str, row: str, train_seed: int, block: str) -> Path:
+    return Path(root) / task / row / f"train_seed_{train_seed}" / f"{block}.jsonl"
+
+
+def weights_path(root: Path, task: str, row: str, train_seed: int) -> Path:
+    return Path(root) / WEIGHTS / task / row / f"train_seed_{train_seed}"
+
+
+def _fetch(session: Session, store, job_id: int, dest: Path, prefix: str = "") -> int:
+    """The job's stored files under ``prefix`` into ``dest`` (sha256 checked on read); returns how many."""
+    n = 0
+    for r in stored_files(session, job_id):
+        if r.path.startswith(prefix):
+            store.fetch(r.key, r.sha256, dest / r.path)
+            n += 1
+    return n
+
+
+def _provenance(job: Job | None, stage: str) -> dict:
+    st = next((st for st in (job.stages if job is not None else []) if st.name == stage), None)
+    return dict(((st.result or {}).get("provenance") or {}) if st is not None else {})
+
+
+def _header(spec, row: str, task: str, seed: int, block: str, records, eval_job: Job, train_job: Job | None,
+            demos_job: Job | None) -> dict:
+    from fardp.eval.latency import LatencyProfile
+
+    config = records[0].config or eval_job.config
+    latency = ((config.get("eval") or {}).get("latency"))
+    header = {"task": task, "row": row, "method": spec.rows[row].method,
+              "registered_method": spec.rows[row].method, "train_seed": seed, "protocol": spec.protocol,
+              "campaign": spec.name, "block": block, "seeds": [records[0].seed, records[-1].seed],
+              "latency": latency, "demos_hash": _provenance(demos_job, "demos").get("demos_sha256"),
+              "commit": _provenance(eval_job, "eval").get("commit"),
+              "training_commit": _provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
+              "overrides": list(eval_job.overrides or []), "tau": records[0].info.get("tau"), "config": config}
+    if latency == "profile":
+        profile = (config.get("eval") or {}).get("latency_profile") or None
+        header["latency_profile_sha256"] = LatencyProfile.load(profile).sha256()
+    return header
+
+
+def export(session: Session, camp: Campaign, store, out: Path, weights: bool = False,
+           on_file=None) -> list[Path]:
+    """Write every finished cell of the campaign (and, with ``weights``, every finished training's weights)
+    under ``out``; returns the files and folders written. A cell whose evaluations have not all succeeded, or
+    do not cover its block's first seeds without a gap, is left out (it is not a cell yet)."""
+    from fardp.eval.trial_rows import trial_row, write_cell
+    from fardp.records import load_trials
+
+    spec = spec_of(camp)
+    have = nodes(session, camp)
+    job = {k: session.get(Job, n.job_id) for k, n in have.items() if n.job_id is not None}
+    evals: dict[tuple, list[str]] = defaultdict(list)
+    for key, node in have.items():
+        if node.kind == "eval":
+            evals[(node.row, node.task, node.train_seed, node.block)].append(key)
+    written: list[Path] = []
+    with tempfile.TemporaryDirectory(prefix="fardp-cells-") as tmp:
+        for (row, task, seed, block), keys in sorted(evals.items()):
+            if not all(job.get(k) is not None and job[k].status == "succeeded" for k in keys):
+                continue
+            records = []
+            for k in sorted(keys):
+                folder = Path(tmp) / f"job{job[k].id}"
+                _fetch(session, store, job[k].id, folder, "eval/trials/")
+                records += load_trials(folder / "eval" / "trials")
+            records.sort(key=lambda r: r.seed)
+            first = spec.blocks[block].start
+            if [r.seed for r in records] != list(range(first, first + len(records))) or not records:
+                continue
+            owner = spec.owner(row)
+            header = _header(spec, row, task, seed, block, records, job[sorted(keys)[0]],
+                             job.get(f"train/{owner}/{task}/{seed}"), job.get(f"demos/{task}"))
+            lines = [{**trial_row(r, row), "row": row, "train_seed": seed} for r in records]
+            path = write_cell(cell_path(out, task, row, seed, block), header, lines)
+            written.append(path)
+            if on_file is not None:
+                on_file(path)
+        if weights:
+            written += _export_weights(session, spec, have, job, store, Path(out), Path(tmp), on_file)
+    return written
+
+
+def _calibration(spec, have, job, row: str, task: str, seed: int) -> dict | None:
+    """The campaign's τ calibration of a training (the rule's choice and each threshold's result), or None for a
+    row without τ or whose calibration has not finished."""
+    from backend.campaigns.service import _best_tau, _eval_result
+
+    keys = [k for k in have if k.startswith(f"calibrate/{row}/{task}/{seed}/")]
+    if not keys or not all(job.get(k) is not None and job[k].status == "succeeded" for k in keys):
+        return None
+    results = sorted((have[k].tau, _eval_result(job[k])) for k in keys)
+    return {"task": task, "tau": _best_tau(results), "taus": [t for t, _ in results],
+            "seeds": [spec.calibration.start, spec.calibration.start + spec.calibration.trials - 1],
+            "rule": spec.calibration.rule, "campaign": spec.name,
+            "rows": [{"tau": t, "success_rate": r.get("success_rate"), "h_share": r.get("h_share")}
+                     for t, r in results]}
+
+
+def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_file) -> list[Path]:
+    from fardp.policies.weights_export import export_weights
+
+    written = []
+    for key, node in sorted(have.items()):
+        if node.kind not in ("train", "distil") or job.get(key) is None or job[key].status != "succeeded":
+            continue
+        row = node.row if node.kind == "distil" else spec.owner(node.row)
+        dest = weights_path(out, node.task, row, node.train_seed)
+        run = tmp / f"run{job[key].id}"
+        _fetch(session, store, job[key].id, run)
+        calibration = _calibration(spec, have, job, row, node.task, node.train_seed)
+        if calibration is not None:  # the τ its cells ran with travels with the weights (fardp eval reads it)
+            (run / CALIBRATION_FILE).write_text(json.dumps(calibration, indent=1))
+        if dest.exists():
+            shutil.rmtree(dest)
+        export_weights(run, dest, method=spec.rows[row].method, eval_latency=spec.latency)
+        shutil.rmtree(run)
+        written.append(dest)
+        if on_file is not None:
+            on_file(dest)
+    return written
