@@ -181,7 +181,8 @@ def import_results(args) -> int:
             try:
                 spec = Path(args.spec) if args.spec else (None if args.experiment else spec_for(Path(args.file)))
                 if spec is not None:  # a committed campaign spec: the cells become that campaign's
-                    report, camp = import_into_campaign(s, Path(args.file), spec)
+                    rows = {r.strip() for r in args.rows.split(",") if r.strip()} if args.rows else None
+                    report, camp = import_into_campaign(s, Path(args.file), spec, rows=rows)
                     print(f"fardp-lab import-results: campaign {camp.name!r} (id {camp.id}) from {spec}")
                 else:
                     report = import_campaign(s, Path(args.file), args.experiment)
@@ -332,6 +333,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--spec", help="the campaign spec its cells must follow [campaigns/<results stem>.yaml, if any]")
     p.add_argument("--data-dir", help="the lab's data folder (default: FARDP_DATA_DIR, else ./.lab, as for up)")
     p.add_argument("--create", action="store_true", help="make a new lab in the data folder if there is none")
+    p.add_argument("--rows", help="with a spec: import only these rows (comma-separated), e.g. the rows a later "
+                   "campaign shares with the re-test's results file")
     p = sub.add_parser("campaign", help="submit a campaign spec, or show / pause / resume / export a campaign")
     p.add_argument("action", choices=["submit", "status", "tables", "verdicts", "export", "export-cells", "pause",
                                       "resume"],

@@ -151,3 +151,21 @@ def test_the_lab_refuses_runtime_tau_out_of_range_and_stage2_tau_on_an_eval_only
     r = lab.post("/jobs", {"task": TASK, "stages": ["eval"], "overrides": ["runtime.tau=8"]})
     assert r.json()["field"] == "stages" and "tau" not in r.json()["detail"]
     assert lab.post("/jobs", {"task": TASK, "overrides": ["stage2.tau=8"]}).status_code == 201  # Stage 2 runs
+
+
+def test_fardp_eval_writes_the_cell_a_campaign_imports(run_tau8, tmp_path):
+    """--cell: the trials as one committed cell whose header holds the config that ran (τ, latency, seeds) and
+    whose lines the lab's import reads, naming the row and training seed."""
+    from backend.experiments.campaign import cell_of
+    from fardp.eval.trial_rows import check_row, read_cell_lines
+
+    cell = tmp_path / "c" / TASK / "fardp" / "train_seed_0" / "final.jsonl"
+    _eval(run_tau8, tmp_path / "a", "--seed-start", "30000", "--cell", str(cell))
+    header, lines = read_cell_lines(cell)
+    (trial,) = load_trials(tmp_path / "a")
+    assert header["config"] == trial.config and header["config"]["runtime"]["tau"] == 8.0
+    assert (header["block"], header["seeds"], header["train_seed"], header["latency"]) == ("final", [30000, 30000], 0,
+                                                                                          0.01)
+    assert cell_of("ignored/path", header) == (TASK, "fardp") and header["tau"] == 8.0
+    assert [check_row(line, cell, n)["seed"] for n, line in lines] == [30000]
+    assert lines[0][1]["row"] == "fardp" and lines[0][1]["train_seed"] == 0

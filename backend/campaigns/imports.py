@@ -36,10 +36,10 @@ def trained_part(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("eval", "runtime")}
 
 
-def check_cells(spec, path: Path) -> None:
+def check_cells(spec, path: Path, rows: set[str] | None = None) -> None:
     from fardp.experiment import config_from_stored
 
-    _, cells = cell_files(path)
+    _, cells = cell_files(path, rows)
     for where, file in cells:
         header, _ = read_cell(file)
         task, row = cell_of(where, header)
@@ -60,10 +60,13 @@ def check_cells(spec, path: Path) -> None:
                            "not the one the spec gives this row on this task)", 422, "file")
 
 
-def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id: int | None = None):
+def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id: int | None = None,
+                         rows: set[str] | None = None):
+    """The cells under ``path`` (of ``rows`` only, where given: e.g. the rows a later campaign shares with the
+    re-test's file) as trials of the spec's campaign, created paused (finished if nothing is missing)."""
     spec = parse(Path(spec_path).read_text())
-    check_cells(spec, path)
-    report = import_campaign(session, path, spec.name, user_id)
+    check_cells(spec, path, rows)
+    report = import_campaign(session, path, spec.name, user_id, rows)
     camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
     if camp is None:
         camp = Campaign(name=spec.name, spec=to_dict(spec), spec_text=Path(spec_path).read_text(),

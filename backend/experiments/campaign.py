@@ -77,7 +77,26 @@ class ImportReport:
         return sum(c.n for c in self.cells)
 
 
-def cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
+def cell_files(path: Path, rows: set[str] | None = None) -> tuple[str, list[tuple[str, Path]]]:
+    """(campaign name, its cells), of ``rows`` only where given (an unknown row there is an error)."""
+    name, cells = _cell_files(path)
+    if rows is None:
+        return name, cells
+    def row(where: str, file: Path) -> str:
+        try:
+            return cell_of(where, read_cell_lines(file)[0])[1]
+        except CellFormatError as e:
+            raise AppError(str(e), 422, "file") from None
+
+    named = [(row(w, f), w, f) for w, f in cells]
+    found = dict.fromkeys(r for r, _, _ in named)
+    if unknown := sorted(set(rows) - set(found)):
+        raise AppError(f"{path}: no cells of the row(s) {', '.join(unknown)} (its rows: {', '.join(found)})", 422,
+                       "rows")
+    return name, [(w, f) for r, w, f in named if r in rows]
+
+
+def _cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
     """(campaign name, its cells as (``<task>/<row>``, cell file)) for a cell file, a campaign folder, or its
     results .json. A results file is read for its rows' ``trials_file``: rows carried over from another file
     (made under the same protocol for an earlier file) keep their trials in that file's folder, and are cells of
@@ -232,12 +251,13 @@ def _ingest_error(e: AppError, file: Path, lines: list[tuple[int, dict]], where:
 
 
 def import_campaign(session: Session, path: Path, experiment: str | None = None,
-                    user_id: int | None = None) -> ImportReport:
-    """Import every cell under ``path`` into the experiment ``experiment`` (default: the campaign's folder name),
-    created if new. Idempotent: a second import of the same files creates nothing."""
+                    user_id: int | None = None, rows: set[str] | None = None) -> ImportReport:
+    """Import every cell under ``path`` (of ``rows`` only, where given) into the experiment ``experiment``
+    (default: the campaign's folder name), created if new. Idempotent: a second import of the same files creates
+    nothing."""
     from backend.trials import service as trials
 
-    name, cells = cell_files(path)
+    name, cells = cell_files(path, rows)
     name = experiment or name
     exp = session.scalar(select(Experiment).where(Experiment.name == name))
     if exp is None:

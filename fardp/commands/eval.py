@@ -62,6 +62,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "[the run's eval.physics_shift: 0, the training range]")
     p.add_argument("--label", default=None, help="method name stored with the trials [METHOD, or fardp-<mode>]")
     p.add_argument("--out", default=None, help="folder for the trial records [POLICY/eval-TASK]")
+    p.add_argument("--cell", default=None, metavar="FILE",
+                   help="also write the trials as one committable cell (JSONL: a header with the config that ran, "
+                        "the training seed, block, latency model, commit and the folder's manifest; one line per "
+                        "trial), e.g. benchmarks/results/<campaign>/<task>/<row>/train_seed_<k>/<block>.jsonl, "
+                        "which fardp-lab import-results reads")
+    p.add_argument("--row", default=None, help="the table row the --cell names [the method]")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -194,4 +200,48 @@ def run(args) -> int:
     s = summarize(records)
     print(format_summary(s, f"{method} on {args.task}: "))
     (out / SUMMARY_FILE).write_text(json.dumps(s, indent=1))
+    if args.cell:
+        path = write_trials_cell(Path(args.cell), records, args, manifest, cfg)
+        print(f"cell: {path}")
     return 0
+
+
+def write_trials_cell(path: Path, records, args, manifest: dict | None, cfg) -> Path:
+    """The trials as one committed cell (``fardp.eval.trial_rows``): what a campaign's export writes for a cell
+    its lab ran, here for one this command ran."""
+    from fardp.config import to_dict
+    from fardp.eval.latency import LatencyProfile
+    from fardp.eval.trial_rows import trial_row, write_cell
+    from fardp.provenance import code_commit
+    from fardp.seeds import block_of
+
+    records = sorted(records, key=lambda r: r.seed)
+    row = args.row or args.method
+    seed = cfg.stage1.optim.seed
+    block = block_of(records[0].seed) if records else None
+    latency = records[0].config["eval"]["latency"] if records else cfg.eval.latency
+    header = {"task": args.task, "row": row, "method": args.method, "registered_method": args.method,
+              "train_seed": seed, "block": block, "seeds": [records[0].seed, records[-1].seed] if records else [],
+              "latency": latency, "commit": code_commit(), "policy": str(args.policy),
+              "weights_commit": (manifest or {}).get("commit"), "weights": (manifest or {}).get("files"),
+              "tau": records[0].info.get("tau") if records else None,
+              "command": "fardp eval " + " ".join(_argv_of(args)), "config": records[0].config if records else
+              to_dict(cfg)}
+    if latency == "profile":
+        header["latency_profile_sha256"] = LatencyProfile.load(args.latency_profile or cfg.eval.latency_profile
+                                                               or None).sha256()
+    lines = [{**trial_row(r, row), "row": row, "train_seed": seed} for r in records]
+    return write_cell(path, header, lines)
+
+
+def _argv_of(args) -> list[str]:
+    """The options that chose what ran, as a command line (for the cell's header)."""
+    out = ["--policy", str(args.policy), "--task", args.task]
+    for flag, value in (("--method", args.method), ("--seeds", args.seeds), ("--latency", args.latency),
+                        ("--mode", args.mode), ("--tau", args.tau), ("--h-steps", args.h_steps),
+                        ("--physics-shift", args.physics_shift)):
+        if value is not None:
+            out += [flag, str(value)]
+    if not args.seeds:
+        out += ["--seed-start", str(args.seed_start), "--trials", str(args.trials)]
+    return out

@@ -191,3 +191,23 @@ def test_a_cell_made_under_another_protocol_is_refused(tmp_path, capsys):
     assert main(["import-results", str(tmp_path / "retest_v4.json"), "--spec", str(spec), "--create", "--data-dir",
                  str(tmp_path / "lab")]) == 2
     assert "made under another protocol" in capsys.readouterr().err
+
+
+def test_the_retest_rows_a_later_campaign_shares_are_imported_into_it_and_only_those(tmp_path, capsys):
+    """replicates_v1 reuses the re-test's networks as training seed 0 of FA-RDP (with HF alone and HF-distilled
+    alone) and ImplicitRDP: their final-block cells import into it (--rows); every other cell stays to be run."""
+    spec = REPO / "campaigns" / "replicates_v1.yaml"
+    lab = tmp_path / "lab"
+    shared = "fardp,hf_alone,hf_distilled,implicit_rdp"
+    assert main(["import-results", str(RESULTS), "--spec", str(spec), "--rows", shared, "--create",
+                 "--data-dir", str(lab)]) == 0
+    capsys.readouterr()
+    assert main(["campaign", "status", "replicates_v1", "--json", "--data-dir", str(lab)]) == 0
+    st = json.loads(capsys.readouterr().out)
+    done = {(c["row"], c["task"], c["train_seed"], c["block"]) for c in st["cells"] if c["state"] == "done"}
+    assert done == {(r, t, 0, "final") for r in shared.split(",") for t in ("dual_box_flip", "dual_switch_toggle",
+                                                                             "dual_button_press")}
+    assert st["status"] == "paused" and st["jobs"] == 0  # nothing starts until the spec is submitted
+    assert main(["import-results", str(RESULTS), "--spec", str(spec), "--rows", "fardp,nope",
+                 "--data-dir", str(lab)]) == 2
+    assert "no cells of the row(s) nope" in capsys.readouterr().err
