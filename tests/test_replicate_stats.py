@@ -161,3 +161,20 @@ def test_a_trial_row_keeps_its_charged_calls_mean_tail_and_compute():
     assert row["latency_charged_mean_ms"] == pytest.approx(15.0)
     assert row["latency_charged_p90_ms"] == pytest.approx(51.0) and row["latency_charged_p99_ms"] == pytest.approx(59.1)
     assert row["compute_charged_s"] == pytest.approx(0.15)
+
+
+def test_networks_agree_is_cochrans_q_on_the_seeds_all_networks_ran():
+    """Three networks of one cell on the same seeds: equal rates agree; one network that fails where the others
+    succeed is a training-noise difference (statsmodels' Cochran's Q); seeds only some networks ran are left out."""
+    from statsmodels.stats.contingency_tables import cochrans_q
+
+    rng = np.random.default_rng(0)
+    base = {s: bool(rng.random() < 0.5) for s in range(100)}
+    same = stats.networks_agree({0: base, 1: dict(base), 2: dict(base)})
+    assert (same.pvalue, same.n, same.networks) == (1.0, 100, 3)
+    worse = {s: ok and s % 2 == 0 for s, ok in base.items()}  # loses every odd seed the others win
+    apart = stats.networks_agree({0: base, 1: dict(base), 2: {**worse, 1000: True}})
+    table = np.array([[base[s], base[s], worse[s]] for s in range(100)], dtype=int)
+    assert apart.n == 100 and apart.pvalue == pytest.approx(cochrans_q(table).pvalue) and apart.pvalue < 1e-6
+    assert apart.successes == {0: sum(base.values()), 1: sum(base.values()), 2: sum(worse.values())}
+    assert stats.networks_agree({0: base}).pvalue is None  # one network: nothing to compare

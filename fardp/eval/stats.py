@@ -1,7 +1,8 @@
 """Statistics for success rates on small, seed-paired samples, from scipy and statsmodels (never hand-rolled):
 Wilson intervals, Fisher's exact test for two cells, McNemar's exact test when two cells ran the same seeds,
 Cochran-Mantel-Haenszel pooled over tasks (or task x training seed), the n per cell that would give 80% power,
-equivalence by TOST at a declared margin, a bootstrap interval over training seeds, and latency distributions."""
+equivalence by TOST at a declared margin, a bootstrap interval over training seeds, whether several networks of
+one cell succeed alike (Cochran's Q), and latency distributions."""
 from __future__ import annotations
 
 import math
@@ -240,3 +241,30 @@ def distribution(values) -> dict[str, float | int | None]:
         return {"n": 0, **{k: None for k in LATENCY_STATISTICS}}
     return {"n": int(len(v)), "mean": float(v.mean()), "median": float(np.median(v)),
             "p90": float(np.percentile(v, 90)), "p99": float(np.percentile(v, 99))}
+
+
+@dataclass
+class NetworksAgree:
+    statistic: float | None
+    pvalue: float | None
+    n: int  # trial seeds every network ran
+    networks: int
+    successes: dict  # network -> successes on those seeds
+
+
+def networks_agree(outcomes: dict) -> NetworksAgree:
+    """Do several trained networks of one cell succeed equally often? Cochran's Q on the trial seeds they all ran
+    (statsmodels): the training-noise test of a cell, paired by seed, so that the seeds' own difficulty (shared by
+    every network) is not counted as a difference between networks. ``outcomes``: network -> {seed: success}."""
+    from statsmodels.stats.contingency_tables import cochrans_q
+
+    nets = sorted(outcomes)
+    seeds = sorted(set.intersection(*(set(outcomes[k]) for k in nets))) if nets else []
+    wins = {k: int(sum(bool(outcomes[k][s]) for s in seeds)) for k in nets}
+    if len(nets) < 2 or not seeds:
+        return NetworksAgree(None, None, len(seeds), len(nets), wins)
+    table = np.array([[bool(outcomes[k][s]) for k in nets] for s in seeds], dtype=int)
+    if not (table.min(axis=1) != table.max(axis=1)).any():  # no seed on which the networks differ
+        return NetworksAgree(0.0, 1.0, len(seeds), len(nets), wins)
+    res = cochrans_q(table, return_object=True)
+    return NetworksAgree(float(res.statistic), float(res.pvalue), len(seeds), len(nets), wins)

@@ -1,0 +1,207 @@
+"""The replicate campaign's report as markdown (campaigns/replicates_v1.yaml), read off committed files only: its
+cells (``benchmarks/results/replicates_v1/``, what ``fardp-lab campaign export-cells`` and ``fardp eval --cell``
+write) and, for training seed 0, the re-test's cells of the networks it shares (``retest_v4.json``). Both are
+imported into a throwaway lab, which checks every cell against the spec and reports its state and verdicts; this
+script only formats what the lab says. docs/results.md holds the block between two marker lines.
+
+    python benchmarks/replicates_report.py                          # print the block
+    python benchmarks/replicates_report.py --write docs/results.md  # replace the block in the doc
+    python benchmarks/replicates_report.py --check docs/results.md  # exit 1 when the doc's block is stale
+
+The block: how many cells are in (and which are missing), each network's k/n per cell and block with the cell's
+pooled rate, whether the networks of a cell succeed alike (Cochran's Q on the seeds they share: training noise),
+a retrained network beside the re-test's cell of the same training seed, and the verdicts once every cell is in.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import sys
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+SPEC = REPO / "campaigns" / "replicates_v1.yaml"
+CELLS = REPO / "benchmarks" / "results" / "replicates_v1"
+RETEST = REPO / "benchmarks" / "results" / "retest_v4.json"
+SHARED_WITH_RETEST = ("fardp", "hf_alone", "hf_distilled", "implicit_rdp")  # their seed-0 networks are committed
+BEGIN = "<!-- report of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit by hand -->"
+END = "<!-- end of replicates report -->"
+
+
+def _cli(*args: str) -> str:
+    from backend.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main(list(args))
+    if rc != 0:
+        raise SystemExit(f"fardp-lab {' '.join(args)}: {err.getvalue().strip()}")
+    return out.getvalue()
+
+
+def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
+    """The imported campaign: its status (every cell's state), per-trial rows and verdicts per block."""
+    import json
+
+    with tempfile.TemporaryDirectory(prefix="fardp-replicates-") as tmp:
+        lab = str(Path(tmp) / "lab")
+        _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(SHARED_WITH_RETEST),
+             "--create", "--data-dir", lab)
+        if cells.is_dir() and any(cells.rglob("*.jsonl")):
+            _cli("import-results", str(cells), "--spec", str(spec), "--data-dir", lab)
+        name = spec.stem
+        state = {"status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
+                 "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
+                 "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
+    from backend.settings import get_settings
+
+    get_settings.cache_clear()
+    return state
+
+
+def _missing(status: dict) -> list[str]:
+    """One line per row: the (task, training seed, block) cells not yet in."""
+    from fardp.eval.tables import LABELS, TASK_COLUMNS
+
+    by_row = defaultdict(list)
+    for c in status["cells"]:
+        if c["state"] != "done":
+            by_row[c["row"]].append(c)
+    out = []
+    for row, cells in by_row.items():
+        seeds = sorted({c["train_seed"] for c in cells})
+        tasks = [TASK_COLUMNS[t] for t in TASK_COLUMNS if any(c["task"] == t for c in cells)]
+        blocks = list(dict.fromkeys(c["block"] for c in cells))  # the spec's order
+        out.append(f"{LABELS.get(row, row)}: {len(cells)} (training seeds {', '.join(map(str, seeds))}; "
+                   f"{', '.join(tasks)}; {' and '.join(blocks)})")
+    return out
+
+
+def network_table(trials: list[dict], block: str) -> list[str]:
+    """Per row and task: each network's k/n on the block, the pooled k/n (Wilson 95%), Cochran's Q across them."""
+    from fardp.eval.stats import networks_agree, wilson
+    from fardp.eval.tables import LABELS, TASK_COLUMNS, all_rows
+
+    cells: dict[tuple[str, str], dict[int, dict[int, bool]]] = defaultdict(lambda: defaultdict(dict))
+    for t in trials:
+        if t["block"] == block:
+            cells[(t["row"], t["task"])][t["train_seed"]][t["seed"]] = t["success"]
+    order = [r for r in all_rows() if any(k[0] == r for k in cells)]
+    lines = ["| row | task | training seed 0 | seed 1 | seed 2 | pooled | networks alike (Cochran's Q) |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    for row in order:
+        for task, col in TASK_COLUMNS.items():
+            nets = cells.get((row, task))
+            if not nets:
+                continue
+            per = [f"{sum(nets[s].values())}/{len(nets[s])}" if s in nets else "–" for s in (0, 1, 2)]
+            k, n = sum(sum(v.values()) for v in nets.values()), sum(len(v) for v in nets.values())
+            lo, hi = wilson(k, n)
+            agree = networks_agree(nets)
+            q = "–" if agree.pvalue is None else f"Q = {agree.statistic:.1f}, p = {agree.pvalue:.2g} (n = {agree.n})"
+            lines.append(f"| {LABELS.get(row, row)} | {col} | " + " | ".join(per) +
+                         f" | {k}/{n} ({100 * lo:.0f}–{100 * hi:.0f}%) | {q} |")
+    return lines
+
+
+def retrained_seed0(trials: list[dict]) -> list[str]:
+    """A network retrained at training seed 0 beside the re-test's committed cell of that seed (final block)."""
+    from fardp.eval.results_file import ResultsFile
+    from fardp.eval.stats import mcnemar_paired
+    from fardp.eval.tables import LABELS, TASK_COLUMNS
+    from fardp.eval.trial_rows import read_cell
+
+    retest = ResultsFile.read(RETEST)
+    ours = defaultdict(dict)
+    for t in trials:
+        if t["train_seed"] == 0 and t["block"] == "final" and t["row"] not in SHARED_WITH_RETEST:
+            ours[(t["row"], t["task"])][t["seed"]] = t["success"]
+    lines = []
+    for (row, task), mine in sorted(ours.items()):
+        summary = retest.results.get(row, {}).get(task)
+        path = retest.trials_path(summary) if summary else None
+        if path is None:
+            continue
+        _, committed = read_cell(path)
+        theirs = {r["seed"]: r["success"] for r in committed}
+        same = sum(mine[s] == theirs[s] for s in mine if s in theirs)
+        p = mcnemar_paired(theirs, mine)
+        lines.append(f"| {LABELS.get(row, row)} | {TASK_COLUMNS[task]} | {sum(theirs.values())}/{len(theirs)} | "
+                     f"{sum(mine.values())}/{len(mine)} | {same} of {len(mine)} | {p.b} : {p.c}, p = {p.pvalue:.2g} |")
+    if not lines:
+        return []
+    return ["Training seed 0 retrained (no committed weights to evaluate on the confirmation block), beside the "
+            "re-test's cell of the same seed, final block:", "",
+            "| row | task | re-test | retrained | same outcome | only re-test : only retrained (McNemar) |",
+            "| --- | --- | --- | --- | --- | --- |", *lines, ""]
+
+
+def report(state: dict) -> str:
+    from fardp.campaign.spec import parse_spec
+
+    import yaml
+
+    spec = parse_spec(yaml.safe_load(SPEC.read_text()))
+    status = state["status"]
+    done = sum(c["state"] == "done" for c in status["cells"])
+    total = len(status["cells"])
+    out = [BEGIN, "",
+           f"From `campaigns/replicates_v1.yaml` (frozen before its numbers; TOST margin "
+           f"±{100 * spec.equivalence_margin:.0f} points): **{done} of {total} cells in** (a cell: one network on "
+           f"one block, {spec.blocks['final'].trials} trials). Training seed 0 of FA-RDP (with HF alone and "
+           f"HF-distilled alone) and ImplicitRDP is the re-test's committed network; per-trial JSONL under "
+           f"`benchmarks/results/replicates_v1/`.", ""]
+    missing = _missing(status)
+    if missing:
+        out += ["Cells not yet in:", "", *[f"- {m}" for m in missing], ""]
+    for block in spec.blocks:
+        first = spec.blocks[block].start
+        out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
+                *network_table(state["trials"], block), ""]
+    out += retrained_seed0(state["trials"])
+    if missing:
+        out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
+                "and both blocks; a verdict on part of them would be one the spec did not freeze.", ""]
+    else:
+        for v in state["verdicts"]:
+            out += [f"Verdicts, {v['block']} block:", "", "```", v["text"], "```", ""]
+    out.append(END)
+    return "\n".join(out)
+
+
+def write_block(doc: Path, block: str) -> None:
+    text = doc.read_text()
+    start, end = text.index(BEGIN), text.index(END) + len(END)
+    doc.write_text(text[:start] + block + text[end:])
+
+
+def current_block(doc: Path) -> str:
+    text = doc.read_text()
+    return text[text.index(BEGIN):text.index(END) + len(END)]
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--write", type=Path, help="replace the block in this Markdown file")
+    p.add_argument("--check", type=Path, help="exit 1 when this Markdown file's block is not what the files give")
+    args = p.parse_args(argv)
+    block = report(campaign_state())
+    if args.write:
+        write_block(args.write, block)
+    elif args.check:
+        if current_block(args.check) != block:
+            print(f"{args.check}: the replicates block is stale (python benchmarks/replicates_report.py --write "
+                  f"{args.check})", file=sys.stderr)
+            return 1
+    else:
+        print(block)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
