@@ -46,3 +46,43 @@ def test_a_committed_cell_is_given_back_by_fardp_eval_on_its_committed_folder(me
     fields = lambda t: (t["seed"], t["success"], t["failure_category"], t["lane"])  # noqa: E731
     assert [(t.seed, t.outcome == "success", t.failure_category, t.lane) for t in again] == \
         [fields(t) for t in committed[:TRIALS]]
+
+
+REPLICATES = RESULTS / "replicates_v1"
+
+
+def _replicate_networks():
+    """(weights folder, its final-block cell) of every network the replicate campaign committed
+    (``fardp-lab campaign export-cells --weights``: weights/<task>/<row>/train_seed_<k>/ beside
+    <task>/<row>/train_seed_<k>/final.jsonl)."""
+    for manifest in sorted((REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")):
+        folder = manifest.parent
+        task, row, seed = folder.parts[-3:]
+        yield pytest.param(folder, REPLICATES / task / row / seed / "final.jsonl", id=f"{task}-{row}-{seed}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("folder,cell", list(_replicate_networks()))
+def test_a_replicate_network_gives_back_its_cell(folder, cell, tmp_path, monkeypatch):
+    """The lab ran each cell's policy on one intra-op thread (its worker had one core): so does the replay."""
+    monkeypatch.setenv("FARDP_THREADS", "1")
+    header, committed = read_cell(cell)
+    committed = sorted(committed, key=lambda t: t["seed"])
+    assert cli_main(["eval", "--policy", str(folder), "--method", header["method"], "--task", header["task"],
+                     "--trials", str(TRIALS), "--seed-start", str(committed[0]["seed"]), "--out", str(tmp_path),
+                     "--quiet"]) == 0
+    again = sorted(load_trials(tmp_path), key=lambda t: t.seed)
+    fields = lambda t: (t["seed"], t["success"], t["failure_category"], t["lane"])  # noqa: E731
+    assert [(t.seed, t.outcome == "success", t.failure_category, t.lane) for t in again] == \
+        [fields(t) for t in committed[:TRIALS]]
+
+
+def test_every_committed_network_fits_the_budget_and_matches_its_manifest():
+    """The weights behind the verdicts (the re-test's folders and the replicates'): float16, at most 60 MB in all."""
+    from fardp.rundir import verify_manifest
+
+    folders = [m.parent for m in (ROOT / "benchmarks" / "checkpoints").glob("*/*/manifest.json")]
+    folders += [m.parent for m in (REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")]
+    assert sum(p.stat().st_size for f in folders for p in f.rglob("*") if p.is_file()) <= 60 * 2**20
+    for folder in folders:
+        assert verify_manifest(folder)["dtype"].startswith("float16")

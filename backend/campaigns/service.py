@@ -239,6 +239,8 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                 trained = succeeded(train_key)
                 if trained is None:
                     continue
+                if all(covered(name, task, seed, b) >= block.trials for b, block in spec.blocks.items()):
+                    continue  # the row's cells on this run are imported: no distillation, τ or eval of its own
                 source = trained
                 if row.shares and _stage1_of(row.method):  # Consistency: its own distillation on that Stage 1
                     distil_key = f"distil/{name}/{task}/{seed}"

@@ -241,22 +241,26 @@ def test_imported_cells_are_not_run_again_and_a_training_whose_cells_are_all_imp
     for row, method in (("fardp", "fardp"), ("hf_alone", "hf_alone")):
         _import_trials(lab, exp_id, row, method, "dual_button_press", 0, final)
     _import_trials(lab, exp_id, "fardp_eq3", "fardp", "dual_button_press", 1, range(30000, 30005))
+    _import_trials(lab, exp_id, "fardp", "fardp", "dual_button_press", 1, final)  # its run is for HF alone only
     with lab.app.state.session_factory() as s:
         camp, created = service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
         s.commit()
         assert camp.experiment_id == exp_id
         missing = {(c.row, c.task, c.train_seed) for c in service.missing_cells(s, camp)}
     assert [n.key for n in created] == ["demos/dual_button_press"]  # the switch needs nothing
-    assert missing == {("fardp", "dual_button_press", 1), ("hf_alone", "dual_button_press", 1),
-                       ("fardp_eq3", "dual_button_press", 0), ("fardp_eq3", "dual_button_press", 1)}
+    assert missing == {("hf_alone", "dual_button_press", 1), ("fardp_eq3", "dual_button_press", 0),
+                       ("fardp_eq3", "dual_button_press", 1)}
     _finish(lab)
     assert sorted(_advance(lab)) == ["train/fardp/dual_button_press/1", "train/fardp_eq3/dual_button_press/0",
                                      "train/fardp_eq3/dual_button_press/1"]
     _finish(lab)
     made = _advance(lab)  # the calibrations, and HF alone on FA-RDP's new run
+    # τ is calibrated for the runs whose FA-RDP cells are to be made, not for the one FA-RDP's import holds
+    assert sorted(k for k in made if k.startswith("calibrate/")) == [
+        f"calibrate/fardp_eq3/dual_button_press/{s}/{t}" for s in (0, 1) for t in ("2.5", "3.5")]
     _finish(lab, rates={2.5: 0.25, 3.5: 0.75})
     evals = sorted(k for k in made + _advance(lab) if k.startswith("eval/"))
-    assert evals == ["eval/fardp/dual_button_press/1/final/30000+10", "eval/fardp_eq3/dual_button_press/0/final/30000+10",
+    assert evals == ["eval/fardp_eq3/dual_button_press/0/final/30000+10",
                      "eval/fardp_eq3/dual_button_press/1/final/30005+5",  # after the imported half
                      "eval/hf_alone/dual_button_press/1/final/30000+10"]
     _finish(lab)
