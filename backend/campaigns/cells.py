@@ -150,7 +150,10 @@ def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_fi
             (run / CALIBRATION_FILE).write_text(json.dumps(calibration, indent=1))
         if dest.exists():
             shutil.rmtree(dest)
-        export_weights(run, dest, method=spec.rows[row].method, eval_latency=spec.latency)
+        export_weights(run, dest, method=spec.rows[row].method, eval_latency=spec.latency,
+                       source={"run": f"job {job[key].id} of the campaign {spec.name} ({key})",
+                               "train_seed": node.train_seed,
+                               "training_commit": _provenance(job[key], "stage1").get("commit")})
         shutil.rmtree(run)
         written.append(dest)
         if on_file is not None:

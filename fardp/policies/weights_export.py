@@ -85,11 +85,12 @@ def folder_size(root: str | Path) -> int:
 
 
 def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None = None,
-                   eval_latency: str | float | None = None) -> dict:
+                   eval_latency: str | float | None = None, source: dict | None = None) -> dict:
     """Write the weights folder of ``method``'s policy of a run to ``out_dir``; returns the manifest (with
     ``bytes``, the folder's size). Raises ExportError for a run that lacks a checkpoint the policy loads.
     ``eval_latency``: the latency model the folder's committed trials were charged under (see
-    :func:`record_eval_latency`)."""
+    :func:`record_eval_latency`). ``source``: what to record of where the run came from beyond its folder (a lab
+    job, its campaign and training commit), merged into the manifest's ``source``."""
     from fardp.policies.registry import get_spec, policy_files
 
     run = RunDir(run_dir)
@@ -131,7 +132,7 @@ def export_weights(run_dir: str | Path, out_dir: str | Path, method: str | None 
         "dtype": "float16 (parameters, EMA); buffers float32; cast to float32 at load",
         "files": files,
         "source": {"run": str(run.root.resolve()),
-                   "checkpoints": {rel: sha256(src) for rel, src in sources.items()}},
+                   "checkpoints": {rel: sha256(src) for rel, src in sources.items()}, **(source or {})},
         "commit": code_commit(),
     }
     if eval_latency is not None:

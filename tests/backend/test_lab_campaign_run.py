@@ -216,6 +216,8 @@ def test_a_finished_campaign_carried_to_a_new_lab_as_files_is_the_same_campaign_
     assert sorted(p.name for p in weights.iterdir()) == ["fardp", "fardp_eq3"]
     policy = weights / "fardp" / "train_seed_1"
     assert json.loads((policy / "calibration.json").read_text())["tau"] == 3.5
+    source = json.loads((policy / "manifest.json").read_text())["source"]
+    assert source["train_seed"] == 1 and source["training_commit"] and "train/fardp/dual_button_press/1" in source["run"]
     replay = first.dir.parent / "replay"
     assert fardp_main(["eval", "--policy", str(policy), "--task", "dual_button_press", "--trials", "2",
                        "--seed-start", "30000", "--out", str(replay), "--quiet"]) == 0
