@@ -8,7 +8,8 @@
     fardp-lab import-results FILE [--experiment NAME] [--create]  a committed results file (benchmarks/results/)
                                     as an experiment of the lab, or as its campaign where campaigns/ holds its
                                     spec (a new lab only with --create)
-    fardp-lab campaign submit FILE   a campaign spec (campaigns/*.yaml): its jobs go to the workers
+    fardp-lab campaign submit FILE [--rows R,.. --tasks T,.. --train-seeds S,..]  a campaign spec
+                                    (campaigns/*.yaml): its jobs (of that part only) go to the workers
     fardp-lab campaign status|tables|verdicts|export|pause|resume NAME [--json]
     fardp-lab campaign export-cells NAME --out DIR [--weights]  its finished cells (and networks) as files to commit
 
@@ -222,7 +223,10 @@ def campaign(args) -> int:
         with make_session_factory(engine)() as s:
             try:
                 if args.action == "submit":
-                    camp, created = service.submit(s, Path(args.target).read_text(), None, dispatcher, settings)
+                    scope = {k: v for k, v in (("rows", _listed(args.rows)), ("tasks", _listed(args.tasks)),
+                                               ("train_seeds", _listed(args.train_seeds, int))) if v}
+                    camp, created = service.submit(s, Path(args.target).read_text(), None, dispatcher, settings,
+                                                   scope or None)
                     service.commit(s)
                     print(f"fardp-lab campaign: {camp.name!r} (id {camp.id}, experiment {camp.experiment_id}): "
                           f"{len(created)} job(s) queued", file=out)
@@ -282,6 +286,16 @@ def campaign(args) -> int:
     finally:
         engine.dispose()
     return 0
+
+
+def _listed(text: str | None, kind=str) -> list | None:
+    """A comma-separated option as a list (``--train-seeds 1,2`` -> [1, 2]); None when not given."""
+    if not text:
+        return None
+    try:
+        return [kind(x.strip()) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise SystemExit(f"fardp-lab campaign submit: {text!r}: not a comma-separated list of {kind.__name__}") from None
 
 
 def _export_cells(session, camp, settings, args, out) -> int:
@@ -344,6 +358,10 @@ def main(argv: list[str] | None = None) -> int:
                         "which a later lab imports with import-results DIR --spec SPEC")
     p.add_argument("target", help="submit: the spec file (campaigns/*.yaml); otherwise the campaign's name or id")
     p.add_argument("--json", action="store_true", help="status, verdicts: one JSON object; tables: one per cell")
+    p.add_argument("--rows", help="submit: run only these rows now (comma-separated; a row sharing another's "
+                   "training runs it too); the spec stays whole and a later submit without a scope runs the rest")
+    p.add_argument("--tasks", help="submit: run only these tasks now (comma-separated)")
+    p.add_argument("--train-seeds", help="submit: run only these training seeds now (comma-separated)")
     p.add_argument("--out", help="export-cells: the folder the cell files (and weights) go to")
     p.add_argument("--weights", action="store_true", help="export-cells: also each training's float16 weights")
     p.add_argument("--data-dir")

@@ -17,12 +17,20 @@ from backend.deps import SessionDep
 router = APIRouter(prefix="/campaigns", tags=["campaigns"])
 
 
+class CampaignScope(BaseModel):
+    rows: list[str] | None = Field(None, max_length=100, description="rows of the spec to run now [all]")
+    tasks: list[str] | None = Field(None, max_length=100, description="tasks of the spec to run now [all]")
+    train_seeds: list[int] | None = Field(None, max_length=100, description="training seeds to run now [all]")
+
+
 class CampaignSubmit(BaseModel):
     spec: str = Field(max_length=200_000, description="the campaign spec as YAML (campaigns/*.yaml)")
+    scope: CampaignScope | None = Field(None, description="run only this part now; the spec and its cells stay "
+                                                          "whole, and a later submission without it runs the rest")
 
 
 def _summary(c: Campaign) -> dict:
-    return {"id": c.id, "name": c.name, "status": c.status, "experiment_id": c.experiment_id,
+    return {"id": c.id, "name": c.name, "status": c.status, "experiment_id": c.experiment_id, "scope": c.scope,
             "created_at": c.created_at, "updated_at": c.updated_at}
 
 
@@ -35,7 +43,8 @@ def list_(session: SessionDep, _: Viewer):
 def submit(body: CampaignSubmit, request: Request, session: SessionDep, user: Annotator):
     """Create a campaign from its spec, or extend the one of that name (its protocol unchanged: else 409)."""
     camp, created = service.submit(session, body.spec, user.id, request.app.state.dispatcher,
-                                   request.app.state.settings)
+                                   request.app.state.settings,
+                                   body.scope.model_dump(exclude_none=True) if body.scope else None)
     return {**_summary(camp), "created": [n.key for n in created]}
 
 

@@ -24,6 +24,9 @@ class Campaign(Base):
     experiment_id: Mapped[int | None] = mapped_column(ForeignKey("experiments.id", ondelete="SET NULL"),
                                                       nullable=True)
     status: Mapped[str] = mapped_column(String(20), default="running")
+    # the part its last submission asked to run now ({"rows": [...], "tasks": [...], "train_seeds": [...]}, each
+    # optional), None for all of it: a frozen spec run a piece at a time on the machines there are
+    scope: Mapped[dict | None] = mapped_column(JSON, nullable=True)
     created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
     updated_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

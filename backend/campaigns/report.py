@@ -10,6 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign
+from backend.campaigns import service
 from backend.campaigns.service import demos_mismatch, nodes, spec_of
 from backend.jobs.models import Job
 from backend.results import verdicts as claim_verdicts
@@ -133,13 +134,15 @@ def status(session: Session, camp: Campaign) -> dict:
                 state = "queued"
         else:
             state, detail = _blocker(spec, have, jobs, cell)
+            if state == "waiting" and not service.in_scope(camp, cell.row, cell.task, cell.train_seed):
+                detail = "not in the scope of the last submission"
         out.append({"row": cell.row, "task": cell.task, "train_seed": cell.train_seed, "block": cell.block,
                     "state": state, "detail": detail, "trials": ran, "of": want})
     counts: dict[str, int] = defaultdict(int)
     for c in out:
         counts[c["state"]] += 1
     return {"campaign": camp.name, "id": camp.id, "status": camp.status, "experiment_id": camp.experiment_id,
-            "cells": out, "counts": dict(counts), "jobs": len(jobs)}
+            "scope": camp.scope, "cells": out, "counts": dict(counts), "jobs": len(jobs)}
 
 
 def _blocker(spec, have, jobs, cell) -> tuple[str, str]:

@@ -101,9 +101,45 @@ def check_extension(old: CampaignSpec, new: CampaignSpec) -> None:
             refuse(f"blocks.{name}", "more trials can be added, the first seed kept")
 
 
-def submit(session: Session, text: str, user_id: int | None, dispatcher, settings) -> tuple[Campaign, list]:
-    """Create the campaign (and its experiment), or extend the one of that name; then queue what can run."""
+def check_scope(spec: CampaignSpec, scope: dict | None) -> dict | None:
+    """A submission's scope, checked against the spec (422 naming the key): the rows, tasks and training seeds to
+    run now, each a list of the spec's own; an empty or missing one means all. None: the whole campaign."""
+    if not scope:
+        return None
+    out = {}
+    known = {"rows": list(spec.rows), "tasks": list(spec.tasks),
+             "train_seeds": sorted({s for r in spec.rows for s in spec.seeds_of(r)})}
+    for key, values in scope.items():
+        if key not in known:
+            raise AppError(f"scope.{key}: not a part of a campaign (rows, tasks, train_seeds)", 422, f"scope.{key}")
+        if not values:
+            continue
+        if not isinstance(values, list):
+            raise AppError(f"scope.{key}: a list, not {type(values).__name__}", 422, f"scope.{key}")
+        for v in values:
+            if v not in known[key]:
+                raise AppError(f"scope.{key}: {v!r} is not one of the spec's ({', '.join(map(str, known[key]))})",
+                               422, f"scope.{key}")
+        out[key] = list(values)
+    return out or None
+
+
+def in_scope(camp: Campaign, row: str | None = None, task: str | None = None, seed: int | None = None) -> bool:
+    """Whether a part of the campaign is in its last submission's scope (a row sharing another's training is in
+    it when it is named itself)."""
+    scope = camp.scope or {}
+    return ((row is None or not scope.get("rows") or row in scope["rows"])
+            and (task is None or not scope.get("tasks") or task in scope["tasks"])
+            and (seed is None or not scope.get("train_seeds") or seed in scope["train_seeds"]))
+
+
+def submit(session: Session, text: str, user_id: int | None, dispatcher, settings,
+           scope: dict | None = None) -> tuple[Campaign, list]:
+    """Create the campaign (and its experiment), or extend the one of that name; then queue what can run. ``scope``
+    (rows, tasks, training seeds) runs only that part now; the spec, and what the campaign's cells are, stay whole
+    (a later submission without a scope goes on with the rest)."""
     spec = parse(text)
+    scope = check_scope(spec, scope)
     camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
     if camp is None:
         exp = session.scalar(select(Experiment).where(Experiment.name == spec.name))
@@ -113,13 +149,13 @@ def submit(session: Session, text: str, user_id: int | None, dispatcher, setting
             session.add(exp)
             session.flush()
         camp = Campaign(name=spec.name, spec=to_dict(spec), spec_text=text, experiment_id=exp.id, status="running",
-                        created_by=user_id, created_at=utcnow(), updated_at=utcnow())
+                        scope=scope, created_by=user_id, created_at=utcnow(), updated_at=utcnow())
         session.add(camp)
         session.flush()
     else:
         check_extension(spec_of(camp), spec)
-        camp.spec, camp.spec_text, camp.updated_at = to_dict(spec), text, utcnow()
-        if camp.status == "finished":
+        camp.spec, camp.spec_text, camp.scope, camp.updated_at = to_dict(spec), text, scope, utcnow()
+        if camp.status in ("finished", "paused"):  # a submission is a request to run (an import leaves it paused)
             camp.status = "running"
     return camp, advance(session, camp, dispatcher, settings)
 
@@ -211,11 +247,15 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
     covered = coverage(session, camp, spec, have)
 
     def needed(owner: str, task: str, seed: int) -> bool:
-        """Whether a training still has a cell to make: one of the rows on its run lacks trials."""
-        return any(covered(name, task, seed, b) < block.trials for name in spec.rows if spec.owner(name) == owner
-                   and seed in spec.seeds_of(name) for b, block in spec.blocks.items())
+        """Whether a training still has a cell to make now: one of the rows on its run in the submission's scope
+        lacks trials."""
+        return in_scope(camp, None, task, seed) and any(
+            covered(name, task, seed, b) < block.trials for name in spec.rows if spec.owner(name) == owner
+            and seed in spec.seeds_of(name) and in_scope(camp, name) for b, block in spec.blocks.items())
 
     for task in spec.tasks:
+        if not in_scope(camp, task=task):
+            continue
         first = next(r for r in spec.rows if not spec.rows[r].shares)
         demos_key = f"demos/{task}"
         if demos_key not in have and not any(needed(r, task, s) for r in spec.rows if not spec.rows[r].shares
@@ -237,7 +277,7 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                     make(train_key, "train", task, {"method": row.method, "stages": TRAIN_STAGES,
                                                     "overrides": train_over, "from_job": demos.id}, name, seed)
                 trained = succeeded(train_key)
-                if trained is None:
+                if trained is None or not in_scope(camp, name, task, seed):
                     continue
                 if all(covered(name, task, seed, b) >= block.trials for b, block in spec.blocks.items()):
                     continue  # the row's cells on this run are imported: no distillation, τ or eval of its own

@@ -267,3 +267,32 @@ def test_imported_cells_are_not_run_again_and_a_training_whose_cells_are_all_imp
     assert _advance(lab) == []
     with lab.app.state.session_factory() as s:
         assert service.get(s, "tiny").status == "finished"
+
+
+def test_a_scoped_submission_runs_only_that_part_and_a_later_one_runs_the_rest(lab):
+    """A frozen spec run a piece at a time on the machines there are: the scope (rows, tasks, training seeds) says
+    what runs now; the campaign's cells stay the spec's, the others say they wait outside the scope."""
+    r = lab.post("/campaigns", {"spec": SPEC, "scope": {"rows": ["hf_alone"], "train_seeds": [7]}})
+    assert r.status_code == 422 and "scope.train_seeds: 7 is not one of the spec's (0, 1)" in r.json()["detail"]
+    r = lab.post("/campaigns", {"spec": SPEC, "scope": {"rows": ["hf_alone"], "tasks": ["dual_button_press"],
+                                                        "train_seeds": [1]}})
+    assert r.status_code == 201 and r.json()["created"] == ["demos/dual_button_press"]
+    _finish(lab)
+    assert _advance(lab) == ["train/fardp/dual_button_press/1"]  # HF alone's cells need FA-RDP's run
+    _finish(lab)
+    assert _advance(lab) == ["eval/hf_alone/dual_button_press/1/final/30000+10"]  # not FA-RDP's τ or cells
+    _finish(lab)
+    assert _advance(lab) == []
+    with lab.app.state.session_factory() as s:
+        st = report.status(s, service.get(s, "tiny"))
+        assert st["scope"] == {"rows": ["hf_alone"], "tasks": ["dual_button_press"], "train_seeds": [1]}
+        waiting = [c for c in st["cells"] if c["state"] == "waiting"]
+        assert len(waiting) == len(st["cells"]) - 1
+        assert {c["detail"] for c in waiting} == {"not in the scope of the last submission"}
+        assert service.get(s, "tiny").status == "running"  # not finished: the rest of the spec is not run yet
+        camp, created = service.submit(s, SPEC, None, lab.dispatcher, lab.settings)  # no scope: all of it
+        s.commit()
+    assert sorted(n.key for n in created) == [  # the rest, and FA-RDP's τ on the run HF alone's scope trained
+        "calibrate/fardp/dual_button_press/1/2.5", "calibrate/fardp/dual_button_press/1/3.5",
+        "demos/dual_switch_toggle", "train/fardp/dual_button_press/0", "train/fardp_eq3/dual_button_press/0",
+        "train/fardp_eq3/dual_button_press/1"]
