@@ -266,5 +266,5 @@ def networks_agree(outcomes: dict) -> NetworksAgree:
     table = np.array([[bool(outcomes[k][s]) for k in nets] for s in seeds], dtype=int)
     if not (table.min(axis=1) != table.max(axis=1)).any():  # no seed on which the networks differ
         return NetworksAgree(0.0, 1.0, len(seeds), len(nets), wins)
-    res = cochrans_q(table, return_object=True)
+    res = cochrans_q(table)
     return NetworksAgree(float(res.statistic), float(res.pvalue), len(seeds), len(nets), wins)
