@@ -2,11 +2,11 @@
 cells (``benchmarks/results/replicates_v1/``, what ``fardp-lab campaign export-cells`` and ``fardp eval --cell``
 write) and, for training seed 0, the re-test's cells of the networks it shares (``retest_v4.json``). Both are
 imported into a throwaway lab, which checks every cell against the spec and reports its state and verdicts; this
-script only formats what the lab says. docs/results.md holds the block between two marker lines.
+script only formats what the lab says. docs/replicates.md holds the block between two marker lines.
 
     python benchmarks/replicates_report.py                          # print the block
-    python benchmarks/replicates_report.py --write docs/results.md  # replace the block in the doc
-    python benchmarks/replicates_report.py --check docs/results.md  # exit 1 when the doc's block is stale
+    python benchmarks/replicates_report.py --write docs/replicates.md  # replace the block in the doc
+    python benchmarks/replicates_report.py --check docs/replicates.md  # exit 1 when the doc's block is stale
 
 The block: how many cells are in (and which are missing), each network's k/n per cell and block with the cell's
 pooled rate, whether the networks of a cell succeed alike (Cochran's Q on the seeds they share: training noise),

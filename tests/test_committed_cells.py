@@ -64,7 +64,10 @@ def _replicate_networks():
 @pytest.mark.slow
 @pytest.mark.parametrize("folder,cell", list(_replicate_networks()))
 def test_a_replicate_network_gives_back_its_cell(folder, cell, tmp_path, monkeypatch):
-    """The lab ran each cell's policy on one intra-op thread (its worker had one core): so does the replay."""
+    """The lab ran each cell's policy on one intra-op thread (its worker had one core): so does the replay. A row
+    outside the spec's float16_rows (RDP) ran its float32 checkpoints, and its committed weights are their float16
+    export: they give back most trials, not all (860 of RDP's 900 final trials, docs/notebook/2026-12-24-replicates-
+    rdp.md), and this checks the first ones."""
     monkeypatch.setenv("FARDP_THREADS", "1")
     header, committed = read_cell(cell)
     committed = sorted(committed, key=lambda t: t["seed"])

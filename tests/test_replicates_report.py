@@ -1,4 +1,4 @@
-"""docs/results.md's replicates block is what the committed cells give: benchmarks/replicates_report.py imports them
+"""docs/replicates.md's replicates block is what the committed cells give: benchmarks/replicates_report.py imports them
 (and the re-test's seed-0 networks) into a throwaway lab, which checks each against campaigns/replicates_v1.yaml,
 and formats its state; stale, the test fails."""
 from pathlib import Path
@@ -7,7 +7,7 @@ import pytest
 
 from benchmarks import replicates_report
 
-DOC = Path(__file__).resolve().parent.parent / "docs" / "results.md"
+DOC = Path(__file__).resolve().parent.parent / "docs" / "replicates.md"
 
 
 @pytest.fixture(scope="module")
