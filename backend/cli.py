@@ -315,6 +315,16 @@ def _export_cells(session, camp, settings, args, out) -> int:
     return 0
 
 
+def console_main() -> int:
+    """The ``fardp-lab`` command: :func:`main`, quiet when its reader goes away (``fardp-lab campaign status X |
+    head``) instead of a BrokenPipeError traceback, as a Unix tool does."""
+    try:
+        return main()
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # Python flushes stdout again at exit
+        return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="fardp-lab", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -400,4 +410,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(console_main())

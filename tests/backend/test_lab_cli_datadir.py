@@ -113,3 +113,22 @@ def test_up_takes_the_viewer_port(tmp_path, monkeypatch, capsys):
     viewer = started["viewer"]
     assert viewer[viewer.index("--port") + 1] == "9123"
     assert "viewer http://127.0.0.1:9123" in capsys.readouterr().out
+
+
+def test_fardp_lab_stops_quietly_when_its_reader_goes_away(tmp_path):
+    """`fardp-lab campaign status X | head -1`: the rest of the output goes nowhere, with no traceback."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from backend import cli\n"
+            "def talk(argv=None):\n"
+            "    for i in range(200000):\n"
+            "        print('cell', i)\n"
+            "    return 0\n"
+            "cli.main = talk\n"
+            "sys.exit(cli.console_main())\n")
+    p = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    assert p.stdout.readline() == b"cell 0\n"
+    p.stdout.close()  # as head does after its line
+    err = p.stderr.read().decode()
+    assert p.wait(30) == 0 and "Traceback" not in err, err
