@@ -28,7 +28,23 @@ sys.path.insert(0, str(REPO))
 SPEC = REPO / "campaigns" / "replicates_v1.yaml"
 CELLS = REPO / "benchmarks" / "results" / "replicates_v1"
 RETEST = REPO / "benchmarks" / "results" / "retest_v4.json"
-SHARED_WITH_RETEST = ("fardp", "hf_alone", "hf_distilled", "implicit_rdp")  # their seed-0 networks are committed
+CHECKPOINTS = REPO / "benchmarks" / "checkpoints"  # the re-test's committed networks, <task>/<method>/
+
+
+def shared_with_retest(spec) -> tuple[str, ...]:
+    """The spec's rows whose training seed 0 is the re-test's committed network (the row's own run, or the run
+    it shares, kept for every task): their final cells are the re-test's."""
+    return tuple(r for r in spec.rows
+                 if all((CHECKPOINTS / t / spec.rows[spec.owner(r)].method / "manifest.json").is_file()
+                        for t in spec.tasks))
+
+
+def _spec(path: Path = SPEC):
+    import yaml
+
+    from fardp.campaign.spec import parse_spec
+
+    return parse_spec(yaml.safe_load(path.read_text()))
 BEGIN = "<!-- report of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit by hand -->"
 END = "<!-- end of replicates report -->"
 
@@ -48,14 +64,15 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
     """The imported campaign: its status (every cell's state), per-trial rows and verdicts per block."""
     import json
 
+    shared = shared_with_retest(_spec(spec))
     with tempfile.TemporaryDirectory(prefix="fardp-replicates-") as tmp:
         lab = str(Path(tmp) / "lab")
-        _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(SHARED_WITH_RETEST),
+        _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(shared),
              "--create", "--data-dir", lab)
         if cells.is_dir() and any(cells.rglob("*.jsonl")):
             _cli("import-results", str(cells), "--spec", str(spec), "--data-dir", lab)
         name = spec.stem
-        state = {"status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
+        state = {"shared": shared, "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
     from backend.settings import get_settings
@@ -109,7 +126,7 @@ def network_table(trials: list[dict], block: str) -> list[str]:
     return lines
 
 
-def retrained_seed0(trials: list[dict]) -> list[str]:
+def retrained_seed0(trials: list[dict], shared: tuple[str, ...]) -> list[str]:
     """A network retrained at training seed 0 beside the re-test's committed cell of that seed (final block)."""
     from fardp.eval.results_file import ResultsFile
     from fardp.eval.stats import mcnemar_paired
@@ -119,7 +136,7 @@ def retrained_seed0(trials: list[dict]) -> list[str]:
     retest = ResultsFile.read(RETEST)
     ours = defaultdict(dict)
     for t in trials:
-        if t["train_seed"] == 0 and t["block"] == "final" and t["row"] not in SHARED_WITH_RETEST:
+        if t["train_seed"] == 0 and t["block"] == "final" and t["row"] not in shared:
             ours[(t["row"], t["task"])][t["seed"]] = t["success"]
     lines = []
     for (row, task), mine in sorted(ours.items()):
@@ -142,11 +159,7 @@ def retrained_seed0(trials: list[dict]) -> list[str]:
 
 
 def report(state: dict) -> str:
-    from fardp.campaign.spec import parse_spec
-
-    import yaml
-
-    spec = parse_spec(yaml.safe_load(SPEC.read_text()))
+    spec = _spec()
     status = state["status"]
     done = sum(c["state"] == "done" for c in status["cells"])
     total = len(status["cells"])
@@ -163,7 +176,7 @@ def report(state: dict) -> str:
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
                 *network_table(state["trials"], block), ""]
-    out += retrained_seed0(state["trials"])
+    out += retrained_seed0(state["trials"], state["shared"])
     if missing:
         out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
                 "and both blocks; a verdict on part of them would be one the spec did not freeze.", ""]
