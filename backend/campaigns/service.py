@@ -13,6 +13,12 @@ The nodes, each one job built on its source with ``from_job`` and queued on the 
 - ``eval/<row>/<task>/<seed>/<block>/<first seed>+<n>``: the cell's evaluation; a row sharing a training
   (HF alone, HF-distilled alone) evaluates the owner's run.
 
+Cells a campaign holds without a job of its own (imported: ``fardp-lab import-results``, e.g. the cells and networks
+another lab exported with ``fardp-lab campaign export-cells``) count as run: such a cell is not evaluated again, a
+training all of whose cells are held is not made, a task with nothing to train records no demos (:func:`coverage`).
+A submission's ``scope`` (rows, tasks, training seeds) makes only that part's nodes now (:func:`in_scope`); the spec
+stays whole, and a later submission with another scope, or none, makes the rest.
+
 A node is created once its sources have succeeded, and never twice (its key is unique), so :func:`advance` can run
 any number of times (the reaper runs it on every pass, ``fardp-lab campaign`` on every call): a paused campaign
 creates nothing, a resumed or extended one only what it lacks. A later submission of the same name extends the
