@@ -209,9 +209,9 @@ def report(root: Path) -> str:
 
 
 def write_block(doc: Path, block: str) -> None:
-    text = doc.read_text()
-    start, end = text.index(BEGIN), text.index(END) + len(END)
-    doc.write_text(text[:start] + block + text[end:])
+    from benchmarks import doc_block
+
+    doc.write_text(doc_block.replace(doc.read_text(), block, BEGIN, END))
 
 
 def main(argv=None) -> int:

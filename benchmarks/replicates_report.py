@@ -25,6 +25,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from benchmarks import doc_block  # noqa: E402
+
 SPEC = REPO / "campaigns" / "replicates_v1.yaml"
 CELLS = REPO / "benchmarks" / "results" / "replicates_v1"
 RETEST = REPO / "benchmarks" / "results" / "retest_v4.json"
@@ -188,14 +190,11 @@ def report(state: dict) -> str:
 
 
 def write_block(doc: Path, block: str) -> None:
-    text = doc.read_text()
-    start, end = text.index(BEGIN), text.index(END) + len(END)
-    doc.write_text(text[:start] + block + text[end:])
+    doc.write_text(doc_block.replace(doc.read_text(), block, BEGIN, END))
 
 
 def current_block(doc: Path) -> str:
-    text = doc.read_text()
-    return text[text.index(BEGIN):text.index(END) + len(END)]
+    return doc_block.current(doc.read_text(), BEGIN, END)
 
 
 def main(argv=None) -> int:

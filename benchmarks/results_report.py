@@ -23,6 +23,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+from benchmarks import doc_block  # noqa: E402
 from benchmarks.success_chart import chart  # noqa: E402
 from fardp.eval.results_file import ResultsFile  # noqa: E402
 from fardp.eval.tables import LABELS, TABLES, TASK_COLUMNS, TASKS, all_rows, cell_text  # noqa: E402
@@ -222,14 +223,6 @@ def report(results_path: Path, compute_path: Path | None = None) -> str:
     return "\n".join(lines) + "\n"
 
 
-def replace_block(doc: str, block: str, begin: str) -> str:
-    if begin not in doc or END_MARKER not in doc.split(begin, 1)[1]:
-        raise SystemExit(f"the document has no block opened by {begin!r} and closed by {END_MARKER!r}: add the "
-                         "two lines where the report goes")
-    head, rest = doc.split(begin, 1)
-    return head + block.rstrip("\n") + rest.split(END_MARKER, 1)[1]
-
-
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("results", nargs="?", type=Path, default=DEFAULT_RESULTS,
@@ -247,7 +240,7 @@ def main(argv=None) -> int:
         return 0
     doc_path = args.write or args.check
     doc = doc_path.read_text()
-    new = replace_block(doc, block, begin_marker(args.results))
+    new = doc_block.replace(doc, block, begin_marker(args.results), END_MARKER)
     svg_path, svg = doc_path.parent / chart_name(args.results), success_chart(args.results)
     if args.check:
         if new != doc or not svg_path.exists() or svg_path.read_text() != svg:
