@@ -27,7 +27,7 @@ from sqlalchemy.orm import Session
 
 from backend.artifacts.runfiles import rows as stored_files
 from backend.campaigns.models import Campaign
-from backend.campaigns.service import nodes, spec_of
+from backend.campaigns.service import best_tau, nodes, spec_of, stage_provenance, stage_result
 from backend.jobs.models import Job
 from fardp.vocabulary.runtime import CALIBRATION_FILE
 
@@ -52,11 +52,6 @@ def _fetch(session: Session, store, job_id: int, dest: Path, prefix: str = "") -
     return n
 
 
-def _provenance(job: Job | None, stage: str) -> dict:
-    st = next((st for st in (job.stages if job is not None else []) if st.name == stage), None)
-    return dict(((st.result or {}).get("provenance") or {}) if st is not None else {})
-
-
 def _header(spec, row: str, task: str, seed: int, block: str, records, eval_job: Job, train_job: Job | None,
             demos_job: Job | None) -> dict:
     from fardp.eval.latency import LatencyProfile
@@ -66,9 +61,9 @@ def _header(spec, row: str, task: str, seed: int, block: str, records, eval_job:
     header = {"task": task, "row": row, "method": spec.rows[row].method,
               "registered_method": spec.rows[row].method, "train_seed": seed, "protocol": spec.protocol,
               "campaign": spec.name, "block": block, "seeds": [records[0].seed, records[-1].seed],
-              "latency": latency, "demos_hash": _provenance(demos_job, "demos").get("demos_sha256"),
-              "commit": _provenance(eval_job, "eval").get("commit"),
-              "training_commit": _provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
+              "latency": latency, "demos_hash": stage_provenance(demos_job, "demos").get("demos_sha256"),
+              "commit": stage_provenance(eval_job, "eval").get("commit"),
+              "training_commit": stage_provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
               "overrides": list(eval_job.overrides or []), "tau": records[0].info.get("tau"), "config": config}
     if latency == "profile":
         profile = (config.get("eval") or {}).get("latency_profile") or None
@@ -121,13 +116,11 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
 def _calibration(spec, have, job, row: str, task: str, seed: int) -> dict | None:
     """The campaign's τ calibration of a training (the rule's choice and each threshold's result), or None for a
     row without τ or whose calibration has not finished."""
-    from backend.campaigns.service import _best_tau, _eval_result
-
     keys = [k for k in have if k.startswith(f"calibrate/{row}/{task}/{seed}/")]
     if not keys or not all(job.get(k) is not None and job[k].status == "succeeded" for k in keys):
         return None
-    results = sorted((have[k].tau, _eval_result(job[k])) for k in keys)
-    return {"task": task, "tau": _best_tau(results), "taus": [t for t, _ in results],
+    results = sorted((have[k].tau, stage_result(job[k], "eval")) for k in keys)
+    return {"task": task, "tau": best_tau(results), "taus": [t for t, _ in results],
             "seeds": [spec.calibration.start, spec.calibration.start + spec.calibration.trials - 1],
             "rule": spec.calibration.rule, "campaign": spec.name,
             "rows": [{"tau": t, "success_rate": r.get("success_rate"), "h_share": r.get("h_share")}
@@ -153,7 +146,7 @@ def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_fi
         export_weights(run, dest, method=spec.rows[row].method, eval_latency=spec.latency,
                        source={"run": f"job {job[key].id} of the campaign {spec.name} ({key})",
                                "train_seed": node.train_seed,
-                               "training_commit": _provenance(job[key], "stage1").get("commit")})
+                               "training_commit": stage_provenance(job[key], "stage1").get("commit")})
         shutil.rmtree(run)
         written.append(dest)
         if on_file is not None:

@@ -190,8 +190,7 @@ def demos_mismatch(spec: CampaignSpec, task: str, job: Job) -> str | None:
     want = demos.sha256 if demos is not None else ""
     if not want:
         return None
-    st = next((st for st in job.stages if st.name == "demos"), None)
-    got = (((st.result or {}).get("provenance") or {}).get("demos_sha256") if st is not None else None)
+    got = stage_provenance(job, "demos").get("demos_sha256")
     if got == want:
         return None
     return (f"demos: the recorded demos' sha256 is {got or 'not recorded'}, not the spec's demos.{task}.sha256 "
@@ -205,7 +204,7 @@ def _tau_rows(spec: CampaignSpec) -> set[str]:
     return {r for r, row in spec.rows.items() if not row.shares and "tau" in runtime_options(row.method)}
 
 
-def _best_tau(results: list[tuple[float, dict]]) -> float:
+def best_tau(results: list[tuple[float, dict]]) -> float:
     from fardp.commands.calibrate import best_row
 
     rows = [{"tau": tau, "success_rate": r.get("success_rate", 0.0), "h_share": r.get("h_share", 0.0)}
@@ -213,9 +212,15 @@ def _best_tau(results: list[tuple[float, dict]]) -> float:
     return float(best_row(rows)["tau"])
 
 
-def _eval_result(job: Job) -> dict:
-    st = next((st for st in job.stages if st.name == "eval"), None)
+def stage_result(job: Job | None, stage: str) -> dict:
+    """What a job's stage returned (its summary, e.g. an eval's success rate), {} where there is none."""
+    st = next((st for st in (job.stages if job is not None else []) if st.name == stage), None)
     return dict(st.result or {}) if st is not None else {}
+
+
+def stage_provenance(job: Job | None, stage: str) -> dict:
+    """The provenance a job's stage recorded (its commit, the demos' sha256, threads), {} where there is none."""
+    return dict(stage_result(job, stage).get("provenance") or {})
 
 
 def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[CampaignNode]:
@@ -312,10 +317,10 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
                              name, seed, "calibration", tau, in_experiment=False)
                         job = succeeded(key)
                         if job is not None:
-                            done.append((tau, _eval_result(job)))
+                            done.append((tau, stage_result(job, "eval")))
                     if len(done) < len(cal.taus):
                         continue
-                    tau_over = [f"runtime.tau={_best_tau(done)}"]
+                    tau_over = [f"runtime.tau={best_tau(done)}"]
                 for block_name, block in spec.blocks.items():
                     done_n = covered(name, task, seed, block_name)
                     if done_n >= block.trials:
