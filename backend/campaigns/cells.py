@@ -52,23 +52,14 @@ def _fetch(session: Session, store, job_id: int, dest: Path, prefix: str = "") -
     return n
 
 
-def _header(spec, row: str, task: str, seed: int, block: str, records, eval_job: Job, train_job: Job | None,
-            demos_job: Job | None) -> dict:
-    from fardp.eval.latency import LatencyProfile
-
-    config = records[0].config or eval_job.config
-    latency = ((config.get("eval") or {}).get("latency"))
-    header = {"task": task, "row": row, "method": spec.rows[row].method,
-              "registered_method": spec.rows[row].method, "train_seed": seed, "protocol": spec.protocol,
-              "campaign": spec.name, "block": block, "seeds": [records[0].seed, records[-1].seed],
-              "latency": latency, "demos_hash": stage_provenance(demos_job, "demos").get("demos_sha256"),
-              "commit": stage_provenance(eval_job, "eval").get("commit"),
-              "training_commit": stage_provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
-              "overrides": list(eval_job.overrides or []), "tau": records[0].info.get("tau"), "config": config}
-    if latency == "profile":
-        profile = (config.get("eval") or {}).get("latency_profile") or None
-        header["latency_profile_sha256"] = LatencyProfile.load(profile).sha256()
-    return header
+def _provenance(spec, eval_job: Job, train_job: Job | None, demos_job: Job | None) -> dict:
+    """What a lab cell's header records beyond its trials: the campaign, protocol and preset, the demos' sha256,
+    the commits that evaluated and trained it, and the eval job's overrides."""
+    return {"protocol": spec.protocol, "campaign": spec.name,
+            "demos_hash": stage_provenance(demos_job, "demos").get("demos_sha256"),
+            "commit": stage_provenance(eval_job, "eval").get("commit"),
+            "training_commit": stage_provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
+            "overrides": list(eval_job.overrides or [])}
 
 
 def export(session: Session, camp: Campaign, store, out: Path, weights: bool = False,
@@ -76,7 +67,7 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
     """Write every finished cell of the campaign (and, with ``weights``, every finished training's weights)
     under ``out``; returns the files and folders written. A cell whose evaluations have not all succeeded, or
     do not cover its block's first seeds without a gap, is left out (it is not a cell yet)."""
-    from fardp.eval.trial_rows import trial_row, write_cell
+    from fardp.eval.trial_rows import records_cell, write_cell
     from fardp.records import load_trials
 
     spec = spec_of(camp)
@@ -100,10 +91,10 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
             first = spec.blocks[block].start
             if [r.seed for r in records] != list(range(first, first + len(records))) or not records:
                 continue
-            owner = spec.owner(row)
-            header = _header(spec, row, task, seed, block, records, job[sorted(keys)[0]],
-                             job.get(f"train/{owner}/{task}/{seed}"), job.get(f"demos/{task}"))
-            lines = [{**trial_row(r, row), "row": row, "train_seed": seed} for r in records]
+            eval_job = job[sorted(keys)[0]]
+            header, lines = records_cell(records, task, row, spec.rows[row].method, seed, config=eval_job.config,
+                                         **_provenance(spec, eval_job, job.get(f"train/{spec.owner(row)}/{task}/{seed}"),
+                                                       job.get(f"demos/{task}")))
             path = write_cell(cell_path(out, task, row, seed, block), header, lines)
             written.append(path)
             if on_file is not None:

@@ -207,30 +207,16 @@ def run(args) -> int:
 
 
 def write_trials_cell(path: Path, records, args, manifest: dict | None, cfg) -> Path:
-    """The trials as one committed cell (``fardp.eval.trial_rows``): what a campaign's export writes for a cell
-    its lab ran, here for one this command ran."""
+    """The trials as one committed cell (``fardp.eval.trial_rows.records_cell``): what a campaign's export writes
+    for a cell its lab ran, here for one this command ran."""
     from fardp.config import to_dict
-    from fardp.eval.latency import LatencyProfile
-    from fardp.eval.trial_rows import trial_row, write_cell
+    from fardp.eval.trial_rows import records_cell, write_cell
     from fardp.provenance import code_commit
-    from fardp.seeds import block_of
 
-    records = sorted(records, key=lambda r: r.seed)
-    row = args.row or args.method
-    seed = cfg.stage1.optim.seed
-    block = block_of(records[0].seed) if records else None
-    latency = records[0].config["eval"]["latency"] if records else cfg.eval.latency
-    header = {"task": args.task, "row": row, "method": args.method, "registered_method": args.method,
-              "train_seed": seed, "block": block, "seeds": [records[0].seed, records[-1].seed] if records else [],
-              "latency": latency, "commit": code_commit(), "policy": str(args.policy),
-              "weights_commit": (manifest or {}).get("commit"), "weights": (manifest or {}).get("files"),
-              "tau": records[0].info.get("tau") if records else None,
-              "command": "fardp eval " + " ".join(_argv_of(args)), "config": records[0].config if records else
-              to_dict(cfg)}
-    if latency == "profile":
-        header["latency_profile_sha256"] = LatencyProfile.load(args.latency_profile or cfg.eval.latency_profile
-                                                               or None).sha256()
-    lines = [{**trial_row(r, row), "row": row, "train_seed": seed} for r in records]
+    header, lines = records_cell(records, args.task, args.row or args.method, args.method, cfg.stage1.optim.seed,
+                                 config=to_dict(cfg), commit=code_commit(), policy=str(args.policy),
+                                 weights_commit=(manifest or {}).get("commit"),
+                                 weights=(manifest or {}).get("files"), command="fardp eval " + " ".join(_argv_of(args)))
     return write_cell(path, header, lines)
 
 

@@ -83,6 +83,29 @@ def trial_row(record: TrialRecord, method: str | None = None) -> dict:
     }
 
 
+def records_cell(records: list[TrialRecord], task: str, row: str, method: str, train_seed: int,
+                 config: dict | None = None, **provenance) -> tuple[dict, list[dict]]:
+    """(header, lines) of the cell its trial records make, in seed order: the header names the task, row, method,
+    training seed, block and seeds, the config the trials ran under (the first record's; ``config`` where it holds
+    none), its latency model (with the profile's sha256 under ``profile``), the τ, and ``provenance`` (commits, where
+    it ran); each line is :func:`trial_row` naming its row and training seed. What a lab campaign's export
+    (``fardp-lab campaign export-cells``) and ``fardp eval --cell`` both commit."""
+    from fardp.eval.latency import LatencyProfile
+    from fardp.seeds import block_of
+
+    records = sorted(records, key=lambda r: r.seed)
+    ran = (records[0].config if records else None) or config or {}
+    latency = (ran.get("eval") or {}).get("latency")
+    header = {"task": task, "row": row, "method": method, "registered_method": method, "train_seed": train_seed,
+              "block": block_of(records[0].seed) if records else None,
+              "seeds": [records[0].seed, records[-1].seed] if records else [], "latency": latency,
+              "tau": records[0].info.get("tau") if records else None, **provenance, "config": ran}
+    if latency == "profile":
+        header["latency_profile_sha256"] = LatencyProfile.load((ran.get("eval") or {}).get("latency_profile")
+                                                               or None).sha256()
+    return header, [{**trial_row(r, row), "row": row, "train_seed": train_seed} for r in records]
+
+
 def write_cell(path: str | Path, header: dict, rows: list[dict]) -> Path:
     """Write a cell's JSONL atomically (header line first)."""
     path = Path(path)
