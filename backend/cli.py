@@ -182,7 +182,7 @@ def import_results(args) -> int:
             try:
                 spec = Path(args.spec) if args.spec else (None if args.experiment else spec_for(Path(args.file)))
                 if spec is not None:  # a committed campaign spec: the cells become that campaign's
-                    rows = {r.strip() for r in args.rows.split(",") if r.strip()} if args.rows else None
+                    rows = set(_listed(args.rows, command="import-results")) if args.rows else None
                     report, camp = import_into_campaign(s, Path(args.file), spec, rows=rows)
                     print(f"fardp-lab import-results: campaign {camp.name!r} (id {camp.id}) from {spec}")
                 else:
@@ -288,14 +288,14 @@ def campaign(args) -> int:
     return 0
 
 
-def _listed(text: str | None, kind=str) -> list | None:
+def _listed(text: str | None, kind=str, command: str = "campaign submit") -> list | None:
     """A comma-separated option as a list (``--train-seeds 1,2`` -> [1, 2]); None when not given."""
     if not text:
         return None
     try:
         return [kind(x.strip()) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise SystemExit(f"fardp-lab campaign submit: {text!r}: not a comma-separated list of {kind.__name__}") from None
+        raise SystemExit(f"fardp-lab {command}: {text!r}: not a comma-separated list of {kind.__name__}") from None
 
 
 def _export_cells(session, camp, settings, args, out) -> int:

@@ -10,8 +10,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign
-from backend.campaigns import service
-from backend.campaigns.service import demos_mismatch, nodes, spec_of
+from backend.campaigns.service import demos_mismatch, in_scope, nodes, spec_of
 from backend.jobs.models import Job
 from backend.results import verdicts as claim_verdicts
 from backend.trials.models import Trial
@@ -134,7 +133,7 @@ def status(session: Session, camp: Campaign) -> dict:
                 state = "queued"
         else:
             state, detail = _blocker(spec, have, jobs, cell)
-            if state == "waiting" and not service.in_scope(camp, cell.row, cell.task, cell.train_seed):
+            if state == "waiting" and not in_scope(camp, cell.row, cell.task, cell.train_seed):
                 detail = "not in the scope of the last submission"
         out.append({"row": cell.row, "task": cell.task, "train_seed": cell.train_seed, "block": cell.block,
                     "state": state, "detail": detail, "trials": ran, "of": want})

@@ -82,6 +82,7 @@ def cell_files(path: Path, rows: set[str] | None = None) -> tuple[str, list[tupl
     name, cells = _cell_files(path)
     if rows is None:
         return name, cells
+
     def row(where: str, file: Path) -> str:
         try:
             return cell_of(where, read_cell_lines(file)[0])[1]

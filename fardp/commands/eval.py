@@ -89,22 +89,20 @@ def committed_latency(manifest: dict | None):
     return None if value is None else parse_latency(value)
 
 
-def default_latency(manifest: dict | None, cfg):
-    """The latency model without --latency: a committed weights folder's, the one its cells were charged
-    under (manifest ``eval_latency``: the bare command reproduces them), else the run's ``eval.latency``."""
-    committed = committed_latency(manifest)
-    return cfg.eval.latency_spec() if committed is None else committed
-
-
-def ran_config(cfg, args, manifest: dict | None):
-    """The run's config with the evaluation that runs now: the latency model (--latency, else the folder's
-    committed one, else the run's own) and the seeds (--seed-start and --trials; a --seeds list leaves them), so
-    that each trial's config says what it ran under."""
-    from dataclasses import replace
-
+def chosen_latency(args, manifest: dict | None):
+    """The latency setting as given: --latency, else a committed weights folder's, the one its cells were charged
+    under (manifest ``eval_latency``: the bare command reproduces them); None: the run's own ``eval.latency``."""
     from fardp.policies.weights_export import EVAL_LATENCY
 
-    chosen = args.latency if args.latency is not None else (manifest or {}).get(EVAL_LATENCY)
+    return args.latency if args.latency is not None else (manifest or {}).get(EVAL_LATENCY)
+
+
+def ran_config(cfg, args, chosen):
+    """The run's config with the evaluation that runs now: the latency model ``chosen`` (None: the run's own) and
+    the seeds (--seed-start and --trials; a --seeds list leaves them), so that each trial's config says what it ran
+    under."""
+    from dataclasses import replace
+
     ev = cfg.eval
     if chosen is not None:
         try:
@@ -177,11 +175,12 @@ def run(args) -> int:
     out = Path(args.out) if args.out else run_dir / f"eval-{args.task}"
     from fardp.eval.latency import check_profile_fits, describe, parse_latency
 
+    chosen = chosen_latency(args, manifest)
     try:
-        latency = parse_latency(args.latency) if args.latency is not None else default_latency(manifest, cfg)
+        latency = parse_latency(chosen) if chosen is not None else cfg.eval.latency_spec()
     except ValueError as e:
         raise SystemExit(f"fardp eval: --latency: {e}") from None
-    cfg = ran_config(cfg, args, manifest)
+    cfg = ran_config(cfg, args, chosen)
     try:
         check_profile_fits(latency, runtime)
     except ValueError as e:
