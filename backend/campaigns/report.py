@@ -11,6 +11,7 @@ from sqlalchemy.orm import Session
 
 from backend.campaigns.models import Campaign
 from backend.campaigns.service import demos_mismatch, in_scope, nodes, spec_of
+from backend.db import utcnow
 from backend.jobs.models import Job
 from backend.results import verdicts as claim_verdicts
 from backend.trials.models import Trial
@@ -160,6 +161,8 @@ def _blocker(spec, have, jobs, cell) -> tuple[str, str]:
         if job.status != "succeeded":
             step = (job.metrics or {}).get("step")
             where = f"{job.current_stage or ''} step {step}" if step is not None else (job.current_stage or "")
+            if job.status == "running":
+                where += stage_pace(job)
             state = job.status if job.status in ("failed", "lost", "cancelled") else (
                 "training" if what == "training" and job.status == "running" else "waiting")
             return state, f"{what}: {job.status} {where} (job {job.id})".replace("  ", " ")
@@ -173,6 +176,20 @@ def _blocker(spec, have, jobs, cell) -> tuple[str, str]:
         if left:
             return "waiting", f"calibrating τ: {len(cal) - len(left)} of {len(cal)} thresholds done"
     return "waiting", "next pass"
+
+
+def stage_pace(job: Job, now=None) -> str:
+    """", 25% of stage1, about 30 min left": the running stage's share done and its time left at its pace since
+    it started; "" before it has measured any progress. A stage resumed from a checkpoint counts from its restart,
+    so its first estimates are short."""
+    stage = next((st for st in job.stages if st.status == "running"), None)
+    if stage is None or stage.started_at is None or not stage.progress or stage.progress <= 0:
+        return ""
+    done = min(1.0, stage.progress)
+    elapsed = ((now or utcnow()) - stage.started_at).total_seconds()
+    left_min = max(0.0, elapsed * (1.0 - done) / done) / 60.0
+    left = (f"{left_min:.0f} min" if left_min < 90 else f"{left_min / 60:.1f} h")
+    return f", {100 * done:.0f}% of {stage.name}, about {left} left"
 
 
 def trial_rows(session: Session, camp: Campaign):

@@ -296,3 +296,38 @@ def test_a_scoped_submission_runs_only_that_part_and_a_later_one_runs_the_rest(l
         "calibrate/fardp/dual_button_press/1/2.5", "calibrate/fardp/dual_button_press/1/3.5",
         "demos/dual_switch_toggle", "train/fardp/dual_button_press/0", "train/fardp_eq3/dual_button_press/0",
         "train/fardp_eq3/dual_button_press/1"]
+
+
+def test_a_running_training_says_how_far_its_stage_is_and_how_long_it_has_left(lab, monkeypatch):
+    """A campaign runs for hours: the cell waiting on a training names the stage's share done and the time it has
+    left at its pace so far, and says nothing of a pace before the stage has measured any."""
+    from datetime import timedelta
+
+    from backend.db import utcnow
+    now = utcnow()
+    monkeypatch.setattr(report, "utcnow", lambda: now)  # the estimate at a fixed moment, however slow the test
+    with lab.app.state.session_factory() as s:
+        service.submit(s, SPEC, None, lab.dispatcher, lab.settings)
+        s.commit()
+    _finish(lab)
+    _advance(lab)
+
+    def detail():
+        with lab.app.state.session_factory() as s:
+            cells = report.status(s, service.get(s, "tiny"))["cells"]
+        return next(c["detail"] for c in cells
+                    if (c["row"], c["task"], c["train_seed"]) == ("fardp", "dual_button_press", 0))
+
+    key = "train/fardp/dual_button_press/0"
+    with lab.app.state.session_factory() as s:
+        job = s.get(Job, s.scalar(select(CampaignNode.job_id).where(CampaignNode.key == key)))
+        job.status, job.current_stage, job.metrics = "running", "stage1", {"step": 2500}
+        stage = next(st for st in job.stages if st.name == "stage1")
+        stage.status, stage.started_at, stage.progress = "running", now - timedelta(minutes=10), 0.0
+        s.commit()
+        job_id = job.id
+    assert detail() == f"training: running stage1 step 2500 (job {job_id})"  # no progress yet: no estimate
+    with lab.app.state.session_factory() as s:
+        next(st for st in s.get(Job, job_id).stages if st.name == "stage1").progress = 0.25
+        s.commit()
+    assert detail() == f"training: running stage1 step 2500, 25% of stage1, about 30 min left (job {job_id})"
