@@ -2,6 +2,7 @@
 FA-RDP and its Eq. 3 variant as two rows with their own cells, each claim's verdict, and the per-trial download."""
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import pytest
@@ -36,4 +37,38 @@ def test_the_campaign_page_shows_fardp_and_its_eq3_variant_apart(dash, page):
                for v in verdicts)
     assert page.get_attribute("#campaign-trials", "href").endswith("/campaigns/retest_v4/trials.jsonl")
     assert page.text_content("#campaign-counts").startswith("33 cells: 33 done")
+    assert page.js_errors == []
+
+
+def test_the_campaign_page_names_the_part_of_the_spec_the_last_submission_ran(dash, page):
+    """A campaign submitted a part at a time (--rows/--tasks/--train-seeds) says which part on its page, beside the
+    cells that wait outside it; a whole submission says nothing of a scope."""
+    spec = textwrap.dedent("""
+        name: tiny
+        protocol: v2
+        preset: tiny
+        tasks: [dual_button_press]
+        rows:
+          fardp: {method: fardp}
+          hf_alone: {method: hf_alone, shares: fardp}
+        train_seeds: [0, 1]
+        blocks:
+          final: {start: 30000, trials: 10}
+    """)
+    r = dash.lab.post("/campaigns", {"spec": spec, "scope": {"rows": ["hf_alone"], "tasks": ["dual_button_press"],
+                                                              "train_seeds": [1]}})
+    assert r.status_code == 201, r.text
+    dash.sign_in(page, "viewer")
+    page.goto(f"{dash.url}/campaigns/tiny")
+    page.wait_for_selector('#campaign-cells tbody tr[data-row="fardp"]')
+    assert page.text_content("#campaign-scope") == (
+        "The last submission ran a part of the spec: rows hf_alone; tasks dual_button_press; training seeds 1. "
+        "The other cells wait for a submission that names them.")
+    assert "not in the scope of the last submission" in page.text_content(
+        '#campaign-cells tbody tr[data-row="fardp"]')
+    r = dash.lab.post("/campaigns", {"spec": spec})  # the whole spec: no scope any more
+    assert r.status_code in (200, 201), r.text
+    page.reload()
+    page.wait_for_selector('#campaign-cells tbody tr[data-row="fardp"]')
+    assert page.is_hidden("#campaign-scope")
     assert page.js_errors == []

@@ -38,7 +38,19 @@ function renderVerdicts(data) {
     b.replicates.length ? el("p", { class: "hint" }, `${b.replicates.length} cell(s) pool several trained networks`) : null)));
 }
 
+// The part of the spec the last submission ran (`campaign submit --rows/--tasks/--train-seeds`); the other cells
+// wait for a submission that names them.
+function scopeLine(scope) {
+  const parts = [["rows", "rows"], ["tasks", "tasks"], ["train_seeds", "training seeds"]]
+    .filter(([key]) => scope && scope[key] && scope[key].length)
+    .map(([key, label]) => `${label} ${scope[key].join(", ")}`);
+  return parts.length ? `The last submission ran a part of the spec: ${parts.join("; ")}. The other cells wait for a submission that names them.` : "";
+}
+
 function renderCells(st) {
+  const scope = document.getElementById("campaign-scope");
+  scope.textContent = scopeLine(st.scope);
+  scope.hidden = !scope.textContent;
   document.getElementById("campaign-status").textContent = st.status;
   document.getElementById("campaign-counts").textContent = `${st.cells.length} cells: `
     + Object.entries(st.counts).map(([k, n]) => `${n} ${k}`).join(", ") + `; ${st.jobs} jobs`;
