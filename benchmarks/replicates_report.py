@@ -10,7 +10,8 @@ script only formats what the lab says. docs/replicates.md holds the block betwee
 
 The block: how many cells are in (and which are missing), each network's k/n per cell and block with the cell's
 pooled rate, whether the networks of a cell succeed alike (Cochran's Q on the seeds they share: training noise),
-a retrained network beside the re-test's cell of the same training seed, and the verdicts once every cell is in.
+a retrained network beside the re-test's cell of the same training seed, and the verdicts once every cell is in,
+each claim beside the re-test's single-network verdict with what changed.
 """
 from __future__ import annotations
 
@@ -77,10 +78,27 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
         state = {"shared": shared, "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
+        if not _missing(state["status"]):  # every cell in: the re-test's verdicts, to say what changed
+            state["retest_verdicts"] = retest_verdicts()
     from backend.settings import get_settings
 
     get_settings.cache_clear()
     return state
+
+
+def retest_verdicts(results: Path = RETEST) -> dict:
+    """The re-test's verdicts on its final block, from a lab of its own (a trial is imported once per lab, and the
+    replicates' lab already holds the re-test's seed-0 cells)."""
+    import json
+
+    with tempfile.TemporaryDirectory(prefix="fardp-retest-") as tmp:
+        lab = str(Path(tmp) / "lab")
+        _cli("import-results", str(results), "--create", "--data-dir", lab)
+        blocks = json.loads(_cli("campaign", "verdicts", results.stem, "--json", "--data-dir", lab))
+    from backend.settings import get_settings
+
+    get_settings.cache_clear()
+    return next(b for b in blocks if b["block"] == "final")
 
 
 def _missing(status: dict) -> list[str]:
@@ -185,8 +203,30 @@ def report(state: dict) -> str:
     else:
         for v in state["verdicts"]:
             out += [f"Verdicts, {v['block']} block:", "", "```", v["text"], "```", ""]
+        out += changed_since_retest(state["retest_verdicts"], state["verdicts"])
     out.append(END)
     return "\n".join(out)
+
+
+def changed_since_retest(retest: dict, blocks: list[dict]) -> list[str]:
+    """Each claim the replicates decide, beside the re-test's verdict on it (one network per cell, final block),
+    saying plainly where the word changed: a claim that no longer holds reads as such, not as a footnote."""
+    before = {v["claim"]: v["verdict"] for v in retest["verdicts"]}
+    after = {b["block"]: {v["claim"]: v["verdict"] for v in b["verdicts"]} for b in blocks}
+    claims = [c for c in after[blocks[0]["block"]] if any(after[b][c] != "no data" for b in after)]
+    if not claims:
+        return []
+    names = list(after)
+    lines = ["Each claim beside the re-test's single-network verdict (final block):", "",
+             "| claim | re-test: one network, final block | " + " | ".join(
+                 f"three networks, {b} block" for b in names) + " | changed |",
+             "| --- | --- | " + " | ".join("---" for _ in names) + " | --- |"]
+    for c in claims:
+        words = [after[b][c] for b in names]
+        was = before.get(c, "no data")
+        changed = [f"{b}: {was} → {w}" for b, w in zip(names, words) if w != was]
+        lines.append(f"| {c} | {was} | " + " | ".join(words) + f" | {'; '.join(changed) or 'no'} |")
+    return lines + [""]
 
 
 def write_block(doc: Path, block: str) -> None:
