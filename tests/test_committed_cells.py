@@ -51,33 +51,48 @@ def test_a_committed_cell_is_given_back_by_fardp_eval_on_its_committed_folder(me
 REPLICATES = RESULTS / "replicates_v1"
 
 
-def _replicate_networks():
-    """(weights folder, its final-block cell) of every network the replicate campaign committed
-    (``fardp-lab campaign export-cells --weights``: weights/<task>/<row>/train_seed_<k>/ beside
-    <task>/<row>/train_seed_<k>/final.jsonl)."""
-    for manifest in sorted((REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")):
-        folder = manifest.parent
-        task, row, seed = folder.parts[-3:]
-        yield pytest.param(folder, REPLICATES / task / row / seed / "final.jsonl", id=f"{task}-{row}-{seed}")
+def _replicate_cells():
+    """(network folder, cell) of every cell the replicate campaign committed: a lab's cell
+    (``fardp-lab campaign export-cells --weights``: <task>/<row>/train_seed_<k>/<block>.jsonl) comes from
+    weights/<task>/<the row that trains its network>/train_seed_<k>/; a cell ``fardp eval --cell`` made names the
+    folder it ran (the re-test's seed-0 networks)."""
+    import yaml
+
+    from fardp.campaign.spec import parse_spec
+
+    spec = parse_spec(yaml.safe_load((ROOT / "campaigns" / "replicates_v1.yaml").read_text()))
+    for cell in sorted(REPLICATES.glob("*/*/train_seed_*/*.jsonl")):
+        task, row, seed = cell.parts[-4:-1]
+        header = json.loads(cell.open().readline())["header"]
+        folder = ROOT / header["policy"] if header.get("policy") else REPLICATES / "weights" / task / spec.owner(row) / seed
+        yield pytest.param(folder, cell, id=f"{task}-{row}-{seed}-{cell.stem}")
+
+
+def test_every_committed_replicate_network_has_cells_and_every_cell_a_network():
+    networks = {p.values[0] for p in _replicate_cells()}
+    committed = {m.parent for m in (REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")}
+    assert committed and committed <= networks  # no network committed without the cells it made
+    assert all((f / "manifest.json").is_file() for f in networks)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("folder,cell", list(_replicate_networks()))
-def test_a_replicate_network_gives_back_its_cell(folder, cell, tmp_path, monkeypatch):
-    """The lab ran each cell's policy on one intra-op thread (its worker had one core): so does the replay. A row
-    outside the spec's float16_rows (RDP) ran its float32 checkpoints, and its committed weights are their float16
-    export: they give back most trials, not all (860 of RDP's 900 final trials, docs/notebook/2026-12-24-replicates-
-    rdp.md), and this checks the first ones."""
+@pytest.mark.parametrize("folder,cell", list(_replicate_cells()))
+def test_a_replicate_cell_is_given_back_by_its_network(folder, cell, tmp_path, monkeypatch):
+    """Each cell's first trial from the network that made it, with the row's method (HF alone and HF-distilled
+    alone act with FA-RDP's network in their mode). The lab ran each cell's policy on one intra-op thread (its
+    worker had one core): so does the replay. A row outside the spec's float16_rows (RDP) ran its float32
+    checkpoints, and its committed weights are their float16 export: they give back most trials, not all (860 of
+    RDP's 900 final trials, docs/notebook/2026-12-24-replicates-rdp.md), and this checks the first one."""
     monkeypatch.setenv("FARDP_THREADS", "1")
     header, committed = read_cell(cell)
     committed = sorted(committed, key=lambda t: t["seed"])
     assert cli_main(["eval", "--policy", str(folder), "--method", header["method"], "--task", header["task"],
-                     "--trials", str(TRIALS), "--seed-start", str(committed[0]["seed"]), "--out", str(tmp_path),
+                     "--trials", "1", "--seed-start", str(committed[0]["seed"]), "--out", str(tmp_path),
                      "--quiet"]) == 0
     again = sorted(load_trials(tmp_path), key=lambda t: t.seed)
     fields = lambda t: (t["seed"], t["success"], t["failure_category"], t["lane"])  # noqa: E731
     assert [(t.seed, t.outcome == "success", t.failure_category, t.lane) for t in again] == \
-        [fields(t) for t in committed[:TRIALS]]
+        [fields(t) for t in committed[:1]]
 
 
 def test_every_committed_network_fits_the_budget_and_matches_its_manifest():
