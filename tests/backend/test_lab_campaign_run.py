@@ -9,6 +9,7 @@ import contextlib
 import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -132,8 +133,9 @@ def run_to_end(*labs: Lab, kill_when=None, timeout_s=1800) -> None:
 
 
 def _training_mid_stage(st: dict) -> bool:
-    return any(c["state"] == "training" and "stage1 step" in c["detail"] and
-               int(c["detail"].split("step ")[1].split()[0]) >= 20 for c in st["cells"])
+    """A cell's training is past its first checkpoint ("training: running stage1 step 40, 27% of stage1, ...")."""
+    steps = (re.search(r"stage1 step (\d+)", c["detail"]) for c in st["cells"] if c["state"] == "training")
+    return any(m is not None and int(m.group(1)) >= 20 for m in steps)
 
 
 @pytest.fixture
