@@ -63,13 +63,22 @@ def _cli(*args: str) -> str:
     return out.getvalue()
 
 
+@contextlib.contextmanager
+def _throwaway_lab(prefix: str):
+    """A lab folder for the length of a report (the CLI's settings are cached per data folder: cleared after)."""
+    from backend.settings import get_settings
+
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        yield str(Path(tmp) / "lab")
+    get_settings.cache_clear()
+
+
 def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
     """The imported campaign: its status (every cell's state), per-trial rows and verdicts per block."""
     import json
 
     shared = shared_with_retest(_spec(spec))
-    with tempfile.TemporaryDirectory(prefix="fardp-replicates-") as tmp:
-        lab = str(Path(tmp) / "lab")
+    with _throwaway_lab("fardp-replicates-") as lab:
         _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(shared),
              "--create", "--data-dir", lab)
         if cells.is_dir() and any(cells.rglob("*.jsonl")):
@@ -78,11 +87,8 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
         state = {"shared": shared, "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
-        if not _missing(state["status"]):  # every cell in: the re-test's verdicts, to say what changed
-            state["retest_verdicts"] = retest_verdicts()
-    from backend.settings import get_settings
-
-    get_settings.cache_clear()
+    if not _missing(state["status"]):  # every cell in: the re-test's verdicts, to say what changed
+        state["retest_verdicts"] = retest_verdicts()
     return state
 
 
@@ -91,13 +97,9 @@ def retest_verdicts(results: Path = RETEST) -> dict:
     replicates' lab already holds the re-test's seed-0 cells)."""
     import json
 
-    with tempfile.TemporaryDirectory(prefix="fardp-retest-") as tmp:
-        lab = str(Path(tmp) / "lab")
+    with _throwaway_lab("fardp-retest-") as lab:
         _cli("import-results", str(results), "--create", "--data-dir", lab)
         blocks = json.loads(_cli("campaign", "verdicts", results.stem, "--json", "--data-dir", lab))
-    from backend.settings import get_settings
-
-    get_settings.cache_clear()
     return next(b for b in blocks if b["block"] == "final")
 
 

@@ -178,15 +178,15 @@ def _blocker(spec, have, jobs, cell) -> tuple[str, str]:
     return "waiting", "next pass"
 
 
-def stage_pace(job: Job, now=None) -> str:
+def stage_pace(job: Job) -> str:
     """", 25% of stage1, about 30 min left": the running stage's share done and its time left at its pace since
     it started; "" before it has measured any progress. A stage resumed from a checkpoint counts from its restart,
     so its first estimates are short."""
     stage = next((st for st in job.stages if st.status == "running"), None)
-    if stage is None or stage.started_at is None or not stage.progress or stage.progress <= 0:
+    if stage is None or stage.started_at is None or (stage.progress or 0.0) <= 0.0:
         return ""
     done = min(1.0, stage.progress)
-    elapsed = ((now or utcnow()) - stage.started_at).total_seconds()
+    elapsed = (utcnow() - stage.started_at).total_seconds()
     left_min = max(0.0, elapsed * (1.0 - done) / done) / 60.0
     left = (f"{left_min:.0f} min" if left_min < 90 else f"{left_min / 60:.1f} h")
     return f", {100 * done:.0f}% of {stage.name}, about {left} left"
