@@ -95,12 +95,50 @@ def test_a_replicate_cell_is_given_back_by_its_network(folder, cell, tmp_path, m
         [fields(t) for t in committed[:1]]
 
 
+# The networks behind the verdicts at float16: the re-test's FA-RDP and ImplicitRDP folders and the replicate
+# campaign's other networks, 27 in all once it is complete (9 FA-RDP at 3.8 MB, 9 ImplicitRDP at 1.9 MB, 9 RDP at
+# 2.4 MB: 73 MB, 69.6 MiB). docs/benchmarks.md#committed-policies says why the budget is this and not 60 MB.
+WEIGHTS_BUDGET = 75 * 2**20
+METADATA_PER_FILE = 64 * 2**10  # config, normaliser statistics, kwargs: 8-30 KB measured
+
+
+def _tensors(obj):
+    import torch
+
+    if isinstance(obj, torch.Tensor):
+        yield obj
+    elif isinstance(obj, dict):
+        for v in obj.values():
+            yield from _tensors(v)
+    elif isinstance(obj, (list, tuple)):
+        for v in obj:
+            yield from _tensors(v)
+
+
+def _committed_networks():
+    folders = [m.parent for m in (ROOT / "benchmarks" / "checkpoints").glob("*/*/manifest.json")]
+    return folders + [m.parent for m in (REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")]
+
+
 def test_every_committed_network_fits_the_budget_and_matches_its_manifest():
-    """The weights behind the verdicts (the re-test's folders and the replicates'): float16, at most 60 MB in all."""
+    """The weights behind the verdicts (the re-test's folders and the replicates'): each checked against its
+    manifest, float16, and at most WEIGHTS_BUDGET in all."""
     from fardp.rundir import verify_manifest
 
-    folders = [m.parent for m in (ROOT / "benchmarks" / "checkpoints").glob("*/*/manifest.json")]
-    folders += [m.parent for m in (REPLICATES / "weights").glob("*/*/train_seed_*/manifest.json")]
-    assert sum(p.stat().st_size for f in folders for p in f.rglob("*") if p.is_file()) <= 60 * 2**20
+    folders = _committed_networks()
+    assert sum(p.stat().st_size for f in folders for p in f.rglob("*") if p.is_file()) <= WEIGHTS_BUDGET
     for folder in folders:
         assert verify_manifest(folder)["dtype"].startswith("float16")
+
+
+def test_a_committed_checkpoint_holds_float16_tensors_and_little_else():
+    """What keeps the budget honest per network: every tensor of every committed checkpoint is float16 and the
+    file is those tensors plus a little metadata (no float32 copy, optimiser state or training target)."""
+    import torch
+
+    files = [p for f in _committed_networks() for p in f.rglob("*.pt")]
+    assert files
+    for path in files:
+        tensors = list(_tensors(torch.load(path, map_location="cpu", weights_only=True)))
+        assert {t.dtype for t in tensors} == {torch.float16}, path
+        assert path.stat().st_size - sum(t.numel() * t.element_size() for t in tensors) <= METADATA_PER_FILE, path
