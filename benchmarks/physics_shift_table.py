@@ -139,32 +139,6 @@ def _paired_line(label: str, col: str, a: list[dict], b: list[dict]) -> str:
             f"{paired.pvalue:.3g} |")
 
 
-def latency_table(rows: dict[str, list[dict]], against: str = "implicit_rdp") -> list[str]:
-    """The charged control-step latency of each row's in-range trials as a distribution over its trials
-    (``fardp.eval.latency_stats``): the mean of each trial's mean step, the median of its median step, the medians
-    of its 90th and 99th percentiles, the mean of its charged compute; each with its ratio to ``against`` (how many times cheaper)."""
-    from fardp.eval.latency_stats import row_latency
-    from fardp.eval.tables import LABELS
-
-    stats = {row: row_latency(trials) for row, trials in rows.items()}
-    figures = (("latency_charged_mean_ms", "mean", "mean step (ms)"),
-               ("latency_charged_median_ms", "median", "median step (ms)"),
-               ("latency_charged_p90_ms", "median", "90th-percentile step (ms)"),
-               ("latency_charged_p99_ms", "median", "99th-percentile step (ms)"),
-               ("compute_charged_s", "mean", "compute per trial (s)"))
-    out = ["Charged latency of the in-range trials (latency profile; each figure over the row's trials, pooled "
-           f"over tasks; × = how many times less than {LABELS[against]}):", "",
-           "| row | trials | " + " | ".join(name for _, _, name in figures) + " |",
-           "| --- | --- | " + " | ".join("---" for _ in figures) + " |"]
-    for row, st in stats.items():
-        cells = []
-        for field, statistic, _ in figures:
-            v, ref = st[field][statistic], stats[against][field][statistic] if against in stats else None
-            cells.append("–" if v is None else f"{v:.3g}" + (f" ({ref / v:.1f}×)" if ref and row != against else ""))
-        out.append(f"| {LABELS[row]} | {st['latency_charged_median_ms']['n']} | " + " | ".join(cells) + " |")
-    return out
-
-
 def report(root: Path) -> str:
     """The generated block: per row and task, in-range vs shifted (Wilson 95%), McNemar on the paired seeds, and
     how the trials failed."""
@@ -201,7 +175,10 @@ def report(root: Path) -> str:
                  f"{', '.join(sorted(commits)) or '–'}; per-trial JSONL in `benchmarks/results/physics_shift_v1/`.")
     lines += ["", *table, "", *fails, ""]
     if len(missing) < len(TASK_COLUMNS):
-        lines += [*latency_table({row: a for row, (a, _) in pooled.items()}), ""]
+        from fardp.eval.latency_stats import latency_table
+
+        lines += [*latency_table({row: a for row, (a, _) in pooled.items()}, "Charged latency of the in-range "
+                                 "trials (latency profile; each figure over the row's trials, pooled over tasks"), ""]
     if missing:
         lines += [f"Not run: {', '.join(missing)} (no complete cells).", ""]
     lines.append(END)

@@ -5,13 +5,15 @@ imported into a throwaway lab, which checks every cell against the spec and repo
 script only formats what the lab says. docs/replicates.md holds the block between two marker lines.
 
     python benchmarks/replicates_report.py                          # print the block
-    python benchmarks/replicates_report.py --write docs/replicates.md  # replace the block in the doc
-    python benchmarks/replicates_report.py --check docs/replicates.md  # exit 1 when the doc's block is stale
+    python benchmarks/replicates_report.py --write docs/replicates.md docs/results.md  # replace the blocks
+    python benchmarks/replicates_report.py --check docs/replicates.md docs/results.md  # exit 1 when one is stale
 
 The block: how many cells are in (and which are missing), each network's k/n per cell and block with the cell's
 pooled rate, whether the networks of a cell succeed alike (Cochran's Q on the seeds they share: training noise),
-a retrained network beside the re-test's cell of the same training seed, and the verdicts once every cell is in,
-each claim beside the re-test's single-network verdict with what changed.
+the charged latency of each row on the confirmation block, a retrained network beside the re-test's cell of the
+same training seed, and the verdicts once every cell is in, each claim beside the re-test's single-network verdict
+with its difference over training seeds and what changed. docs/results.md holds a second, shorter block: each
+claim's verdict word, interval and change, and the speed claim with the statistic it uses.
 """
 from __future__ import annotations
 
@@ -50,6 +52,11 @@ def _spec(path: Path = SPEC):
     return parse_spec(yaml.safe_load(path.read_text()))
 BEGIN = "<!-- report of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit by hand -->"
 END = "<!-- end of replicates report -->"
+# docs/results.md's summary of the same campaign: each claim's verdict word, interval and change, and the speed
+CLAIMS_BEGIN = ("<!-- claims of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit "
+                "by hand -->")
+CLAIMS_END = "<!-- end of replicates claims -->"
+BLOCKS = ((BEGIN, END), (CLAIMS_BEGIN, CLAIMS_END))
 
 
 def _cli(*args: str) -> str:
@@ -198,6 +205,7 @@ def report(state: dict) -> str:
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
                 *network_table(state["trials"], block), ""]
+    out += [*confirmation_latency_table(), ""]
     out += retrained_seed0(state["trials"], state["shared"])
     if missing:
         out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
@@ -205,55 +213,143 @@ def report(state: dict) -> str:
     else:
         for v in state["verdicts"]:
             out += [f"Verdicts, {v['block']} block:", "", "```", v["text"], "```", ""]
-        out += changed_since_retest(state["retest_verdicts"], state["verdicts"])
+        out += claims_table(state["retest_verdicts"], state["verdicts"])
     out.append(END)
     return "\n".join(out)
 
 
-def changed_since_retest(retest: dict, blocks: list[dict]) -> list[str]:
-    """Each claim the replicates decide, beside the re-test's verdict on it (one network per cell, final block),
-    saying plainly where the word changed: a claim that no longer holds reads as such, not as a footnote."""
+def confirmation_trials(cells: Path = CELLS) -> dict[str, list[dict]]:
+    """row -> the per-trial rows of every network's confirmation cell (all tasks), read from the committed JSONL.
+    The confirmation block, because every one of its cells was evaluated since the charged latency's mean and tail
+    were recorded per trial; the final block's seed-0 cells are the re-test's, which kept the median only."""
+    from fardp.eval.tables import all_rows
+    from fardp.eval.trial_rows import read_cell
+
+    rows: dict[str, list[dict]] = defaultdict(list)
+    for path in sorted(cells.glob("*/*/train_seed_*/confirmation.jsonl")):
+        rows[path.parts[-3]] += read_cell(path)[1]
+    return {r: rows[r] for r in all_rows() if r in rows}
+
+
+def confirmation_latency_table(cells: Path = CELLS) -> list[str]:
+    from fardp.eval.latency_stats import latency_table
+
+    return latency_table(confirmation_trials(cells), "Charged latency on the confirmation block (latency profile; "
+                         "each figure over the row's trials, every network and task it has")
+
+
+def _word(v: dict) -> str:
+    """A verdict's word as a table cell: with the margin where it says equivalent, with the n where undecided."""
+    if v["verdict"] == "equivalent":
+        return f"equivalent within ±{100 * v['margin']:.0f} points"
+    if v["verdict"] == "undecided" and v.get("n_needed"):
+        return f"undecided (~{v['n_needed']} trials per cell would decide it)"
+    return v["verdict"]
+
+
+def _interval(v: dict) -> str:
+    """The difference A - B in points with its interval over training seeds (the bootstrap of networks, then
+    trials) where the claim has replicates, else the trials' 95% interval; none for the lane and sigma claims."""
+    if v.get("difference") is None:
+        return "–"
+    lo, hi = v.get("seed_ci") or v["ci"]
+    return f"{100 * v['difference']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+
+
+def claims_table(retest: dict, blocks: list[dict]) -> list[str]:
+    """Each claim the replicates decide: its verdict on each block with the difference and its interval over
+    training seeds, beside the re-test's verdict on it (one network per cell, final block), saying plainly where
+    the word changed: a claim that no longer holds reads as such, not as a footnote."""
     before = {v["claim"]: v["verdict"] for v in retest["verdicts"]}
-    after = {b["block"]: {v["claim"]: v["verdict"] for v in b["verdicts"]} for b in blocks}
-    claims = [c for c in after[blocks[0]["block"]] if any(after[b][c] != "no data" for b in after)]
+    after = {b["block"]: {v["claim"]: v for v in b["verdicts"]} for b in blocks}
+    names = list(after)
+    claims = [c for c in after[names[0]] if any(after[b][c]["verdict"] != "no data" for b in names)]
     if not claims:
         return []
-    names = list(after)
-    lines = ["Each claim beside the re-test's single-network verdict (final block):", "",
+    lines = ["Each claim over three networks per cell, beside the re-test's single-network verdict (final block); "
+             "difference A − B in points [95% interval over training seeds]:", "",
              "| claim | re-test: one network, final block | " + " | ".join(
-                 f"three networks, {b} block" for b in names) + " | changed |",
-             "| --- | --- | " + " | ".join("---" for _ in names) + " | --- |"]
+                 f"three networks, {b} block | difference, {b}" for b in names) + " | changed |",
+             "| --- | --- | " + " | ".join("--- | ---" for _ in names) + " | --- |"]
     for c in claims:
-        words = [after[b][c] for b in names]
         was = before.get(c, "no data")
-        changed = [f"{b}: {was} → {w}" for b, w in zip(names, words) if w != was]
-        lines.append(f"| {c} | {was} | " + " | ".join(words) + f" | {'; '.join(changed) or 'no'} |")
+        cols = " | ".join(f"{_word(after[b][c])} | {_interval(after[b][c])}" for b in names)
+        changed = [f"{b}: {was} → {after[b][c]['verdict']}" for b in names if after[b][c]["verdict"] != was]
+        lines.append(f"| {c} | {was} | {cols} | {'; '.join(changed) or 'no'} |")
     return lines + [""]
 
 
-def write_block(doc: Path, block: str) -> None:
-    doc.write_text(doc_block.replace(doc.read_text(), block, BEGIN, END))
+def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implicit_rdp") -> str:
+    """The speed claim in the three statistics a reader may mean, each named (confirmation block, every network)."""
+    from fardp.eval.latency_stats import compare_latency
+    from fardp.eval.tables import LABELS
+
+    figures = (("median", "latency_charged_median_ms", "the median of the trials' median steps"),
+               ("mean", "latency_charged_mean_ms", "the mean of their mean steps"),
+               ("median", "latency_charged_p90_ms", "the median of their 90th-percentile steps"))
+    parts = []
+    for statistic, field, name in figures:
+        c = compare_latency(trials.get(a, []), trials.get(b, []), statistic, field)
+        parts.append(f"{name} {c.a:.1f} against {c.b:.1f} ms ({1 / c.ratio:.1f}× less)" if c.ratio
+                     else f"{name}: unavailable")
+    return (f"Speed ({LABELS[a]} against {LABELS[b]}, charged step on the confirmation block, every network): by "
+            + "; by ".join(parts) + ".")
 
 
-def current_block(doc: Path) -> str:
-    return doc_block.current(doc.read_text(), BEGIN, END)
+def claims_block(state: dict) -> str:
+    """docs/results.md's summary: until every cell is in, how many are; then each claim's verdict word, its
+    interval over training seeds and what changed since the re-test, and the speed claim with its statistic."""
+    status = state["status"]
+    done, total = sum(c["state"] == "done" for c in status["cells"]), len(status["cells"])
+    out = [CLAIMS_BEGIN, ""]
+    if _missing(status):
+        out += [f"**{done} of {total} cells in**; no verdict until every cell is in "
+                "([replicates.md](replicates.md): the cells so far and what they say about training noise).", ""]
+    else:
+        out += claims_table(state["retest_verdicts"], state["verdicts"])
+        out += [speed_line(confirmation_trials()), ""]
+    out.append(CLAIMS_END)
+    return "\n".join(out)
+
+
+def blocks(state: dict) -> dict[tuple[str, str], str]:
+    """(begin, end) -> the block the committed files give, for each page a block of this report may be on."""
+    return {(BEGIN, END): report(state), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state)}
+
+
+def write_block(doc: Path, made: dict[tuple[str, str], str]) -> None:
+    """Replace, in ``doc``, each of the report's blocks the page holds (it must hold one)."""
+    text = doc.read_text()
+    held = [k for k in made if k[0] in text]
+    if not held:
+        raise SystemExit(f"{doc} holds neither of the report's blocks (add its marker lines where it goes)")
+    for begin, end in held:
+        text = doc_block.replace(text, made[(begin, end)], begin, end)
+    doc.write_text(text)
+
+
+def current_block(doc: Path, begin: str = BEGIN, end: str = END) -> str:
+    return doc_block.current(doc.read_text(), begin, end)
 
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--write", type=Path, help="replace the block in this Markdown file")
-    p.add_argument("--check", type=Path, help="exit 1 when this Markdown file's block is not what the files give")
+    p.add_argument("--write", type=Path, nargs="+", metavar="DOC",
+                   help="replace the report's blocks in these Markdown files (docs/replicates.md docs/results.md)")
+    p.add_argument("--check", type=Path, nargs="+", metavar="DOC",
+                   help="exit 1 when a block of these Markdown files is not what the files give")
     args = p.parse_args(argv)
-    block = report(campaign_state())
-    if args.write:
-        write_block(args.write, block)
-    elif args.check:
-        if current_block(args.check) != block:
-            print(f"{args.check}: the replicates block is stale (python benchmarks/replicates_report.py --write "
-                  f"{args.check})", file=sys.stderr)
-            return 1
-    else:
-        print(block)
+    made = blocks(campaign_state())
+    for doc in args.write or []:
+        write_block(doc, made)
+    stale = [f"{doc}" for doc in args.check or [] for (b, e), block in made.items()
+             if b in doc.read_text() and current_block(doc, b, e) != block]
+    if stale:
+        print(f"stale: {', '.join(stale)} (python benchmarks/replicates_report.py --write {' '.join(stale)})",
+              file=sys.stderr)
+        return 1
+    if not args.write and not args.check:
+        print(made[(BEGIN, END)])
     return 0
 
 

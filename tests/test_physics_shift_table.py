@@ -27,21 +27,6 @@ def test_the_doc_block_is_the_report_of_the_committed_cells():
     assert text[start:end] == table.report(table.RESULTS)
 
 
-def test_the_latency_table_gives_each_statistic_over_trials_and_its_ratio_to_the_reference():
-    """Mean of the trials' mean step, median of their median and of their p90 and p99, mean compute per trial;
-    the reference row has no ratio, a cheaper row a ratio above 1, a trial without the field is not counted."""
-    def trial(mean, median, p90, p99, compute):
-        return {"latency_charged_mean_ms": mean, "latency_charged_median_ms": median, "latency_charged_p90_ms": p90,
-                "latency_charged_p99_ms": p99, "compute_charged_s": compute}
-
-    rows = {"fardp": [trial(10, 5, 40, 100, 1.0), trial(30, 7, 50, 120, 3.0), trial(None, 9, 60, 140, None)],
-            "implicit_rdp": [trial(50, 50, 60, 64, 4.0)]}
-    fardp, ref = (line for line in table.latency_table(rows) if line.startswith("| FA-RDP") or
-                  line.startswith("| ImplicitRDP |"))
-    assert fardp == "| FA-RDP (Ours) | 3 | 20 (2.5×) | 7 (7.1×) | 50 (1.2×) | 120 (0.5×) | 2 (2.0×) |"
-    assert ref == "| ImplicitRDP | 1 | 50 | 50 | 60 | 64 | 4 |"
-
-
 def test_there_are_cells_and_each_task_has_all_of_its_cells():
     assert CELLS
     tasks = {p.parent.name for p in CELLS}

@@ -8,7 +8,7 @@ import pytest
 from statsmodels.stats.contingency_tables import StratifiedTable
 
 from fardp.eval import stats
-from fardp.eval.latency_stats import compare_latency, row_latency
+from fardp.eval.latency_stats import compare_latency, latency_table, row_latency
 from fardp.eval.trial_rows import read_cell, trial_row, write_cell
 from fardp.eval.verdicts import CLAIMS, Cell, _strata, judge, seed_interval
 from fardp.records import Trace, TrialRecord
@@ -114,6 +114,8 @@ def test_the_interval_resamples_training_seeds_within_each_task():
     boot = seed_interval(CLAIM, cells, sorted(counts))
     assert f"over training seeds (bootstrap of networks within each task, then trials) +0.0 [{100 * boot.ci[0]:+.1f}" in v.effect
     assert v.verdict == "undecided"  # trials alone would call +-10 equivalent; the networks' spread does not
+    assert v.seed_ci == boot.ci and v.difference == pytest.approx(0.0, abs=1e-9)  # the numbers tables show
+    assert v.ci[1] - v.ci[0] < v.seed_ci[1] - v.seed_ci[0]
     assert stats.tost(0.0, stats.pooled_difference(_strata(CLAIM, cells, sorted(counts), True)).se, 0.10).equivalent()
 
 
@@ -178,3 +180,18 @@ def test_networks_agree_is_cochrans_q_on_the_seeds_all_networks_ran():
     assert apart.n == 100 and apart.pvalue == pytest.approx(cochrans_q(table).pvalue) and apart.pvalue < 1e-6
     assert apart.successes == {0: sum(base.values()), 1: sum(base.values()), 2: sum(worse.values())}
     assert stats.networks_agree({0: base}).pvalue is None  # one network: nothing to compare
+
+
+def test_the_latency_table_gives_each_statistic_over_trials_and_its_ratio_to_the_reference():
+    """Mean of the trials' mean step, median of their median and of their p90 and p99, mean compute per trial;
+    the reference row has no ratio, a cheaper row a ratio above 1, a trial without the field is not counted."""
+    def trial(mean, median, p90, p99, compute):
+        return {"latency_charged_mean_ms": mean, "latency_charged_median_ms": median, "latency_charged_p90_ms": p90,
+                "latency_charged_p99_ms": p99, "compute_charged_s": compute}
+
+    rows = {"fardp": [trial(10, 5, 40, 100, 1.0), trial(30, 7, 50, 120, 3.0), trial(None, 9, 60, 140, None)],
+            "implicit_rdp": [trial(50, 50, 60, 64, 4.0)]}
+    fardp, ref = (line for line in latency_table(rows, "Charged latency") if line.startswith("| FA-RDP") or
+                  line.startswith("| ImplicitRDP |"))
+    assert fardp == "| FA-RDP (Ours) | 3 | 20 (2.5×) | 7 (7.1×) | 50 (1.2×) | 120 (0.5×) | 2 (2.0×) |"
+    assert ref == "| ImplicitRDP | 1 | 50 | 50 | 60 | 64 | 4 |"

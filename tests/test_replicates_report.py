@@ -32,26 +32,73 @@ def test_the_block_counts_the_cells_the_spec_names_and_waits_for_all_before_any_
         assert "Verdicts: none yet" in block and "Verdicts, final block" not in block
 
 
+def _verdict(claim, word, difference=None, seed_ci=None, **more):
+    return {"claim": claim, "verdict": word, "difference": difference, "ci": None if difference is None else
+            [difference - 0.2, difference + 0.2], "seed_ci": seed_ci, "margin": 0.1, **more}
+
+
+RETEST = {"block": "final", "verdicts": [
+    {"claim": "Table I: FA-RDP > ImplicitRDP", "verdict": "undecided"},
+    {"claim": "Table I: ImplicitRDP > RDP", "verdict": "supported"},
+    {"claim": "Table I: Regression > DP", "verdict": "supported"}]}
+BLOCKS = [{"block": "final", "verdicts": [
+    _verdict("Table I: FA-RDP > ImplicitRDP", "undecided", -0.023, [-0.1, 0.053], n_needed=2400),
+    _verdict("Table I: ImplicitRDP > RDP", "supported", 0.2, [0.1, 0.3]),
+    _verdict("Table I: Regression > DP", "no data")]},
+    {"block": "confirmation", "verdicts": [
+        _verdict("Table I: FA-RDP > ImplicitRDP", "contradicted", -0.093, [-0.171, -0.016]),
+        _verdict("Table I: ImplicitRDP > RDP", "equivalent", 0.01),
+        _verdict("Table I: Regression > DP", "no data")]}]
+
+
 def test_a_claim_whose_verdict_changed_since_the_single_network_retest_says_so_on_its_line():
-    retest = {"block": "final", "verdicts": [
-        {"claim": "Table I: FA-RDP > ImplicitRDP", "verdict": "undecided"},
-        {"claim": "Table I: ImplicitRDP > RDP", "verdict": "supported"},
-        {"claim": "Table I: Regression > DP", "verdict": "supported"}]}
-    blocks = [{"block": "final", "verdicts": [
-        {"claim": "Table I: FA-RDP > ImplicitRDP", "verdict": "undecided"},
-        {"claim": "Table I: ImplicitRDP > RDP", "verdict": "supported"},
-        {"claim": "Table I: Regression > DP", "verdict": "no data"}]},
-        {"block": "confirmation", "verdicts": [
-            {"claim": "Table I: FA-RDP > ImplicitRDP", "verdict": "contradicted"},
-            {"claim": "Table I: ImplicitRDP > RDP", "verdict": "supported"},
-            {"claim": "Table I: Regression > DP", "verdict": "no data"}]}]
-    lines = replicates_report.changed_since_retest(retest, blocks)
-    assert lines[2] == ("| claim | re-test: one network, final block | three networks, final block | "
-                        "three networks, confirmation block | changed |")
-    assert ("| Table I: FA-RDP > ImplicitRDP | undecided | undecided | contradicted | "
-            "confirmation: undecided → contradicted |") in lines
-    assert "| Table I: ImplicitRDP > RDP | supported | supported | supported | no |" in lines
-    assert not any("Regression > DP" in x for x in lines)  # rows the replicates do not run decide nothing here
+    """Word, difference and its interval over training seeds per block (the trials' interval where a claim has
+    no seed interval), the re-test's word, and the change named; rows the replicates do not run are not listed."""
+    lines = replicates_report.claims_table(RETEST, BLOCKS)
+    assert lines[2] == ("| claim | re-test: one network, final block | three networks, final block | difference, "
+                        "final | three networks, confirmation block | difference, confirmation | changed |")
+    assert ("| Table I: FA-RDP > ImplicitRDP | undecided | undecided (~2400 trials per cell would decide it) | "
+            "-2.3 [-10.0, +5.3] | contradicted | -9.3 [-17.1, -1.6] | confirmation: undecided → contradicted |") in lines
+    assert ("| Table I: ImplicitRDP > RDP | supported | supported | +20.0 [+10.0, +30.0] | equivalent within ±10 "
+            "points | +1.0 [-19.0, +21.0] | confirmation: supported → equivalent |") in lines
+    assert not any("Regression > DP" in x for x in lines)
+
+
+def test_results_md_gets_each_claims_word_and_interval_and_the_speed_by_its_named_statistics(state):
+    """Once every cell is in, docs/results.md's block is the claims table and the speed claim in three named
+    statistics; before, it counts the cells and gives no verdict."""
+    whole = {**state, "status": {"cells": [{**c, "state": "done"} for c in state["status"]["cells"]]},
+             "retest_verdicts": RETEST, "verdicts": BLOCKS}
+    block = replicates_report.claims_block(whole)
+    assert "| Table I: FA-RDP > ImplicitRDP | undecided |" in block and "no verdict" not in block
+    speed = next(x for x in block.splitlines() if x.startswith("Speed"))
+    assert "by the median of the trials' median steps" in speed and "by the mean of their mean steps" in speed
+    assert "90th-percentile" in speed and "× less" in speed
+    # the lab's verdicts carry the numbers the table shows (here on the cells in so far)
+    real = {v["claim"]: v for v in state["verdicts"][0]["verdicts"]}["Table I: ImplicitRDP > RDP"]
+    assert real["difference"] is not None and len(real["ci"]) == 2 and len(real["seed_ci"]) == 2
+    assert replicates_report._interval(real).count("[") == 1
+    partial = replicates_report.claims_block(state)
+    done = sum(c["state"] == "done" for c in state["status"]["cells"])
+    if done < len(state["status"]["cells"]):
+        assert f"**{done} of 90 cells in**; no verdict until every cell is in" in partial and "| claim |" not in partial
+
+
+def test_docs_results_claims_block_is_regenerated_from_the_committed_cells(state):
+    doc = DOC.parent / "results.md"
+    assert replicates_report.current_block(doc, replicates_report.CLAIMS_BEGIN, replicates_report.CLAIMS_END) == \
+        replicates_report.claims_block(state)
+
+
+def test_the_speed_line_names_each_statistic_with_its_ratio():
+    def trial(median, mean, p90):
+        return {"latency_charged_median_ms": median, "latency_charged_mean_ms": mean, "latency_charged_p90_ms": p90}
+
+    line = replicates_report.speed_line({"fardp": [trial(7, 20, 45), trial(8, 22, 44)],
+                                         "implicit_rdp": [trial(51, 52, 61)]})
+    assert "the median of the trials' median steps 7.5 against 51.0 ms (6.8× less)" in line
+    assert "the mean of their mean steps 21.0 against 52.0 ms (2.5× less)" in line
+    assert "the median of their 90th-percentile steps 44.5 against 61.0 ms (1.4× less)" in line
 
 
 def test_the_retests_own_verdicts_come_from_a_lab_of_their_own():

@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from fardp.eval.stats import LATENCY_STATISTICS, distribution
+from fardp.eval.tables import LABELS
 from fardp.eval.trial_rows import CHARGED_FIELDS
 
 LATENCY_FIELDS = ("latency_charged_median_ms",) + CHARGED_FIELDS
@@ -54,3 +55,29 @@ def compare_latency(rows_a: list[dict], rows_b: list[dict], statistic: str,
         raise ValueError(f"field must be one of {', '.join(LATENCY_FIELDS)}, not {field!r}")
     return LatencyComparison(field, statistic, distribution(r.get(field) for r in rows_a)[statistic],
                              distribution(r.get(field) for r in rows_b)[statistic])
+
+
+# The figures of a latency table: (field, statistic over the trials, column); each over a row's trials.
+TABLE_FIGURES = (("latency_charged_mean_ms", "mean", "mean step (ms)"),
+                 ("latency_charged_median_ms", "median", "median step (ms)"),
+                 ("latency_charged_p90_ms", "median", "90th-percentile step (ms)"),
+                 ("latency_charged_p99_ms", "median", "99th-percentile step (ms)"),
+                 ("compute_charged_s", "mean", "compute per trial (s)"))
+
+
+def latency_table(rows: dict[str, list[dict]], caption: str, against: str = "implicit_rdp") -> list[str]:
+    """Markdown: each row's charged control-step latency as a distribution over its trials: the mean of each
+    trial's mean step, the median of its median step, the medians of its 90th and 99th percentiles, the mean of its
+    charged compute, each with how many times less than ``against``'s. ``caption`` opens the sentence above the
+    table (what trials these are); the ratio's meaning is appended."""
+    stats = {row: row_latency(trials) for row, trials in rows.items()}
+    out = [f"{caption}; × = how many times less than {LABELS.get(against, against)}):", "",
+           "| row | trials | " + " | ".join(name for _, _, name in TABLE_FIGURES) + " |",
+           "| --- | --- | " + " | ".join("---" for _ in TABLE_FIGURES) + " |"]
+    for row, st in stats.items():
+        cells = []
+        for field, statistic, _ in TABLE_FIGURES:
+            v, ref = st[field][statistic], stats[against][field][statistic] if against in stats else None
+            cells.append("–" if v is None else f"{v:.3g}" + (f" ({ref / v:.1f}×)" if ref and row != against else ""))
+        out.append(f"| {LABELS.get(row, row)} | {st['latency_charged_median_ms']['n']} | " + " | ".join(cells) + " |")
+    return out

@@ -93,6 +93,11 @@ class Verdict:
     n_needed: int | None = None  # trials per cell for 80% power of the difference test
     margin: float | None = None  # the declared equivalence margin the verdict was judged at, if any
     n_needed_equivalence: int | None = None  # trials per cell for 80% power of TOST at ``margin``
+    # a success claim's numbers, for tables that show them (the text above holds them too): the pooled difference
+    # A - B (a fraction), its 95% interval, and with replicates the bootstrap interval over training seeds
+    difference: float | None = None
+    ci: tuple[float, float] | None = None
+    seed_ci: tuple[float, float] | None = None
 
     def line(self) -> str:
         head = f"{self.verdict.upper():<12} {self.claim.name}"
@@ -182,9 +187,11 @@ def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict
               f"{100 * pooled.rate_b:.1f}% (n {pooled.n_a}/{pooled.n_b}, {where}); difference "
               f"{_pct(pooled.difference)} points [{100 * lo:+.1f}, {100 * hi:+.1f}], {test} p={pooled.pvalue:.3g}")
     se = pooled.se
+    numbers = {"difference": pooled.difference, "ci": (lo, hi)}
     if replicated:
         boot = seed_interval(claim, cells, tasks)
         if boot is not None:
+            numbers["seed_ci"] = boot.ci
             effect += (f"; over training seeds (bootstrap of networks within each task, then trials) "
                        f"{_pct(boot.difference)} [{100 * boot.ci[0]:+.1f}, {100 * boot.ci[1]:+.1f}]")
             se = max(se, boot.se)  # training noise can only widen what the trials alone say
@@ -198,26 +205,28 @@ def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict
         detail = detail + "; " + tost_text if detail else tost_text
     if claim.kind == "greater":
         if pooled.pvalue < ALPHA:
-            return Verdict(claim, "supported" if pooled.difference > 0 else "contradicted", effect, detail, margin=margin)
+            return Verdict(claim, "supported" if pooled.difference > 0 else "contradicted", effect, detail,
+                           margin=margin, **numbers)
         if margin is not None and eq.equivalent(ALPHA):
-            return Verdict(claim, "equivalent", effect, detail, margin=margin)
+            return Verdict(claim, "equivalent", effect, detail, margin=margin, **numbers)
         return Verdict(claim, "undecided", effect, detail, per_cell(stats.n_for_power(pooled.rate_a, pooled.rate_b)),
-                       margin=margin, n_needed_equivalence=n_eq)
+                       margin=margin, n_needed_equivalence=n_eq, **numbers)
     if margin is not None:  # an equivalence claim with a declared margin: TOST decides it
         if eq.equivalent(ALPHA):
-            return Verdict(claim, "supported", effect, detail, margin=margin)
+            return Verdict(claim, "supported", effect, detail, margin=margin, **numbers)
         if pooled.pvalue < ALPHA:
-            return Verdict(claim, "contradicted", effect, detail, margin=margin)
-        return Verdict(claim, "undecided", effect, detail, margin=margin, n_needed_equivalence=n_eq)
+            return Verdict(claim, "contradicted", effect, detail, margin=margin, **numbers)
+        return Verdict(claim, "undecided", effect, detail, margin=margin, n_needed_equivalence=n_eq, **numbers)
     # equivalence without a declared margin (the single-network tables): decided only when the interval says so
     if -EQUIVALENCE_MARGIN < lo and hi < EQUIVALENCE_MARGIN:
-        return Verdict(claim, "supported", effect, detail + f"; interval within +-{100 * EQUIVALENCE_MARGIN:.0f} points")
+        return Verdict(claim, "supported", effect, detail + f"; interval within +-{100 * EQUIVALENCE_MARGIN:.0f} points",
+                       **numbers)
     if pooled.pvalue < ALPHA:
-        return Verdict(claim, "contradicted", effect, detail)
+        return Verdict(claim, "contradicted", effect, detail, **numbers)
     room = EQUIVALENCE_MARGIN - abs(pooled.difference)
     var = pooled.rate_a * (1 - pooled.rate_a) + pooled.rate_b * (1 - pooled.rate_b)
     n = None if room <= 0 else stats.ceil_n((1.959963984540054 ** 2) * max(var, 0.01) / room ** 2)
-    return Verdict(claim, "undecided", effect, detail, per_cell(n))
+    return Verdict(claim, "undecided", effect, detail, per_cell(n), **numbers)
 
 
 def _lane_counts(cells, method: str, tasks) -> dict[str, int]:
