@@ -243,7 +243,7 @@ def _word(v: dict) -> str:
     if v["verdict"] == "equivalent":
         return f"equivalent within ±{100 * v['margin']:.0f} points"
     if v["verdict"] == "undecided" and v.get("n_needed"):
-        return f"undecided (~{v['n_needed']} trials per cell would decide it)"
+        return f"undecided (~{v['n_needed']} trials per cell to decide)"
     return v["verdict"]
 
 

@@ -57,7 +57,7 @@ def test_a_claim_whose_verdict_changed_since_the_single_network_retest_says_so_o
     lines = replicates_report.claims_table(RETEST, BLOCKS)
     assert lines[2] == ("| claim | re-test: one network, final block | three networks, final block | difference, "
                         "final | three networks, confirmation block | difference, confirmation | changed |")
-    assert ("| Table I: FA-RDP > ImplicitRDP | undecided | undecided (~2400 trials per cell would decide it) | "
+    assert ("| Table I: FA-RDP > ImplicitRDP | undecided | undecided (~2400 trials per cell to decide) | "
             "-2.3 [-10.0, +5.3] | contradicted | -9.3 [-17.1, -1.6] | confirmation: undecided → contradicted |") in lines
     assert ("| Table I: ImplicitRDP > RDP | supported | supported | +20.0 [+10.0, +30.0] | equivalent within ±10 "
             "points | +1.0 [-19.0, +21.0] | confirmation: supported → equivalent |") in lines
