@@ -179,9 +179,10 @@ def _blocker(spec, have, jobs, cell) -> tuple[str, str]:
 
 
 def stage_pace(job: Job) -> str:
-    """", 25% of stage1, about 30 min left": the running stage's share done and its time left at its pace since
-    it started; "" before it has measured any progress. A stage resumed from a checkpoint counts from its restart,
-    so its first estimates are short."""
+    """", 25% of stage1, about 30 min left in it, then stage2, stage3": the running stage's share done and its
+    time left at its pace since it started, and the stages still to come (whose pace nothing has measured yet); ""
+    before it has measured any progress. A stage resumed from a checkpoint counts from its restart, so its first
+    estimates are short."""
     stage = next((st for st in job.stages if st.status == "running"), None)
     if stage is None or stage.started_at is None or (stage.progress or 0.0) <= 0.0:
         return ""
@@ -189,7 +190,8 @@ def stage_pace(job: Job) -> str:
     elapsed = (utcnow() - stage.started_at).total_seconds()
     left_min = max(0.0, elapsed * (1.0 - done) / done) / 60.0
     left = (f"{left_min:.0f} min" if left_min < 90 else f"{left_min / 60:.1f} h")
-    return f", {100 * done:.0f}% of {stage.name}, about {left} left"
+    after = [st.name for st in job.stages[job.stages.index(stage) + 1:] if st.status not in ("succeeded", "skipped")]
+    return f", {100 * done:.0f}% of {stage.name}, about {left} left in it" + (f", then {', '.join(after)}" if after else "")
 
 
 def trial_rows(session: Session, camp: Campaign):

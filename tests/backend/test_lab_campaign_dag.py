@@ -330,4 +330,9 @@ def test_a_running_training_says_how_far_its_stage_is_and_how_long_it_has_left(l
     with lab.app.state.session_factory() as s:
         next(st for st in s.get(Job, job_id).stages if st.name == "stage1").progress = 0.25
         s.commit()
-    assert detail() == f"training: running stage1 step 2500, 25% of stage1, about 30 min left (job {job_id})"
+    with lab.app.state.session_factory() as s:
+        names = [st.name for st in s.get(Job, job_id).stages]
+    after = names[names.index("stage1") + 1:]  # the stages still to come, whose pace nothing has measured
+    assert after == ["stage2", "stage3"]
+    assert detail() == (f"training: running stage1 step 2500, 25% of stage1, about 30 min left in it, then "
+                        f"{', '.join(after)} (job {job_id})")
