@@ -2,7 +2,8 @@
 cells (``benchmarks/results/replicates_v1/``, what ``fardp-lab campaign export-cells`` and ``fardp eval --cell``
 write) and, for training seed 0, the re-test's cells of the networks it shares (``retest_v4.json``). Both are
 imported into a throwaway lab, which checks every cell against the spec and reports its state and verdicts; this
-script only formats what the lab says. docs/replicates.md holds the block between two marker lines.
+script formats what the lab says, and reads the latency fields (which the lab's export does not carry) from the
+committed JSONL of the cells the lab reports done. docs/replicates.md holds the block between two marker lines.
 
     python benchmarks/replicates_report.py                          # print the block
     python benchmarks/replicates_report.py --write docs/replicates.md docs/results.md  # replace the blocks
@@ -56,7 +57,6 @@ END = "<!-- end of replicates report -->"
 CLAIMS_BEGIN = ("<!-- claims of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit "
                 "by hand -->")
 CLAIMS_END = "<!-- end of replicates claims -->"
-BLOCKS = ((BEGIN, END), (CLAIMS_BEGIN, CLAIMS_END))
 
 
 def _cli(*args: str) -> str:
@@ -91,7 +91,8 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
         if cells.is_dir() and any(cells.rglob("*.jsonl")):
             _cli("import-results", str(cells), "--spec", str(spec), "--data-dir", lab)
         name = spec.stem
-        state = {"shared": shared, "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
+        state = {"shared": shared, "cells": cells,
+                 "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
     if not _missing(state["status"]):  # every cell in: the re-test's verdicts, to say what changed
@@ -205,7 +206,7 @@ def report(state: dict) -> str:
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
                 *network_table(state["trials"], block), ""]
-    out += [*confirmation_latency_table(), ""]
+    out += [*confirmation_latency_table(state), ""]
     out += retrained_seed0(state["trials"], state["shared"])
     if missing:
         out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
@@ -218,23 +219,34 @@ def report(state: dict) -> str:
     return "\n".join(out)
 
 
-def confirmation_trials(cells: Path = CELLS) -> dict[str, list[dict]]:
-    """row -> the per-trial rows of every network's confirmation cell (all tasks), read from the committed JSONL.
-    The confirmation block, because every one of its cells was evaluated since the charged latency's mean and tail
-    were recorded per trial; the final block's seed-0 cells are the re-test's, which kept the median only."""
+def committed_cells(block: str, cells: Path = CELLS) -> dict[tuple[str, str, int], Path]:
+    """(task, row, training seed) -> the committed cell file of that network on ``block`` (the campaign's layout,
+    ``<task>/<row>/train_seed_<k>/<block>.jsonl``)."""
+    return {(p.parts[-4], p.parts[-3], int(p.parent.name.rsplit("_", 1)[1])): p
+            for p in sorted(cells.glob(f"*/*/train_seed_*/{block}.jsonl"))}
+
+
+def confirmation_trials(state: dict) -> dict[str, list[dict]]:
+    """row -> the per-trial rows of every network's confirmation cell (all tasks) that the lab reports done, read
+    from the committed JSONL the lab imported (the lab's export keeps no latency fields). The confirmation block,
+    because every one of its cells was evaluated since the charged latency's mean and tail were recorded per
+    trial; the final block's seed-0 cells are the re-test's, which kept the median only."""
     from fardp.eval.tables import all_rows
     from fardp.eval.trial_rows import read_cell
 
+    done = {(c["task"], c["row"], c["train_seed"]) for c in state["status"]["cells"]
+            if c["block"] == "confirmation" and c["state"] == "done"}
     rows: dict[str, list[dict]] = defaultdict(list)
-    for path in sorted(cells.glob("*/*/train_seed_*/confirmation.jsonl")):
-        rows[path.parts[-3]] += read_cell(path)[1]
+    for (task, row, seed), path in committed_cells("confirmation", state.get("cells", CELLS)).items():
+        if (task, row, seed) in done:
+            rows[row] += read_cell(path)[1]
     return {r: rows[r] for r in all_rows() if r in rows}
 
 
-def confirmation_latency_table(cells: Path = CELLS) -> list[str]:
+def confirmation_latency_table(state: dict) -> list[str]:
     from fardp.eval.latency_stats import latency_table
 
-    return latency_table(confirmation_trials(cells), "Charged latency on the confirmation block (latency profile; "
+    return latency_table(confirmation_trials(state), "Charged latency on the confirmation block (latency profile; "
                          "each figure over the row's trials, every network and task it has")
 
 
@@ -242,18 +254,23 @@ def _word(v: dict) -> str:
     """A verdict's word as a table cell: with the margin where it says equivalent, with the n where undecided."""
     if v["verdict"] == "equivalent":
         return f"equivalent within ±{100 * v['margin']:.0f} points"
-    if v["verdict"] == "undecided" and v.get("n_needed"):
-        return f"undecided (~{v['n_needed']} trials per cell to decide)"
+    n = v.get("n_needed_equivalence") if v.get("kind") == "equivalent" else v.get("n_needed")
+    if v["verdict"] == "undecided" and n:
+        return f"undecided (~{n} trials per cell to decide)"
     return v["verdict"]
 
 
 def _interval(v: dict) -> str:
-    """The difference A - B in points with its interval over training seeds (the bootstrap of networks, then
-    trials) where the claim has replicates, else the trials' 95% interval; none for the lane and sigma claims."""
-    if v.get("difference") is None:
+    """The difference A - B in points with its interval: over training seeds (the bootstrap of networks, then
+    trials, about its own estimate) where the claim has replicates, else the pooled difference and its trials'
+    interval, marked "(trials)"; none for the lane and sigma claims."""
+    if v.get("seed_ci") is not None:
+        (lo, hi), d, mark = v["seed_ci"], v["seed_difference"], ""
+    elif v.get("difference") is not None:
+        (lo, hi), d, mark = v["ci"], v["difference"], " (trials)"
+    else:
         return "–"
-    lo, hi = v.get("seed_ci") or v["ci"]
-    return f"{100 * v['difference']:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]"
+    return f"{100 * d:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]{mark}"
 
 
 def claims_table(retest: dict, blocks: list[dict]) -> list[str]:
@@ -290,8 +307,11 @@ def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implic
     parts = []
     for statistic, field, name in figures:
         c = compare_latency(trials.get(a, []), trials.get(b, []), statistic, field)
-        parts.append(f"{name} {c.a:.1f} against {c.b:.1f} ms ({1 / c.ratio:.1f}× less)" if c.ratio
-                     else f"{name}: unavailable")
+        if not c.ratio:
+            parts.append(f"{name}: unavailable")
+        else:
+            parts.append(f"{name} {c.a:.1f} against {c.b:.1f} ms (" +
+                         (f"{1 / c.ratio:.1f}× less)" if c.ratio <= 1 else f"{c.ratio:.1f}× more)"))
     return (f"Speed ({LABELS[a]} against {LABELS[b]}, charged step on the confirmation block, every network): by "
             + "; by ".join(parts) + ".")
 
@@ -307,7 +327,7 @@ def claims_block(state: dict) -> str:
                 "([replicates.md](replicates.md): the cells so far and what they say about training noise).", ""]
     else:
         out += claims_table(state["retest_verdicts"], state["verdicts"])
-        out += [speed_line(confirmation_trials()), ""]
+        out += [speed_line(confirmation_trials(state)), ""]
     out.append(CLAIMS_END)
     return "\n".join(out)
 
@@ -342,8 +362,12 @@ def main(argv=None) -> int:
     made = blocks(campaign_state())
     for doc in args.write or []:
         write_block(doc, made)
-    stale = [f"{doc}" for doc in args.check or [] for (b, e), block in made.items()
-             if b in doc.read_text() and current_block(doc, b, e) != block]
+    stale = []
+    for doc in args.check or []:
+        held = [(b, e) for b, e in made if b in doc.read_text()]
+        if not held:
+            raise SystemExit(f"{doc} holds neither of the report's blocks")
+        stale += [str(doc) for b, e in held if current_block(doc, b, e) != made[(b, e)]]
     if stale:
         print(f"stale: {', '.join(stale)} (python benchmarks/replicates_report.py --write {' '.join(stale)})",
               file=sys.stderr)

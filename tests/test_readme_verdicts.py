@@ -24,9 +24,14 @@ WORDS = ("Supported", "Undecided", "Contradicted")
 
 
 def results_verdicts() -> dict[str, str]:
-    """claim -> verdict word, from the verdict lines of docs/results.md's generated block."""
-    text = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
-    found = re.findall(r"^(SUPPORTED|UNDECIDED|CONTRADICTED|EQUIVALENT|NO DATA)\s+(.+)$", text, re.M)
+    """claim -> verdict word, from the verdict lines of docs/results.md's generated block (an "equivalent"
+    line's claim is followed by its margin, after a colon)."""
+    from benchmarks import doc_block, results_report
+
+    text = doc_block.current((ROOT / "docs" / "results.md").read_text(encoding="utf-8"),
+                             results_report.begin_marker(results_report.DEFAULT_RESULTS), results_report.END_MARKER)
+    found = re.findall(r"^(SUPPORTED|UNDECIDED|CONTRADICTED|EQUIVALENT|NO DATA)\s+(.+?)(?:: equivalent within .*)?$",
+                       text, re.M)
     return {claim.strip(): word.capitalize() for word, claim in found}
 
 
@@ -40,8 +45,8 @@ def readme_segments() -> dict[str, str]:
 
 
 def _names(segment: str, phrase: str, others: list[str]) -> bool:
-    """Whether ``phrase`` is named in ``segment`` as a claim of its own, not inside a longer phrase (so "RDP >
-    Regression" is not found inside "... ImplicitRDP > RDP, Regression > DP")."""
+    """Whether ``phrase`` is named in ``segment`` as a claim of its own, not only inside a longer phrase (so
+    "Fig. 8" would not be found inside a phrase such as "unlike Fig. 8's lanes" of another claim)."""
     for other in others:
         if phrase != other and phrase in other:
             segment = segment.replace(other, "")
@@ -54,6 +59,7 @@ def test_each_claim_the_readme_names_is_under_its_verdict_word():
     phrases = list(set(PHRASES.values()))
     for claim, phrase in PHRASES.items():
         word = verdicts[claim]
+        assert word in WORDS, f"{claim!r} is {word.lower()} in docs/results.md: say it in the README and here"
         assert word in segments, f"the README lists no {word} claims, but {claim!r} is {word.lower()}"
         assert _names(segments[word], phrase, phrases), f"README: {phrase!r} is not under {word}:"
         for other in set(segments) - {word}:

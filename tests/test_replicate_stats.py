@@ -114,7 +114,8 @@ def test_the_interval_resamples_training_seeds_within_each_task():
     boot = seed_interval(CLAIM, cells, sorted(counts))
     assert f"over training seeds (bootstrap of networks within each task, then trials) +0.0 [{100 * boot.ci[0]:+.1f}" in v.effect
     assert v.verdict == "undecided"  # trials alone would call +-10 equivalent; the networks' spread does not
-    assert v.seed_ci == boot.ci and v.difference == pytest.approx(0.0, abs=1e-9)  # the numbers tables show
+    assert (v.seed_difference, v.seed_ci) == (boot.difference, boot.ci)  # the numbers tables show
+    assert v.difference == pytest.approx(0.0, abs=1e-9)
     assert v.ci[1] - v.ci[0] < v.seed_ci[1] - v.seed_ci[0]
     assert stats.tost(0.0, stats.pooled_difference(_strata(CLAIM, cells, sorted(counts), True)).se, 0.10).equivalent()
 

@@ -33,8 +33,12 @@ def test_the_block_counts_the_cells_the_spec_names_and_waits_for_all_before_any_
 
 
 def _verdict(claim, word, difference=None, seed_ci=None, **more):
-    return {"claim": claim, "verdict": word, "difference": difference, "ci": None if difference is None else
-            [difference - 0.2, difference + 0.2], "seed_ci": seed_ci, "margin": 0.1, **more}
+    """A verdict as the lab's JSON gives it; the bootstrap's estimate sits 0.5 points off the pooled one."""
+    more.setdefault("kind", "greater")
+    return {"claim": claim, "verdict": word, "difference": difference,
+            "ci": None if difference is None else [difference - 0.2, difference + 0.2],
+            "seed_difference": None if seed_ci is None else difference + 0.005, "seed_ci": seed_ci, "margin": 0.1,
+            **more}
 
 
 RETEST = {"block": "final", "verdicts": [
@@ -58,10 +62,13 @@ def test_a_claim_whose_verdict_changed_since_the_single_network_retest_says_so_o
     assert lines[2] == ("| claim | re-test: one network, final block | three networks, final block | difference, "
                         "final | three networks, confirmation block | difference, confirmation | changed |")
     assert ("| Table I: FA-RDP > ImplicitRDP | undecided | undecided (~2400 trials per cell to decide) | "
-            "-2.3 [-10.0, +5.3] | contradicted | -9.3 [-17.1, -1.6] | confirmation: undecided → contradicted |") in lines
-    assert ("| Table I: ImplicitRDP > RDP | supported | supported | +20.0 [+10.0, +30.0] | equivalent within ±10 "
-            "points | +1.0 [-19.0, +21.0] | confirmation: supported → equivalent |") in lines
+            "-1.8 [-10.0, +5.3] | contradicted | -8.8 [-17.1, -1.6] | confirmation: undecided → contradicted |") in lines
+    assert ("| Table I: ImplicitRDP > RDP | supported | supported | +20.5 [+10.0, +30.0] | equivalent within ±10 "
+            "points | +1.0 [-19.0, +21.0] (trials) | confirmation: supported → equivalent |") in lines
     assert not any("Regression > DP" in x for x in lines)
+    # an undecided equivalence claim gives the n its TOST would need
+    eq = _verdict("Table III: MeanFlow ~ Consistency", "undecided", 0.02, kind="equivalent", n_needed_equivalence=900)
+    assert replicates_report._word(eq) == "undecided (~900 trials per cell to decide)"
 
 
 def test_results_md_gets_each_claims_word_and_interval_and_the_speed_by_its_named_statistics(state):
@@ -77,6 +84,7 @@ def test_results_md_gets_each_claims_word_and_interval_and_the_speed_by_its_name
     # the lab's verdicts carry the numbers the table shows (here on the cells in so far)
     real = {v["claim"]: v for v in state["verdicts"][0]["verdicts"]}["Table I: ImplicitRDP > RDP"]
     assert real["difference"] is not None and len(real["ci"]) == 2 and len(real["seed_ci"]) == 2
+    assert real["seed_ci"][0] <= real["seed_difference"] <= real["seed_ci"][1]  # each interval with its centre
     assert replicates_report._interval(real).count("[") == 1
     partial = replicates_report.claims_block(state)
     done = sum(c["state"] == "done" for c in state["status"]["cells"])
@@ -98,6 +106,8 @@ def test_the_speed_line_names_each_statistic_with_its_ratio():
                                          "implicit_rdp": [trial(51, 52, 61)]})
     assert "the median of the trials' median steps 7.5 against 51.0 ms (6.8× less)" in line
     assert "the mean of their mean steps 21.0 against 52.0 ms (2.5× less)" in line
+    slower = replicates_report.speed_line({"fardp": [trial(60, 60, 60)], "implicit_rdp": [trial(30, 30, 30)]})
+    assert "60.0 against 30.0 ms (2.0× more)" in slower and "less" not in slower
     assert "the median of their 90th-percentile steps 44.5 against 61.0 ms (1.4× less)" in line
 
 

@@ -12,7 +12,7 @@ from sqlalchemy.orm import Session
 from backend.campaigns.models import Campaign
 from backend.campaigns.service import demos_mismatch, in_scope, nodes, spec_of
 from backend.db import utcnow
-from backend.jobs.models import Job
+from backend.jobs.models import STAGE_DONE, Job
 from backend.results import verdicts as claim_verdicts
 from backend.trials.models import Trial
 from fardp.eval import tables as vocabulary
@@ -190,7 +190,7 @@ def stage_pace(job: Job) -> str:
     elapsed = (utcnow() - stage.started_at).total_seconds()
     left_min = max(0.0, elapsed * (1.0 - done) / done) / 60.0
     left = (f"{left_min:.0f} min" if left_min < 90 else f"{left_min / 60:.1f} h")
-    after = [st.name for st in job.stages[job.stages.index(stage) + 1:] if st.status not in ("succeeded", "skipped")]
+    after = [st.name for st in job.stages[job.stages.index(stage) + 1:] if st.status not in STAGE_DONE]
     return f", {100 * done:.0f}% of {stage.name}, about {left} left in it" + (f", then {', '.join(after)}" if after else "")
 
 

@@ -58,6 +58,7 @@ def report(session: Session, margin: float | None = None, **filters) -> dict:
             "verdicts": [{"claim": v.claim.name, "kind": v.claim.kind, "a": v.claim.a, "b": v.claim.b,
                           "verdict": v.verdict, "effect": v.effect, "detail": v.detail, "n_needed": v.n_needed,
                           "margin": v.margin, "n_needed_equivalence": v.n_needed_equivalence,
-                          "difference": v.difference, "ci": v.ci, "seed_ci": v.seed_ci,
+                          "difference": v.difference, "ci": v.ci, "seed_difference": v.seed_difference,
+                          "seed_ci": v.seed_ci,
                           "text": v.line()} for v in judged],
             "replicates": [{"row": r, "task": t, "train_seeds": s} for (r, t), s in sorted(mixed.items())]}

@@ -26,20 +26,21 @@ BLOCKS = ("final", "confirmation")
 
 
 def network_rows(task: str, row: str, block: str, cells: Path = CELLS, retest: Path = RETEST) -> dict[int, list]:
-    """training seed -> the per-trial rows of that network's cell (the re-test's cell for seed 0's final block
-    where the campaign holds none of its own)."""
+    """training seed -> the per-trial rows of that network's cell; for seed 0's final block of a row whose seed-0
+    network is the re-test's (FA-RDP and the rows acting with it, ImplicitRDP), the re-test's cell, as in the
+    campaign (RDP's seed 0 was retrained: its final cell is the campaign's own)."""
+    from benchmarks.replicates_report import _spec, committed_cells, shared_with_retest
     from fardp.eval.results_file import ResultsFile
     from fardp.eval.trial_rows import read_cell
 
-    out = {}
-    for path in sorted((cells / task / row).glob(f"train_seed_*/{block}.jsonl")):
-        out[int(path.parent.name.rsplit("_", 1)[1])] = read_cell(path)[1]
-    if 0 not in out and block == "final":
+    out = {seed: read_cell(path)[1] for (t, r, seed), path in committed_cells(block, cells).items()
+           if (t, r) == (task, row)}
+    if 0 not in out and block == "final" and row in shared_with_retest(_spec()):
         results = ResultsFile.read(retest)
         summary = results.results.get(row, {}).get(task)
         if summary and results.trials_path(summary):
             out[0] = read_cell(results.trials_path(summary))[1]
-    return dict(sorted(out.items()))
+    return {s: rows for s, rows in sorted(out.items()) if rows}
 
 
 def _failure(r: dict) -> str:

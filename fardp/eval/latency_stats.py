@@ -78,6 +78,7 @@ def latency_table(rows: dict[str, list[dict]], caption: str, against: str = "imp
         cells = []
         for field, statistic, _ in TABLE_FIGURES:
             v, ref = st[field][statistic], stats[against][field][statistic] if against in stats else None
-            cells.append("–" if v is None else f"{v:.3g}" + (f" ({ref / v:.1f}×)" if ref and row != against else ""))
+            cells.append("–" if v is None else f"{v:.3g}" + (f" ({ref / v:.1f}×)" if ref and v and row != against
+                                                              else ""))
         out.append(f"| {LABELS.get(row, row)} | {st['latency_charged_median_ms']['n']} | " + " | ".join(cells) + " |")
     return out

@@ -93,10 +93,12 @@ class Verdict:
     n_needed: int | None = None  # trials per cell for 80% power of the difference test
     margin: float | None = None  # the declared equivalence margin the verdict was judged at, if any
     n_needed_equivalence: int | None = None  # trials per cell for 80% power of TOST at ``margin``
-    # a success claim's numbers, for tables that show them (the text above holds them too): the pooled difference
-    # A - B (a fraction), its 95% interval, and with replicates the bootstrap interval over training seeds
+    # a success claim's numbers, for tables that show them (the text above holds them too): the pooled (CMH)
+    # difference A - B (a fraction) and its 95% interval; with replicates, the bootstrap's own estimate (the mean
+    # paired difference on the seeds both ran) and its interval over training seeds: each interval with its centre
     difference: float | None = None
     ci: tuple[float, float] | None = None
+    seed_difference: float | None = None
     seed_ci: tuple[float, float] | None = None
 
     def line(self) -> str:
@@ -191,7 +193,7 @@ def _success(claim: Claim, cells, tasks, margin: float | None = None) -> Verdict
     if replicated:
         boot = seed_interval(claim, cells, tasks)
         if boot is not None:
-            numbers["seed_ci"] = boot.ci
+            numbers["seed_difference"], numbers["seed_ci"] = boot.difference, boot.ci
             effect += (f"; over training seeds (bootstrap of networks within each task, then trials) "
                        f"{_pct(boot.difference)} [{100 * boot.ci[0]:+.1f}, {100 * boot.ci[1]:+.1f}]")
             se = max(se, boot.se)  # training noise can only widen what the trials alone say
