@@ -35,6 +35,15 @@ def test_the_campaign_page_shows_fardp_and_its_eq3_variant_apart(dash, page):
     assert any(v.startswith("SUPPORTED Ablation: FA-RDP (Min-SNR) vs FA-RDP (Eq. 3 loss)") for v in verdicts)
     assert any(v.startswith("UNDECIDED Table I: FA-RDP > ImplicitRDP") and "needs about 2383 trials" in v
                for v in verdicts)
+    # the forest plot: a marker per comparison at its difference, with the interval the verdict used
+    page.wait_for_function("document.getElementById('campaign-claims-plot').data !== undefined")
+    plot = page.evaluate("""() => { const d = document.getElementById('campaign-claims-plot').data;
+        return d.map(t => ({name: t.name, y: t.y, x: t.x, lo: t.error_x.arrayminus, hi: t.error_x.array})); }""")
+    assert [t["name"] for t in plot] == ["final block"]  # the re-test has one block
+    final = {y: (x, lo, hi) for y, x, lo, hi in zip(plot[0]["y"], plot[0]["x"], plot[0]["lo"], plot[0]["hi"])}
+    x, lo, hi = final["Table I: FA-RDP > ImplicitRDP"]
+    assert round(x, 1) == -2.3 and round(x - lo, 1) == -10.0 and round(x + hi, 1) == 5.3  # docs/results.md's
+    assert "Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP" not in final  # no difference in points
     assert page.get_attribute("#campaign-trials", "href").endswith("/campaigns/retest_v4/trials.jsonl")
     assert page.text_content("#campaign-counts").startswith("33 cells: 33 done")
     assert page.js_errors == []

@@ -38,6 +38,33 @@ function renderVerdicts(data) {
     b.replicates.length ? el("p", { class: "hint" }, `${b.replicates.length} cell(s) pool several trained networks`) : null)));
 }
 
+// The comparisons as a forest plot: a claim per line, a marker per block at its difference (points) with the
+// interval the verdict used (over training seeds where it has one), zero and the declared margin drawn.
+function renderClaimsPlot(data) {
+  const div = document.getElementById("campaign-claims-plot");
+  const blocks = data.blocks.map((b) => ({ block: b.block, vs: b.verdicts.filter((v) => v.difference !== null && v.difference !== undefined) }))
+    .filter((b) => b.vs.length);
+  if (!blocks.length) { div.hidden = true; return; }
+  div.hidden = false;
+  const centre = (v) => 100 * (v.seed_ci ? v.seed_difference : v.difference);
+  const interval = (v) => v.seed_ci || v.ci;
+  const traces = blocks.map((b) => ({
+    type: "scatter", mode: "markers", name: `${b.block} block`, y: b.vs.map((v) => v.claim), x: b.vs.map(centre),
+    error_x: { type: "data", symmetric: false, array: b.vs.map((v) => 100 * interval(v)[1] - centre(v)),
+      arrayminus: b.vs.map((v) => centre(v) - 100 * interval(v)[0]) },
+    text: b.vs.map((v) => `${v.verdict}${v.seed_ci ? " (interval over training seeds)" : ""}`),
+    hovertemplate: "%{y}<br>%{x:+.1f} points: %{text}<extra>%{fullData.name}</extra>",
+  }));
+  const margin = data.blocks.flatMap((b) => b.verdicts).map((v) => v.margin).find((m) => m);
+  const line = (x, dash) => ({ type: "line", xref: "x", yref: "paper", x0: x, x1: x, y0: 0, y1: 1, line: { dash, width: 1 } });
+  const shapes = [line(0, "solid"), ...(margin ? [line(-100 * margin, "dot"), line(100 * margin, "dot")] : [])];
+  Plotly.newPlot(div, traces, {
+    height: 80 + 36 * new Set(blocks.flatMap((b) => b.vs.map((v) => v.claim))).size, shapes,
+    margin: { t: 10, r: 10, b: 40, l: 10 }, xaxis: { title: { text: "difference A − B (points)" }, zeroline: false },
+    yaxis: { autorange: "reversed", automargin: true }, legend: { orientation: "h" },
+  }, { displaylogo: false, responsive: true });
+}
+
 // The part of the spec the last submission ran (`campaign submit --rows/--tasks/--train-seeds`); the other cells
 // wait for a submission that names them.
 function scopeLine(scope) {
@@ -67,6 +94,7 @@ async function refresh() {
   renderCells(st);
   renderTables(tables);
   renderVerdicts(verdicts);
+  renderClaimsPlot(verdicts);
   if (st.status === "running") setTimeout(() => refresh().catch(showPageError), 5000);  // live cells
 }
 
