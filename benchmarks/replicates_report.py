@@ -45,12 +45,6 @@ def shared_with_retest(spec) -> tuple[str, ...]:
                         for t in spec.tasks))
 
 
-def _spec(path: Path = SPEC):
-    import yaml
-
-    from fardp.campaign.spec import parse_spec
-
-    return parse_spec(yaml.safe_load(path.read_text()))
 BEGIN = "<!-- report of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit by hand -->"
 END = "<!-- end of replicates report -->"
 # docs/results.md's summary of the same campaign: each claim's verdict word, interval and change, and the speed
@@ -84,7 +78,9 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
     """The imported campaign: its status (every cell's state), per-trial rows and verdicts per block."""
     import json
 
-    shared = shared_with_retest(_spec(spec))
+    from fardp.campaign.spec import load_spec
+
+    shared = shared_with_retest(load_spec(spec))
     with _throwaway_lab("fardp-replicates-") as lab:
         _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(shared),
              "--create", "--data-dir", lab)
@@ -188,8 +184,10 @@ def retrained_seed0(trials: list[dict], shared: tuple[str, ...]) -> list[str]:
             "| --- | --- | --- | --- | --- | --- |", *lines, ""]
 
 
-def report(state: dict) -> str:
-    spec = _spec()
+def report(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
+    from fardp.campaign.spec import load_spec
+
+    spec = load_spec(SPEC)
     status = state["status"]
     done = sum(c["state"] == "done" for c in status["cells"])
     total = len(status["cells"])
@@ -206,7 +204,7 @@ def report(state: dict) -> str:
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
                 *network_table(state["trials"], block), ""]
-    out += [*confirmation_latency_table(state), ""]
+    out += [*confirmation_latency_table(confirmation_trials(state) if confirmation is None else confirmation), ""]
     out += retrained_seed0(state["trials"], state["shared"])
     if missing:
         out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
@@ -243,10 +241,10 @@ def confirmation_trials(state: dict) -> dict[str, list[dict]]:
     return {r: rows[r] for r in all_rows() if r in rows}
 
 
-def confirmation_latency_table(state: dict) -> list[str]:
+def confirmation_latency_table(trials: dict[str, list[dict]]) -> list[str]:
     from fardp.eval.latency_stats import latency_table
 
-    return latency_table(confirmation_trials(state), "Charged latency on the confirmation block (latency profile; "
+    return latency_table(trials, "Charged latency on the confirmation block (latency profile; "
                          "each figure over the row's trials, every network and task it has")
 
 
@@ -316,7 +314,7 @@ def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implic
             + "; by ".join(parts) + ".")
 
 
-def claims_block(state: dict) -> str:
+def claims_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
     """docs/results.md's summary: until every cell is in, how many are; then each claim's verdict word, its
     interval over training seeds and what changed since the re-test, and the speed claim with its statistic."""
     status = state["status"]
@@ -327,14 +325,16 @@ def claims_block(state: dict) -> str:
                 "([replicates.md](replicates.md): the cells so far and what they say about training noise).", ""]
     else:
         out += claims_table(state["retest_verdicts"], state["verdicts"])
-        out += [speed_line(confirmation_trials(state)), ""]
+        out += [speed_line(confirmation_trials(state) if confirmation is None else confirmation), ""]
     out.append(CLAIMS_END)
     return "\n".join(out)
 
 
 def blocks(state: dict) -> dict[tuple[str, str], str]:
-    """(begin, end) -> the block the committed files give, for each page a block of this report may be on."""
-    return {(BEGIN, END): report(state), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state)}
+    """(begin, end) -> the block the committed files give, for each page a block of this report may be on (the
+    confirmation cells' trials, which both blocks' latency figures read, read once)."""
+    confirmation = confirmation_trials(state)
+    return {(BEGIN, END): report(state, confirmation), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state, confirmation)}
 
 
 def write_block(doc: Path, made: dict[tuple[str, str], str]) -> None:
@@ -364,10 +364,11 @@ def main(argv=None) -> int:
         write_block(doc, made)
     stale = []
     for doc in args.check or []:
-        held = [(b, e) for b, e in made if b in doc.read_text()]
+        text = doc.read_text()
+        held = [(b, e) for b, e in made if b in text]
         if not held:
             raise SystemExit(f"{doc} holds neither of the report's blocks")
-        stale += [str(doc) for b, e in held if current_block(doc, b, e) != made[(b, e)]]
+        stale += [str(doc)] if any(doc_block.current(text, b, e) != made[(b, e)] for b, e in held) else []
     if stale:
         print(f"stale: {', '.join(stale)} (python benchmarks/replicates_report.py --write {' '.join(stale)})",
               file=sys.stderr)

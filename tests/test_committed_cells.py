@@ -56,9 +56,10 @@ def _replicate_cells():
     (``fardp-lab campaign export-cells --weights``: <task>/<row>/train_seed_<k>/<block>.jsonl) comes from
     weights/<task>/<the row that trains its network>/train_seed_<k>/; a cell ``fardp eval --cell`` made names the
     folder it ran (the re-test's seed-0 networks)."""
-    from benchmarks.replicates_report import _spec
+    from benchmarks.replicates_report import SPEC
+    from fardp.campaign.spec import load_spec
 
-    spec = _spec()
+    spec = load_spec(SPEC)
     for cell in sorted(REPLICATES.glob("*/*/train_seed_*/*.jsonl")):
         task, row, seed = cell.parts[-4:-1]
         header = json.loads(cell.open().readline())["header"]

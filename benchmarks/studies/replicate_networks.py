@@ -29,13 +29,14 @@ def network_rows(task: str, row: str, block: str, cells: Path = CELLS, retest: P
     """training seed -> the per-trial rows of that network's cell; for seed 0's final block of a row whose seed-0
     network is the re-test's (FA-RDP and the rows acting with it, ImplicitRDP), the re-test's cell, as in the
     campaign (RDP's seed 0 was retrained: its final cell is the campaign's own)."""
-    from benchmarks.replicates_report import _spec, committed_cells, shared_with_retest
+    from benchmarks.replicates_report import SPEC, committed_cells, shared_with_retest
+    from fardp.campaign.spec import load_spec
     from fardp.eval.results_file import ResultsFile
     from fardp.eval.trial_rows import read_cell
 
     out = {seed: read_cell(path)[1] for (t, r, seed), path in committed_cells(block, cells).items()
            if (t, r) == (task, row)}
-    if 0 not in out and block == "final" and row in shared_with_retest(_spec()):
+    if 0 not in out and block == "final" and row in shared_with_retest(load_spec(SPEC)):
         results = ResultsFile.read(retest)
         summary = results.results.get(row, {}).get(task)
         if summary and results.trials_path(summary):
