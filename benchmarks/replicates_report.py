@@ -6,15 +6,17 @@ script formats what the lab says, and reads the latency fields (which the lab's 
 committed JSONL of the cells the lab reports done. docs/replicates.md holds the block between two marker lines.
 
     python benchmarks/replicates_report.py                          # print the block
-    python benchmarks/replicates_report.py --write docs/replicates.md docs/results.md  # replace the blocks
-    python benchmarks/replicates_report.py --check docs/replicates.md docs/results.md  # exit 1 when one is stale
+    python benchmarks/replicates_report.py --write docs/replicates.md docs/results.md README.md  # replace the blocks
+    python benchmarks/replicates_report.py --check docs/replicates.md docs/results.md README.md  # exit 1 if stale
 
 The block: how many cells are in (and which are missing), each network's k/n per cell and block with the cell's
 pooled rate, whether the networks of a cell succeed alike (Cochran's Q on the seeds they share: training noise),
 the charged latency of each row on the confirmation block, a retrained network beside the re-test's cell of the
 same training seed, and the verdicts once every cell is in, each claim beside the re-test's single-network verdict
 with its difference over training seeds and what changed. docs/results.md holds a second, shorter block: each
-claim's verdict word, interval and change, and the speed claim with the statistic it uses.
+claim's verdict word, interval and change, and the speed claim with the statistic it uses; the README a third,
+its list of the paper's claims under their verdict words (the replicates' once every cell is in, the re-test's
+single-network verdicts before, and for the claims the replicates do not run).
 """
 from __future__ import annotations
 
@@ -23,6 +25,7 @@ import contextlib
 import io
 import sys
 import tempfile
+import textwrap
 from collections import defaultdict
 from pathlib import Path
 
@@ -51,6 +54,9 @@ END = "<!-- end of replicates report -->"
 CLAIMS_BEGIN = ("<!-- claims of campaigns/replicates_v1.yaml: written by benchmarks/replicates_report.py, do not edit "
                 "by hand -->")
 CLAIMS_END = "<!-- end of replicates claims -->"
+# the README's list of the paper's claims (short markers: the README has a size limit)
+README_BEGIN = "<!-- claims: written by benchmarks/replicates_report.py, do not edit by hand -->"
+README_END = "<!-- end of claims -->"
 
 
 def _cli(*args: str) -> str:
@@ -91,8 +97,7 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
                  "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
-    if not _missing(state["status"]):  # every cell in: the re-test's verdicts, to say what changed
-        state["retest_verdicts"] = retest_verdicts()
+    state["retest_verdicts"] = retest_verdicts()  # what changed since, and the README's claims until every cell is in
     return state
 
 
@@ -258,14 +263,14 @@ def _word(v: dict) -> str:
     return v["verdict"]
 
 
-def _interval(v: dict) -> str:
+def _interval(v: dict, mark_trials: bool = True) -> str:
     """The difference A - B in points with its interval: over training seeds (the bootstrap of networks, then
     trials, about its own estimate) where the claim has replicates, else the pooled difference and its trials'
     interval, marked "(trials)"; none for the lane and sigma claims."""
     if v.get("seed_ci") is not None:
         (lo, hi), d, mark = v["seed_ci"], v["seed_difference"], ""
     elif v.get("difference") is not None:
-        (lo, hi), d, mark = v["ci"], v["difference"], " (trials)"
+        (lo, hi), d, mark = v["ci"], v["difference"], " (trials)" if mark_trials else ""
     else:
         return "–"
     return f"{100 * d:+.1f} [{100 * lo:+.1f}, {100 * hi:+.1f}]{mark}"
@@ -294,24 +299,33 @@ def claims_table(retest: dict, blocks: list[dict]) -> list[str]:
     return lines + [""]
 
 
-def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implicit_rdp") -> str:
-    """The speed claim in the three statistics a reader may mean, each named (confirmation block, every network)."""
-    from fardp.eval.latency_stats import compare_latency
-    from fardp.eval.tables import LABELS
+# the speed claim's three statistics: (how a table names it, how the README does, the statistic over trials, field)
+SPEED_FIGURES = (("the median of the trials' median steps", "median", "median", "latency_charged_median_ms"),
+                 ("the mean of their mean steps", "mean", "mean", "latency_charged_mean_ms"),
+                 ("the median of their 90th-percentile steps", "p90", "median", "latency_charged_p90_ms"))
 
-    figures = (("median", "latency_charged_median_ms", "the median of the trials' median steps"),
-               ("mean", "latency_charged_mean_ms", "the mean of their mean steps"),
-               ("median", "latency_charged_p90_ms", "the median of their 90th-percentile steps"))
+
+def _speed_parts(trials: dict[str, list[dict]], a: str, b: str, short: bool) -> list[str]:
+    from fardp.eval.latency_stats import compare_latency
+
     parts = []
-    for statistic, field, name in figures:
+    for name, brief, statistic, field in SPEED_FIGURES:
         c = compare_latency(trials.get(a, []), trials.get(b, []), statistic, field)
+        name = brief if short else name
         if not c.ratio:
             parts.append(f"{name}: unavailable")
         else:
-            parts.append(f"{name} {c.a:.1f} against {c.b:.1f} ms (" +
+            parts.append(f"{name} {c.a:.1f} {'vs' if short else 'against'} {c.b:.1f} ms (" +
                          (f"{1 / c.ratio:.1f}× less)" if c.ratio <= 1 else f"{c.ratio:.1f}× more)"))
+    return parts
+
+
+def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implicit_rdp") -> str:
+    """The speed claim in the three statistics a reader may mean, each named (confirmation block, every network)."""
+    from fardp.eval.tables import LABELS
+
     return (f"Speed ({LABELS[a]} against {LABELS[b]}, charged step on the confirmation block, every network): by "
-            + "; by ".join(parts) + ".")
+            + "; by ".join(_speed_parts(trials, a, b, short=False)) + ".")
 
 
 def claims_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
@@ -330,11 +344,98 @@ def claims_block(state: dict, confirmation: dict[str, list[dict]] | None = None)
     return "\n".join(out)
 
 
+README_WORDS = ("supported", "equivalent", "contradicted", "undecided")  # the order the README lists them in
+
+
+def _readme_word(v: dict) -> str:
+    return f"Equivalent within ±{100 * v['margin']:.0f} points" if v["verdict"] == "equivalent" else \
+        v["verdict"].capitalize()
+
+
+def _listed(items: list[tuple[dict, str]], none_contradicted: bool = False) -> str:
+    """'Supported: a, b. Undecided: c.': each (verdict, text) under its verdict's word, words in README_WORDS'
+    order; then "None contradicted." if asked (said once, after the last list, of every claim)."""
+    out = []
+    for word in README_WORDS:
+        mine = [text for v, text in items if v["verdict"] == word]
+        if mine:
+            out.append(f"{_readme_word(next(v for v, _ in items if v['verdict'] == word))}: {', '.join(mine)}.")
+    return " ".join(out + ["None contradicted."] * none_contradicted)
+
+
+def _named(v: dict, numbers: str) -> str:
+    from fardp.eval.verdicts import CLAIMS
+
+    short = next((c.short for c in CLAIMS if c.name == v["claim"]), "") or v["claim"]
+    return f"{short} ({numbers})" if numbers else short
+
+
+def _replicate_items(blocks: list[dict], retest: list[dict], decided: set[str]) -> tuple[list, list[str]]:
+    """The README's items for the claims the replicates decide, each with its interval over training seeds per
+    block (a claim whose blocks disagree is an item under each word, its block named), and what changed since the
+    single-network re-test: each claim whose word moved on a block, with its word then."""
+    after = {b["block"]: {v["claim"]: v for v in b["verdicts"]} for b in blocks}
+    was = {v["claim"]: v["verdict"] for v in retest}
+    items, changed = [], []
+    for claim in [v["claim"] for v in retest if v["claim"] in decided]:
+        per = {b: after[b][claim] for b in after}
+        if len({v["verdict"] for v in per.values()}) == 1:
+            v = next(iter(per.values()))
+            items.append((v, _named(v, "; ".join(x for x in map(_interval, per.values()) if x != "–"))))
+        else:
+            items += [(v, _named(v, b + ("" if _interval(v) == "–" else f" {_interval(v)}"))) for b, v in per.items()]
+        if any(v["verdict"] != was[claim] for v in per.values()):  # where it is now, its items say
+            changed.append(_named(per[next(iter(per))], f"was {was[claim]}"))
+    return items, changed
+
+
+def readme_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
+    """The README's claims: each of the paper's claims under its verdict word with its difference and interval.
+    Once every cell is in, the claims the replicates decide by their verdicts on both blocks, what changed since
+    the single-network re-test, and the speed by three named statistics; the other claims, and every claim
+    before, by the re-test's verdicts. "None contradicted." once, after the last list, where no claim is."""
+    from fardp.eval.verdicts import CLAIMS
+
+    paper = {c.name for c in CLAIMS}
+    retest = [v for v in state["retest_verdicts"]["verdicts"] if v["claim"] in paper and v["verdict"] != "no data"]
+    status = state["status"]
+    confirmation = confirmation_trials(state) if confirmation is None else confirmation
+    speed = ", ".join(_speed_parts(confirmation, "fardp", "implicit_rdp", short=True))
+    complete = not _missing(status)
+    decided = {c for c in paper if complete and all(
+        next((v["verdict"] for v in b["verdicts"] if v["claim"] == c), "no data") != "no data"
+        for b in state["verdicts"])}
+    items, changed = _replicate_items(state["verdicts"], retest, decided) if decided else ([], [])
+    rest = [(v, _named(v, "" if _interval(v) == "–" else _interval(v, mark_trials=False)))
+            for v in retest if v["claim"] not in decided]
+    none = not any(v["verdict"] == "contradicted" for v, _ in items + rest)
+    out = []
+    if decided:
+        out.append("Three networks per cell, one frozen spec ([replicates](docs/replicates.md)), 100 trials each on "
+                   "the final and a confirmation block; A − B in points [95% interval over training seeds], "
+                   f"{'; '.join(b['block'] for b in state['verdicts'])}. " + _listed(items, none and not rest)
+                   + " Changed since one network per cell: " + (", ".join(changed) or "none") + ". Speed, FA-RDP's "
+                   f"charged step vs ImplicitRDP's (confirmation block, all networks): {speed}.")
+    if rest:
+        out.append(("The rest, one network per cell (final block; interval over trials): "
+                    if decided else "One network per cell, 100 trials on the final block; difference A − B in "
+                    "points [95% interval over trials]. ") + _listed(rest, none))
+    if not decided:
+        done = sum(c["state"] == "done" for c in status["cells"])
+        out.append(f"Three networks per cell on two seed blocks: **{done} of {len(status['cells'])} cells in** "
+                   "([replicates](docs/replicates.md)); no verdict until every cell is in. Speed, FA-RDP's charged "
+                   f"step vs ImplicitRDP's (confirmation block, the networks in so far): {speed}.")
+    # wrapped as the README's prose is (a link or a number is never broken)
+    wrap = lambda text: textwrap.fill(text, 110, break_long_words=False, break_on_hyphens=False)  # noqa: E731
+    return "\n".join([README_BEGIN, *map(wrap, out), README_END])
+
+
 def blocks(state: dict) -> dict[tuple[str, str], str]:
     """(begin, end) -> the block the committed files give, for each page a block of this report may be on (the
     confirmation cells' trials, which both blocks' latency figures read, read once)."""
     confirmation = confirmation_trials(state)
-    return {(BEGIN, END): report(state, confirmation), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state, confirmation)}
+    return {(BEGIN, END): report(state, confirmation), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state, confirmation),
+            (README_BEGIN, README_END): readme_block(state, confirmation)}
 
 
 def write_block(doc: Path, made: dict[tuple[str, str], str]) -> None:
@@ -342,7 +443,7 @@ def write_block(doc: Path, made: dict[tuple[str, str], str]) -> None:
     text = doc.read_text()
     held = [k for k in made if k[0] in text]
     if not held:
-        raise SystemExit(f"{doc} holds neither of the report's blocks (add its marker lines where it goes)")
+        raise SystemExit(f"{doc} holds none of the report's blocks (add its marker lines where it goes)")
     for begin, end in held:
         text = doc_block.replace(text, made[(begin, end)], begin, end)
     doc.write_text(text)
@@ -367,7 +468,7 @@ def main(argv=None) -> int:
         text = doc.read_text()
         held = [(b, e) for b, e in made if b in text]
         if not held:
-            raise SystemExit(f"{doc} holds neither of the report's blocks")
+            raise SystemExit(f"{doc} holds none of the report's blocks")
         stale += [str(doc)] if any(doc_block.current(text, b, e) != made[(b, e)] for b, e in held) else []
     if stale:
         print(f"stale: {', '.join(stale)} (python benchmarks/replicates_report.py --write {' '.join(stale)})",

@@ -1,73 +1,114 @@
-"""The README's claims say what the verdicts say, word for word: each claim it names sits under the verdict word
-(Supported / Undecided / Contradicted) that the generated block of docs/results.md gives it, and "None
-contradicted" only where none is. A claim that changes its verdict in the committed results fails this test until
-the README follows."""
+"""The README's claims say what the verdicts say, word for word: its list of the paper's claims is a block that
+benchmarks/replicates_report.py writes from the lab's verdicts (tests/test_replicates_report.py fails when the
+committed README's block is not what the committed cells give). Here: what the block says, on verdicts made up to
+cover each case, before every replicate cell is in and after."""
 import re
 from pathlib import Path
 
+from benchmarks import replicates_report as rr
+from fardp.eval.verdicts import CLAIMS
+from tests.test_readme import MAX_README_CHARS
+
 ROOT = Path(__file__).resolve().parents[1]
-SECTION = "## The re-test of the paper's claims"
-# how the README names each claim (it is short; the results page names them in full)
-PHRASES = {
-    "Table I: FA-RDP > ImplicitRDP": "FA-RDP > ImplicitRDP",
-    "Table I: ImplicitRDP > RDP": "ImplicitRDP > RDP",
-    "Table I: RDP > Regression": "RDP > Regression",
-    "Table I: Regression > DP": "Regression > DP",
-    "Table II: FA-RDP > HF-distilled alone": "the gains of switching (Table II)",
-    "Table III: HF-distilled alone > HF alone": "of distillation (Table III)",
-    "Table III: HF alone > MeanFlow": "both MeanFlow claims",
-    "Table III: MeanFlow ~ Consistency": "both MeanFlow claims",
-    "Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP": "Fig. 8",
-    "Fig. 9: FA-RDP's sigma is lower before contact than in contact": "σ low before contact (Fig. 9)",
-}
-WORDS = ("Supported", "Undecided", "Contradicted")
+
+WORDS = ("Supported", "Equivalent within ±10 points", "Contradicted", "Undecided")
+REPLICATED = {"Table I: FA-RDP > ImplicitRDP", "Table I: ImplicitRDP > RDP", "Table II: FA-RDP > HF-distilled alone",
+              "Table III: HF-distilled alone > HF alone", "Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP",
+              "Fig. 9: FA-RDP's sigma is lower before contact than in contact"}
 
 
-def results_verdicts() -> dict[str, str]:
-    """claim -> verdict word, from the verdict lines of docs/results.md's generated block (an "equivalent"
-    line's claim is followed by its margin, after a colon)."""
-    from benchmarks import doc_block, results_report
-
-    text = doc_block.current((ROOT / "docs" / "results.md").read_text(encoding="utf-8"),
-                             results_report.begin_marker(results_report.DEFAULT_RESULTS), results_report.END_MARKER)
-    found = re.findall(r"^(SUPPORTED|UNDECIDED|CONTRADICTED|EQUIVALENT|NO DATA)\s+(.+?)(?:: equivalent within .*)?$",
-                       text, re.M)
-    return {claim.strip(): word.capitalize() for word, claim in found}
+def _v(claim, word, d=0.0, seed=True):
+    numbered = not claim.startswith("Fig.")
+    return {"claim": claim, "verdict": word, "margin": 0.1,
+            "difference": d if numbered else None, "ci": [d - 0.07, d + 0.07] if numbered else None,
+            "seed_difference": d if numbered and seed else None,
+            "seed_ci": [d - 0.09, d + 0.09] if numbered and seed else None}
 
 
-def readme_segments() -> dict[str, str]:
-    """verdict word -> the README's text after "Word:" up to the next word (the claims it lists under it)."""
-    text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = " ".join(text[text.index(SECTION):].split("\n## ", 1)[0].split())
-    marks = sorted((m.start(), m.group(1)) for m in re.finditer(rf"\b({'|'.join(WORDS)}):", section))
-    return {word: section[start:(marks[i + 1][0] if i + 1 < len(marks) else len(section))]
-            for i, (start, word) in enumerate(marks)}
+def _state(done: bool, final: dict[str, str], confirmation: dict[str, str], retest: dict[str, str]) -> dict:
+    cells = [{"task": "dual_box_flip", "row": "fardp", "train_seed": s, "block": b,
+              "state": "done" if done or s == 0 else "queued"} for s in (0, 1, 2) for b in ("final", "confirmation")]
+    block = lambda name, words: {"block": name, "verdicts": [  # noqa: E731
+        _v(c.name, words.get(c.name, "no data") if c.name in REPLICATED else "no data", -0.05) for c in CLAIMS]}
+    return {"status": {"cells": cells},
+            "retest_verdicts": {"block": "final", "verdicts": [_v(c.name, retest[c.name], 0.02, seed=False)
+                                                                for c in CLAIMS]},
+            "verdicts": [block("final", final), block("confirmation", confirmation)]}
 
 
-def _names(segment: str, phrase: str, others: list[str]) -> bool:
-    """Whether ``phrase`` is named in ``segment`` as a claim of its own, not only inside a longer phrase (so
-    "Fig. 8" would not be found inside a phrase such as "unlike Fig. 8's lanes" of another claim)."""
-    for other in others:
-        if phrase != other and phrase in other:
-            segment = segment.replace(other, "")
-    return phrase in segment
+LATENCY = {row: [{"latency_charged_median_ms": m, "latency_charged_mean_ms": mean, "latency_charged_p90_ms": p90}]
+           for row, m, mean, p90 in (("fardp", 7.0, 20.0, 44.0), ("implicit_rdp", 49.0, 50.0, 60.0))}
+RETEST = {c.name: "undecided" for c in CLAIMS} | {"Table I: ImplicitRDP > RDP": "supported",
+                                                   "Table III: HF alone > MeanFlow": "supported"}
 
 
-def test_each_claim_the_readme_names_is_under_its_verdict_word():
-    verdicts, segments = results_verdicts(), readme_segments()
-    assert set(PHRASES) <= set(verdicts), "a claim of the README has no verdict line in docs/results.md"
-    phrases = list(set(PHRASES.values()))
-    for claim, phrase in PHRASES.items():
-        word = verdicts[claim]
-        assert word in WORDS, f"{claim!r} is {word.lower()} in docs/results.md: say it in the README and here"
-        assert word in segments, f"the README lists no {word} claims, but {claim!r} is {word.lower()}"
-        assert _names(segments[word], phrase, phrases), f"README: {phrase!r} is not under {word}:"
-        for other in set(segments) - {word}:
-            assert not _names(segments[other], phrase, phrases), \
-                f"README: {phrase!r} is under {other}:, but its verdict is {word.lower()}"
+def _segments(block: str) -> dict[str, str]:
+    """(part, word) -> the text after "Word:" up to the next word, per sentence group: part 0 is the replicates'
+    list (or the only one), part 1 the one-network list that follows "The rest"."""
+    text = " ".join(block.split())
+    parts = text.split("The rest, one network", 1)
+    out = {}
+    for i, part in enumerate(parts):
+        marks = sorted((m.start(), m.group(1)) for m in re.finditer(rf"({'|'.join(map(re.escape, WORDS))}):", part))
+        for j, (start, word) in enumerate(marks):
+            out[(i, word)] = part[start:(marks[j + 1][0] if j + 1 < len(marks) else len(part))]
+    return out
 
 
-def test_the_readme_says_none_contradicted_only_when_none_is():
-    text = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
-    contradicted = [c for c, w in results_verdicts().items() if w == "Contradicted" and c in PHRASES]
-    assert ("None contradicted" in text) == (not contradicted)
+def _short(name):
+    return next(c.short for c in CLAIMS if c.name == name)
+
+
+def test_before_every_cell_is_in_the_readme_lists_the_single_network_verdicts_and_counts_the_cells():
+    block = " ".join(rr.readme_block(_state(False, {}, {}, RETEST), LATENCY).split())
+    segs = _segments(block)
+    for c in CLAIMS:
+        word = RETEST[c.name].capitalize()
+        assert _short(c.name) in segs[(0, word)], (c.name, word)
+    assert "None contradicted." in block and "**2 of 6 cells in**" in block and "no verdict" in block
+    assert "+2.0 [-5.0, +9.0]" in segs[(0, "Supported")]  # the re-test's difference and its trials' interval
+    assert "median 7.0 vs 49.0 ms (7.0× less)" in block and "mean 20.0 vs 50.0 ms (2.5× less)" in block
+
+
+def test_once_every_cell_is_in_each_claim_is_under_its_replicate_word_with_both_blocks_and_what_changed():
+    final = {c: "supported" for c in REPLICATED} | {"Table I: FA-RDP > ImplicitRDP": "undecided"}
+    confirmation = dict(final) | {"Table I: FA-RDP > ImplicitRDP": "contradicted"}
+    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY).split())
+    segs = _segments(block)
+    headline = _short("Table I: FA-RDP > ImplicitRDP")
+    # blocks that disagree: under each word, its block named, with that block's interval over training seeds
+    assert f"{headline} (final -5.0 [-14.0, +4.0])" in segs[(0, "Undecided")]
+    assert f"{headline} (confirmation -5.0 [-14.0, +4.0])" in segs[(0, "Contradicted")]
+    assert "None contradicted" not in block
+    # blocks that agree: once, both intervals
+    assert f"{_short('Table I: ImplicitRDP > RDP')} (-5.0 [-14.0, +4.0]; -5.0 [-14.0, +4.0])" in segs[(0, "Supported")]
+    assert _short("Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP") in segs[(0, "Supported")]
+    # what changed since one network per cell, said on its own
+    changed = block[block.index("Changed since one network per cell:"):]
+    assert f"{headline} (was undecided)" in changed
+    assert f"{_short('Table II: FA-RDP > HF-distilled alone')} (was undecided)" in changed
+    assert _short("Table I: ImplicitRDP > RDP") not in changed  # supported then and now
+    # the claims the replicates do not run keep the re-test's word, said to be one network's
+    for c in CLAIMS:
+        if c.name not in REPLICATED:
+            assert _short(c.name) in segs[(1, RETEST[c.name].capitalize())], c.name
+            assert not any(_short(c.name) in text for (part, _), text in segs.items() if part == 0)
+    assert "p90 44.0 vs 60.0 ms (1.4× less)" in block
+
+
+def test_an_equivalent_verdict_names_its_margin_and_none_contradicted_only_when_none_is():
+    final = {c: "equivalent" for c in REPLICATED}
+    block = " ".join(rr.readme_block(_state(True, final, final, RETEST), LATENCY).split())
+    assert f"Equivalent within ±10 points: {_short('Table I: FA-RDP > ImplicitRDP')}" in block
+    assert "None contradicted." in block
+
+
+def test_the_readme_stays_within_its_limit_once_every_cell_is_in():
+    """The block grows when the replicates decide (two intervals a claim, what changed, the speed): the README with
+    that block, every replicated claim's blocks disagreeing (the longest case), still fits."""
+    final = {c: "undecided" for c in REPLICATED}
+    confirmation = {c: "contradicted" for c in REPLICATED}
+    block = rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    start, end = readme.index(rr.README_BEGIN), readme.index(rr.README_END) + len(rr.README_END)
+    assert len((readme[:start] + block + readme[end:]).encode()) <= MAX_README_CHARS

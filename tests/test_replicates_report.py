@@ -92,6 +92,14 @@ def test_results_md_gets_each_claims_word_and_interval_and_the_speed_by_its_name
         assert f"**{done} of 90 cells in**; no verdict until every cell is in" in partial and "| claim |" not in partial
 
 
+def test_the_readmes_claims_are_regenerated_from_the_committed_cells(state):
+    """The README lists the paper's claims under the verdict words the lab gives (tests/test_readme_verdicts.py:
+    what that list says in each case)."""
+    readme = DOC.parent.parent / "README.md"
+    assert replicates_report.current_block(readme, replicates_report.README_BEGIN, replicates_report.README_END) == \
+        replicates_report.readme_block(state)
+
+
 def test_docs_results_claims_block_is_regenerated_from_the_committed_cells(state):
     doc = DOC.parent / "results.md"
     assert replicates_report.current_block(doc, replicates_report.CLAIMS_BEGIN, replicates_report.CLAIMS_END) == \
@@ -111,10 +119,10 @@ def test_the_speed_line_names_each_statistic_with_its_ratio():
     assert "the median of their 90th-percentile steps 44.5 against 61.0 ms (1.4× less)" in line
 
 
-def test_the_retests_own_verdicts_come_from_a_lab_of_their_own():
-    """What the changed-claims table compares against: the re-test imported whole, apart from the replicates'
-    lab (which holds its seed-0 cells already), judged on its final block as docs/results.md reports it."""
-    final = replicates_report.retest_verdicts()
+def test_the_retests_own_verdicts_come_from_a_lab_of_their_own(state):
+    """What the changed-claims table and the README compare against: the re-test imported whole, apart from the
+    replicates' lab (which holds its seed-0 cells already), judged on its final block as docs/results.md reports it."""
+    final = state["retest_verdicts"]
     words = {v["claim"]: v["verdict"] for v in final["verdicts"]}
     assert words["Table I: FA-RDP > ImplicitRDP"] == "undecided"
     assert words["Table I: ImplicitRDP > RDP"] == "supported"

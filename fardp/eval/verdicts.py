@@ -64,19 +64,24 @@ class Claim:
     kind: str  # "greater" (a > b), "equivalent" (a ~ b), "fewer_lanes" (a covers fewer than b), "sigma"
     a: str
     b: str | None = None
+    short: str = ""  # how a sentence names it (the README's list of verdicts); default: the name
 
 
 CLAIMS = (
-    Claim("Table I: FA-RDP > ImplicitRDP", "greater", "fardp", "implicit_rdp"),
-    Claim("Table I: ImplicitRDP > RDP", "greater", "implicit_rdp", "rdp"),
-    Claim("Table I: RDP > Regression", "greater", "rdp", "regression"),
-    Claim("Table I: Regression > DP", "greater", "regression", "dp"),
-    Claim("Table II: FA-RDP > HF-distilled alone", "greater", "fardp", "hf_distilled"),
-    Claim("Table III: HF-distilled alone > HF alone", "greater", "hf_distilled", "hf_alone"),
-    Claim("Table III: HF alone > MeanFlow", "greater", "hf_alone", "meanflow"),
-    Claim("Table III: MeanFlow ~ Consistency", "equivalent", "meanflow", "consistency"),
-    Claim("Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP", "fewer_lanes", "hf_distilled", "fardp"),
-    Claim("Fig. 9: FA-RDP's sigma is lower before contact than in contact", "sigma", "fardp"),
+    Claim("Table I: FA-RDP > ImplicitRDP", "greater", "fardp", "implicit_rdp", "the headline FA-RDP > ImplicitRDP"),
+    Claim("Table I: ImplicitRDP > RDP", "greater", "implicit_rdp", "rdp", "ImplicitRDP > RDP"),
+    Claim("Table I: RDP > Regression", "greater", "rdp", "regression", "RDP > Regression"),
+    Claim("Table I: Regression > DP", "greater", "regression", "dp", "Regression > DP"),
+    Claim("Table II: FA-RDP > HF-distilled alone", "greater", "fardp", "hf_distilled",
+          "Table II's switching gain"),
+    Claim("Table III: HF-distilled alone > HF alone", "greater", "hf_distilled", "hf_alone",
+          "Table III's distillation gain"),
+    Claim("Table III: HF alone > MeanFlow", "greater", "hf_alone", "meanflow", "HF alone > MeanFlow"),
+    Claim("Table III: MeanFlow ~ Consistency", "equivalent", "meanflow", "consistency", "MeanFlow ~ Consistency"),
+    Claim("Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP", "fewer_lanes", "hf_distilled", "fardp",
+          "Fig. 8's lane collapse"),
+    Claim("Fig. 9: FA-RDP's sigma is lower before contact than in contact", "sigma", "fardp",
+          short="Fig. 9's σ low before contact"),
 )
 ABLATIONS = (  # not the paper's claims, but what its argument needs (issue 20): printed after them
     Claim("Ablation: ImplicitRDP > wrench-blind (force input matters)", "greater", "implicit_rdp", "wrench_blind"),
