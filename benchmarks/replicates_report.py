@@ -302,7 +302,7 @@ def claims_table(retest: dict, blocks: list[dict]) -> list[str]:
 # the speed claim's three statistics: (how a table names it, how the README does, the statistic over trials, field)
 SPEED_FIGURES = (("the median of the trials' median steps", "median", "median", "latency_charged_median_ms"),
                  ("the mean of their mean steps", "mean", "mean", "latency_charged_mean_ms"),
-                 ("the median of their 90th-percentile steps", "p90", "median", "latency_charged_p90_ms"))
+                 ("the median of their 90th-percentile steps", "median p90", "median", "latency_charged_p90_ms"))
 
 
 def _speed_parts(trials: dict[str, list[dict]], a: str, b: str, short: bool) -> list[str]:
@@ -354,77 +354,86 @@ def _readme_word(v: dict) -> str:
 
 def _listed(items: list[tuple[dict, str]], none_contradicted: bool = False) -> str:
     """'Supported: a, b. Undecided: c.': each (verdict, text) under its verdict's word, words in README_WORDS'
-    order; then "None contradicted." if asked (said once, after the last list, of every claim)."""
+    order; then "No claim contradicted." if asked (said once, after the last list, of every claim)."""
     out = []
     for word in README_WORDS:
         mine = [text for v, text in items if v["verdict"] == word]
         if mine:
             out.append(f"{_readme_word(next(v for v, _ in items if v['verdict'] == word))}: {', '.join(mine)}.")
-    return " ".join(out + ["None contradicted."] * none_contradicted)
+    return " ".join(out + ["No claim contradicted."] * none_contradicted)
 
 
 def _named(v: dict, numbers: str) -> str:
+    """A claim as the README names it, with its numbers; a "greater" claim found equivalent reads "A ≈ B" (it is
+    listed under "Equivalent within ±M points": neither is better by M)."""
     from fardp.eval.verdicts import CLAIMS
 
     short = next((c.short for c in CLAIMS if c.name == v["claim"]), "") or v["claim"]
+    if v["verdict"] == "equivalent":
+        short = short.replace(" > ", " ≈ ")
     return f"{short} ({numbers})" if numbers else short
 
 
-def _replicate_items(blocks: list[dict], retest: list[dict], decided: set[str]) -> tuple[list, list[str]]:
-    """The README's items for the claims the replicates decide, each with its interval over training seeds per
-    block (a claim whose blocks disagree is an item under each word, its block named), and what changed since the
-    single-network re-test: each claim whose word moved on a block, with its word then."""
-    after = {b["block"]: {v["claim"]: v for v in b["verdicts"]} for b in blocks}
-    was = {v["claim"]: v["verdict"] for v in retest}
-    items, changed = [], []
-    for claim in [v["claim"] for v in retest if v["claim"] in decided]:
-        per = {b: after[b][claim] for b in after}
-        if len({v["verdict"] for v in per.values()}) == 1:
+def _replicate_items(blocks: list[dict], retest: dict[str, str], decided: list[str]) -> tuple[list, dict]:
+    """The README's items for the claims the replicates decide, each with its interval over training seeds on each
+    block that has data (a claim whose blocks disagree, or that one block alone decides, is an item per block, the
+    block named), and what changed since the single-network re-test: the re-test's word -> the claims whose word
+    moved from it."""
+    items, changed = [], defaultdict(list)
+    for claim in decided:
+        per = {b["block"]: v for b in blocks for v in b["verdicts"] if v["claim"] == claim and v["verdict"] != "no data"}
+        if len(per) == len(blocks) and len({v["verdict"] for v in per.values()}) == 1:
             v = next(iter(per.values()))
             items.append((v, _named(v, "; ".join(x for x in map(_interval, per.values()) if x != "–"))))
         else:
             items += [(v, _named(v, b + ("" if _interval(v) == "–" else f" {_interval(v)}"))) for b, v in per.items()]
-        if any(v["verdict"] != was[claim] for v in per.values()):  # where it is now, its items say
-            changed.append(_named(per[next(iter(per))], f"was {was[claim]}"))
+        was = retest.get(claim, "no data")
+        if any(v["verdict"] != was for v in per.values()):  # where it is now, its items say
+            changed[was].append(_named({"claim": claim, "verdict": was}, ""))
     return items, changed
 
 
 def readme_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
     """The README's claims: each of the paper's claims under its verdict word with its difference and interval.
-    Once every cell is in, the claims the replicates decide by their verdicts on both blocks, what changed since
+    Once every cell is in, the claims the replicates decide by their verdicts on each block, what changed since
     the single-network re-test, and the speed by three named statistics; the other claims, and every claim
-    before, by the re-test's verdicts. "None contradicted." once, after the last list, where no claim is."""
+    before, by the re-test's verdicts. "No claim contradicted." once, after the last list, where none is."""
+    from fardp.campaign.spec import load_spec
     from fardp.eval.verdicts import CLAIMS
 
-    paper = {c.name for c in CLAIMS}
+    spec = load_spec(SPEC)
+    trials = " and ".join(sorted({f"{b.trials}" for b in spec.blocks.values()}))
+    paper = [c.name for c in CLAIMS]
     retest = [v for v in state["retest_verdicts"]["verdicts"] if v["claim"] in paper and v["verdict"] != "no data"]
     status = state["status"]
     confirmation = confirmation_trials(state) if confirmation is None else confirmation
     speed = ", ".join(_speed_parts(confirmation, "fardp", "implicit_rdp", short=True))
     complete = not _missing(status)
-    decided = {c for c in paper if complete and all(
-        next((v["verdict"] for v in b["verdicts"] if v["claim"] == c), "no data") != "no data"
-        for b in state["verdicts"])}
-    items, changed = _replicate_items(state["verdicts"], retest, decided) if decided else ([], [])
+    judged = {v["claim"] for b in state["verdicts"] for v in b["verdicts"] if v["verdict"] != "no data"}
+    decided = [c for c in paper if complete and c in judged]
+    items, changed = _replicate_items(state["verdicts"], {v["claim"]: v["verdict"] for v in retest}, decided)
     rest = [(v, _named(v, "" if _interval(v) == "–" else _interval(v, mark_trials=False)))
             for v in retest if v["claim"] not in decided]
     none = not any(v["verdict"] == "contradicted" for v, _ in items + rest)
     out = []
-    if decided:
-        out.append("Three networks per cell, one frozen spec ([replicates](docs/replicates.md)), 100 trials each on "
-                   "the final and a confirmation block; A − B in points [95% interval over training seeds], "
+    if complete:
+        out.append(f"{len(spec.train_seeds)} networks per cell, one frozen spec ([replicates](docs/replicates.md)), "
+                   f"{trials} trials each on the {' and the '.join(spec.blocks)} block; the word by the paired "
+                   "test over task × training seed, A − B in points [95% interval over training seeds], "
                    f"{'; '.join(b['block'] for b in state['verdicts'])}. " + _listed(items, none and not rest)
-                   + " Changed since one network per cell: " + (", ".join(changed) or "none") + ". Speed, FA-RDP's "
+                   + " Changed since one network per cell: " + ("; ".join(f"was {w}: {', '.join(c)}" for w, c in
+                                                                       changed.items()) or "none") + ". Speed, FA-RDP's "
                    f"charged step vs ImplicitRDP's (confirmation block, all networks): {speed}.")
     if rest:
-        out.append(("The rest, one network per cell (final block; interval over trials): "
-                    if decided else "One network per cell, 100 trials on the final block; difference A − B in "
-                    "points [95% interval over trials]. ") + _listed(rest, none))
-    if not decided:
+        out.append(("The rest, one network per cell (final block; interval over trials): " if complete else
+                    f"One network per cell, {spec.blocks['final'].trials} trials on the final block; difference A − B "
+                    "in points [95% interval over trials]. ") + _listed(rest, none))
+    if not complete:
         done = sum(c["state"] == "done" for c in status["cells"])
-        out.append(f"Three networks per cell on two seed blocks: **{done} of {len(status['cells'])} cells in** "
-                   "([replicates](docs/replicates.md)); no verdict until every cell is in. Speed, FA-RDP's charged "
-                   f"step vs ImplicitRDP's (confirmation block, the networks in so far): {speed}.")
+        out.append(f"{len(spec.train_seeds)} networks per cell on two seed blocks: **{done} of "
+                   f"{len(status['cells'])} cells in** ([replicates](docs/replicates.md)); no verdict until every "
+                   "cell is in. Speed, FA-RDP's charged step vs ImplicitRDP's (confirmation block, the networks in so "
+                   f"far): {speed}.")
     # wrapped as the README's prose is (a link or a number is never broken)
     wrap = lambda text: textwrap.fill(text, 110, break_long_words=False, break_on_hyphens=False)  # noqa: E731
     return "\n".join([README_BEGIN, *map(wrap, out), README_END])

@@ -18,6 +18,7 @@ REPLICATED = {"Table I: FA-RDP > ImplicitRDP", "Table I: ImplicitRDP > RDP", "Ta
 
 
 def _v(claim, word, d=0.0, seed=True):
+    """A verdict as the lab's JSON gives it; the Fig. 8 and Fig. 9 claims carry no difference."""
     numbered = not claim.startswith("Fig.")
     return {"claim": claim, "verdict": word, "margin": 0.1,
             "difference": d if numbered else None, "ci": [d - 0.07, d + 0.07] if numbered else None,
@@ -25,13 +26,14 @@ def _v(claim, word, d=0.0, seed=True):
             "seed_ci": [d - 0.09, d + 0.09] if numbered and seed else None}
 
 
-def _state(done: bool, final: dict[str, str], confirmation: dict[str, str], retest: dict[str, str]) -> dict:
+def _state(done: bool, final: dict[str, str], confirmation: dict[str, str], retest: dict[str, str],
+           d: float = -0.05) -> dict:
     cells = [{"task": "dual_box_flip", "row": "fardp", "train_seed": s, "block": b,
               "state": "done" if done or s == 0 else "queued"} for s in (0, 1, 2) for b in ("final", "confirmation")]
     block = lambda name, words: {"block": name, "verdicts": [  # noqa: E731
-        _v(c.name, words.get(c.name, "no data") if c.name in REPLICATED else "no data", -0.05) for c in CLAIMS]}
+        _v(c.name, words.get(c.name, "no data") if c.name in REPLICATED else "no data", d) for c in CLAIMS]}
     return {"status": {"cells": cells},
-            "retest_verdicts": {"block": "final", "verdicts": [_v(c.name, retest[c.name], 0.02, seed=False)
+            "retest_verdicts": {"block": "final", "verdicts": [_v(c.name, retest[c.name], -d / 2.5, seed=False)
                                                                 for c in CLAIMS]},
             "verdicts": [block("final", final), block("confirmation", confirmation)]}
 
@@ -59,13 +61,21 @@ def _short(name):
     return next(c.short for c in CLAIMS if c.name == name)
 
 
+def _only_under(segs, part, claim, word):
+    """``claim`` is named under ``word`` in ``part`` and under no other word anywhere."""
+    short = _short(claim)
+    assert short in segs[(part, word)], (claim, word)
+    for (p, w), text in segs.items():
+        if (p, w) != (part, word):
+            assert short not in text, f"{claim!r} is under {w}: too"
+
+
 def test_before_every_cell_is_in_the_readme_lists_the_single_network_verdicts_and_counts_the_cells():
     block = " ".join(rr.readme_block(_state(False, {}, {}, RETEST), LATENCY).split())
     segs = _segments(block)
     for c in CLAIMS:
-        word = RETEST[c.name].capitalize()
-        assert _short(c.name) in segs[(0, word)], (c.name, word)
-    assert "None contradicted." in block and "**2 of 6 cells in**" in block and "no verdict" in block
+        _only_under(segs, 0, c.name, RETEST[c.name].capitalize())
+    assert block.count("No claim contradicted.") == 1 and "**2 of 6 cells in**" in block and "no verdict" in block
     assert "+2.0 [-5.0, +9.0]" in segs[(0, "Supported")]  # the re-test's difference and its trials' interval
     assert "median 7.0 vs 49.0 ms (7.0× less)" in block and "mean 20.0 vs 50.0 ms (2.5× less)" in block
 
@@ -79,36 +89,46 @@ def test_once_every_cell_is_in_each_claim_is_under_its_replicate_word_with_both_
     # blocks that disagree: under each word, its block named, with that block's interval over training seeds
     assert f"{headline} (final -5.0 [-14.0, +4.0])" in segs[(0, "Undecided")]
     assert f"{headline} (confirmation -5.0 [-14.0, +4.0])" in segs[(0, "Contradicted")]
-    assert "None contradicted" not in block
+    assert "No claim contradicted." not in block
     # blocks that agree: once, both intervals
     assert f"{_short('Table I: ImplicitRDP > RDP')} (-5.0 [-14.0, +4.0]; -5.0 [-14.0, +4.0])" in segs[(0, "Supported")]
     assert _short("Fig. 8: HF-distilled alone covers fewer lanes than FA-RDP") in segs[(0, "Supported")]
     # what changed since one network per cell, said on its own
-    changed = block[block.index("Changed since one network per cell:"):]
-    assert f"{headline} (was undecided)" in changed
-    assert f"{_short('Table II: FA-RDP > HF-distilled alone')} (was undecided)" in changed
+    changed = block[block.index("Changed since one network per cell:"):block.index("Speed")]
+    was_undecided = changed[changed.index("was undecided:"):]
+    assert headline in was_undecided and _short("Table II: FA-RDP > HF-distilled alone") in was_undecided
     assert _short("Table I: ImplicitRDP > RDP") not in changed  # supported then and now
     # the claims the replicates do not run keep the re-test's word, said to be one network's
     for c in CLAIMS:
         if c.name not in REPLICATED:
-            assert _short(c.name) in segs[(1, RETEST[c.name].capitalize())], c.name
-            assert not any(_short(c.name) in text for (part, _), text in segs.items() if part == 0)
+            _only_under(segs, 1, c.name, RETEST[c.name].capitalize())
     assert "p90 44.0 vs 60.0 ms (1.4× less)" in block
 
 
-def test_an_equivalent_verdict_names_its_margin_and_none_contradicted_only_when_none_is():
-    final = {c: "equivalent" for c in REPLICATED}
+def test_an_equivalent_verdict_names_its_margin_and_no_claim_contradicted_is_said_once_after_the_last_list():
+    final = {c: "equivalent" if not c.startswith("Fig.") else "supported" for c in REPLICATED}
     block = " ".join(rr.readme_block(_state(True, final, final, RETEST), LATENCY).split())
-    assert f"Equivalent within ±10 points: {_short('Table I: FA-RDP > ImplicitRDP')}" in block
-    assert "None contradicted." in block
+    # a "greater" claim found equivalent: neither row better by the margin, and it reads so
+    assert "Equivalent within ±10 points: the headline FA-RDP ≈ ImplicitRDP (" in block
+    assert block.count("No claim contradicted.") == 1
+    assert block.index("No claim contradicted.") > block.index("The rest, one network")
+
+
+def test_a_claim_one_block_alone_decides_is_listed_with_that_block_named():
+    final = {c: "supported" for c in REPLICATED}
+    confirmation = {c: w for c, w in final.items() if c != "Table I: ImplicitRDP > RDP"}  # no data there
+    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY).split())
+    assert f"{_short('Table I: ImplicitRDP > RDP')} (final -5.0 [-14.0, +4.0])" in _segments(block)[(0, "Supported")]
+    assert "The rest" in block and _short("Table I: ImplicitRDP > RDP") not in block.split("The rest")[1]
 
 
 def test_the_readme_stays_within_its_limit_once_every_cell_is_in():
     """The block grows when the replicates decide (two intervals a claim, what changed, the speed): the README with
     that block, every replicated claim's blocks disagreeing (the longest case), still fits."""
-    final = {c: "undecided" for c in REPLICATED}
+    final = {c: "equivalent" if not c.startswith("Fig.") else "undecided" for c in REPLICATED}
     confirmation = {c: "contradicted" for c in REPLICATED}
-    block = rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY)
+    wide = {row: [{k: 10 * v + 0.3 for k, v in trials[0].items()}] for row, trials in LATENCY.items()}
+    block = rr.readme_block(_state(True, final, confirmation, RETEST, d=-0.123), wide)  # "-12.3 [-21.3, -3.3]"
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     start, end = readme.index(rr.README_BEGIN), readme.index(rr.README_END) + len(rr.README_END)
     assert len((readme[:start] + block + readme[end:]).encode()) <= MAX_README_CHARS
