@@ -81,23 +81,27 @@ def _throwaway_lab(prefix: str):
 
 
 def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
-    """The imported campaign: its status (every cell's state), per-trial rows and verdicts per block."""
+    """The imported campaign: its parsed spec, status (every cell's state), per-trial rows, verdicts per block, the
+    re-test's verdicts, and the done confirmation cells' trials with their latency fields (read once: every page's
+    block reads them)."""
     import json
 
     from fardp.campaign.spec import load_spec
 
-    shared = shared_with_retest(load_spec(spec))
+    parsed = load_spec(spec)
+    shared = shared_with_retest(parsed)
     with _throwaway_lab("fardp-replicates-") as lab:
         _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(shared),
              "--create", "--data-dir", lab)
         if cells.is_dir() and any(cells.rglob("*.jsonl")):
             _cli("import-results", str(cells), "--spec", str(spec), "--data-dir", lab)
         name = spec.stem
-        state = {"shared": shared, "cells": cells,
+        state = {"spec": parsed, "shared": shared, "cells": cells,
                  "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),
                  "trials": [json.loads(x) for x in _cli("campaign", "export", name, "--data-dir", lab).splitlines()],
                  "verdicts": json.loads(_cli("campaign", "verdicts", name, "--json", "--data-dir", lab))}
     state["retest_verdicts"] = retest_verdicts()  # what changed since, and the README's claims until every cell is in
+    state["confirmation"] = confirmation_trials(state)
     return state
 
 
@@ -189,10 +193,8 @@ def retrained_seed0(trials: list[dict], shared: tuple[str, ...]) -> list[str]:
             "| --- | --- | --- | --- | --- | --- |", *lines, ""]
 
 
-def report(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
-    from fardp.campaign.spec import load_spec
-
-    spec = load_spec(SPEC)
+def report(state: dict) -> str:
+    spec = state["spec"]
     status = state["status"]
     done = sum(c["state"] == "done" for c in status["cells"])
     total = len(status["cells"])
@@ -209,7 +211,7 @@ def report(state: dict, confirmation: dict[str, list[dict]] | None = None) -> st
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",
                 *network_table(state["trials"], block), ""]
-    out += [*confirmation_latency_table(confirmation_trials(state) if confirmation is None else confirmation), ""]
+    out += [*confirmation_latency_table(state["confirmation"]), ""]
     out += retrained_seed0(state["trials"], state["shared"])
     if missing:
         out += ["Verdicts: none yet. The spec decides each claim over all three networks of every row it names "
@@ -328,7 +330,7 @@ def speed_line(trials: dict[str, list[dict]], a: str = "fardp", b: str = "implic
             + "; by ".join(_speed_parts(trials, a, b, short=False)) + ".")
 
 
-def claims_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
+def claims_block(state: dict) -> str:
     """docs/results.md's summary: until every cell is in, how many are; then each claim's verdict word, its
     interval over training seeds and what changed since the re-test, and the speed claim with its statistic."""
     status = state["status"]
@@ -339,7 +341,7 @@ def claims_block(state: dict, confirmation: dict[str, list[dict]] | None = None)
                 "([replicates.md](replicates.md): the cells so far and what they say about training noise).", ""]
     else:
         out += claims_table(state["retest_verdicts"], state["verdicts"])
-        out += [speed_line(confirmation_trials(state) if confirmation is None else confirmation), ""]
+        out += [speed_line(state["confirmation"]), ""]
     out.append(CLAIMS_END)
     return "\n".join(out)
 
@@ -393,21 +395,19 @@ def _replicate_items(blocks: list[dict], retest: dict[str, str], decided: list[s
     return items, changed
 
 
-def readme_block(state: dict, confirmation: dict[str, list[dict]] | None = None) -> str:
+def readme_block(state: dict) -> str:
     """The README's claims: each of the paper's claims under its verdict word with its difference and interval.
     Once every cell is in, the claims the replicates decide by their verdicts on each block, what changed since
     the single-network re-test, and the speed by three named statistics; the other claims, and every claim
     before, by the re-test's verdicts. "No claim contradicted." once, after the last list, where none is."""
-    from fardp.campaign.spec import load_spec
     from fardp.eval.verdicts import CLAIMS
 
-    spec = load_spec(SPEC)
+    spec = state["spec"]
     trials = " and ".join(sorted({f"{b.trials}" for b in spec.blocks.values()}))
     paper = [c.name for c in CLAIMS]
     retest = [v for v in state["retest_verdicts"]["verdicts"] if v["claim"] in paper and v["verdict"] != "no data"]
     status = state["status"]
-    confirmation = confirmation_trials(state) if confirmation is None else confirmation
-    speed = ", ".join(_speed_parts(confirmation, "fardp", "implicit_rdp", short=True))
+    speed = ", ".join(_speed_parts(state["confirmation"], "fardp", "implicit_rdp", short=True))
     complete = not _missing(status)
     judged = {v["claim"] for b in state["verdicts"] for v in b["verdicts"] if v["verdict"] != "no data"}
     decided = [c for c in paper if complete and c in judged]
@@ -440,11 +440,9 @@ def readme_block(state: dict, confirmation: dict[str, list[dict]] | None = None)
 
 
 def blocks(state: dict) -> dict[tuple[str, str], str]:
-    """(begin, end) -> the block the committed files give, for each page a block of this report may be on (the
-    confirmation cells' trials, which both blocks' latency figures read, read once)."""
-    confirmation = confirmation_trials(state)
-    return {(BEGIN, END): report(state, confirmation), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state, confirmation),
-            (README_BEGIN, README_END): readme_block(state, confirmation)}
+    """(begin, end) -> the block the committed files give, for each page a block of this report may be on."""
+    return {(BEGIN, END): report(state), (CLAIMS_BEGIN, CLAIMS_END): claims_block(state),
+            (README_BEGIN, README_END): readme_block(state)}
 
 
 def write_block(doc: Path, made: dict[tuple[str, str], str]) -> None:

@@ -6,6 +6,7 @@ import re
 from pathlib import Path
 
 from benchmarks import replicates_report as rr
+from fardp.campaign.spec import load_spec
 from fardp.eval.verdicts import CLAIMS
 from tests.test_readme import MAX_README_CHARS
 
@@ -27,12 +28,12 @@ def _v(claim, word, d=0.0, seed=True):
 
 
 def _state(done: bool, final: dict[str, str], confirmation: dict[str, str], retest: dict[str, str],
-           d: float = -0.05) -> dict:
+           d: float = -0.05, latency: dict | None = None) -> dict:
     cells = [{"task": "dual_box_flip", "row": "fardp", "train_seed": s, "block": b,
               "state": "done" if done or s == 0 else "queued"} for s in (0, 1, 2) for b in ("final", "confirmation")]
     block = lambda name, words: {"block": name, "verdicts": [  # noqa: E731
         _v(c.name, words.get(c.name, "no data") if c.name in REPLICATED else "no data", d) for c in CLAIMS]}
-    return {"status": {"cells": cells},
+    return {"spec": load_spec(rr.SPEC), "status": {"cells": cells}, "confirmation": latency or LATENCY,
             "retest_verdicts": {"block": "final", "verdicts": [_v(c.name, retest[c.name], -d / 2.5, seed=False)
                                                                 for c in CLAIMS]},
             "verdicts": [block("final", final), block("confirmation", confirmation)]}
@@ -71,7 +72,7 @@ def _only_under(segs, part, claim, word):
 
 
 def test_before_every_cell_is_in_the_readme_lists_the_single_network_verdicts_and_counts_the_cells():
-    block = " ".join(rr.readme_block(_state(False, {}, {}, RETEST), LATENCY).split())
+    block = " ".join(rr.readme_block(_state(False, {}, {}, RETEST)).split())
     segs = _segments(block)
     for c in CLAIMS:
         _only_under(segs, 0, c.name, RETEST[c.name].capitalize())
@@ -83,7 +84,7 @@ def test_before_every_cell_is_in_the_readme_lists_the_single_network_verdicts_an
 def test_once_every_cell_is_in_each_claim_is_under_its_replicate_word_with_both_blocks_and_what_changed():
     final = {c: "supported" for c in REPLICATED} | {"Table I: FA-RDP > ImplicitRDP": "undecided"}
     confirmation = dict(final) | {"Table I: FA-RDP > ImplicitRDP": "contradicted"}
-    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY).split())
+    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST)).split())
     segs = _segments(block)
     headline = _short("Table I: FA-RDP > ImplicitRDP")
     # blocks that disagree: under each word, its block named, with that block's interval over training seeds
@@ -107,7 +108,7 @@ def test_once_every_cell_is_in_each_claim_is_under_its_replicate_word_with_both_
 
 def test_an_equivalent_verdict_names_its_margin_and_no_claim_contradicted_is_said_once_after_the_last_list():
     final = {c: "equivalent" if not c.startswith("Fig.") else "supported" for c in REPLICATED}
-    block = " ".join(rr.readme_block(_state(True, final, final, RETEST), LATENCY).split())
+    block = " ".join(rr.readme_block(_state(True, final, final, RETEST)).split())
     # a "greater" claim found equivalent: neither row better by the margin, and it reads so
     assert "Equivalent within ±10 points: the headline FA-RDP ≈ ImplicitRDP (" in block
     assert block.count("No claim contradicted.") == 1
@@ -117,7 +118,7 @@ def test_an_equivalent_verdict_names_its_margin_and_no_claim_contradicted_is_sai
 def test_a_claim_one_block_alone_decides_is_listed_with_that_block_named():
     final = {c: "supported" for c in REPLICATED}
     confirmation = {c: w for c, w in final.items() if c != "Table I: ImplicitRDP > RDP"}  # no data there
-    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST), LATENCY).split())
+    block = " ".join(rr.readme_block(_state(True, final, confirmation, RETEST)).split())
     assert f"{_short('Table I: ImplicitRDP > RDP')} (final -5.0 [-14.0, +4.0])" in _segments(block)[(0, "Supported")]
     assert "The rest" in block and _short("Table I: ImplicitRDP > RDP") not in block.split("The rest")[1]
 
@@ -128,7 +129,7 @@ def test_the_readme_stays_within_its_limit_once_every_cell_is_in():
     final = {c: "equivalent" if not c.startswith("Fig.") else "undecided" for c in REPLICATED}
     confirmation = {c: "contradicted" for c in REPLICATED}
     wide = {row: [{k: 10 * v + 0.3 for k, v in trials[0].items()}] for row, trials in LATENCY.items()}
-    block = rr.readme_block(_state(True, final, confirmation, RETEST, d=-0.123), wide)  # "-12.3 [-21.3, -3.3]"
+    block = rr.readme_block(_state(True, final, confirmation, RETEST, d=-0.123, latency=wide))  # "-12.3 [-21.3, -3.3]"
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     start, end = readme.index(rr.README_BEGIN), readme.index(rr.README_END) + len(rr.README_END)
     assert len((readme[:start] + block + readme[end:]).encode()) <= MAX_README_CHARS
