@@ -82,8 +82,8 @@ def _throwaway_lab(prefix: str):
 
 def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
     """The imported campaign: its parsed spec, status (every cell's state), per-trial rows, verdicts per block, the
-    re-test's verdicts, and the done confirmation cells' trials with their latency fields (read once: every page's
-    block reads them)."""
+    re-test's verdicts, and the done confirmation cells' trials with their latency fields (read once: the report's
+    latency table, the README's speed and, once every cell is in, results.md's speed line read them)."""
     import json
 
     from fardp.campaign.spec import load_spec
