@@ -116,6 +116,11 @@ def retest_verdicts(results: Path = RETEST) -> dict:
     return next(b for b in blocks if b["block"] == "final")
 
 
+def _cells_in(status: dict) -> tuple[int, int]:
+    """(cells done, cells in the spec): the count each page states until every cell is in."""
+    return sum(c["state"] == "done" for c in status["cells"]), len(status["cells"])
+
+
 def _missing(status: dict) -> list[str]:
     """One line per row: the (task, training seed, block) cells not yet in."""
     from fardp.eval.tables import LABELS, TASK_COLUMNS
@@ -196,8 +201,7 @@ def retrained_seed0(trials: list[dict], shared: tuple[str, ...]) -> list[str]:
 def report(state: dict) -> str:
     spec = state["spec"]
     status = state["status"]
-    done = sum(c["state"] == "done" for c in status["cells"])
-    total = len(status["cells"])
+    done, total = _cells_in(status)
     out = [BEGIN, "",
            f"From `campaigns/replicates_v1.yaml` (frozen before its numbers; TOST margin "
            f"±{100 * spec.equivalence_margin:.0f} points): **{done} of {total} cells in** (a cell: one network on "
@@ -334,7 +338,7 @@ def claims_block(state: dict) -> str:
     """docs/results.md's summary: until every cell is in, how many are; then each claim's verdict word, its
     interval over training seeds and what changed since the re-test, and the speed claim with its statistic."""
     status = state["status"]
-    done, total = sum(c["state"] == "done" for c in status["cells"]), len(status["cells"])
+    done, total = _cells_in(status)
     out = [CLAIMS_BEGIN, ""]
     if _missing(status):
         out += [f"**{done} of {total} cells in**; no verdict until every cell is in "
@@ -429,9 +433,9 @@ def readme_block(state: dict) -> str:
                     f"One network per cell, {spec.blocks['final'].trials} trials on the final block; difference A − B "
                     "in points [95% interval over trials]. ") + _listed(rest, none))
     if not complete:
-        done = sum(c["state"] == "done" for c in status["cells"])
+        done, total = _cells_in(status)
         out.append(f"{len(spec.train_seeds)} networks per cell on two seed blocks: **{done} of "
-                   f"{len(status['cells'])} cells in** ([replicates](docs/replicates.md)); no verdict until every "
+                   f"{total} cells in** ([replicates](docs/replicates.md)); no verdict until every "
                    "cell is in. Speed, FA-RDP's charged step vs ImplicitRDP's (confirmation block, the networks in so "
                    f"far): {speed}.")
     # wrapped as the README's prose is (a link or a number is never broken)
