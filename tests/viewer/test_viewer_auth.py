@@ -29,8 +29,10 @@ def viewer_lab(sqlite_url, tmp_path):
         viewer.stop()
 
 
-def _listen(port: int, path: str, seconds: float = 2.5) -> bytes:
-    """Everything the viewer sends one websocket client in ``seconds``, as one byte string."""
+def _listen(port: int, path: str, seconds: float = 2.5, until=None) -> bytes:
+    """Everything the viewer sends one websocket client in ``seconds``, as one byte string; sooner once
+    ``until(received)`` holds (a scene arrives in several messages, slower on a busy machine: a client expecting
+    one waits for it, where a fixed window would cut it short)."""
     import msgspec
     import viser
     import websockets
@@ -52,6 +54,8 @@ def _listen(port: int, path: str, seconds: float = 2.5) -> bytes:
                 except asyncio.TimeoutError:
                     break
                 out += _plain(msg if isinstance(msg, bytes) else msg.encode())
+                if until is not None and until(out):
+                    break
         return bytes(out)
 
     # a thread of its own: an earlier test (Playwright's sync API) may leave an event loop running in this one
@@ -98,9 +102,12 @@ def test_a_client_without_a_valid_ticket_gets_no_trial_data(viewer_lab):
         assert b"dual_switch_toggle" not in data and f"trial {trial_id}:".encode() not in data, why
         assert b"Not signed in" in data, why
     # the positive control: the same listener with the dashboard's ticket receives the trial
-    data = _listen(viewer.port, good)
-    assert b"dual_switch_toggle" in data and f"trial {trial_id}:".encode() in data
-    assert len(data) > 20_000  # the path, the arrows, the panel
+    scene = 20_000  # bytes: the path, the arrows, the panel
+    label = f"trial {trial_id}:".encode()
+    data = _listen(viewer.port, good, seconds=30,
+                   until=lambda got: len(got) > scene and b"dual_switch_toggle" in got and label in got)
+    assert b"dual_switch_toggle" in data and label in data
+    assert len(data) > scene
 
 
 def test_the_ticket_dies_with_its_token(viewer_lab):
