@@ -24,6 +24,7 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 MAX_README_CHARS = 10_000
+MAX_RESULTS_BYTES = 30_000  # docs/results.md: the current result only
 QUICK_START_HEADING = "## Quick start: train and evaluate"
 
 # [text](target) and ![alt](target); a target may carry a "title" after a space.
@@ -146,4 +147,4 @@ def test_the_docs_index_lists_every_page():
 def test_results_page_is_the_current_result_only():
     # the current result (the generated block, the account, how to reproduce a cell); studies go to docs/notebook/
     n = len((ROOT / "docs" / "results.md").read_bytes())
-    assert n <= 30_000, f"docs/results.md has {n} bytes (at most 30,000): move studies to docs/notebook/"
+    assert n <= MAX_RESULTS_BYTES, f"docs/results.md has {n} bytes (at most {MAX_RESULTS_BYTES}): move studies to docs/notebook/"

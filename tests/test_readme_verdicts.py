@@ -5,10 +5,11 @@ cover each case, before every replicate cell is in and after."""
 import re
 from pathlib import Path
 
+from benchmarks import doc_block
 from benchmarks import replicates_report as rr
 from fardp.campaign.spec import load_spec
 from fardp.eval.verdicts import CLAIMS
-from tests.test_readme import MAX_README_CHARS
+from tests.test_readme import MAX_README_CHARS, MAX_RESULTS_BYTES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -123,13 +124,31 @@ def test_a_claim_one_block_alone_decides_is_listed_with_that_block_named():
     assert "The rest" in block and _short("Table I: ImplicitRDP > RDP") not in block.split("The rest")[1]
 
 
-def test_the_readme_stays_within_its_limit_once_every_cell_is_in():
-    """The block grows when the replicates decide (two intervals a claim, what changed, the speed): the README with
-    that block, every replicated claim's blocks disagreeing (the longest case), still fits."""
+def _longest_complete_state() -> dict:
+    """Every cell in, every replicated claim's blocks disagreeing, and wide latency numbers: the longest blocks."""
     final = {c: "equivalent" if not c.startswith("Fig.") else "undecided" for c in REPLICATED}
     confirmation = {c: "contradicted" for c in REPLICATED}
     wide = {row: [{k: 10 * v + 0.3 for k, v in trials[0].items()}] for row, trials in LATENCY.items()}
-    block = rr.readme_block(_state(True, final, confirmation, RETEST, d=-0.123, latency=wide))  # "-12.3 [-21.3, -3.3]"
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    start, end = readme.index(rr.README_BEGIN), readme.index(rr.README_END) + len(rr.README_END)
-    assert len((readme[:start] + block + readme[end:]).encode()) <= MAX_README_CHARS
+    return _state(True, final, confirmation, RETEST, d=-0.123, latency=wide)  # "-12.3 [-21.3, -3.3]"
+
+
+def _page_bytes_with(page: Path, block: str, begin: str, end: str) -> int:
+    """The page's size once ``--write`` has put ``block`` in (the same replacement write_block makes)."""
+    return len(doc_block.replace(page.read_text(encoding="utf-8"), block, begin, end).encode())
+
+
+def test_the_readme_stays_within_its_limit_once_every_cell_is_in():
+    """The block grows when the replicates decide (two intervals a claim, what changed, the speed): the README with
+    that block, every replicated claim's blocks disagreeing (the longest case), still fits."""
+    block = rr.readme_block(_longest_complete_state())
+    assert _page_bytes_with(ROOT / "README.md", block, rr.README_BEGIN, rr.README_END) <= MAX_README_CHARS
+
+
+def test_the_results_page_stays_within_its_limit_once_every_cell_is_in():
+    """docs/results.md's claims block grows from a line to a table once every cell is in (a row a claim with both
+    blocks' intervals and what changed, then the speed line); with the longest case the page still fits, so the
+    verdicts can be written in without cutting the page's account of them."""
+    block = rr.claims_block(_longest_complete_state())
+    assert "| changed |" in block  # the complete block, not the count of cells
+    n = _page_bytes_with(ROOT / "docs" / "results.md", block, rr.CLAIMS_BEGIN, rr.CLAIMS_END)
+    assert n <= MAX_RESULTS_BYTES, f"docs/results.md would have {n} bytes with every verdict in"
