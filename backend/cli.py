@@ -11,7 +11,8 @@
     fardp-lab campaign submit FILE [--rows R,.. --tasks T,.. --train-seeds S,..]  a campaign spec
                                     (campaigns/*.yaml): its jobs (of that part only) go to the workers
     fardp-lab campaign status|tables|verdicts|export|pause|resume NAME [--json]
-    fardp-lab campaign export-cells NAME --out DIR [--weights]  its finished cells (and networks) as files to commit
+    fardp-lab campaign export-cells NAME --out DIR [--weights] [--unfinished]  as files to commit: its
+                                    finished cells (and networks, and unfinished trainings to go on from)
 
 token and import-results find the lab as up does (--data-dir, else FARDP_DATA_DIR, else ./.lab) and, where
 there is none, say in one line which folder they looked in.
@@ -166,6 +167,7 @@ def import_results(args) -> int:
     (``backend.experiments.campaign``) in one transaction."""
     from backend.db import make_engine, make_session_factory
     from backend.errors import AppError
+    from backend.artifacts.store import ArtifactStore
     from backend.campaigns.imports import import_into_campaign, spec_for
     from backend.experiments.campaign import import_campaign
 
@@ -183,7 +185,8 @@ def import_results(args) -> int:
                 spec = Path(args.spec) if args.spec else (None if args.experiment else spec_for(Path(args.file)))
                 if spec is not None:  # a committed campaign spec: the cells become that campaign's
                     rows = set(_listed(args.rows, command="import-results")) if args.rows else None
-                    report, camp = import_into_campaign(s, Path(args.file), spec, rows=rows)
+                    report, camp = import_into_campaign(s, Path(args.file), spec, rows=rows,
+                                                        store=ArtifactStore.from_settings(settings))
                     print(f"fardp-lab import-results: campaign {camp.name!r} (id {camp.id}) from {spec}")
                 else:
                     report = import_campaign(s, Path(args.file), args.experiment)
@@ -199,6 +202,8 @@ def import_results(args) -> int:
         engine.dispose()
     for c in report.cells:
         print(f"  {c.path}: {c.method} on {c.task}, {c.k}/{c.n} successes, {c.created} new")
+    for _, m, what in report.carried:
+        print(f"  {m['node']} (unfinished, {m.get('stage')} step {m.get('step')}): {what}")
     print(f"fardp-lab import-results: experiment {report.experiment!r} (id {report.experiment_id}): "
           f"{len(report.cells)} cells, {report.trials} trials, {report.created} new "
           f"(/results?experiment_id={report.experiment_id})")
@@ -308,7 +313,7 @@ def _export_cells(session, camp, settings, args, out) -> int:
         return 2
     root = Path(args.out)
     written = cells.export(session, camp, ArtifactStore.from_settings(settings), root, weights=args.weights,
-                           on_file=lambda p: print(f"  {p.relative_to(root) if p.is_relative_to(root) else p}",
+                           unfinished=args.unfinished, on_file=lambda p: print(f"  {p.relative_to(root) if p.is_relative_to(root) else p}",
                                                    file=out, flush=True))
     print(f"fardp-lab campaign export-cells: {camp.name!r}: {len(written)} file(s) and folder(s) under {root} "
           f"(import them with: fardp-lab import-results {root} --spec campaigns/{camp.name}.yaml)", file=out)
@@ -374,6 +379,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-seeds", help="submit: run only these training seeds now (comma-separated)")
     p.add_argument("--out", help="export-cells: the folder the cell files (and weights) go to")
     p.add_argument("--weights", action="store_true", help="export-cells: also each training's float16 weights")
+    p.add_argument("--unfinished", action="store_true",
+                   help="export-cells: also each unfinished training's run as it stands (its last checkpoint, "
+                        "with optimiser and RNG state), under DIR/unfinished/, for the next lab to go on from "
+                        "(stop the workers first: a graceful stop saves the current step)")
     p.add_argument("--data-dir")
     args = parser.parse_args(argv)
     if args.cmd == "campaign":

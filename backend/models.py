@@ -2,11 +2,11 @@
 from backend.annotations.models import Annotation
 from backend.artifacts.models import Checkpoint, RunFile
 from backend.auth.models import ApiToken, User, WebSession
-from backend.campaigns.models import Campaign, CampaignNode
+from backend.campaigns.models import Campaign, CampaignNode, CarriedRun
 from backend.db import Base
 from backend.experiments.models import Experiment
 from backend.jobs.models import Job, JobStage, WorkerBeat
 from backend.trials.models import TraceChannel, Trial
 
-__all__ = ["Annotation", "ApiToken", "Base", "Campaign", "CampaignNode", "Checkpoint", "Experiment", "Job", "JobStage",
+__all__ = ["Annotation", "ApiToken", "Base", "Campaign", "CampaignNode", "CarriedRun", "Checkpoint", "Experiment", "Job", "JobStage",
            "RunFile", "TraceChannel", "Trial", "User", "WebSession", "WorkerBeat"]

@@ -198,6 +198,21 @@ def retrained_seed0(trials: list[dict], shared: tuple[str, ...]) -> list[str]:
             "| --- | --- | --- | --- | --- | --- |", *lines, ""]
 
 
+def under_way(cells: Path) -> list[str]:
+    """One line per training carried unfinished under the campaign's folder: its row, seed, task, stage and step."""
+    from backend.campaigns import carried
+    from fardp.eval.tables import LABELS, TASK_COLUMNS
+
+    out = []
+    for run in carried.folders(cells):
+        m = carried.manifest_of(run)
+        steps = ((m.get("config") or {}).get(m.get("stage") or "", {}).get("optim") or {}).get("steps")
+        of = f" of {steps:,}" if steps else ""
+        out.append(f"{LABELS.get(m['row'], m['row'])}, training seed {m['train_seed']}, "
+                   f"{TASK_COLUMNS.get(m['task'], m['task'])}: {m.get('stage')} at step {m.get('step'):,}{of}")
+    return out
+
+
 def report(state: dict) -> str:
     spec = state["spec"]
     status = state["status"]
@@ -211,6 +226,10 @@ def report(state: dict) -> str:
     missing = _missing(status)
     if missing:
         out += ["Cells not yet in:", "", *[f"- {m}" for m in missing], ""]
+    if carried := under_way(state["cells"]):
+        out += ["Trainings under way, carried unfinished from the last lab as files (`unfinished/`; the next lab "
+                "goes on from them: docs/service/campaigns.md#a-training-that-outlasts-its-lab):", "",
+                *[f"- {c}" for c in carried], ""]
     for block in spec.blocks:
         first = spec.blocks[block].start
         out += [f"**{block.capitalize()} block ({first}–{first + spec.blocks[block].trials - 1})**", "",

@@ -141,3 +141,29 @@ def test_a_committed_checkpoint_holds_float16_tensors_and_little_else():
         tensors = list(_tensors(torch.load(path, map_location="cpu", weights_only=True)))
         assert {t.dtype for t in tensors} == {torch.float16}, path
         assert path.stat().st_size - sum(t.numel() * t.element_size() for t in tensors) <= METADATA_PER_FILE, path
+
+
+# Trainings carried unfinished from one lab to the next (docs/service/campaigns.md#a-training-that-outlasts-its-lab):
+# each holds its running stage's full state (an FA-RDP Stage 1 of cpu-small, float32 with its optimiser and EMA:
+# 14.8 MB); two at a time at most, and only while their cells are missing.
+UNFINISHED_BUDGET = 32 * 2**20
+
+
+def test_committed_unfinished_trainings_are_whole_few_and_still_needed():
+    from backend.artifacts.store import sha256_of
+    from backend.campaigns import carried
+    from backend.campaigns.cells import cell_path
+    from fardp.campaign.spec import load_spec
+
+    spec = load_spec(ROOT / "campaigns" / "replicates_v1.yaml")
+    runs = carried.folders(REPLICATES)
+    assert sum(p.stat().st_size for r in runs for p in r.rglob("*") if p.is_file()) <= UNFINISHED_BUDGET
+    for run in runs:
+        m = carried.manifest_of(run)
+        files = {p.relative_to(run).as_posix(): p for p in run.rglob("*") if p.is_file() and p.name != carried.MANIFEST}
+        assert sorted(files) == sorted(m["files"]), run
+        assert all(sha256_of(files[rel]) == sha for rel, sha in m["files"].items()), run
+        assert m["campaign"] == spec.name and run == carried.unfinished_path(REPLICATES, m["task"], m["row"], m["train_seed"])
+        cells = [cell_path(REPLICATES, m["task"], row, m["train_seed"], block) for row in spec.rows
+                 if spec.owner(row) == m["row"] for block in spec.blocks]
+        assert not all(c.is_file() for c in cells), f"{run}: its training's cells are all in; export-cells drops it"

@@ -126,3 +126,19 @@ def test_the_retests_own_verdicts_come_from_a_lab_of_their_own(state):
     words = {v["claim"]: v["verdict"] for v in final["verdicts"]}
     assert words["Table I: FA-RDP > ImplicitRDP"] == "undecided"
     assert words["Table I: ImplicitRDP > RDP"] == "supported"
+
+
+def test_a_training_carried_unfinished_is_listed_with_its_stage_and_step(tmp_path):
+    """The block says which trainings are under way between labs (the committed ``unfinished/`` folders), so that
+    the count of cells in is not read as a campaign that stopped."""
+    import json
+
+    run = tmp_path / "unfinished" / "dual_button_press" / "fardp" / "train_seed_2"
+    run.mkdir(parents=True)
+    (run / "carried.json").write_text(json.dumps({
+        "format": "fardp-unfinished-1", "node": "train/fardp/dual_button_press/2", "row": "fardp", "train_seed": 2,
+        "task": "dual_button_press", "stage": "stage1", "step": 7500,
+        "config": {"stage1": {"optim": {"steps": 10000}}}, "files": {}}))
+    assert replicates_report.under_way(tmp_path) == [
+        "FA-RDP (Ours), training seed 2, Button: stage1 at step 7,500 of 10,000"]
+    assert replicates_report.under_way(tmp_path / "nothing here") == []

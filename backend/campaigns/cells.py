@@ -26,6 +26,7 @@ from pathlib import Path
 from sqlalchemy.orm import Session
 
 from backend.artifacts.runfiles import rows as stored_files
+from backend.campaigns import carried
 from backend.campaigns.models import Campaign
 from backend.campaigns.service import best_tau, nodes, spec_of, stage_provenance, stage_result
 from backend.jobs.models import Job
@@ -63,10 +64,12 @@ def _provenance(spec, eval_job: Job, train_job: Job | None, demos_job: Job | Non
 
 
 def export(session: Session, camp: Campaign, store, out: Path, weights: bool = False,
-           on_file=None) -> list[Path]:
-    """Write every finished cell of the campaign (and, with ``weights``, every finished training's weights)
-    under ``out``; returns the files and folders written. A cell whose evaluations have not all succeeded, or
-    do not cover its block's first seeds without a gap, is left out (it is not a cell yet)."""
+           on_file=None, unfinished: bool = False) -> list[Path]:
+    """Write every finished cell of the campaign (and, with ``weights``, every finished training's weights;
+    with ``unfinished``, every unfinished training's run as it stands: ``backend.campaigns.carried``) under
+    ``out``; returns the files and folders written. A cell whose evaluations have not all succeeded, or do not
+    cover its block's first seeds without a gap, is left out (it is not a cell yet). A carried run under ``out``
+    whose training has since succeeded here is removed (its weights and cells replace it)."""
     from fardp.eval.trial_rows import records_cell, write_cell
     from fardp.records import load_trials
 
@@ -101,6 +104,7 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
                 on_file(path)
         if weights:
             written += _export_weights(session, spec, have, job, store, Path(out), Path(tmp), on_file)
+    written += _export_unfinished(session, spec, have, job, store, Path(out), on_file, write=unfinished)
     return written
 
 
@@ -139,6 +143,59 @@ def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_fi
                                "train_seed": node.train_seed,
                                "training_commit": stage_provenance(job[key], "stage1").get("commit")})
         shutil.rmtree(run)
+        written.append(dest)
+        if on_file is not None:
+            on_file(dest)
+    return written
+
+
+def _step_of(session: Session, job: Job) -> int | None:
+    """The step of the job's newest stored checkpoint (what a carried run goes on from)."""
+    from sqlalchemy import select
+
+    from backend.artifacts.models import Checkpoint
+
+    meta = session.scalar(select(Checkpoint.meta).where(Checkpoint.job_id == job.id).order_by(Checkpoint.id.desc())
+                          .limit(1))
+    return (meta or {}).get("step")
+
+
+def _export_unfinished(session, spec, have, job, store, out: Path, on_file, write: bool) -> list[Path]:
+    """Each unfinished training's run folder as ``carried`` describes it (``write``); a carried folder whose
+    training has succeeded here is removed either way."""
+    written = []
+    for key, node in sorted(have.items()):
+        j = job.get(key)
+        if node.kind not in carried.KINDS or j is None:
+            continue
+        row = node.row if node.kind == "distil" else spec.owner(node.row)
+        dest = carried.unfinished_path(out, node.task, row, node.train_seed)
+        if j.status == "succeeded":
+            if dest.exists():
+                shutil.rmtree(dest)
+                if on_file is not None:
+                    on_file(dest)
+            continue
+        reused = {st.name for st in j.stages if st.status == "reused"}
+        own = [r for r in stored_files(session, j.id)
+               if r.path.split("/", 1)[0] not in reused and r.path not in carried.NOT_CARRIED]
+        if not write or not any(r.path.endswith(".pt") for r in own):
+            continue  # nothing stored past the start: the next lab starts it afresh
+        if dest.exists():
+            shutil.rmtree(dest)
+        for r in own:
+            store.fetch(r.key, r.sha256, dest / r.path)
+        done = [st.name for st in j.stages if st.status in ("succeeded", "skipped")]
+        manifest = {"format": carried.FORMAT, "campaign": spec.name, "node": key, "kind": node.kind, "row": row,
+                    "task": node.task, "train_seed": node.train_seed, "config": j.config,
+                    "demos_sha256": stage_provenance(job.get(f"demos/{node.task}"), "demos").get("demos_sha256"),
+                    "stages_done": done, "stage": next((st.name for st in j.stages if st.status not in
+                                                        ("succeeded", "skipped", "reused")), None),
+                    "step": _step_of(session, j),
+                    "source": {"run": f"job {j.id} of the campaign {spec.name} ({key}), attempt {j.attempt}, "
+                                      f"{j.status}", "commit": stage_provenance(j, "stage1").get("commit")},
+                    "files": {r.path: r.sha256 for r in own}}
+        (dest / carried.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
         written.append(dest)
         if on_file is not None:
             on_file(dest)

@@ -10,8 +10,9 @@ from pathlib import Path
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.campaigns import carried
 from backend.campaigns.models import Campaign
-from backend.campaigns.service import missing_cells, parse
+from backend.campaigns.service import missing_cells, parse, training_overrides
 from backend.db import utcnow
 from backend.errors import AppError
 from backend.experiments.campaign import cell_files, cell_of, import_campaign
@@ -60,12 +61,25 @@ def check_cells(spec, path: Path, rows: set[str] | None = None) -> None:
                            "not the one the spec gives this row on this task)", 422, "file")
 
 
+def training_key(spec, row: str, task: str, seed: int) -> str:
+    """The config key (trained part) of the training ``row`` runs on ``task`` with training seed ``seed``, as
+    the campaign's job for it resolves it: what a carried unfinished run must have been trained under."""
+    from fardp.experiment import load_experiment
+
+    return config_key(trained_part(to_dict(load_experiment(spec.preset,
+                                                           training_overrides(spec, spec.owner(row), task, seed)))))
+
+
 def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id: int | None = None,
-                         rows: set[str] | None = None):
+                         rows: set[str] | None = None, store=None):
     """The cells under ``path`` (of ``rows`` only, where given: e.g. the rows a later campaign shares with the
-    re-test's file) as trials of the spec's campaign, created paused (finished if nothing is missing)."""
+    re-test's file) as trials of the spec's campaign, created paused (finished if nothing is missing); the
+    unfinished trainings carried in ``path/unfinished/`` (``backend.campaigns.carried``) are kept in ``store``
+    for the campaign's jobs to go on from (``report.carried``: what became of each)."""
     spec = parse(Path(spec_path).read_text())
     check_cells(spec, path, rows)
+    if carried.folders(path) and store is None:
+        raise AppError(f"{path}: holds unfinished trainings, and no artifact store was given to keep them", 500)
     report = import_campaign(session, path, spec.name, user_id, rows)
     camp = session.scalar(select(Campaign).where(Campaign.name == spec.name))
     if camp is None:
@@ -80,4 +94,6 @@ def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id:
             camp.status = "finished"
     elif camp.experiment_id != report.experiment_id:
         raise AppError(f"campaign {spec.name!r} keeps its trials in another experiment", 409, "file")
+    if store is not None:
+        report.carried = carried.load(session, camp, store, path, lambda r, t, k: training_key(spec, r, t, k))
     return report, camp

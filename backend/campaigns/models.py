@@ -50,3 +50,19 @@ class CampaignNode(Base):
     tau: Mapped[float | None] = mapped_column(Float, nullable=True)
     job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)
+
+
+class CarriedRun(Base):
+    """An unfinished training (or distillation) of the campaign carried from another lab as files
+    (``backend.campaigns.carried``): its run folder's files, stored in this lab's artifact store, wait here until
+    the campaign makes that node's job, which then starts from them (``job_id``) instead of from step 0."""
+
+    __tablename__ = "carried_runs"
+    __table_args__ = (UniqueConstraint("campaign_id", "key"),)
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    campaign_id: Mapped[int] = mapped_column(ForeignKey("campaigns.id", ondelete="CASCADE"), index=True)
+    key: Mapped[str] = mapped_column(String(300))  # the node, e.g. "train/fardp/dual_button_press/1"
+    manifest: Mapped[dict] = mapped_column(JSON)  # its carried.json: config, demos' sha256, step, source
+    files: Mapped[list] = mapped_column(JSON)  # [{"path", "key", "sha256", "size"}]: listed in the job's run folder
+    job_id: Mapped[int | None] = mapped_column(ForeignKey("jobs.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime(), default=utcnow)

@@ -31,6 +31,7 @@ import yaml
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
+from backend.campaigns import carried
 from backend.campaigns.models import Campaign, CampaignNode
 from backend.db import utcnow
 from backend.errors import AppError
@@ -182,6 +183,12 @@ def _demo_overrides(spec: CampaignSpec, task: str) -> list[str]:
     return out
 
 
+def training_overrides(spec: CampaignSpec, owner: str, task: str, seed: int) -> list[str]:
+    """The overrides of the training ``owner`` runs on ``task`` with training seed ``seed`` (and of the
+    distillations built on it): the row's, the task's demos, the seed."""
+    return spec.overrides_of(owner, task) + _demo_overrides(spec, task) + [f"stage1.optim.seed={seed}"]
+
+
 def demos_mismatch(spec: CampaignSpec, task: str, job: Job) -> str | None:
     """Why a task's finished demos job is not the demos the spec names (its ``demos.<task>.sha256``), or None.
     Every row of a table must train on the same demos: a recording that came out different (another commit of
@@ -246,6 +253,9 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
         # read by the trials of the job (their row and training seed) and the experiment's grid view
         job.grid_cell = {"campaign": camp.id, "node": key, "row": row, "method": body.method, "task": task,
                          "train_seed": seed, "block": block, "override_set": None}
+        if kind in carried.KINDS:  # a training another lab began goes on from its carried checkpoint
+            carried.attach(session, camp, key, job,
+                           stage_provenance(job_of.get(f"demos/{task}"), "demos").get("demos_sha256"))
         node = CampaignNode(campaign_id=camp.id, key=key, kind=kind, row=row, task=task, train_seed=seed,
                             block=block, tau=tau, job_id=job.id, created_at=utcnow())
         session.add(node)
@@ -279,8 +289,7 @@ def advance(session: Session, camp: Campaign, dispatcher, settings) -> list[Camp
             continue  # a task whose demos are not the spec's trains nothing (the status says why)
         for name, row in spec.rows.items():
             for seed in spec.seeds_of(name):
-                train_over = (spec.overrides_of(spec.owner(name), task) + _demo_overrides(spec, task)
-                              + [f"stage1.optim.seed={seed}"])
+                train_over = training_overrides(spec, spec.owner(name), task, seed)
                 train_key = f"train/{spec.owner(name)}/{task}/{seed}"
                 if train_key not in have and not needed(spec.owner(name), task, seed):
                     continue  # its cells are imported (a finished training carried from another lab)

@@ -67,6 +67,7 @@ class ImportReport:
     experiment_id: int
     experiment: str
     cells: list[CellReport] = field(default_factory=list)
+    carried: list = field(default_factory=list)  # unfinished trainings kept (backend.campaigns.carried.load)
 
     @property
     def created(self) -> int:
@@ -97,6 +98,9 @@ def cell_files(path: Path, rows: set[str] | None = None) -> tuple[str, list[tupl
     return name, [(w, f) for r, w, f in named if r in rows]
 
 
+NOT_CELLS = ("weights", "unfinished")  # backend.campaigns.cells.WEIGHTS, backend.campaigns.carried.UNFINISHED
+
+
 def _cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
     """(campaign name, its cells as (``<task>/<row>``, cell file)) for a cell file, a campaign folder, or its
     results .json. A results file is read for its rows' ``trials_file``: rows carried over from another file
@@ -113,9 +117,13 @@ def _cell_files(path: Path) -> tuple[str, list[tuple[str, Path]]]:
         root = path.parent.parent
         return f"{root.name}/{path.parent.name}/{path.stem}", [(f"{path.parent.name}/{path.stem}", path)]
     if path.is_dir():
-        files = sorted(path.rglob("*.jsonl"))
+        # a campaign folder's weights and carried unfinished runs (backend.campaigns.cells) hold no cells
+        files = sorted(f for f in path.rglob("*.jsonl")
+                       if f.relative_to(path).parts[0] not in NOT_CELLS)
         if files:
             return path.name, [(f.relative_to(path).with_suffix("").as_posix(), f) for f in files]
+        if (path / NOT_CELLS[1]).is_dir():
+            return path.name, []  # only unfinished trainings so far: the campaign goes on from them
         raise AppError(f"{path}: no cell files (<task>/<row>.jsonl) under this folder", 422, "file")
     raise AppError(f"{path}: not a campaign cell (.jsonl), a campaign folder, or a results .json with its folder",
                    422, "file")

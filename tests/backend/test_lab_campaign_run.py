@@ -226,3 +226,64 @@ def test_a_finished_campaign_carried_to_a_new_lab_as_files_is_the_same_campaign_
     again = sorted(load_trials(replay), key=lambda t: t.seed)
     assert [(t.seed, t.outcome == "success", t.failure_category, t.lane, round(t.duration_s, 6)) for t in again] == [
         (r["seed"], r["success"], r["failure_category"], r["lane"], round(r["duration_s"], 6)) for r in rows[:2]]
+
+
+def _jobs(lab: "Lab") -> list[dict]:
+    import sqlite3
+
+    with sqlite3.connect(f"file:{lab.dir / 'lab.sqlite'}?mode=ro", uri=True) as c:
+        rows = c.execute("select id, method, status, attempt, metrics_history, stages_json from "
+                         "(select j.*, (select json_group_array(name) from job_stages s where s.job_id = j.id) "
+                         "as stages_json from jobs j)").fetchall()
+    return [{"id": i, "method": m, "status": st, "attempt": a, "history": json.loads(h or "[]"),
+             "stages": json.loads(s)} for i, m, st, a, h, s in rows]
+
+
+def test_an_unfinished_training_carried_to_a_new_lab_goes_on_from_its_checkpoint_and_ends_as_if_uninterrupted(labs):
+    """A lab's worker stops gracefully in the middle of a training (it saves the current step and requeues the
+    job); ``export-cells --unfinished`` writes that run as files to commit, a new lab imports them, and its job for
+    that training goes on from the carried step instead of step 0. Its cells are then, trial for trial, those of
+    the same campaign run to the end on one uninterrupted lab."""
+    spec = (SPEC.replace("tasks: [dual_button_press, dual_switch_toggle]", "tasks: [dual_button_press]")
+            .replace("train_seeds: [0, 1]", "train_seeds: [1]")
+            .replace(next(line for line in SPEC.splitlines(keepends=True) if "fardp_eq3:" in line), ""))
+    first, calm, later = labs("first"), labs("calm"), labs("later")
+    for lab in (first, calm, later):
+        lab.spec.write_text(spec)
+    assert "fardp_eq3" not in spec  # two rows: FA-RDP and HF alone on its runs, one training
+    for lab in (first, calm):
+        lab.cli("campaign", "submit", str(lab.spec))
+        lab.worker()
+    deadline = time.monotonic() + 900
+    while not _training_mid_stage(first.status()):
+        assert time.monotonic() < deadline, (first.dir / "worker.log").read_text()[-3000:]
+        time.sleep(0.5)
+    os.kill(first.workers[0].pid, signal.SIGTERM)  # Celery's warm shutdown: the stage saves its current step
+    first.workers[0].wait(120)
+    training = next(j for j in _jobs(first) if "stage1" in j["stages"])
+    assert training["status"] == "queued" and training["attempt"] == 2, training  # requeued to go on later
+
+    folder = first.dir.parent / "carried"
+    first.cli("campaign", "export-cells", "tiny", "--out", str(folder), "--unfinished")
+    run = folder / "unfinished" / "dual_button_press" / "fardp" / "train_seed_1"
+    manifest = json.loads((run / "carried.json").read_text())
+    assert manifest["node"] == "train/fardp/dual_button_press/1" and manifest["stage"] == "stage1"
+    assert manifest["step"] >= 20 and "stage1/stage1.pt" in manifest["files"]
+    assert not any(p.startswith(("demos/", "config.yaml")) for p in manifest["files"])  # the next lab makes its own
+    assert not list(folder.rglob("*.jsonl")) or all("unfinished" in p.parts for p in folder.rglob("*.jsonl"))
+
+    out = later.cli("import-results", str(folder), "--spec", str(later.spec), "--create")
+    assert f"goes on from stage1 step {manifest['step']}" in out
+    later.cli("campaign", "submit", str(later.spec))
+    later.worker()
+    run_to_end(later, calm)
+    resumed = next(j for j in _jobs(later) if "stage1" in j["stages"])
+    steps = [h["step"] for h in resumed["history"] if h.get("stage") == "stage1"]
+    assert steps and min(steps) > manifest["step"], steps  # it went on from the carried step, not from step 0
+    assert later.rows() == calm.rows() and len(calm.rows()) == 2 * 10
+    assert later.cli("campaign", "verdicts", "tiny") == calm.cli("campaign", "verdicts", "tiny")
+    # the training has finished in the later lab: its export drops the carried folder for the cells and weights
+    later.cli("campaign", "export-cells", "tiny", "--out", str(folder), "--weights", "--unfinished")
+    assert not run.exists() and (folder / "weights" / "dual_button_press" / "fardp" / "train_seed_1").is_dir()
+    assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*.jsonl")) == [
+        "dual_button_press/fardp/train_seed_1/final.jsonl", "dual_button_press/hf_alone/train_seed_1/final.jsonl"]
