@@ -163,6 +163,8 @@ def _step_of(session: Session, job: Job) -> int | None:
 def _export_unfinished(session, spec, have, job, store, out: Path, on_file, write: bool) -> list[Path]:
     """Each unfinished training's run folder as ``carried`` describes it (``write``); a carried folder whose
     training has succeeded here is removed either way."""
+    from fardp.provenance import code_commit
+
     written = []
     for key, node in sorted(have.items()):
         j = job.get(key)
@@ -193,7 +195,7 @@ def _export_unfinished(session, spec, have, job, store, out: Path, on_file, writ
                                                         ("succeeded", "skipped", "reused")), None),
                     "step": _step_of(session, j),
                     "source": {"run": f"job {j.id} of the campaign {spec.name} ({key}), attempt {j.attempt}, "
-                                      f"{j.status}", "commit": stage_provenance(j, "stage1").get("commit")},
+                                      f"{j.status}", "export_commit": code_commit()},
                     "files": {r.path: r.sha256 for r in own}}
         (dest / carried.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
         written.append(dest)
