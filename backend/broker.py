@@ -44,3 +44,29 @@ def make_celery(settings: Settings) -> Celery:
         accept_content=["json"],
     )
     return app
+
+
+def declare_queues(url: str, names: list[str] | tuple[str, ...], attempts: int = 20, options: dict | None = None) -> None:
+    """Create the broker's tables and the rows of ``names`` on a database broker (kombu's ``sqla+`` transport),
+    once, before a worker's consumer or the API first uses them. That transport creates its tables, and a queue's
+    row on first use, by a check then a write, guarded only by a lock inside one process: two workers started
+    together on a new broker file both write, and the loser dies at start ("UNIQUE constraint failed:
+    kombu_queue.name", "table kombu_queue already exists"). Here the loser retries on a fresh connection and then
+    finds what the winner wrote. Other brokers declare their queues themselves."""
+    import time
+
+    from kombu import Connection
+    from sqlalchemy.exc import IntegrityError, OperationalError
+
+    if not url.startswith("sqla+"):
+        return
+    for attempt in range(attempts):
+        try:
+            with Connection(url, transport_options=options or {}) as conn:
+                for name in names:
+                    conn.default_channel.queue_declare(queue=name)
+            return
+        except (IntegrityError, OperationalError):
+            if attempt == attempts - 1:
+                raise
+            time.sleep(0.05 * (attempt + 1))  # the other process's write lands meanwhile

@@ -50,6 +50,7 @@ def _settings(args) -> Settings:
 def prepare(settings: Settings) -> str | None:
     """Create the data directory, put the SQLite broker in WAL mode, migrate, first admin token."""
     from backend.auth.service import ensure_admin
+    from backend.broker import declare_queues, transport_options
     from backend.db import make_engine, make_session_factory
     from backend.migrate import upgrade
 
@@ -59,6 +60,7 @@ def prepare(settings: Settings) -> str | None:
     if broker.startswith("sqla+sqlite:///"):
         with sqlite3.connect(broker[len("sqla+sqlite:///"):]) as conn:  # WAL is a property of the file
             conn.execute("PRAGMA journal_mode=WAL")
+    declare_queues(broker, settings.served_queues, options=transport_options(settings))
     upgrade(settings.resolved_database_url)
     engine = make_engine(settings.resolved_database_url)
     with make_session_factory(engine)() as session:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from celery import signals
 
-from backend.broker import make_celery
+from backend.broker import declare_queues, make_celery, transport_options
 from backend.settings import get_settings
 from fardp import threads
 
@@ -18,6 +18,9 @@ def _fresh_start(sender=None, **_):
     from backend.worker import stopflag
 
     stopflag.clear(get_settings())  # a flag left by an earlier process with our pid
+    settings = get_settings()
+    # two workers started together on a new embedded broker would race to create its queues (backend.broker)
+    declare_queues(settings.resolved_broker_url, settings.served_queues, options=transport_options(settings))
     # the pool's processes (forked after this) share the cores: each job's stages get their share of threads
     threads.configure_process(concurrency=getattr(sender, "concurrency", None))
 
