@@ -228,7 +228,7 @@ def report(state: dict) -> str:
         out += ["Cells not yet in:", "", *[f"- {m}" for m in missing], ""]
     if carried := under_way(state["cells"]):
         out += ["Trainings under way, carried unfinished from the last lab as files (`unfinished/`; the next lab "
-                "goes on from them: docs/service/campaigns.md#a-training-that-outlasts-its-lab):", "",
+                "goes on from them: [how](service/campaigns.md#a-training-that-outlasts-its-lab)):", "",
                 *[f"- {c}" for c in carried], ""]
     for block in spec.blocks:
         first = spec.blocks[block].start
