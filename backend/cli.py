@@ -315,7 +315,8 @@ def _export_cells(session, camp, settings, args, out) -> int:
         return 2
     root = Path(args.out)
     written = cells.export(session, camp, ArtifactStore.from_settings(settings), root, weights=args.weights,
-                           unfinished=args.unfinished, on_file=lambda p: print(f"  {p.relative_to(root) if p.is_relative_to(root) else p}",
+                           unfinished=args.unfinished,
+                           on_file=lambda p: print(f"  {p.relative_to(root) if p.is_relative_to(root) else p}",
                                                    file=out, flush=True))
     print(f"fardp-lab campaign export-cells: {camp.name!r}: {len(written)} file(s) and folder(s) under {root} "
           f"(import them with: fardp-lab import-results {root} --spec campaigns/{camp.name}.yaml)", file=out)

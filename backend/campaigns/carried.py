@@ -63,22 +63,16 @@ def manifest_of(folder: Path) -> dict:
 
 
 def _check_folder(folder: Path, m: dict, camp: Campaign, expected_key: Callable[[str, str, int], str]) -> None:
-    from backend.campaigns.imports import trained_part
-    from backend.config_key import config_key, train_seed_of
-    from fardp.config import ConfigError, to_dict
-    from fardp.experiment import config_from_stored
+    from backend.campaigns.imports import stored_trained_key
+    from backend.config_key import train_seed_of
 
     if m.get("campaign") != camp.name:
         raise AppError(f"{folder}: carried from the campaign {m.get('campaign')!r}, not {camp.name!r}", 422, "file")
     kind, row, task, seed = m.get("kind"), m.get("row"), m.get("task"), m.get("train_seed")
     if kind not in KINDS or m.get("node") != f"{kind}/{row}/{task}/{seed}":
         raise AppError(f"{folder}: names no training of the campaign (node {m.get('node')!r})", 422, "file")
-    try:
-        theirs = config_from_stored(m.get("config") or {})
-    except ConfigError as e:
-        raise AppError(f"{folder}: its stored config does not load ({e})", 422, "file") from None
-    want = expected_key(row, task, seed)
-    if config_key(trained_part(to_dict(theirs))) != want or train_seed_of(m["config"]) != seed:
+    theirs = stored_trained_key(m.get("config") or {}, folder)
+    if theirs != expected_key(row, task, seed) or train_seed_of(m["config"]) != seed:
         raise AppError(f"{folder}: trained under another config than the campaign {camp.name!r} gives {m['node']} "
                        "(its checkpoint would not go on as the spec's training)", 422, "file")
     for rel, sha in (m.get("files") or {}).items():
@@ -107,9 +101,10 @@ def load(session: Session, camp: Campaign, store, root: Path,
         if node is not None and node.job_id is not None:
             out.append((None, m, f"left alone: the lab has its own job {node.job_id} for it"))
             continue
-        stored = store.put_files([(folder / rel, "objects") for rel in sorted(m["files"])])
+        paths = sorted(m["files"])
+        stored = store.put_files([(folder / rel, "objects") for rel in paths])
         files = [{"path": rel, "key": key, "sha256": sha, "size": size}
-                 for rel, (key, sha, size) in zip(sorted(m["files"]), stored)]
+                 for rel, (key, sha, size) in zip(paths, stored)]
         row = session.scalar(select(CarriedRun).where(CarriedRun.campaign_id == camp.id, CarriedRun.key == m["node"]))
         if row is None:
             row = CarriedRun(campaign_id=camp.id, key=m["node"], created_at=utcnow())

@@ -108,6 +108,11 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
     return written
 
 
+def _network_row(spec, node) -> str:
+    """The row whose folder holds a training's network: a distillation's own row, else the training's owner."""
+    return node.row if node.kind == "distil" else spec.owner(node.row)
+
+
 def _calibration(spec, have, job, row: str, task: str, seed: int) -> dict | None:
     """The campaign's τ calibration of a training (the rule's choice and each threshold's result), or None for a
     row without τ or whose calibration has not finished."""
@@ -129,7 +134,7 @@ def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_fi
     for key, node in sorted(have.items()):
         if node.kind not in ("train", "distil") or job.get(key) is None or job[key].status != "succeeded":
             continue
-        row = node.row if node.kind == "distil" else spec.owner(node.row)
+        row = _network_row(spec, node)
         dest = weights_path(out, node.task, row, node.train_seed)
         run = tmp / f"run{job[key].id}"
         _fetch(session, store, job[key].id, run)
@@ -170,7 +175,7 @@ def _export_unfinished(session, spec, have, job, store, out: Path, on_file, writ
         j = job.get(key)
         if node.kind not in carried.KINDS or j is None:
             continue
-        row = node.row if node.kind == "distil" else spec.owner(node.row)
+        row = _network_row(spec, node)
         dest = carried.unfinished_path(out, node.task, row, node.train_seed)
         if j.status == "succeeded":
             if dest.exists():

@@ -5,6 +5,7 @@ row the spec does not name, or a cell whose stored config is not the one the spe
 (made under another protocol), is refused, named, and nothing is imported."""
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 
 from sqlalchemy import select
@@ -37,9 +38,22 @@ def trained_part(config: dict) -> dict:
     return {k: v for k, v in config.items() if k not in ("eval", "runtime")}
 
 
-def check_cells(spec, path: Path, rows: set[str] | None = None) -> None:
+def trained_key(cfg) -> str:
+    """The config key of a resolved config's trained part: what a network's identity under a spec is."""
+    return config_key(trained_part(to_dict(cfg)))
+
+
+def stored_trained_key(stored: dict, where) -> str:
+    """:func:`trained_key` of a config as a file stores it; one that no longer loads is refused, naming ``where``."""
     from fardp.experiment import config_from_stored
 
+    try:
+        return trained_key(config_from_stored(stored))
+    except ConfigError as e:
+        raise AppError(f"{where}: its stored config does not load ({e})", 422, "file") from None
+
+
+def check_cells(spec, path: Path, rows: set[str] | None = None) -> None:
     _, cells = cell_files(path, rows)
     for where, file in cells:
         header, _ = read_cell(file)
@@ -47,16 +61,13 @@ def check_cells(spec, path: Path, rows: set[str] | None = None) -> None:
         if row not in spec.rows or task not in spec.tasks:
             raise AppError(f"{where}: the campaign {spec.name!r} has no row {row!r} on {task}", 422, "file")
         stored = header.get("config") or {}
-        try:
-            theirs = config_key(trained_part(to_dict(config_from_stored(stored))))
-        except ConfigError as e:
-            raise AppError(f"{where}: its stored config does not load ({e})", 422, "file") from None
+        theirs = stored_trained_key(stored, where)
         seed = train_seed_of(stored) or 0
         latency = header.get("latency")
         if latency is not None and str(latency) != str(spec.latency):
             raise AppError(f"{where}: evaluated under the latency model {latency!r}, not the campaign's "
                            f"{spec.latency!r}", 422, "file")
-        if theirs != config_key(trained_part(to_dict(spec.config(row, task, seed)))):
+        if theirs != trained_key(spec.config(row, task, seed)):
             raise AppError(f"{where}: made under another protocol than the campaign {spec.name!r} (its config is "
                            "not the one the spec gives this row on this task)", 422, "file")
 
@@ -66,8 +77,7 @@ def training_key(spec, row: str, task: str, seed: int) -> str:
     the campaign's job for it resolves it: what a carried unfinished run must have been trained under."""
     from fardp.experiment import load_experiment
 
-    return config_key(trained_part(to_dict(load_experiment(spec.preset,
-                                                           training_overrides(spec, spec.owner(row), task, seed)))))
+    return trained_key(load_experiment(spec.preset, training_overrides(spec, spec.owner(row), task, seed)))
 
 
 def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id: int | None = None,
@@ -95,5 +105,5 @@ def import_into_campaign(session: Session, path: Path, spec_path: Path, user_id:
     elif camp.experiment_id != report.experiment_id:
         raise AppError(f"campaign {spec.name!r} keeps its trials in another experiment", 409, "file")
     if store is not None:
-        report.carried = carried.load(session, camp, store, path, lambda r, t, k: training_key(spec, r, t, k))
+        report.carried = carried.load(session, camp, store, path, partial(training_key, spec))
     return report, camp

@@ -17,8 +17,8 @@ app = make_celery(get_settings())
 def _fresh_start(sender=None, **_):
     from backend.worker import stopflag
 
-    stopflag.clear(get_settings())  # a flag left by an earlier process with our pid
     settings = get_settings()
+    stopflag.clear(settings)  # a flag left by an earlier process with our pid
     # two workers started together on a new embedded broker would race to create its queues (backend.broker)
     declare_queues(settings.resolved_broker_url, settings.served_queues, options=transport_options(settings))
     # the pool's processes (forked after this) share the cores: each job's stages get their share of threads
