@@ -115,6 +115,23 @@ def load(session: Session, camp: Campaign, store, root: Path,
     return out
 
 
+def history(session: Session, job) -> list[dict]:
+    """Where the run of ``job`` (a training or distillation) came from before this lab, oldest first: one entry per
+    lab it was carried out of ({"stage", "step", "export_commit", "run"}), [] for a run trained here from step 0.
+    The steps up to each entry's were trained in that lab; its commit is the one that exported them (an unfinished
+    stage records no commit of its own). Cells and weights name it beside ``training_commit``, the commit that
+    finished the training, so that what they record is what trained the network."""
+    if job is None:
+        return []
+    row = session.scalar(select(CarriedRun).where(CarriedRun.job_id == job.id))
+    if row is None:
+        return []
+    m = row.manifest
+    src = m.get("source") or {}
+    return [*m.get("carried_from", []), {"stage": m.get("stage"), "step": m.get("step"),
+                                         "export_commit": src.get("export_commit"), "run": src.get("run")}]
+
+
 def attach(session: Session, camp: Campaign, key: str, job, demos_sha256: str | None) -> CarriedRun | None:
     """List the carried files of node ``key`` in the new ``job``'s run folder (before its first attempt), so that
     it goes on from them. Carried runs whose demos differ from this lab's (``demos_sha256``, as the demos job

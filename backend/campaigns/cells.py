@@ -53,13 +53,24 @@ def _fetch(session: Session, store, job_id: int, dest: Path, prefix: str = "") -
     return n
 
 
-def _provenance(spec, eval_job: Job, train_job: Job | None, demos_job: Job | None) -> dict:
+def _training_source(session: Session, train_job: Job | None) -> dict:
+    """Who trained a network: the commit that finished its training and, for a training carried from other labs,
+    where each earlier part ran (``training_carried_from``; absent for one trained here from step 0)."""
+    out = {"training_commit": stage_provenance(train_job, "stage1").get("commit")}
+    earlier = carried.history(session, train_job)
+    if earlier:
+        out["training_carried_from"] = earlier
+    return out
+
+
+def _provenance(session: Session, spec, eval_job: Job, train_job: Job | None, demos_job: Job | None) -> dict:
     """What a lab cell's header records beyond its trials: the campaign, protocol and preset, the demos' sha256,
-    the commits that evaluated and trained it, and the eval job's overrides."""
+    the commits that evaluated and trained it (and where a carried training ran before), and the eval job's
+    overrides."""
     return {"protocol": spec.protocol, "campaign": spec.name,
             "demos_hash": stage_provenance(demos_job, "demos").get("demos_sha256"),
             "commit": stage_provenance(eval_job, "eval").get("commit"),
-            "training_commit": stage_provenance(train_job, "stage1").get("commit"), "preset": spec.preset,
+            **_training_source(session, train_job), "preset": spec.preset,
             "overrides": list(eval_job.overrides or [])}
 
 
@@ -96,7 +107,8 @@ def export(session: Session, camp: Campaign, store, out: Path, weights: bool = F
                 continue
             eval_job = job[sorted(keys)[0]]
             header, lines = records_cell(records, task, row, spec.rows[row].method, seed, config=eval_job.config,
-                                         **_provenance(spec, eval_job, job.get(f"train/{spec.owner(row)}/{task}/{seed}"),
+                                         **_provenance(session, spec, eval_job,
+                                                       job.get(f"train/{spec.owner(row)}/{task}/{seed}"),
                                                        job.get(f"demos/{task}")))
             path = write_cell(cell_path(out, task, row, seed, block), header, lines)
             written.append(path)
@@ -145,8 +157,7 @@ def _export_weights(session, spec, have, job, store, out: Path, tmp: Path, on_fi
             shutil.rmtree(dest)
         export_weights(run, dest, method=spec.rows[row].method, eval_latency=spec.latency,
                        source={"run": f"job {job[key].id} of the campaign {spec.name} ({key})",
-                               "train_seed": node.train_seed,
-                               "training_commit": stage_provenance(job[key], "stage1").get("commit")})
+                               "train_seed": node.train_seed, **_training_source(session, job[key])})
         shutil.rmtree(run)
         written.append(dest)
         if on_file is not None:
@@ -201,6 +212,7 @@ def _export_unfinished(session, spec, have, job, store, out: Path, on_file, writ
                     "step": _step_of(session, j),
                     "source": {"run": f"job {j.id} of the campaign {spec.name} ({key}), attempt {j.attempt}, "
                                       f"{j.status}", "export_commit": code_commit()},
+                    "carried_from": carried.history(session, j),
                     "files": {r.path: r.sha256 for r in own}}
         (dest / carried.MANIFEST).write_text(json.dumps(manifest, indent=1, sort_keys=True) + "\n")
         written.append(dest)

@@ -77,6 +77,29 @@ def test_a_carried_run_of_the_campaigns_training_is_kept_for_its_job(tmp_path, s
     assert _kept(tmp_path) == [(NODE, None)]
 
 
+def test_a_run_carried_through_several_labs_names_each_lab_it_was_trained_in(tmp_path, spec):
+    """A run carried twice (lab A to lab B, then B to here) keeps A's part of its history: what the next export and
+    the cells record is every lab the training ran in, oldest first."""
+    from types import SimpleNamespace
+
+    from sqlalchemy import create_engine, update
+    from sqlalchemy.orm import Session
+
+    from backend.campaigns.carried import history
+    from backend.campaigns.models import CarriedRun
+
+    lab_a = {"stage": "stage1", "step": 12, "export_commit": "a" * 40, "run": "job 3 of the campaign tiny"}
+    _carried(tmp_path / "carried", _training_config(SPEC), carried_from=[lab_a],
+             source={"run": "job 7 of the campaign tiny", "export_commit": "b" * 40})
+    rc, out = _import(tmp_path, tmp_path / "carried", spec)
+    assert rc == 0, out
+    with Session(create_engine(f"sqlite:///{tmp_path / 'lab' / 'lab.sqlite'}")) as session:
+        assert history(session, SimpleNamespace(id=99)) == []  # a job that started from step 0
+        session.execute(update(CarriedRun).values(job_id=99))  # what attach does when the job is made
+        assert history(session, SimpleNamespace(id=99)) == [
+            lab_a, {"stage": "stage1", "step": 40, "export_commit": "b" * 40, "run": "job 7 of the campaign tiny"}]
+
+
 @pytest.mark.parametrize("tamper, says", [
     ("bytes", "stage1/stage1.pt is not the file carried.json lists (sha256 differs)"),
     ("steps", "trained under another config than the campaign 'tiny' gives " + NODE),

@@ -213,6 +213,7 @@ def test_a_finished_campaign_carried_to_a_new_lab_as_files_is_the_same_campaign_
     header, rows = read_cell(folder / cells[0])
     assert header["train_seed"] == 1 and header["config"]["stage1"]["optim"]["seed"] == 1 and header["demos_hash"]
     assert header["commit"] and header["training_commit"] and header["tau"] == 3.5
+    assert "training_carried_from" not in header  # trained in one lab from step 0
     assert all(r["row"] == "fardp" and r["train_seed"] == 1 for r in rows)
     weights = folder / "weights" / "dual_button_press"
     assert sorted(p.name for p in weights.iterdir()) == ["fardp", "fardp_eq3"]
@@ -285,5 +286,16 @@ def test_an_unfinished_training_carried_to_a_new_lab_goes_on_from_its_checkpoint
     # the training has finished in the later lab: its export drops the carried folder for the cells and weights
     later.cli("campaign", "export-cells", "tiny", "--out", str(folder), "--weights", "--unfinished")
     assert not run.exists() and (folder / "weights" / "dual_button_press" / "fardp" / "train_seed_1").is_dir()
+    # what the cells and weights record is what trained the network: the part trained in the first lab, named
+    from fardp.eval.trial_rows import read_cell
+
+    earlier = [{"stage": "stage1", "step": manifest["step"], "export_commit": manifest["source"]["export_commit"],
+                "run": manifest["source"]["run"]}]
+    for cell in ("fardp", "hf_alone"):
+        header, _ = read_cell(folder / "dual_button_press" / cell / "train_seed_1" / "final.jsonl")
+        assert header["training_carried_from"] == earlier and header["training_commit"], header
+    source = json.loads((folder / "weights" / "dual_button_press" / "fardp" / "train_seed_1" / "manifest.json")
+                        .read_text())["source"]
+    assert source["training_carried_from"] == earlier and source["training_commit"]
     assert sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*.jsonl")) == [
         "dual_button_press/fardp/train_seed_1/final.jsonl", "dual_button_press/hf_alone/train_seed_1/final.jsonl"]
