@@ -74,6 +74,27 @@ def test_every_committed_replicate_network_has_cells_and_every_cell_a_network():
     assert all((f / "manifest.json").is_file() for f in networks)
 
 
+def test_every_cell_of_the_replicate_campaign_is_committed_in_its_folder_naming_its_training_seed():
+    """Issue 42's cells: every (row, task, training seed, block) of campaigns/replicates_v1.yaml is a committed
+    per-trial JSONL under its folder, 100 trials, the header naming the commit that evaluated it and every trial line
+    its row and training seed; the seed-0 final cells taken from the re-test are its trials unchanged."""
+    from benchmarks import seed0_cells
+    from benchmarks.replicates_report import SPEC
+    from fardp.campaign.spec import load_spec
+
+    spec = load_spec(SPEC)
+    for row in spec.rows:
+        for task in spec.tasks:
+            for seed in spec.train_seeds:
+                for block, b in spec.blocks.items():
+                    cell = REPLICATES / task / row / f"train_seed_{seed}" / f"{block}.jsonl"
+                    header, lines = read_cell(cell)
+                    assert header["row"] == row and header["train_seed"] == seed and header["commit"], cell
+                    assert [t["seed"] for t in lines] == list(range(b.start, b.start + b.trials)), cell
+                    assert all(t["row"] == row and t["train_seed"] == seed for t in lines), cell
+    assert seed0_cells.main(["--check"]) == 0
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("folder,cell", list(_replicate_cells()))
 def test_a_replicate_cell_is_given_back_by_its_network(folder, cell, tmp_path, monkeypatch):
