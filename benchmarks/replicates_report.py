@@ -90,16 +90,9 @@ def campaign_state(cells: Path = CELLS, spec: Path = SPEC) -> dict:
 
     parsed = load_spec(spec)
     shared = shared_with_retest(parsed)
-    # the re-test's cells for seed 0 of the rows sharing its networks, unless the campaign's folder holds them
-    # (benchmarks/seed0_cells.py writes them there): imported from both, the same trials would count twice
-    from_retest = [r for r in shared if not all((cells / t / r / "train_seed_0" / "final.jsonl").is_file()
-                                                for t in parsed.tasks)]
     with _throwaway_lab("fardp-replicates-") as lab:
-        if from_retest:
-            _cli("import-results", str(RETEST), "--spec", str(spec), "--rows", ",".join(from_retest),
-                 "--create", "--data-dir", lab)
-        if cells.is_dir() and any(cells.rglob("*.jsonl")):
-            _cli("import-results", str(cells), "--spec", str(spec), "--create", "--data-dir", lab)
+        # the folder holds every cell, the re-test's seed-0 final cells among them (benchmarks/seed0_cells.py)
+        _cli("import-results", str(cells), "--spec", str(spec), "--create", "--data-dir", lab)
         name = spec.stem
         state = {"spec": parsed, "shared": shared, "cells": cells,
                  "status": json.loads(_cli("campaign", "status", name, "--json", "--data-dir", lab)),

@@ -17,17 +17,13 @@ import json
 import sys
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-SPEC = REPO / "campaigns" / "replicates_v1.yaml"
-RETEST = REPO / "benchmarks" / "results" / "retest_v4.json"
-CELLS = REPO / "benchmarks" / "results" / "replicates_v1"
+from benchmarks.replicates_report import CELLS, REPO, RETEST, SPEC, shared_with_retest  # noqa: E402
 
 
 def seed0_cells(spec_path: Path = SPEC, retest: Path = RETEST, cells: Path = CELLS) -> dict[Path, tuple[dict, list]]:
     """destination -> (header, lines) of each seed-0 final cell the campaign takes from the re-test."""
-    from benchmarks.replicates_report import shared_with_retest
     from fardp.campaign.spec import load_spec
     from fardp.eval.results_file import ResultsFile
     from fardp.eval.trial_rows import read_cell

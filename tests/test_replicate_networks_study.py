@@ -1,5 +1,5 @@
-"""benchmarks/studies/replicate_networks.py reads the committed replicate cells (and the re-test's seed-0 final
-cell where the campaign holds none) and gives back what the notebook page on FA-RDP's box networks quotes."""
+"""benchmarks/studies/replicate_networks.py reads the committed replicate cells (seed 0's final cell the re-test's
+trials, in the campaign's folder) and gives back what the notebook page on FA-RDP's box networks quotes."""
 from benchmarks.studies import replicate_networks as study
 
 

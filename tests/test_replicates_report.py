@@ -1,6 +1,6 @@
 """docs/replicates.md's replicates block is what the committed cells give: benchmarks/replicates_report.py imports them
-(and the re-test's seed-0 networks) into a throwaway lab, which checks each against campaigns/replicates_v1.yaml,
-and formats its state; stale, the test fails."""
+(the re-test's seed-0 final cells among them) into a throwaway lab, which checks each against
+campaigns/replicates_v1.yaml, and formats its state; stale, the test fails."""
 from pathlib import Path
 
 import pytest

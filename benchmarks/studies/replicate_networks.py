@@ -6,8 +6,8 @@ replicate campaign quote it (docs/notebook/2026-12-24-replicates-*.md).
 
     python benchmarks/studies/replicate_networks.py dual_switch_toggle --rows fardp,hf_distilled,hf_alone
 
-Seed 0's final cell of a row on a re-test network is the re-test's (``retest_v4.json``), as in the campaign; that
-cell predates the per-trial mean charged step, so its mean reads "–".
+Seed 0's final cell of a row on a re-test network holds the re-test's trials (``retest_v4.json``, written into the
+campaign's folder by benchmarks/seed0_cells.py); they predate the per-trial mean charged step, so its mean reads "–".
 """
 from __future__ import annotations
 
@@ -20,27 +20,19 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO))
 
-CELLS = REPO / "benchmarks" / "results" / "replicates_v1"
-RETEST = REPO / "benchmarks" / "results" / "retest_v4.json"
+from benchmarks.replicates_report import CELLS  # noqa: E402
+
 BLOCKS = ("final", "confirmation")
 
 
-def network_rows(task: str, row: str, block: str, cells: Path = CELLS, retest: Path = RETEST) -> dict[int, list]:
-    """training seed -> the per-trial rows of that network's cell; for seed 0's final block of a row whose seed-0
-    network is the re-test's (FA-RDP and the rows acting with it, ImplicitRDP), the re-test's cell, as in the
-    campaign (RDP's seed 0 was retrained: its final cell is the campaign's own)."""
-    from benchmarks.replicates_report import SPEC, committed_cells, shared_with_retest
-    from fardp.campaign.spec import load_spec
-    from fardp.eval.results_file import ResultsFile
+def network_rows(task: str, row: str, block: str, cells: Path = CELLS) -> dict[int, list]:
+    """training seed -> the per-trial rows of that network's cell (for seed 0's final block of a row whose seed-0
+    network is the re-test's, the re-test's trials, which the campaign's folder holds: benchmarks/seed0_cells.py)."""
+    from benchmarks.replicates_report import committed_cells
     from fardp.eval.trial_rows import read_cell
 
     out = {seed: read_cell(path)[1] for (t, r, seed), path in committed_cells(block, cells).items()
            if (t, r) == (task, row)}
-    if 0 not in out and block == "final" and row in shared_with_retest(load_spec(SPEC)):
-        results = ResultsFile.read(retest)
-        summary = results.results.get(row, {}).get(task)
-        if summary and results.trials_path(summary):
-            out[0] = read_cell(results.trials_path(summary))[1]
     return {s: rows for s, rows in sorted(out.items()) if rows}
 
 
